@@ -1,0 +1,1 @@
+"""The simulated assembly cell: model composition, scenarios, sensing and noise."""

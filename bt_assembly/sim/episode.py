@@ -1,0 +1,103 @@
+"""Setting up one episode: sample the scenario, place hole and robot, restore the grasp, tare.
+
+Reset cost: the model and the settled grasp are cached per geometry (:func:`make_cell`), so a
+reset is a few IK iterations, a state restore and a short settle (``SETTLE_STEPS``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from bt_assembly.control.ik import dls_step
+from bt_assembly.sim.cell import HOME_Q, Cell, Geometry, make_cell
+from bt_assembly.sim.scenario import EpisodeParams, Scenario
+from bt_assembly.sim.sensors import Faults, Sensors
+
+SETTLE_STEPS = 10
+
+
+@dataclass
+class Episode:
+    """One episode's world: the cell, its sensing, the sampled values, the detector's hole
+    frame (what the controller is told) and the start pose (task frame)."""
+
+    cell: Cell
+    sensors: Sensors
+    params: EpisodeParams
+    scenario: Scenario
+    detected_pos: np.ndarray
+    detected_rot: np.ndarray
+    start_pos_task: np.ndarray
+    rng: np.random.Generator
+
+
+def _rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def solve_ik(cell: Cell, pos: np.ndarray, rot: np.ndarray, q0: np.ndarray = HOME_Q,
+             iters: int = 60, tol: float = 1e-7) -> np.ndarray:
+    """Arm joints placing the nominal tip at ``pos`` with orientation ``rot`` (world)."""
+    from bt_assembly.control.hybrid import rotation_error
+
+    m = cell.model
+    k = mujoco.MjData(m)
+    q = np.array(q0, float)
+    jacp = np.zeros((3, m.nv))
+    jacr = np.zeros((3, m.nv))
+    for _ in range(iters):
+        k.qpos[cell.arm_qpos_adr] = q
+        mujoco.mj_kinematics(m, k)
+        mujoco.mj_comPos(m, k)
+        err = np.concatenate([pos - k.site_xpos[cell.tcp_site],
+                              rotation_error(rot, k.site_xmat[cell.tcp_site].reshape(3, 3))])
+        if float(err @ err) < tol * tol:
+            break
+        mujoco.mj_jacSite(m, k, jacp, jacr, cell.tcp_site)
+        jac = np.vstack([jacp[:, cell.arm_dof_adr], jacr[:, cell.arm_dof_adr]])
+        q = q + dls_step(jac, err, 1e-4)
+    return q
+
+
+def setup_episode(scenario: Scenario, rng: np.random.Generator,
+                  cell: Cell | None = None) -> Episode:
+    """Samples ``scenario`` with ``rng`` and puts ``cell`` (or a cached one) in the start
+    state. Same generator state, same episode."""
+    ep = scenario.sample(rng)
+    g = Geometry.of(ep)
+    if cell is None or cell.geometry != g:
+        cell = make_cell(g)
+    m, d = cell.model, cell.data
+    mujoco.mj_resetData(m, d)
+    cell.set_materials(ep.friction_peg, ep.friction_hole)
+    cell.set_hole_pose(ep.hole_xy[0], ep.hole_xy[1], ep.hole_yaw, ep.beta)
+    from bt_assembly.sim.cell import ENTRANCE_HEIGHT
+
+    det_pos = np.array([ep.hole_xy[0] + ep.detector_xy_err[0],
+                        ep.hole_xy[1] + ep.detector_xy_err[1], ENTRANCE_HEIGHT])
+    det_rot = _rot_z(ep.hole_yaw + ep.detector_yaw_err)
+    start_task = np.array([ep.start_offset[0], ep.start_offset[1], ep.start_height])
+    q = solve_ik(cell, det_pos + det_rot @ start_task, det_rot)
+    cell.set_arm(q)
+    cell.place_peg_in_grasp(ep.alpha)
+    weld = scenario["grasp"] == "weld"
+    if weld:
+        from bt_assembly.sim.cell import _set_weld_relpose
+
+        mujoco.mj_kinematics(m, d)
+        _set_weld_relpose(cell)
+    d.eq_active[cell.weld_eq] = 1 if weld else 0
+    for _ in range(SETTLE_STEPS):
+        mujoco.mj_step(m, d)
+    d.time = 0.0
+    v = scenario.values
+    faults = Faults(v["fault_wrench_dropout"], v["fault_wrench_spike_n"],
+                    v["fault_wrench_spike_prob"], v["fault_frozen_joint"])
+    sensors = Sensors(cell, rng, ep.noise_q, ep.noise_qd, ep.noise_f, ep.noise_t, faults)
+    sensors.tare()
+    return Episode(cell, sensors, ep, scenario, det_pos, det_rot, start_task, rng)

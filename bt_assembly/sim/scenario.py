@@ -1,0 +1,222 @@
+"""Scenario descriptions: everything that varies between episodes, validated on load.
+
+A scenario YAML is a flat mapping of the fields in :data:`SCENARIO_PARAMS`. Numeric fields
+marked *range* accept a number or a ``[lo, hi]`` pair; a pair is sampled uniformly per episode
+with the caller's :class:`numpy.random.Generator` (:meth:`Scenario.sample`). Lengths in metres,
+angles in radians, forces in newtons.
+
+**What alpha and beta tilt.** The paper randomises the peg inclination alpha, beta in
+[0.1, 0.15] rad. Here both are *relative* peg-to-bore inclinations that the controller does not
+know, so that alignment genuinely needs force/torque feedback:
+
+* ``tilt_alpha_rad`` -- the peg sits tilted **in the grasp**, about the pads' normal (the
+  closing axis of the 2F-85). That is the one rotation a parallel-jaw grasp of a square peg
+  leaves free, so the grasp stays physical. Forward kinematics cannot see it.
+* ``tilt_beta_rad`` -- the **hole fixture** is tilted about the orthogonal horizontal axis,
+  while the simulated detector reports it level (plus its own error). Vision cannot see it.
+
+A start that a pure free-space motion could fix (tilting the tool, which forward kinematics
+reports exactly) would make Align trivial; this reading does not. Each magnitude is sampled in
+its range and given a random sign.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bt_assembly.config import Param, as_range, check_params, load_yaml, parse_override
+from bt_assembly.errors import ConfigError
+
+R = "range"
+SCENARIO_PARAMS: tuple[Param, ...] = (
+    Param("name", "str", "paper", "scenario name"),
+    Param("peg_side_m", R, (0.0295, 0.0295), "square peg side", lo=0.01, hi=0.05),
+    Param("peg_length_m", R, (0.08, 0.08), "peg length", lo=0.04, hi=0.15),
+    Param("peg_mass_kg", R, (0.12, 0.12), "peg mass", lo=0.01, hi=1.0),
+    Param("hole_clearance_m", R, (0.00025, 0.00025), "radial clearance per side",
+          lo=0.00005, hi=0.003),
+    Param("hole_depth_m", R, (0.03, 0.03), "bore depth", lo=0.01, hi=0.08),
+    Param("hole_chamfer_m", R, (0.001, 0.001), "45-degree chamfer width at the entrance",
+          lo=0.0, hi=0.005),
+    Param("hole_x_m", R, (-0.13, -0.13), "hole centre x in the world (UR5e base) frame",
+          lo=-0.6, hi=0.6),
+    Param("hole_y_m", R, (0.49, 0.49), "hole centre y in the world frame", lo=-0.7, hi=0.7),
+    Param("hole_yaw_rad", R, (0.0, 0.0), "hole yaw about world z", lo=-0.5, hi=0.5),
+    Param("friction_peg", R, (0.0, 0.2), "sliding friction of the peg (peg-hole contacts use "
+          "the larger of peg and hole)", lo=0.0, hi=1.0),
+    Param("friction_hole", R, (0.0, 0.2), "sliding friction of the hole fixture", lo=0.0,
+          hi=1.0),
+    Param("tilt_alpha_rad", R, (0.10, 0.15), "peg tilt in the grasp about the pad normal "
+          "(magnitude; random sign)", lo=0.0, hi=0.3),
+    Param("tilt_beta_rad", R, (0.10, 0.15), "hole tilt about the other horizontal axis, unseen "
+          "by the detector (magnitude; random sign)", lo=0.0, hi=0.3),
+    Param("start_offset_m", R, (0.0, 0.004), "radial offset of the start above the detected "
+          "hole (random direction)", lo=0.0, hi=0.02),
+    Param("start_height_m", R, (0.015, 0.015), "start height of the nominal peg tip above the "
+          "detected entrance", lo=0.005, hi=0.1),
+    Param("noise_joint_pos_rad", R, (1e-4, 1e-4), "std of joint position noise", lo=0.0,
+          hi=0.01),
+    Param("noise_joint_vel_rad_s", R, (1e-3, 1e-3), "std of joint velocity noise", lo=0.0,
+          hi=0.1),
+    Param("noise_force_n", R, (0.3, 0.3), "std of force noise per axis", lo=0.0, hi=10.0),
+    Param("noise_torque_nm", R, (0.01, 0.01), "std of torque noise per axis", lo=0.0, hi=1.0),
+    Param("detector_pos_err_m", R, (0.0, 0.0008), "detector position error magnitude "
+          "(random direction in the table plane)", lo=0.0, hi=0.02),
+    Param("detector_yaw_err_rad", R, (0.0, 0.01), "detector yaw error magnitude (random "
+          "sign)", lo=0.0, hi=0.2),
+    Param("grasp", "str", "friction", "how the peg is held: friction (default) or weld "
+          "(ablation)", choices=("friction", "weld")),
+    Param("time_budget_s", "float", 20.0, "episode time budget (simulated seconds)", lo=0.1,
+          hi=600.0),
+    Param("force_limit_n", "float", 40.0, "contact force limit (the grasp slips near 40 N)",
+          lo=1.0, hi=200.0),
+    Param("insert_depth_m", R, (0.02, 0.02), "depth goal of Insert below the entrance",
+          lo=0.002, hi=0.08),
+    # Faults (scenario suites): probabilities/magnitudes; all off in normal scenarios.
+    Param("fault_wrench_dropout", "float", 0.0, "probability per control tick that the F/T "
+          "reading drops to zero", lo=0.0, hi=1.0),
+    Param("fault_wrench_spike_n", "float", 0.0, "magnitude of random F/T spikes", lo=0.0,
+          hi=1000.0),
+    Param("fault_wrench_spike_prob", "float", 0.0, "probability per tick of a spike", lo=0.0,
+          hi=1.0),
+    Param("fault_frozen_joint", "int", -1, "index of a joint whose reading freezes at reset "
+          "(-1: none)", lo=-1, hi=5),
+    Param("fault_action", "str", "none", "corrupt residual actions: none, nan or huge",
+          choices=("none", "nan", "huge")),
+    Param("fault_grasp_loosen_n", "float", 0.0, "grip force lost after contact (N of the "
+          "actuator force); 0: none", lo=0.0, hi=10.0),
+    Param("fault_hole_shift_m", "float", 0.0, "hole moved by this much from where the "
+          "detector says, beyond detector error", lo=0.0, hi=0.05),
+    Param("seed", "int", 0, "base seed of the episode's random generator", lo=0),
+)
+
+_PARAMS_BY_NAME = {p.name: p for p in SCENARIO_PARAMS}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario; range fields hold ``(lo, hi)`` pairs. Build it with
+    :func:`load_scenario`, :func:`default_scenario` or :meth:`with_overrides`."""
+
+    values: dict[str, Any]
+    source: str = "<default>"
+
+    def __getitem__(self, key: str) -> Any:
+        return self.values[key]
+
+    def with_overrides(self, overrides: dict[str, Any] | list[str],
+                       where: str = "--set") -> Scenario:
+        """A copy with fields replaced; ``overrides`` is a mapping or ``key=value`` strings."""
+        if isinstance(overrides, list):
+            overrides = dict(parse_override(o) for o in overrides)
+        merged = dict(self.values)
+        for key, value in overrides.items():
+            if key not in _PARAMS_BY_NAME:
+                from bt_assembly.config import did_you_mean
+                raise ConfigError(f"unknown scenario field {key!r}"
+                                  f"{did_you_mean(key, _PARAMS_BY_NAME)}", field=where)
+            merged[key] = _PARAMS_BY_NAME[key].check(value, f"{where} {key}")
+        return Scenario(merged, self.source)
+
+    def sample(self, rng: np.random.Generator) -> EpisodeParams:
+        """Draws one episode's concrete values. Same generator state, same episode."""
+        v = self.values
+
+        def u(key: str) -> float:
+            lo, hi = as_range(v[key])
+            return float(lo) if lo == hi else float(rng.uniform(lo, hi))
+
+        def signed(key: str) -> float:
+            mag = u(key)
+            return mag if rng.random() < 0.5 else -mag
+
+        offset = u("start_offset_m")
+        phi = float(rng.uniform(0.0, 2 * math.pi))
+        det = u("detector_pos_err_m")
+        phi_d = float(rng.uniform(0.0, 2 * math.pi))
+        shift = v["fault_hole_shift_m"]
+        phi_s = float(rng.uniform(0.0, 2 * math.pi))
+        return EpisodeParams(
+            peg_side=u("peg_side_m"), peg_length=u("peg_length_m"), peg_mass=u("peg_mass_kg"),
+            clearance=u("hole_clearance_m"), depth=u("hole_depth_m"),
+            chamfer=u("hole_chamfer_m"),
+            hole_xy=(u("hole_x_m") + shift * math.cos(phi_s),
+                     u("hole_y_m") + shift * math.sin(phi_s)),
+            hole_yaw=u("hole_yaw_rad"),
+            friction_peg=u("friction_peg"), friction_hole=u("friction_hole"),
+            alpha=signed("tilt_alpha_rad"), beta=signed("tilt_beta_rad"),
+            start_offset=(offset * math.cos(phi), offset * math.sin(phi)),
+            start_height=u("start_height_m"),
+            noise_q=u("noise_joint_pos_rad"), noise_qd=u("noise_joint_vel_rad_s"),
+            noise_f=u("noise_force_n"), noise_t=u("noise_torque_nm"),
+            detector_xy_err=(det * math.cos(phi_d) - shift * math.cos(phi_s),
+                             det * math.sin(phi_d) - shift * math.sin(phi_s)),
+            detector_yaw_err=signed("detector_yaw_err_rad"),
+            insert_depth=u("insert_depth_m"),
+        )
+
+    def resolved(self) -> dict[str, Any]:
+        """JSON-friendly values (ranges as lists)."""
+        return {k: (list(x) if isinstance(x, tuple) else x) for k, x in self.values.items()}
+
+
+@dataclass(frozen=True)
+class EpisodeParams:
+    """One episode's concrete values (SI units). ``detector_xy_err`` is what the detector
+    adds to the true hole position; ``hole_xy`` is the true position."""
+
+    peg_side: float
+    peg_length: float
+    peg_mass: float
+    clearance: float
+    depth: float
+    chamfer: float
+    hole_xy: tuple[float, float]
+    hole_yaw: float
+    friction_peg: float
+    friction_hole: float
+    alpha: float
+    beta: float
+    start_offset: tuple[float, float]
+    start_height: float
+    noise_q: float
+    noise_qd: float
+    noise_f: float
+    noise_t: float
+    detector_xy_err: tuple[float, float]
+    detector_yaw_err: float
+    insert_depth: float
+
+    def geometry_key(self) -> tuple[float, ...]:
+        """Values that need a model rebuild when they change."""
+        return (round(self.peg_side, 7), round(self.peg_length, 7), round(self.peg_mass, 6),
+                round(self.clearance, 7), round(self.depth, 7), round(self.chamfer, 7))
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: (list(x) if isinstance(x, tuple) else x)
+                for k, x in dataclasses.asdict(self).items()}
+
+
+def default_scenario() -> Scenario:
+    """The paper's training conditions (every field at its declared default)."""
+    return Scenario({p.name: p.default for p in SCENARIO_PARAMS}, "<default: paper>")
+
+
+def scenario_from_mapping(data: Any, file: str | None = None, where: str = "") -> Scenario:
+    values = check_params(data, SCENARIO_PARAMS, where=where, file=file)
+    return Scenario(values, file or "<mapping>")
+
+
+def load_scenario(path: str | os.PathLike[str]) -> Scenario:
+    """Loads and validates a scenario YAML (a flat mapping of :data:`SCENARIO_PARAMS`)."""
+    path = os.fspath(path)
+    data = load_yaml(path)
+    if data is None:
+        data = {}
+    return scenario_from_mapping(data, file=path)

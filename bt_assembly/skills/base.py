@@ -1,0 +1,67 @@
+"""Base classes shared by every node type (no simulator is touched in any ``__init__``).
+
+* :class:`ConditionBehaviour` -- a leaf that evaluates a predicate over the
+  :class:`~bt_assembly.skills.context.SkillContext` given to ``setup(context=...)``:
+  SUCCESS when it holds, FAILURE otherwise; ``feedback_message`` says actual vs expected.
+* :class:`ActionBehaviour` -- a leaf that drives the robot; each tick runs one policy period
+  of control ticks (see :mod:`bt_assembly.skills.timing`).
+
+Every node class declares ``PARAMS`` (a tuple of :class:`~bt_assembly.config.Param`) which the
+YAML loader validates before calling ``__init__(name, **params)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import py_trees
+
+from bt_assembly.config import Param
+
+
+class ConditionBehaviour(py_trees.behaviour.Behaviour):
+    """A predicate leaf. Subclasses implement :meth:`evaluate`."""
+
+    PARAMS: ClassVar[tuple[Param, ...]] = ()
+    ROLE: ClassVar[str] = "condition"
+
+    def __init__(self, name: str, **params: Any) -> None:
+        super().__init__(name=name)
+        self.params = dict(params)
+        self.context: Any = None
+
+    def setup(self, **kwargs: Any) -> None:
+        self.context = kwargs.get("context")
+
+    def evaluate(self) -> tuple[bool, str]:
+        """``(holds, "actual ... expected ...")`` for the current state."""
+        raise NotImplementedError  # abstract: every registered subclass overrides it
+
+    def update(self) -> py_trees.common.Status:
+        ok, msg = self.evaluate()
+        self.feedback_message = msg
+        return py_trees.common.Status.SUCCESS if ok else py_trees.common.Status.FAILURE
+
+
+class ActionBehaviour(py_trees.behaviour.Behaviour):
+    """A leaf that moves the robot; ``tick_count`` counts its ticks since construction."""
+
+    PARAMS: ClassVar[tuple[Param, ...]] = ()
+    ROLE: ClassVar[str] = "action"
+
+    def __init__(self, name: str, **params: Any) -> None:
+        super().__init__(name=name)
+        self.params = dict(params)
+        self.context: Any = None
+        self.tick_count = 0
+
+    def setup(self, **kwargs: Any) -> None:
+        self.context = kwargs.get("context")
+
+    def update(self) -> py_trees.common.Status:
+        self.tick_count += 1
+        return self.step()
+
+    def step(self) -> py_trees.common.Status:
+        """One policy period of work; RUNNING, SUCCESS or FAILURE."""
+        raise NotImplementedError  # abstract: every registered subclass overrides it
