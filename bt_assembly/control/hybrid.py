@@ -55,7 +55,7 @@ class HybridGains:
 
     Args:
         kp_x: motion stiffness per task axis [1/s], each in [0, 500].
-        kp_f: force gain per task axis [m/(N s)] or [rad/(N m s)], each in [0, 0.1].
+        kp_f: force gain per task axis [m/(N s)] or [rad/(N m s)], each in [0, 1].
         sigma: selection per axis in [0, 1]: 1 = force control, 0 = motion control.
         f_des: desired wrench applied by the tool [N, N m], each in [-100, 100].
     """
@@ -67,7 +67,7 @@ class HybridGains:
 
     def __init__(self, kp_x: object, kp_f: object, sigma: object, f_des: object = 0.0):
         object.__setattr__(self, "kp_x", _vec6("kp_x", kp_x, 0.0, 500.0))
-        object.__setattr__(self, "kp_f", _vec6("kp_f", kp_f, 0.0, 0.1))
+        object.__setattr__(self, "kp_f", _vec6("kp_f", kp_f, 0.0, 1.0))
         object.__setattr__(self, "sigma", _vec6("sigma", sigma, 0.0, 1.0))
         object.__setattr__(self, "f_des", _vec6("f_des", f_des, -100.0, 100.0))
 

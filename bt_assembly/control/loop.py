@@ -88,6 +88,15 @@ class ControlLoop:
         self.last_obs: Observation | None = None
         self.last_u = np.zeros(6)
         self.peak_force = 0.0
+        self.tool_offset = np.zeros(3)  # correction of the nominal tip, tcp frame [m]
+        self.tool_rot = np.eye(3)  # correction of the nominal tip orientation (tcp frame)
+
+    def set_tool_correction(self, offset: np.ndarray, rot: np.ndarray) -> None:
+        """Corrects the controller's tip model: the tip is at ``offset`` (tcp-site frame)
+        with orientation ``rot`` relative to the nominal tip (e.g. an estimated in-hand tilt).
+        """
+        self.tool_offset = np.asarray(offset, float).copy()
+        self.tool_rot = np.asarray(rot, float).copy()
 
     def set_task_frame(self, pos: np.ndarray, rot: np.ndarray) -> None:
         """The task frame in the world (the detected hole entrance, z out of the bore)."""
@@ -116,9 +125,17 @@ class ControlLoop:
         mujoco.mj_comPos(m, k)
         mujoco.mj_jacSite(m, k, self._jacp, self._jacr, c.tcp_site)
         rt = self.task_rot.T
-        jac = np.vstack([rt @ self._jacp[:, c.arm_dof_adr], rt @ self._jacr[:, c.arm_dof_adr]])
-        p_w = k.site_xpos[c.tcp_site]
         r_w = k.site_xmat[c.tcp_site].reshape(3, 3)
+        jp = self._jacp[:, c.arm_dof_adr]
+        jr = self._jacr[:, c.arm_dof_adr]
+        p_w = k.site_xpos[c.tcp_site]
+        if self.tool_offset.any():
+            o = r_w @ self.tool_offset
+            p_w = p_w + o
+            skew = np.array([[0.0, -o[2], o[1]], [o[2], 0.0, -o[0]], [-o[1], o[0], 0.0]])
+            jp = jp - skew @ jr
+            r_w = r_w @ self.tool_rot
+        jac = np.vstack([rt @ jp, rt @ jr])
         pos = rt @ (p_w - self.task_pos)
         rot = rt @ r_w
         twist = jac @ qd

@@ -45,7 +45,7 @@ ENTRANCE_HEIGHT = 0.05  # height of the bore entrance above the table [m]
 GRIPPER_CLOSED_CTRL = 255.0
 PEG_SOLREF = (0.004, 1.0)
 PEG_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
-FIXTURE_WALL = 0.02  # wall thickness around the bore [m]
+FIXTURE_WALL = 0.05  # width of the fixture top around the bore (room to probe on) [m]
 PEG_TOP_ABOVE_PADS = 0.002  # the peg's top sits this far above the pads' top edge [m]
 
 

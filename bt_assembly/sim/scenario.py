@@ -72,7 +72,7 @@ SCENARIO_PARAMS: tuple[Param, ...] = (
           "sign)", lo=0.0, hi=0.2),
     Param("grasp", "str", "friction", "how the peg is held: friction (default) or weld "
           "(ablation)", choices=("friction", "weld")),
-    Param("time_budget_s", "float", 20.0, "episode time budget (simulated seconds)", lo=0.1,
+    Param("time_budget_s", "float", 30.0, "episode time budget (simulated seconds)", lo=0.1,
           hi=600.0),
     Param("force_limit_n", "float", 40.0, "contact force limit (the grasp slips near 40 N)",
           lo=1.0, hi=200.0),

@@ -19,6 +19,13 @@ import py_trees
 from bt_assembly.config import Param
 
 
+def defaults(declared: tuple[Param, ...], given: dict[str, Any]) -> dict[str, Any]:
+    """Declared defaults overlaid with the given (already validated) values."""
+    out = {p.name: p.default for p in declared}
+    out.update(given)
+    return out
+
+
 class ConditionBehaviour(py_trees.behaviour.Behaviour):
     """A predicate leaf. Subclasses implement :meth:`evaluate`."""
 
@@ -27,7 +34,7 @@ class ConditionBehaviour(py_trees.behaviour.Behaviour):
 
     def __init__(self, name: str, **params: Any) -> None:
         super().__init__(name=name)
-        self.params = dict(params)
+        self.params = defaults(self.PARAMS, params)
         self.context: Any = None
 
     def setup(self, **kwargs: Any) -> None:
@@ -51,7 +58,7 @@ class ActionBehaviour(py_trees.behaviour.Behaviour):
 
     def __init__(self, name: str, **params: Any) -> None:
         super().__init__(name=name)
-        self.params = dict(params)
+        self.params = defaults(self.PARAMS, params)
         self.context: Any = None
         self.tick_count = 0
 

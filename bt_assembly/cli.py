@@ -1,0 +1,157 @@
+"""The ``bt-assembly`` command.
+
+Exit codes (a contract): 0 success, 1 a failed insertion (or a failed expectation), 2 bad
+input (malformed YAML, unknown node type, missing model or policy file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from typing import Any
+
+from bt_assembly.errors import BtAssemblyError
+from bt_assembly.paths import resource
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _default_policy() -> str:
+    return str(resource("policies", "shipped", "policy.npz"))
+
+
+def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("run", help="run one assembly episode with the YAML tree")
+    p.add_argument("--scenario", help="scenario YAML (default: the paper's training conditions)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field (repeatable), e.g. --set tilt_alpha_rad=0")
+    p.add_argument("--tree", default=str(resource("trees", "assembly.yaml")),
+                   help="tree YAML (default: trees/assembly.yaml)")
+    p.add_argument("--gains", default=str(resource("controllers", "nominal.yaml")),
+                   help="controller gain YAML (default: controllers/nominal.yaml)")
+    p.add_argument("--policy", default="auto",
+                   help="residual policy .npz, 'none' for the nominal controller, or 'auto' "
+                        "(default): the shipped policy when present, else nominal")
+    p.add_argument("--seed", type=int, default=None, help="episode seed (default: scenario seed)")
+    p.add_argument("--json", action="store_true", help="print one JSON record on stdout")
+    p.add_argument("--log", metavar="RUN.jsonl", help="write a per-tick log")
+    p.add_argument("--live", action="store_true", help="show the tree with statuses as it ticks")
+    p.add_argument("--video", metavar="OUT.mp4", help="record the episode offscreen")
+    p.add_argument("--viewer", action="store_true", help="open MuJoCo's passive viewer")
+    p.set_defaults(func=cmd_run)
+
+
+def load_policies(spec: str, tree_file: str) -> tuple[dict[str, Any], str]:
+    """Policies for the tree's residual leaves from ``spec`` ('none', 'auto' or a path)."""
+    if spec == "none":
+        return {}, "none"
+    path = _default_policy() if spec == "auto" else spec
+    if spec == "auto" and not os.path.exists(path):
+        return {}, "none (no shipped policy)"
+    from bt_assembly.learn.runtime import policies_from_file
+
+    return policies_from_file(path), path
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from bt_assembly.sim.scenario import default_scenario, load_scenario
+    from bt_assembly.skills.runner import Runner
+
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    if args.set:
+        scenario = scenario.with_overrides(args.set)
+    seed = args.seed if args.seed is not None else int(scenario["seed"])
+    policies, policy_name = load_policies(args.policy, args.tree)
+    runner = Runner(args.tree, scenario, seed, args.gains, policies=policies)
+    hooks = []
+    logger = None
+    if args.log:
+        from bt_assembly.skills.ticklog import TickLogger
+
+        logger = TickLogger(args.log, runner.root, values=lambda: _tick_values(runner))
+        hooks.append(lambda r: logger.log(r.context.sim_time))
+    if args.live:
+        import py_trees
+
+        def live(r: Runner) -> None:
+            sys.stderr.write("\x1b[2J\x1b[H" + py_trees.display.unicode_tree(
+                r.root, show_status=True) + f"\nt = {r.context.sim_time:.2f} s\n")
+        hooks.append(live)
+    recorder = None
+    if args.video:
+        from bt_assembly.sim.video import VideoRecorder
+
+        recorder = VideoRecorder(runner.episode.cell, args.video)  # type: ignore[union-attr]
+        hooks.append(lambda r: recorder.capture())
+    viewer = None
+    if args.viewer:
+        from bt_assembly.sim.video import open_viewer
+
+        viewer = open_viewer(runner.episode.cell)  # type: ignore[union-attr]
+        hooks.append(lambda r: viewer.sync())
+    if hooks:
+        runner.on_tick = lambda r: [h(r) for h in hooks]  # type: ignore[func-returns-value]
+    t0 = time.perf_counter()
+    try:
+        runner.run()
+    finally:
+        if logger is not None:
+            logger.close()
+        if recorder is not None:
+            recorder.close()
+    rec = runner.record()
+    rec["policy"] = policy_name
+    rec["wall_time_s"] = round(time.perf_counter() - t0, 3)
+    if args.json:
+        print(json.dumps(rec))
+    else:
+        state = "SUCCESS" if rec["success"] else f"FAILED ({rec['failure']})"
+        print(f"{state}: depth {rec['final_depth_m'] * 1e3:.2f} mm in {rec['sim_time_s']:.2f} s "
+              f"sim, peak force {rec['peak_force_n']:.1f} N, policy {policy_name}")
+        for s in rec["skills"]:
+            print(f"  {s['name']}: {s['status']} ({s['ticks']} ticks)")
+    return EXIT_OK if rec["success"] else EXIT_FAILED
+
+
+def _tick_values(runner: Any) -> dict[str, Any]:
+    ctx = runner.context
+    o = runner.loop.last_obs
+    out: dict[str, Any] = {"phase": ctx.phase, "t": round(ctx.sim_time, 4)}
+    if o is not None:
+        out["tip_mm"] = [round(float(v) * 1e3, 3) for v in o.pos]
+        out["wrench"] = [round(float(v), 3) for v in o.wrench]
+    out["depth_true_mm"] = round(runner.episode.cell.insertion_depth() * 1e3, 3)
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bt-assembly", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_run(sub)
+    for extra in ("bt_assembly.cli_trees", "bt_assembly.learn.cli", "bt_assembly.suites.cli"):
+        try:
+            mod = __import__(extra, fromlist=["add_subcommands"])
+        except ImportError:
+            continue
+        getattr(mod, "add_tree_subcommands", getattr(mod, "add_subcommands", None))(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except BtAssemblyError as exc:
+        print(f"bt-assembly: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("bt-assembly: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,134 @@
+"""Tree subcommands of ``bt-assembly``: ``validate``, ``render`` and ``replay``.
+
+``bt-assembly validate FILE...``
+    Checks tree and scenario files; prints ``ok: FILE (tree)`` / ``ok: FILE (scenario)`` per
+    valid file and the one-line error (``file:line: node path: reason``) on stderr per invalid
+    one. Exit 0 when all are valid, 2 otherwise.
+``bt-assembly render TREE [-o OUT.dot|OUT.svg|OUT.png] [--ascii]``
+    Writes the tree's graph (py_trees' ``dot_tree``, the graph ``render_dot_tree`` writes).
+    ``.dot`` needs only pydot; ``.svg``/``.png`` need Graphviz's ``dot`` program. ``--ascii``
+    (the default without ``-o``) prints the tree as text.
+``bt-assembly replay RUN.jsonl [--delay S]``
+    Prints a tick log (``run --log``) tick by tick as trees with statuses and values.
+
+Each ``cmd_*`` takes the parsed ``argparse.Namespace`` and returns the exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+from typing import Any
+
+from bt_assembly.errors import ConfigError
+
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+RENDER_FORMATS = {".dot": "raw", ".svg": "svg", ".png": "png"}
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from bt_assembly.skills.loader import validate_file
+
+    rc = EXIT_OK
+    for path in args.files:
+        try:
+            kind = validate_file(path)
+        except ConfigError as exc:
+            print(str(exc), file=sys.stderr)
+            rc = EXIT_BAD_INPUT
+        else:
+            print(f"ok: {path} ({kind})")
+    return rc
+
+
+def _text_tree(root: Any) -> str:
+    import py_trees
+
+    if py_trees.console.has_unicode():
+        return str(py_trees.display.unicode_tree(root))
+    return str(py_trees.display.ascii_tree(root))
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    import py_trees
+
+    from bt_assembly.skills.loader import load_tree
+
+    try:
+        tree = load_tree(args.tree)
+    except ConfigError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = args.output
+    if args.ascii or not out:
+        sys.stdout.write(_text_tree(tree.root))
+    if not out:
+        return EXIT_OK
+    ext = os.path.splitext(out)[1].lower()
+    fmt = RENDER_FORMATS.get(ext)
+    if fmt is None:
+        print(f"{out}: unsupported output format {ext or '(none)'!r} (use .dot, .svg or .png)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if fmt != "raw" and shutil.which("dot") is None:
+        print(f"{out}: writing {ext} needs Graphviz's 'dot' program, which is not installed: "
+              f"apt-get install graphviz (or write a .dot file: -o "
+              f"{os.path.splitext(out)[0]}.dot)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    graph = py_trees.display.dot_tree(tree.root,
+                                      collapse_decorators=args.collapse_decorators,
+                                      with_qualified_names=args.qualified_names)
+    parent = os.path.dirname(out)
+    if parent:
+        os.makedirs(parent, exist_ok=True)
+    try:
+        graph.write(out, format=fmt)
+    except (OSError, AssertionError) as exc:  # pydot raises AssertionError for dot failures
+        print(f"{out}: rendering failed: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from bt_assembly.skills.ticklog import replay
+
+    try:
+        n = replay(args.log, out=sys.stdout, delay=args.delay)
+    except ConfigError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    del n
+    return EXIT_OK
+
+
+def add_tree_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Registers ``validate``, ``render`` and ``replay`` (each sets ``func``)."""
+    p = subparsers.add_parser("validate", help="check tree and scenario YAML files",
+                              description="Check tree and scenario YAML files; exit 0 if all "
+                                          "are valid, 2 if any is not.")
+    p.add_argument("files", nargs="+", metavar="FILE", help="tree or scenario YAML")
+    p.set_defaults(func=cmd_validate)
+
+    p = subparsers.add_parser("render", help="draw a tree (.dot/.svg/.png or text)",
+                              description="Draw a tree file as a graph or as text.")
+    p.add_argument("tree", metavar="TREE", help="tree YAML")
+    p.add_argument("-o", "--output", metavar="OUT",
+                   help="output file: .dot (no Graphviz needed), .svg or .png")
+    p.add_argument("--ascii", action="store_true",
+                   help="print the tree as text (the default without -o)")
+    p.add_argument("--collapse-decorators", action="store_true",
+                   help="draw decorators without their children")
+    p.add_argument("--qualified-names", action="store_true",
+                   help="add each node's Python class to its label")
+    p.set_defaults(func=cmd_render)
+
+    p = subparsers.add_parser("replay", help="print a tick log as trees, tick by tick",
+                              description="Print a tick log (run --log) as trees with "
+                                          "statuses, feedback and values.")
+    p.add_argument("log", metavar="RUN.jsonl", help="tick log")
+    p.add_argument("--delay", type=float, default=0.0, metavar="S",
+                   help="seconds to wait between ticks (default 0)")
+    p.set_defaults(func=cmd_replay)

@@ -1,0 +1,73 @@
+"""Controller gain tables (``controllers/*.yaml``), validated with file/line/field errors.
+
+Format::
+
+    limits: {v_max: 0.05, w_max: 0.5, int_limit: 20.0, max_pose_lead: 0.002, max_rot_lead: 0.02}
+    gains:
+      contact: {kp_x: 20, kp_f: [0, 0, 0.002, 0, 0, 0], sigma: [0, 0, 1, 0, 0, 0],
+                f_des: [0, 0, -6, 0, 0, 0]}
+
+Each entry becomes a :class:`~bt_assembly.control.hybrid.HybridGains` (``kd_x`` and ``ki_f``
+are derived, so they are not accepted as keys). A scalar is broadcast to the 6 axes.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from bt_assembly.config import Param, check_params, line_of, load_yaml
+from bt_assembly.control.hybrid import CommandLimits, HybridGains
+from bt_assembly.errors import ConfigError
+
+GAIN_PARAMS = (
+    Param("kp_x", "vec", (20.0,) * 6, "motion stiffness [1/s]", lo=0.0, hi=500.0, size=6),
+    Param("kp_f", "vec", (0.0,) * 6, "force gain [m/(N s)], [rad/(N m s)]", lo=0.0, hi=1.0,
+          size=6),
+    Param("sigma", "vec", (0.0,) * 6, "selection: 1 force, 0 motion", lo=0.0, hi=1.0, size=6),
+    Param("f_des", "vec", (0.0,) * 6, "desired wrench applied by the tool [N, N m]",
+          lo=-100.0, hi=100.0, size=6),
+)
+LIMIT_PARAMS = (
+    Param("v_max", "float", 0.05, "translational speed limit [m/s]", lo=1e-6, hi=1.0),
+    Param("w_max", "float", 0.5, "rotational speed limit [rad/s]", lo=1e-6, hi=5.0),
+    Param("int_limit", "float", 20.0, "force integral clamp [N s]", lo=1e-6, hi=1e4),
+    Param("max_pose_lead", "float", 0.002, "pose reference lead limit [m]", lo=1e-6, hi=0.05),
+    Param("max_rot_lead", "float", 0.02, "orientation reference lead limit [rad]", lo=1e-6,
+          hi=0.5),
+)
+
+
+@dataclass(frozen=True)
+class GainTable:
+    """Named gain sets plus the command limits, from one controller YAML."""
+
+    gains: dict[str, HybridGains]
+    limits: CommandLimits
+    file: str
+
+    def get(self, name: str, where: str = "") -> HybridGains:
+        if name not in self.gains:
+            from bt_assembly.config import did_you_mean
+            raise ConfigError(f"no gain set {name!r} in {self.file}"
+                              f"{did_you_mean(name, self.gains)}", field=where or None)
+        return self.gains[name]
+
+
+def load_gains(path: str | os.PathLike[str]) -> GainTable:
+    path = os.fspath(path)
+    data = load_yaml(path)
+    top = check_params(data, (Param("limits", "any", None), Param("gains", "any", None,
+                                                                 required=True)),
+                       where="", file=path)
+    limits = CommandLimits(**check_params(top["limits"], LIMIT_PARAMS, where="limits",
+                                          file=path))
+    raw = top["gains"]
+    if not isinstance(raw, dict) or not raw:
+        raise ConfigError("expected a non-empty mapping of gain sets", file=path,
+                          line=line_of(data, "gains"), field="gains")
+    table = {}
+    for name, entry in raw.items():
+        vals = check_params(entry, GAIN_PARAMS, where=f"gains.{name}", file=path)
+        table[str(name)] = HybridGains(vals["kp_x"], vals["kp_f"], vals["sigma"], vals["f_des"])
+    return GainTable(table, limits, path)

@@ -1,0 +1,616 @@
+"""Training the residual policy with sbx (SAC, as the paper; or CrossQ).
+
+:class:`TrainConfig` holds every hyperparameter as a flat typed field and loads from YAML
+through :mod:`bt_assembly.config` (errors name file, line and field; unknown keys get "did you
+mean"). :func:`train` runs one training into an output directory::
+
+    out_dir/
+      config.yaml           the resolved config (total_steps = the step target of this call)
+      eval.jsonl            one line per evaluation: step, success_rate, mean_return, ...
+      best_model.zip        the sbx model with the best evaluation so far (as the paper keeps)
+      best.json             step, success_rate and mean_return of that evaluation
+      policy.npz            the compact actor artefact of the best model (artefact.py)
+      checkpoints/          step_<N>.zip (model), step_<N>.yaml (config), step_<N>.replay.pkl
+      tb/                   TensorBoard logs (``log_dir``)
+
+Evaluation: every ``eval_every`` env steps (and once at the end) ``eval_episodes`` episodes run
+with the deterministic policy on a separate env instance, episode ``i`` reset with seed
+``eval_seeds_base + i`` (the same set every time). Success is ``info["is_success"]`` of the
+last step of each episode. The best model is the one with the highest success rate, ties
+broken by the mean return (by the mean return alone if the env reports no ``is_success``).
+
+Checkpoints: every ``checkpoint_every`` env steps and at the end. Each file is written to
+``<name>.tmp`` and renamed; the model zip is written last, so a checkpoint whose zip exists is
+complete. Only the newest checkpoint keeps its replay buffer (``save_replay_buffer``); older
+buffers are deleted (they are large: about 0.7 GB at 1e6 transitions of 72 + 24 numbers).
+``resume=True`` loads the newest checkpoint's model and replay buffer and continues its step
+count to the target; the model hyperparameters must equal the checkpoint's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+import os
+import re
+import time
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import numpy as np
+import yaml
+
+from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
+from bt_assembly.errors import BtAssemblyError, ConfigError
+
+OBS_PER_STEP = 18
+"""Numbers per history entry ``S_t = [X_e, Xdot, F_e]``; observations are (18 * l,)."""
+ACT_DIM = 24
+
+ALGOS = ("sac", "crossq")
+
+TRAIN_PARAMS: tuple[Param, ...] = (
+    Param("algo", "str", "sac", "learning algorithm (sbx)", choices=ALGOS),
+    Param("env_id", "str", "bt_assembly/Assembly-v0", "gymnasium id of the training env"),
+    Param("env_kwargs", "any", None, "keyword arguments of gymnasium.make (a mapping)"),
+    Param("total_steps", "int", 250_000, "env steps to train for", lo=1),
+    Param("learning_rate", "float", 1e-4, "Adam learning rate (actor, critics, entropy)",
+          lo=1e-12, hi=1.0),
+    Param("batch_size", "int", 400, "minibatch size", lo=1),
+    Param("buffer_size", "int", 1_000_000, "replay buffer capacity [transitions]", lo=1),
+    Param("net_arch", "any", [400, 400, 200], "hidden layer sizes of actor and critics"),
+    Param("gamma", "float", 0.99, "discount factor", lo=0.0, hi=1.0),
+    Param("tau", "float", 0.005, "target network soft-update rate (SAC only)", lo=0.0, hi=1.0),
+    Param("train_freq", "int", 1, "env steps between update phases", lo=1),
+    Param("gradient_steps", "int", 1, "updates per phase (-1: one per env step)", lo=-1),
+    Param("policy_delay", "int", 1, "critic updates per actor update", lo=1),
+    Param("learning_starts", "int", 1000, "env steps of random actions before learning",
+          lo=0),
+    Param("ent_coef", "any", "auto", "entropy coefficient: 'auto' or a number > 0"),
+    Param("seed", "int", 0, "seed of the networks, the replay sampling and the env", lo=0),
+    Param("eval_every", "int", 5000, "env steps between evaluations", lo=1),
+    Param("eval_episodes", "int", 20, "episodes per evaluation", lo=1),
+    Param("eval_seeds_base", "int", 1_000_000, "evaluation episode i uses seed base + i",
+          lo=0),
+    Param("checkpoint_every", "int", 25_000, "env steps between checkpoints", lo=1),
+    Param("history_len", "int", 4, "observation history length l (obs = 18 * l)", lo=1),
+    Param("log_dir", "str", "tb", "TensorBoard directory (relative to the output dir)"),
+    Param("save_replay_buffer", "bool", True, "keep the replay buffer with the newest "
+          "checkpoint (needed for an exact resume)"),
+)
+
+# Fields that define the model; a resume must not change them.
+_MODEL_FIELDS = ("algo", "env_id", "env_kwargs", "learning_rate", "batch_size", "buffer_size",
+                 "net_arch", "gamma", "tau", "train_freq", "gradient_steps", "policy_delay",
+                 "learning_starts", "ent_coef", "seed", "history_len")
+
+
+def _plain(value: Any) -> Any:
+    """Deep copy of YAML data as plain dicts/lists (LineDict/LineList are not dumpable)."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _check_extra(v: dict[str, Any], raw: Mapping[str, Any] | None, file: str | None,
+                 where: str) -> dict[str, Any]:
+    """Checks of the ``any``-kind fields; returns the normalised values."""
+    def err(key: str, msg: str) -> ConfigError:
+        return ConfigError(msg, file=file, line=line_of(raw, key) if raw is not None else None,
+                           field=f"{where}.{key}" if where else key)
+
+    arch = v["net_arch"]
+    if (isinstance(arch, (str, bytes)) or not isinstance(arch, (list, tuple)) or not arch
+            or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in arch)):
+        raise err("net_arch", f"{_plain(arch)!r} is not a non-empty list of positive integers")
+    v["net_arch"] = tuple(int(n) for n in arch)
+    kwargs = v["env_kwargs"]
+    if kwargs is None:
+        kwargs = {}
+    if not isinstance(kwargs, Mapping) or not all(isinstance(k, str) for k in kwargs):
+        raise err("env_kwargs", f"{_plain(kwargs)!r} is not a mapping of names to values")
+    if "history_len" in kwargs:
+        raise err("env_kwargs", "set history_len as the top-level key 'history_len' (it is "
+                  "passed to the env), not in env_kwargs")
+    v["env_kwargs"] = _plain(kwargs)
+    ent = v["ent_coef"]
+    if isinstance(ent, str):
+        if ent != "auto":
+            raise err("ent_coef", f"{ent!r} is neither 'auto' nor a number > 0"
+                      f"{did_you_mean(ent, ['auto'])}")
+    elif (isinstance(ent, bool) or not isinstance(ent, (int, float)) or not math.isfinite(ent)
+          or ent <= 0):
+        raise err("ent_coef", f"{ent!r} is neither 'auto' nor a number > 0")
+    else:
+        v["ent_coef"] = float(ent)
+    if v["gradient_steps"] == 0:
+        raise err("gradient_steps", "0 would never update; use >= 1, or -1 for one update per "
+                  "env step")
+    return v
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Hyperparameters of one training (see :data:`TRAIN_PARAMS` for ranges and meaning).
+
+    Defaults are the paper's: SAC, [400, 400, 200], lr 1e-4, batch 400, buffer 1e6, 2.5e5
+    steps. ``net_arch`` is shared by the actor and both critics. ``tau`` is unused by CrossQ
+    (it has no target networks); ``policy_delay`` is CrossQ's/SAC's actor update delay.
+    """
+
+    algo: str = "sac"
+    env_id: str = "bt_assembly/Assembly-v0"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    total_steps: int = 250_000
+    learning_rate: float = 1e-4
+    batch_size: int = 400
+    buffer_size: int = 1_000_000
+    net_arch: tuple[int, ...] = (400, 400, 200)
+    gamma: float = 0.99
+    tau: float = 0.005
+    train_freq: int = 1
+    gradient_steps: int = 1
+    policy_delay: int = 1
+    learning_starts: int = 1000
+    ent_coef: str | float = "auto"
+    seed: int = 0
+    eval_every: int = 5000
+    eval_episodes: int = 20
+    eval_seeds_base: int = 1_000_000
+    checkpoint_every: int = 25_000
+    history_len: int = 4
+    log_dir: str = "tb"
+    save_replay_buffer: bool = True
+
+    def __post_init__(self) -> None:
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if isinstance(values["net_arch"], tuple):
+            values["net_arch"] = list(values["net_arch"])
+        checked = _check_extra(check_params(values, TRAIN_PARAMS, where=""), None, None, "")
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any] | None, *, file: str | None = None,
+                     where: str = "") -> TrainConfig:
+        """Validates a (YAML) mapping; errors name ``file``, the line and the field."""
+        checked = check_params(values, TRAIN_PARAMS, where=where, file=file)
+        return cls(**_check_extra(checked, values, file, where))
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike[str],
+                  overrides: Mapping[str, Any] | None = None) -> TrainConfig:
+        """Loads a YAML file (a flat mapping of the fields), then applies ``overrides``
+        (e.g. from ``--set key=value``), which are validated on their own."""
+        p = os.fspath(path)
+        base = cls.from_mapping(load_yaml(p), file=p)
+        if not overrides:
+            return base
+        check_params(overrides, TRAIN_PARAMS, where="override")
+        merged = base.to_dict() | _plain(overrides)
+        return cls.from_mapping(merged, where="override")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain YAML/JSON-ready values."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["net_arch"] = list(self.net_arch)
+        out["env_kwargs"] = _plain(self.env_kwargs)
+        return out
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with ``changes`` applied (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+    def save_yaml(self, path: str | os.PathLike[str]) -> Path:
+        """Writes :meth:`to_yaml` atomically."""
+        text = self.to_yaml().encode("utf-8")
+        return _atomic_write(Path(path), lambda fh: fh.write(text))
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` produced."""
+
+    out_dir: Path
+    policy_path: Path
+    best_model_path: Path
+    best_step: int
+    best_success_rate: float | None
+    best_mean_return: float
+    num_timesteps: int
+    resumed_from: int | None
+    evals: tuple[dict[str, Any], ...]
+    wall_s: float
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """One complete checkpoint in ``out_dir/checkpoints``."""
+
+    step: int
+    model_path: Path
+    config_path: Path
+    replay_path: Path | None
+
+
+_CKPT_RE = re.compile(r"^step_(\d+)\.zip$")
+
+
+def _ckpt_paths(ckpt_dir: Path, step: int) -> tuple[Path, Path, Path]:
+    stem = ckpt_dir / f"step_{step:09d}"
+    return (stem.with_name(stem.name + ".zip"), stem.with_name(stem.name + ".yaml"),
+            stem.with_name(stem.name + ".replay.pkl"))
+
+
+def list_checkpoints(out_dir: str | os.PathLike[str]) -> list[Checkpoint]:
+    """Complete checkpoints of a training directory, oldest first."""
+    ckpt_dir = Path(out_dir) / "checkpoints"
+    if not ckpt_dir.is_dir():
+        return []
+    out = []
+    for p in ckpt_dir.iterdir():
+        m = _CKPT_RE.match(p.name)
+        if m:
+            step = int(m.group(1))
+            zip_path, cfg_path, replay = _ckpt_paths(ckpt_dir, step)
+            out.append(Checkpoint(step, zip_path, cfg_path, replay if replay.exists() else None))
+    return sorted(out, key=lambda c: c.step)
+
+
+def latest_checkpoint(out_dir: str | os.PathLike[str]) -> Checkpoint | None:
+    """The newest complete checkpoint, or ``None``."""
+    ckpts = list_checkpoints(out_dir)
+    return ckpts[-1] if ckpts else None
+
+
+def _atomic_write(path: Path, write: Callable[[BinaryIO], Any]) -> Path:
+    """Calls ``write(fh)`` on ``<path>.tmp``, fsyncs and renames it over ``path``."""
+    tmp = Path(f"{path}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def _algo_class(algo: str) -> Any:
+    from sbx import SAC, CrossQ
+
+    return {"sac": SAC, "crossq": CrossQ}[algo]
+
+
+def _build_env(config: TrainConfig, make_env: Callable[[], Any] | None) -> Any:
+    import gymnasium
+
+    if make_env is not None:
+        return make_env()
+    env_id = config.env_id
+    if ":" not in env_id and env_id not in gymnasium.registry:
+        raise ConfigError(f"environment {env_id!r} is not registered"
+                          f"{did_you_mean(env_id, gymnasium.registry.keys())}; import the "
+                          "module that registers it, or write 'module:EnvId'", field="env_id")
+    env = gymnasium.make(env_id, history_len=config.history_len, **config.env_kwargs)
+    want = (OBS_PER_STEP * config.history_len,)
+    if tuple(env.observation_space.shape or ()) != want:
+        env.close()
+        raise ConfigError(f"env {env_id!r} has observation shape {env.observation_space.shape},"
+                          f" expected {want} (18 * history_len {config.history_len})",
+                          field="env_id")
+    if tuple(env.action_space.shape or ()) != (ACT_DIM,):
+        env.close()
+        raise ConfigError(f"env {env_id!r} has action shape {env.action_space.shape}, "
+                          f"expected ({ACT_DIM},)", field="env_id")
+    return env
+
+
+def _new_model(config: TrainConfig, env: Any, tb_dir: Path) -> Any:
+    kwargs: dict[str, Any] = dict(
+        learning_rate=config.learning_rate, buffer_size=config.buffer_size,
+        learning_starts=config.learning_starts, batch_size=config.batch_size,
+        gamma=config.gamma, train_freq=config.train_freq,
+        gradient_steps=config.gradient_steps, policy_delay=config.policy_delay,
+        ent_coef=config.ent_coef, policy_kwargs={"net_arch": list(config.net_arch)},
+        tensorboard_log=str(tb_dir), seed=config.seed, verbose=0)
+    if config.algo == "sac":
+        kwargs["tau"] = config.tau
+    return _algo_class(config.algo)("MlpPolicy", env, **kwargs)
+
+
+def _mean_or_none(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None
+
+
+def evaluate(model: Any, env: Any, episodes: int, seeds_base: int,
+             max_steps: int = 100_000) -> dict[str, Any]:
+    """Runs ``episodes`` deterministic episodes (episode ``i`` reset with seed
+    ``seeds_base + i``). Returns ``success_rate`` (``None`` if the env never reports
+    ``info["is_success"]``), ``mean_return``, ``std_return`` and ``episodes``.
+
+    An episode that has not ended after ``max_steps`` steps raises :class:`BtAssemblyError`
+    (the env must be time-limited).
+    """
+    returns: list[float] = []
+    successes: list[float] = []
+    for i in range(episodes):
+        obs, info = env.reset(seed=seeds_base + i)
+        total = 0.0
+        for _ in range(max_steps):
+            action, _ = model.predict(obs, deterministic=True)
+            obs, rew, terminated, truncated, info = env.step(action)
+            total += float(rew)
+            if terminated or truncated:
+                break
+        else:
+            raise BtAssemblyError(f"evaluation episode {i} did not end within {max_steps} "
+                                  "steps; the env must terminate or truncate (TimeLimit)")
+        returns.append(total)
+        if "is_success" in info:
+            successes.append(float(bool(info["is_success"])))
+    if successes and len(successes) != len(returns):
+        raise BtAssemblyError(f"the env reported info['is_success'] at the end of only "
+                              f"{len(successes)} of {len(returns)} evaluation episodes")
+    return {"success_rate": _mean_or_none(successes), "mean_return": float(np.mean(returns)),
+            "std_return": float(np.std(returns)), "episodes": episodes}
+
+
+def _score(success: float | None, ret: float) -> tuple[float, float]:
+    return (success if success is not None else -1.0, ret)
+
+
+def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dict[str, Any]):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class _EvalCheckpoint(BaseCallback):
+        """Evaluation and checkpoints at the start of each rollout (after the previous
+        rollout's transitions are stored and its updates done)."""
+
+        def __init__(self) -> None:
+            super().__init__(verbose=0)
+            self.next_eval = 0
+            self.next_ckpt = 0
+            self.last_eval_step = -1
+            self.last_ckpt_step = -1
+            self.warned_success = False
+
+        def _on_training_start(self) -> None:
+            n = self.model.num_timesteps
+            self.next_eval = (n // config.eval_every + 1) * config.eval_every
+            self.next_ckpt = (n // config.checkpoint_every + 1) * config.checkpoint_every
+
+        def _on_rollout_start(self) -> None:
+            n = self.model.num_timesteps
+            if n >= self.next_eval:
+                self.run_eval()
+                self.next_eval = (n // config.eval_every + 1) * config.eval_every
+            if n >= self.next_ckpt:
+                self.save_checkpoint()
+                self.next_ckpt = (n // config.checkpoint_every + 1) * config.checkpoint_every
+
+        def _on_step(self) -> bool:
+            return True
+
+        def run_eval(self) -> None:
+            n = self.model.num_timesteps
+            t0 = time.perf_counter()
+            res = evaluate(self.model, eval_env, config.eval_episodes, config.eval_seeds_base)
+            if res["success_rate"] is None and not self.warned_success:
+                warnings.warn("the env does not report info['is_success'] at episode end; "
+                              "success rates are not recorded and the best model is chosen "
+                              "by mean return", stacklevel=2)
+                self.warned_success = True
+            row = {"step": int(n), **res, "eval_s": round(time.perf_counter() - t0, 3),
+                   "wall_s": round(time.perf_counter() - state["t_start"], 3)}
+            with open(out_dir / "eval.jsonl", "a", encoding="utf-8") as fh:
+                fh.write(json.dumps(row) + "\n")
+            state["evals"].append(row)
+            if res["success_rate"] is not None:
+                self.logger.record("eval/success_rate", res["success_rate"])
+            self.logger.record("eval/mean_return", res["mean_return"])
+            self.logger.dump(n)
+            best = state.get("best")
+            if best is None or (_score(res["success_rate"], res["mean_return"])
+                                > _score(best["success_rate"], best["mean_return"])):
+                _atomic_write(out_dir / "best_model.zip", self.model.save)
+                state["best"] = {"step": int(n), "success_rate": res["success_rate"],
+                                 "mean_return": res["mean_return"]}
+                text = json.dumps(state["best"]).encode()
+                _atomic_write(out_dir / "best.json", lambda fh: fh.write(text))
+            self.last_eval_step = n
+
+        def save_checkpoint(self) -> None:
+            n = self.model.num_timesteps
+            ckpt_dir = out_dir / "checkpoints"
+            ckpt_dir.mkdir(exist_ok=True)
+            zip_path, cfg_path, replay_path = _ckpt_paths(ckpt_dir, n)
+            if config.save_replay_buffer:
+                _atomic_write(replay_path, self.model.save_replay_buffer)
+            state["config"].save_yaml(cfg_path)
+            _atomic_write(zip_path, self.model.save)
+            for old in list_checkpoints(out_dir):
+                if old.step != n and old.replay_path is not None:
+                    old.replay_path.unlink()
+            self.last_ckpt_step = n
+
+    return _EvalCheckpoint()
+
+
+def _check_resume(config: TrainConfig, ckpt: Checkpoint) -> None:
+    saved = TrainConfig.from_yaml(ckpt.config_path).to_dict()
+    now = config.to_dict()
+    diff = [k for k in _MODEL_FIELDS if saved[k] != now[k]]
+    if diff:
+        shown = ", ".join(f"{k}: {saved[k]!r} -> {now[k]!r}" for k in diff)
+        raise ConfigError(f"cannot resume with changed model hyperparameters ({shown}); "
+                          "use the checkpoint's values or start a new run",
+                          file=str(ckpt.config_path))
+
+
+def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | None = None,
+          resume: bool = False, progress: bool = True,
+          make_env: Callable[[], Any] | None = None) -> TrainResult:
+    """Trains (or, with ``resume``, continues) a residual policy into ``out_dir``.
+
+    Args:
+        config: the hyperparameters.
+        out_dir: output directory (module docstring); created if missing. Without
+            ``resume`` it must not already hold a run.
+        steps: the total env-step target, overriding ``config.total_steps``; on resume the
+            run continues from the checkpoint's step count up to it.
+        resume: continue from the newest checkpoint (model and replay buffer).
+        progress: show a progress bar (tqdm/rich, through sb3).
+        make_env: a factory ``() -> gymnasium.Env`` used instead of
+            ``gymnasium.make(config.env_id, history_len=config.history_len,
+            **config.env_kwargs)``; called twice (training and evaluation env).
+
+    Returns a :class:`TrainResult`; ``out_dir/policy.npz`` is the best model's compact
+    artefact.
+    """
+    from bt_assembly.learn.artefact import export_actor
+
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    target = int(steps) if steps is not None else config.total_steps
+    cfg = config.replace(total_steps=target)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt = latest_checkpoint(out)
+    if resume:
+        if ckpt is None:
+            raise FileNotFoundError(f"{out}: no checkpoint to resume from "
+                                    f"(expected {out / 'checkpoints'}/step_<N>.zip)")
+        _check_resume(cfg, ckpt)
+    elif ckpt is not None or (out / "eval.jsonl").exists():
+        raise FileExistsError(f"{out} already holds a training run; pass resume=True to "
+                              "continue it or choose another directory")
+    cfg.save_yaml(out / "config.yaml")
+    tb_dir = out / cfg.log_dir if not os.path.isabs(cfg.log_dir) else Path(cfg.log_dir)
+
+    env = _build_env(cfg, make_env)
+    eval_env = _build_env(cfg, make_env)
+    state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg}
+    if (out / "best.json").exists():
+        state["best"] = json.loads((out / "best.json").read_text())
+    try:
+        if resume:
+            assert ckpt is not None
+            model = _algo_class(cfg.algo).load(ckpt.model_path, env=env,
+                                               tensorboard_log=str(tb_dir))
+            if ckpt.replay_path is not None:
+                model.load_replay_buffer(ckpt.replay_path)
+            else:
+                warnings.warn(f"{ckpt.model_path}: no replay buffer saved; resuming with an "
+                              "empty buffer", stacklevel=2)
+            resumed_from: int | None = int(model.num_timesteps)
+        else:
+            model = _new_model(cfg, env, tb_dir)
+            resumed_from = None
+        cb = _make_callback(cfg, out, eval_env, state)
+        remaining = target - int(model.num_timesteps)
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=cb, progress_bar=progress,
+                        reset_num_timesteps=resumed_from is None, tb_log_name="run")
+        else:  # already at the target: no learning, but the callback needs its model
+            from stable_baselines3.common.logger import configure
+
+            model.set_logger(configure(str(tb_dir / "run_1"), ["tensorboard"]))
+            cb.init_callback(model)
+        n = int(model.num_timesteps)
+        if cb.last_eval_step != n and (remaining > 0 or "best" not in state):
+            cb.run_eval()
+        newest = latest_checkpoint(out)
+        if newest is None or newest.step != n:
+            cb.save_checkpoint()
+        best = state["best"]
+        best_model = _algo_class(cfg.algo).load(out / "best_model.zip")
+        meta = {"train_config": cfg.to_dict(), "best": best, "env_id": cfg.env_id,
+                "history_len": cfg.history_len,
+                "observation_scaling": _observation_scaling(env)}
+        policy_path = export_actor(best_model, out / "policy.npz", meta)
+    finally:
+        env.close()
+        eval_env.close()
+    return TrainResult(out_dir=out, policy_path=policy_path,
+                       best_model_path=out / "best_model.zip", best_step=int(best["step"]),
+                       best_success_rate=best["success_rate"],
+                       best_mean_return=float(best["mean_return"]), num_timesteps=n,
+                       resumed_from=resumed_from, evals=tuple(state["evals"]),
+                       wall_s=time.perf_counter() - t_start)
+
+
+def _observation_scaling(env: Any) -> Any:
+    """``env.unwrapped.observation_scaling()`` if the env provides it (recorded in the
+    artefact's meta so a deployment can check it scales observations the same way)."""
+    fn = getattr(getattr(env, "unwrapped", env), "observation_scaling", None)
+    return _plain(fn()) if callable(fn) else None
+
+
+def read_eval_log(eval_jsonl: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The rows of an ``eval.jsonl``; a malformed line raises ``ValueError`` naming it."""
+    p = os.fspath(eval_jsonl)
+    rows = []
+    with open(p, encoding="utf-8") as fh:
+        for i, line in enumerate(fh, 1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+            except ValueError:
+                raise ValueError(f"{p}:{i}: not a JSON line") from None
+            if not isinstance(row, dict) or "step" not in row or "mean_return" not in row:
+                raise ValueError(f"{p}:{i}: expected an object with 'step' and 'mean_return'")
+            rows.append(row)
+    return rows
+
+
+def plot_training_curve(eval_jsonl: str | os.PathLike[str], out_png: str | os.PathLike[str],
+                        nominal_success: float | None = None) -> Path:
+    """Success rate and mean return of the evaluations against env steps (PNG).
+
+    ``nominal_success`` (a rate in [0, 1]) draws the nominal controller's success rate as a
+    horizontal line. Uses matplotlib's Agg canvas directly (no pyplot, no backend change).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    rows = sorted(read_eval_log(eval_jsonl), key=lambda r: r["step"])
+    if not rows:
+        raise ValueError(f"{os.fspath(eval_jsonl)}: no evaluations to plot")
+    steps = [r["step"] for r in rows]
+    fig = Figure(figsize=(7, 5.5), dpi=100)
+    FigureCanvasAgg(fig)
+    ax_s, ax_r = fig.subplots(2, 1, sharex=True)
+    succ = [(r["step"], 100.0 * r["success_rate"]) for r in rows
+            if r.get("success_rate") is not None]
+    if succ:
+        ax_s.plot(*zip(*succ, strict=True), marker="o", label="residual policy (eval)")
+    if nominal_success is not None:
+        ax_s.axhline(100.0 * nominal_success, color="k", linestyle="--",
+                     label="nominal controller")
+    ax_s.set_ylabel("success rate [%]")
+    ax_s.set_ylim(-2, 102)
+    ax_s.grid(True, alpha=0.3)
+    if succ or nominal_success is not None:
+        ax_s.legend(loc="lower right")
+    ax_r.plot(steps, [r["mean_return"] for r in rows], marker="o", color="tab:orange")
+    ax_r.set_ylabel("mean return")
+    ax_r.set_xlabel("env steps")
+    ax_r.grid(True, alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    data = buf.getvalue()
+    return _atomic_write(Path(out_png), lambda fh: fh.write(data))

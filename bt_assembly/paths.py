@@ -1,0 +1,28 @@
+"""Default locations of user-editable resources, in a checkout and in an installed wheel.
+
+In a source checkout the folders ``trees/``, ``controllers/``, ``policies/`` and ``assets/`` sit
+next to the package; a wheel carries copies under ``bt_assembly/data/`` (see
+``pyproject.toml``). ``BT_ASSEMBLY_HOME=<dir>`` overrides both.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+_PKG = Path(__file__).resolve().parent
+
+
+def resource_root() -> Path:
+    env = os.environ.get("BT_ASSEMBLY_HOME")
+    if env:
+        return Path(env)
+    checkout = _PKG.parent
+    if (checkout / "trees").is_dir() and (checkout / "controllers").is_dir():
+        return checkout
+    return _PKG / "data"
+
+
+def resource(*parts: str) -> Path:
+    """A path under the resource root, e.g. ``resource("trees", "assembly.yaml")``."""
+    return resource_root().joinpath(*parts)

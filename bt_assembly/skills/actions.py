@@ -1,0 +1,359 @@
+"""Action leaves (atomic skills with fixed behaviour). Each tick runs one policy period
+(12 or 13 control ticks at 500 Hz) of the hybrid controller, plus the residual policy when the
+leaf's ``residual`` parameter names one that the context provides.
+
+Lifecycle (py_trees): nothing is touched in ``__init__``; ``setup(context=...)`` stores the
+context; ``initialise()`` latches the leaf's goal from the current observation;
+``update()`` runs one period and returns RUNNING/SUCCESS/FAILURE; ``terminate(INVALID)`` (the
+leaf was halted) freezes the servo reference at the measured joints, so the robot holds.
+
+Residual policy. With ``residual: shared`` (one model for Align and Insert, as in the paper) or
+``residual: skill`` (the model named by ``policy_key``, one per skill), the policy maps the
+stacked observation to ``(u_rl, Kp^X, Kp^F, Sigma)``: the executed twist is ``u_nom + u_rl``
+and the policy's gains and selection replace the leaf's nominal ones (``f_des`` stays
+nominal). A non-finite action falls back to the nominal command and is counted in
+``context.nan_actions`` with a warning.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+import py_trees
+
+from bt_assembly.config import Param
+from bt_assembly.control.hybrid import HybridGains
+from bt_assembly.skills.base import ActionBehaviour
+from bt_assembly.skills.registry import register
+
+Status = py_trees.common.Status
+
+COMMON = (
+    Param("gains", "str", "", "gain set in the controller YAML (empty: the leaf's default)"),
+    Param("timeout_s", "float", 5.0, "time allowed for this leaf [s]", lo=0.01, hi=600.0),
+    Param("residual", "str", "none", "residual policy: none, shared or skill",
+          choices=("none", "shared", "skill")),
+    Param("policy_key", "str", "", "policy name for residual: skill (default: the leaf's "
+          "skill phase)"),
+)
+
+
+def rot_y(b: float) -> np.ndarray:
+    c, s = math.cos(b), math.sin(b)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def tilt_from_rotation(r: np.ndarray) -> tuple[float, float]:
+    """Splits the nominal tip's rotation (task frame) after flattening the peg on the
+    fixture into ``R = R_y(beta) R_x(-alpha)``: ``alpha`` = in-hand tilt about the pad
+    normal, ``beta`` = the fixture's tilt. Returns ``(alpha, beta)`` [rad]."""
+    a = math.atan2(-r[1, 2], r[1, 1])
+    b = math.atan2(-r[2, 0], r[0, 0])
+    return -a, b
+
+
+class ControlAction(ActionBehaviour):
+    """Shared machinery: goal, gains, residual, timeout. Subclasses set ``DEFAULT_GAINS``,
+    ``PHASE`` and implement :meth:`start` (latch goals) and :meth:`progress` (status)."""
+
+    DEFAULT_GAINS = "approach"
+    PHASE = "align"
+
+    def __init__(self, name: str, **params: Any) -> None:
+        super().__init__(name, **params)
+        self.goal_pos = np.zeros(3)
+        self.goal_rot = np.eye(3)
+        self.t0 = 0.0
+
+    def gains(self) -> HybridGains:
+        return self.context.gains.get(self.params.get("gains") or self.DEFAULT_GAINS,
+                                      where=f"{self.name}.gains")
+
+    def initialise(self) -> None:
+        ctx = self.context
+        ctx.phase = self.PHASE
+        self.t0 = ctx.sim_time
+        obs = ctx.loop.observe()
+        self.start(obs)
+
+    def start(self, obs: Any) -> None:
+        self.goal_pos = obs.pos.copy()
+        self.goal_rot = obs.rot.copy()
+
+    def progress(self, obs: Any) -> Status:
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID and self.context is not None:
+            loop = self.context.loop
+            obs = loop.last_obs
+            if obs is not None:
+                loop.q_ref = obs.q.copy()
+                self.context.episode.cell.data.ctrl[:6] = loop.q_ref
+
+    def _residual(self, gains: HybridGains) -> tuple[HybridGains, np.ndarray | None]:
+        mode = self.params.get("residual", "none")
+        if mode == "none":
+            return gains, None
+        ctx = self.context
+        key = "shared" if mode == "shared" else (self.params.get("policy_key") or self.PHASE)
+        policy = ctx.policies.get(key)
+        if policy is None:
+            return gains, None
+        cmd = policy(ctx.stacked_observation())
+        if cmd is None:
+            ctx.nan_actions += 1
+            warnings.warn(f"{self.name}: non-finite policy action; using the nominal command",
+                          RuntimeWarning, stacklevel=2)
+            return gains, None
+        twist, kp_x, kp_f, sigma = cmd
+        return HybridGains(kp_x, kp_f, sigma, gains.f_des), np.asarray(twist, float)
+
+    def step(self) -> Status:
+        ctx = self.context
+        if ctx.sim_error is not None:
+            self.feedback_message = f"simulation failed: {ctx.sim_error}"
+            return Status.FAILURE
+        base = self.gains()
+        gains, residual = self._residual(base)
+        obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual)
+        if obs is None:
+            self.feedback_message = f"simulation failed: {ctx.sim_error}"
+            return Status.FAILURE
+        from bt_assembly.control.hybrid import rotation_error
+
+        x_err = np.concatenate([self.goal_pos - obs.pos, rotation_error(self.goal_rot, obs.rot)])
+        ctx.push_sample(x_err, obs.twist, base.f_des - obs.wrench)
+        ctx.depth_trace.append((ctx.sim_time, -float(obs.pos[2])))
+        status = self.progress(obs)
+        elapsed = ctx.sim_time - self.t0
+        if status == Status.RUNNING and elapsed > self.params["timeout_s"]:
+            self.feedback_message = (f"timed out after {elapsed:.2f} s (limit "
+                                     f"{self.params['timeout_s']:.2f} s): {self.feedback_message}")
+            return Status.FAILURE
+        return status
+
+
+def _reached(obs: Any, pos: np.ndarray, rot: np.ndarray, tol: float, rtol: float) -> tuple[
+        bool, float, float]:
+    from bt_assembly.control.hybrid import rotation_error
+
+    e = float(np.linalg.norm(pos - obs.pos))
+    r = float(np.linalg.norm(rotation_error(rot, obs.rot)))
+    return e <= tol and r <= rtol, e, r
+
+
+def _bore_rot(ctx: Any) -> np.ndarray:
+    return rot_y(ctx.tilt_estimate[1]) if ctx.tilt_estimate is not None else np.eye(3)
+
+
+@register("Approach")
+class Approach(ControlAction):
+    """Free-space motion to ``height_m`` above the detected entrance, tool aligned with the
+    detected hole frame (motion control on all axes)."""
+
+    PARAMS = COMMON + (
+        Param("height_m", "float", 0.008, "tip height above the entrance [m]", lo=0.0, hi=0.2),
+        Param("offset_m", "vec", (0.0, 0.0), "lateral offset from the detected axis (task x, "
+              "y) [m], e.g. a probing site on the fixture top", lo=-0.1, hi=0.1, size=2),
+        Param("tol_m", "float", 0.0005, "position tolerance [m]", lo=1e-5, hi=0.01),
+        Param("rot_tol_rad", "float", 0.005, "orientation tolerance [rad]", lo=1e-5, hi=0.1),
+    )
+
+    def start(self, obs: Any) -> None:
+        off = self.params["offset_m"]
+        self.goal_pos = np.array([off[0], off[1], self.params["height_m"]])
+        self.goal_rot = np.eye(3)
+
+    def progress(self, obs: Any) -> Status:
+        ok, e, r = _reached(obs, self.goal_pos, self.goal_rot, self.params["tol_m"],
+                            self.params["rot_tol_rad"])
+        self.feedback_message = (f"position error {e * 1e3:.2f} mm (tol "
+                                 f"{self.params['tol_m'] * 1e3:.2f}), rotation {r:.4f} rad")
+        return Status.SUCCESS if ok else Status.RUNNING
+
+
+@register("Retract")
+class Retract(ControlAction):
+    """Lift by ``lift_m`` along the task z axis, keeping the orientation."""
+
+    PARAMS = COMMON + (
+        Param("lift_m", "float", 0.003, "lift [m]", lo=0.0, hi=0.1),
+        Param("tol_m", "float", 0.0005, "position tolerance [m]", lo=1e-5, hi=0.01),
+    )
+
+    def start(self, obs: Any) -> None:
+        self.goal_pos = obs.pos + np.array([0.0, 0.0, self.params["lift_m"]])
+        self.goal_rot = obs.rot.copy()
+
+    def progress(self, obs: Any) -> Status:
+        e = float(np.linalg.norm(self.goal_pos - obs.pos))
+        self.feedback_message = f"lift error {e * 1e3:.2f} mm (tol {self.params['tol_m'] * 1e3:.2f})"
+        return Status.SUCCESS if e <= self.params["tol_m"] else Status.RUNNING
+
+
+@register("MakeContact")
+class MakeContact(ControlAction):
+    """Descend under force control on z (the gain set's ``f_des``) until the measured push
+    reaches ``detect_n`` or the tip drops ``drop_depth_m`` into the bore."""
+
+    DEFAULT_GAINS = "contact"
+    PARAMS = COMMON + (
+        Param("detect_n", "float", 3.0, "contact detection threshold [N]", lo=0.1, hi=50.0),
+        Param("drop_depth_m", "float", 0.003, "depth that counts as dropped in [m]", lo=0.0,
+              hi=0.05),
+    )
+
+    def progress(self, obs: Any) -> Status:
+        push = -float(obs.wrench[2])
+        depth = -float(obs.pos[2])
+        self.feedback_message = (f"push {push:.1f} N (contact at {self.params['detect_n']:.1f}), "
+                                 f"depth {depth * 1e3:.2f} mm")
+        if push >= self.params["detect_n"] or depth >= self.params["drop_depth_m"]:
+            return Status.SUCCESS
+        return Status.RUNNING
+
+
+@register("ProbeTilt")
+class ProbeTilt(ControlAction):
+    """Compliant probing of the angular misalignment: press the peg on the fixture with
+    force control on z and torque nulling on the tilt axes (and lateral compliance), until
+    the peg face lies flat (tilting torque and rate settle). The rotation this took, read
+    from forward kinematics, is split into the in-hand tilt (about the pad normal) and the
+    fixture tilt; the first corrects the controller's tip model."""
+
+    DEFAULT_GAINS = "probe"
+    PARAMS = COMMON + (
+        Param("max_torque_nm", "float", 0.15, "settled tilting torque [N m]", lo=0.0, hi=5.0),
+        Param("max_rate_rad_s", "float", 0.01, "settled tilting rate [rad/s]", lo=0.0, hi=1.0),
+        Param("settle_periods", "int", 6, "periods the settle test must hold", lo=1, hi=1000),
+        Param("min_push_n", "float", 2.0, "minimum push that counts as contact [N]", lo=0.0,
+              hi=50.0),
+    )
+
+    def initialise(self) -> None:
+        self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
+        self.context.tilt_estimate = None
+        self.settled = 0
+        super().initialise()
+
+    def progress(self, obs: Any) -> Status:
+        tau = float(np.hypot(obs.wrench[3], obs.wrench[4]))
+        rate = float(np.hypot(obs.twist[3], obs.twist[4]))
+        push = -float(obs.wrench[2])
+        p = self.params
+        ok = tau <= p["max_torque_nm"] and rate <= p["max_rate_rad_s"] and push >= p["min_push_n"]
+        self.settled = self.settled + 1 if ok else 0
+        self.feedback_message = (f"tilting torque {tau:.3f} N m (max {p['max_torque_nm']:.3f}), "
+                                 f"rate {rate:.4f} rad/s (max {p['max_rate_rad_s']:.4f}), push "
+                                 f"{push:.1f} N, settled {self.settled}/{p['settle_periods']}")
+        if self.settled >= p["settle_periods"]:
+            alpha, beta = tilt_from_rotation(obs.rot)
+            self.context.apply_tilt_estimate(alpha, beta)
+            self.feedback_message += f"; tilt estimate alpha {alpha:.3f}, beta {beta:.3f} rad"
+            return Status.SUCCESS
+        return Status.RUNNING
+
+
+@register("CenterOverHole")
+class CenterOverHole(ControlAction):
+    """Move the (corrected) tip to ``height_m`` above the detected entrance along the
+    estimated bore axis, with the peg aligned to it."""
+
+    DEFAULT_GAINS = "center"
+    PARAMS = COMMON + (
+        Param("height_m", "float", 0.0015, "height above the entrance [m]", lo=0.0, hi=0.05),
+        Param("tol_m", "float", 0.0003, "position tolerance [m]", lo=1e-5, hi=0.01),
+        Param("rot_tol_rad", "float", 0.006, "orientation tolerance [rad]", lo=1e-5, hi=0.2),
+    )
+
+    def start(self, obs: Any) -> None:
+        r = _bore_rot(self.context)
+        self.goal_rot = r
+        self.goal_pos = r @ np.array([0.0, 0.0, self.params["height_m"]])
+
+    def progress(self, obs: Any) -> Status:
+        ok, e, r = _reached(obs, self.goal_pos, self.goal_rot, self.params["tol_m"],
+                            self.params["rot_tol_rad"])
+        self.feedback_message = (f"position error {e * 1e3:.2f} mm (tol "
+                                 f"{self.params['tol_m'] * 1e3:.2f}), rotation {r:.4f} rad")
+        return Status.SUCCESS if ok else Status.RUNNING
+
+
+@register("Engage")
+class Engage(ControlAction):
+    """Push into the entrance under force control on z with lateral compliance, so the
+    chamfer and the bore walls centre the peg; done when the tip is ``engage_depth_m`` deep.
+    Latches the align goal ``x_g^align`` (the localised bore entrance)."""
+
+    DEFAULT_GAINS = "engage"
+    PARAMS = COMMON + (
+        Param("engage_depth_m", "float", 0.004, "depth that counts as engaged [m]", lo=0.0,
+              hi=0.05),
+    )
+
+    def start(self, obs: Any) -> None:
+        self.goal_rot = _bore_rot(self.context)
+        self.goal_pos = obs.pos.copy()
+
+    def progress(self, obs: Any) -> Status:
+        depth = -float(obs.pos[2])
+        self.feedback_message = (f"depth {depth * 1e3:.2f} mm (engaged at "
+                                 f"{self.params['engage_depth_m'] * 1e3:.2f})")
+        if depth >= self.params["engage_depth_m"]:
+            self.context.align_goal = (obs.pos.copy(), obs.rot.copy())
+            return Status.SUCCESS
+        return Status.RUNNING
+
+
+@register("Push")
+class Push(ControlAction):
+    """Insert: motion along the bore axis with lateral and tilt compliance. The goal blends
+    ``x_g(t) = (1 - a) x_g^align + a x_g^insert`` with ``a`` ramping from 0 to 1 at
+    ``blend_rate`` per second; ``a`` pauses while the measured axial force exceeds
+    ``jam_force_n`` (force-modulated insertion, against jamming). ``x_g^insert`` is the
+    detected entrance minus the depth goal along the detected axis."""
+
+    DEFAULT_GAINS = "insert"
+    PHASE = "insert"
+    PARAMS = COMMON + (
+        Param("blend_rate", "float", 0.6, "rate of the align-to-insert blend [1/s]", lo=0.01,
+              hi=100.0),
+        Param("jam_force_n", "float", 15.0, "axial force that pauses the blend [N]", lo=0.5,
+              hi=200.0),
+        Param("depth_m", "float", 0.0, "depth goal [m]; 0 takes the scenario's "
+              "insert_depth_m", lo=0.0, hi=0.1),
+        Param("overshoot_m", "float", 0.002, "goal beyond the depth goal, so the motion "
+              "servo still pushes at the goal [m]", lo=0.0, hi=0.02),
+        Param("tol_m", "float", 0.001, "depth tolerance [m]", lo=0.0, hi=0.01),
+    )
+
+    def depth_goal(self) -> float:
+        d = self.params["depth_m"]
+        return float(d) if d > 0 else float(self.context.episode.params.insert_depth)
+
+    def start(self, obs: Any) -> None:
+        ctx = self.context
+        if ctx.align_goal is not None:
+            self.x_align, self.goal_rot = ctx.align_goal[0].copy(), ctx.align_goal[1].copy()
+        else:
+            self.x_align, self.goal_rot = obs.pos.copy(), obs.rot.copy()
+        self.x_insert = np.array([0.0, 0.0, -(self.depth_goal() + self.params["overshoot_m"])])
+        self.blend = 0.0
+        self.goal_pos = self.x_align.copy()
+
+    def progress(self, obs: Any) -> Status:
+        from bt_assembly.skills.context import POLICY_HZ
+
+        axial = -float(obs.wrench[2])
+        if axial < self.params["jam_force_n"]:
+            self.blend = min(1.0, self.blend + self.params["blend_rate"] / POLICY_HZ)
+        self.goal_pos = (1.0 - self.blend) * self.x_align + self.blend * self.x_insert
+        depth = -float(obs.pos[2])
+        need = self.depth_goal() - self.params["tol_m"]
+        self.feedback_message = (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}), blend "
+                                 f"{self.blend:.2f}, axial force {axial:.1f} N")
+        return Status.SUCCESS if depth >= need else Status.RUNNING

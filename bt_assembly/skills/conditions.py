@@ -1,0 +1,198 @@
+"""Condition leaves: predicates over the controller's view of the world.
+
+Each returns SUCCESS when it holds and FAILURE otherwise, with ``feedback_message`` giving
+actual and expected values. They read *measured* quantities (noisy joints, tared wrench,
+the controller's tip model), except :class:`PegGrasped`, which reads the in-hand peg pose as a
+simulated in-hand slip sensor would, and :class:`SimHealthy`, which reads the simulator state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bt_assembly.config import Param
+from bt_assembly.skills.base import ConditionBehaviour
+from bt_assembly.skills.registry import register
+
+
+def _obs(ctx):  # type: ignore[no-untyped-def]
+    return ctx.loop.last_obs if ctx.loop.last_obs is not None else ctx.loop.observe()
+
+
+@register("PegGrasped")
+class PegGrasped(ConditionBehaviour):
+    """The peg is still where the grasp put it (slip detection)."""
+
+    PARAMS = (
+        Param("max_slip_m", "float", 0.004, "allowed in-hand translation [m]", lo=0.0, hi=0.05),
+        Param("max_rot_rad", "float", 0.12, "allowed in-hand rotation [rad]", lo=0.0, hi=1.0),
+    )
+
+    def evaluate(self) -> tuple[bool, str]:
+        ctx = self.context
+        pos, rot = ctx.episode.cell.peg_in_mount()
+        p0, r0 = ctx.grasp_ref
+        slip = float(np.linalg.norm(pos - p0))
+        cos = np.clip((np.trace(r0.T @ rot) - 1.0) / 2.0, -1.0, 1.0)
+        ang = float(np.arccos(cos))
+        ok = slip <= self.params["max_slip_m"] and ang <= self.params["max_rot_rad"]
+        return ok, (f"in-hand slip {slip * 1e3:.2f} mm (max {self.params['max_slip_m'] * 1e3:.2f}"
+                    f"), rotation {ang:.3f} rad (max {self.params['max_rot_rad']:.3f})")
+
+
+@register("AboveHole")
+class AboveHole(ConditionBehaviour):
+    """The tip is above the detected entrance, within ``radius_m`` of its axis."""
+
+    PARAMS = (
+        Param("radius_m", "float", 0.008, "lateral radius [m]", lo=0.0, hi=0.1),
+        Param("min_height_m", "float", 0.0, "minimum tip height above the entrance [m]",
+              lo=-0.01, hi=0.2),
+    )
+
+    def evaluate(self) -> tuple[bool, str]:
+        o = _obs(self.context)
+        r = float(np.hypot(o.pos[0], o.pos[1]))
+        ok = r <= self.params["radius_m"] and o.pos[2] >= self.params["min_height_m"]
+        return ok, (f"tip {r * 1e3:.2f} mm off axis (max {self.params['radius_m'] * 1e3:.2f}), "
+                    f"height {o.pos[2] * 1e3:.2f} mm (min {self.params['min_height_m'] * 1e3:.2f})")
+
+
+@register("Aligned")
+class Aligned(ConditionBehaviour):
+    """C_post(Align) = C_pre(Insert): the peg has entered the bore (position goal: tip at
+    least ``engage_depth_m`` below the entrance) and is not side-loaded (force goal: lateral
+    force and tilting torque below their limits)."""
+
+    PARAMS = (
+        Param("engage_depth_m", "float", 0.003, "position goal: depth below the entrance [m]",
+              lo=0.0, hi=0.05),
+        Param("pos_tol_m", "float", 0.005, "position goal: tip distance from the detected "
+              "bore axis [m]", lo=0.0, hi=0.05),
+        Param("max_lateral_force_n", "float", 12.0, "force goal: lateral force [N]", lo=0.0,
+              hi=100.0),
+        Param("max_torque_nm", "float", 0.6, "force goal: tilting torque [N m]", lo=0.0,
+              hi=10.0),
+    )
+
+    def evaluate(self) -> tuple[bool, str]:
+        o = _obs(self.context)
+        depth = -float(o.pos[2])
+        off = float(np.hypot(o.pos[0], o.pos[1]))
+        f_lat = float(np.hypot(o.wrench[0], o.wrench[1]))
+        tau = float(np.hypot(o.wrench[3], o.wrench[4]))
+        p = self.params
+        ok = (depth >= p["engage_depth_m"] and off <= p["pos_tol_m"]
+              and f_lat <= p["max_lateral_force_n"] and tau <= p["max_torque_nm"])
+        return ok, (f"depth {depth * 1e3:.2f} mm (min {p['engage_depth_m'] * 1e3:.2f}), off axis "
+                    f"{off * 1e3:.2f} mm (max {p['pos_tol_m'] * 1e3:.2f}), lateral "
+                    f"force {f_lat:.1f} N (max {p['max_lateral_force_n']:.1f}), torque "
+                    f"{tau:.2f} N m (max {p['max_torque_nm']:.2f})")
+
+
+@register("Inserted")
+class Inserted(ConditionBehaviour):
+    """C_post(Insert): the tip is at the depth goal (within ``tol_m``)."""
+
+    PARAMS = (
+        Param("depth_m", "float", 0.0, "depth goal [m]; 0 takes the scenario's insert_depth_m",
+              lo=0.0, hi=0.1),
+        Param("tol_m", "float", 0.001, "tolerance [m]", lo=0.0, hi=0.01),
+    )
+
+    def goal(self) -> float:
+        d = self.params["depth_m"]
+        return float(d) if d > 0 else float(self.context.episode.params.insert_depth)
+
+    def evaluate(self) -> tuple[bool, str]:
+        o = _obs(self.context)
+        depth = -float(o.pos[2])
+        need = self.goal() - self.params["tol_m"]
+        return depth >= need, f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f})"
+
+
+@register("ForceBelowLimit")
+class ForceBelowLimit(ConditionBehaviour):
+    """Mean measured contact force over the last policy period is below the limit."""
+
+    PARAMS = (Param("limit_n", "float", 0.0, "force limit [N]; 0 takes the scenario's "
+                    "force_limit_n", lo=0.0, hi=500.0),)
+
+    def evaluate(self) -> tuple[bool, str]:
+        ctx = self.context
+        lim = self.params["limit_n"] or ctx.force_limit
+        f = ctx.period_force_mean
+        return f < lim, f"contact force {f:.1f} N (limit {lim:.1f})"
+
+
+@register("InWorkspace")
+class InWorkspace(ConditionBehaviour):
+    """The tip stays in a box around the detected hole (task frame)."""
+
+    PARAMS = (
+        Param("lateral_m", "float", 0.06, "half-width [m]", lo=0.0, hi=1.0),
+        Param("below_m", "float", 0.045, "lowest point below the entrance [m]", lo=0.0, hi=1.0),
+        Param("above_m", "float", 0.1, "highest point above the entrance [m]", lo=0.0, hi=1.0),
+    )
+
+    def evaluate(self) -> tuple[bool, str]:
+        o = _obs(self.context)
+        p = self.params
+        lat = float(max(abs(o.pos[0]), abs(o.pos[1])))
+        ok = lat <= p["lateral_m"] and -p["below_m"] <= o.pos[2] <= p["above_m"]
+        return ok, (f"tip at ({o.pos[0] * 1e3:.1f}, {o.pos[1] * 1e3:.1f}, {o.pos[2] * 1e3:.1f}) mm"
+                    f" (box +-{p['lateral_m'] * 1e3:.0f} mm, z in [-{p['below_m'] * 1e3:.0f}, "
+                    f"{p['above_m'] * 1e3:.0f}] mm)")
+
+
+@register("WithinTimeBudget")
+class WithinTimeBudget(ConditionBehaviour):
+    """Simulated time is within the budget."""
+
+    PARAMS = (Param("budget_s", "float", 0.0, "budget [s]; 0 takes the scenario's "
+                    "time_budget_s", lo=0.0, hi=3600.0),)
+
+    def evaluate(self) -> tuple[bool, str]:
+        ctx = self.context
+        b = self.params["budget_s"] or ctx.time_budget
+        return ctx.sim_time <= b, f"time {ctx.sim_time:.2f} s (budget {b:.2f} s)"
+
+
+@register("SimHealthy")
+class SimHealthy(ConditionBehaviour):
+    """No NaN/Inf or MuJoCo instability in the physics, and finite observations."""
+
+    def evaluate(self) -> tuple[bool, str]:
+        ctx = self.context
+        if ctx.sim_error is not None:
+            return False, f"simulation unhealthy: {ctx.sim_error} (expected healthy)"
+        o = ctx.loop.last_obs
+        if o is not None and not (np.isfinite(o.pos).all() and np.isfinite(o.wrench).all()):
+            return False, "non-finite observation (expected finite)"
+        return True, "simulation healthy"
+
+
+@register("NotJammed")
+class NotJammed(ConditionBehaviour):
+    """The tip made at least ``min_progress_m`` of depth progress in the last ``window_s``
+    (false means jammed)."""
+
+    PARAMS = (
+        Param("window_s", "float", 1.5, "look-back window [s]", lo=0.05, hi=60.0),
+        Param("min_progress_m", "float", 0.0005, "required depth progress [m]", lo=0.0,
+              hi=0.05),
+    )
+
+    def evaluate(self) -> tuple[bool, str]:
+        ctx = self.context
+        trace = getattr(ctx, "depth_trace", [])
+        if not trace or trace[-1][0] - trace[0][0] < self.params["window_s"]:
+            return True, "not enough history (expected progress)"
+        t_now, d_now = trace[-1]
+        past = [d for t, d in trace if t <= t_now - self.params["window_s"]]
+        if not past:
+            return True, "not enough history"
+        prog = d_now - past[-1]
+        ok = prog >= self.params["min_progress_m"]
+        return ok, (f"depth progress {prog * 1e3:.2f} mm in {self.params['window_s']:.1f} s "
+                    f"(min {self.params['min_progress_m'] * 1e3:.2f})")

@@ -1,0 +1,167 @@
+"""Running a YAML tree on one episode and summarising it (the ``bt-assembly run`` record).
+
+The record (``--json``) holds at least: ``success`` (bool: the true peg tip reached the depth
+goal within 1 mm), ``sim_time_s``, ``policy_steps`` (tree ticks = 40 Hz periods),
+``peak_force_n`` (true contact force norm at the flange), ``final_depth_m`` (true),
+``failure`` (null or a short reason), ``seed``, ``scenario`` (resolved values and the sampled
+episode), ``skills`` (``{name, status, ticks}`` per skill in execution order) and
+``resumed`` (a skill was skipped at start because its post-condition already held).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import py_trees
+
+from bt_assembly.control.gains import GainTable, load_gains
+from bt_assembly.control.loop import ControlLoop
+from bt_assembly.sim.episode import Episode, setup_episode
+from bt_assembly.sim.scenario import Scenario
+from bt_assembly.skills.context import SkillContext
+
+Status = py_trees.common.Status
+
+
+class SkillTickCounter(py_trees.visitors.VisitorBase):
+    """Counts, per skill node, the tree ticks in which it was ticked (in first-tick order)."""
+
+    def __init__(self, skill_names: set[str]) -> None:
+        super().__init__(full=False)
+        self.skill_names = skill_names
+        self.ticks: dict[str, int] = {}
+
+    def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
+        if getattr(behaviour, "is_skill", False) and behaviour.name in self.skill_names:
+            self.ticks[behaviour.name] = self.ticks.get(behaviour.name, 0) + 1
+
+
+def action_ticks(skill: py_trees.behaviour.Behaviour) -> int:
+    """Total ticks of the action leaves below a skill node."""
+    return sum(getattr(b, "tick_count", 0) for b in skill.iterate())
+
+
+@dataclass
+class Runner:
+    """Holds one episode's tree, context and bookkeeping so it can be ticked, halted and
+    ticked again (resume) from tests and the CLI."""
+
+    tree_file: str
+    scenario: Scenario
+    seed: int
+    gains_file: str
+    policies: dict[str, Callable[[np.ndarray], Any]] = field(default_factory=dict)
+    history_len: int = 4
+    episode: Episode | None = None
+    on_tick: Callable[[Runner], None] | None = None
+
+    def __post_init__(self) -> None:
+        from bt_assembly.skills.loader import load_tree
+
+        self.rng = np.random.default_rng(self.seed)
+        self.loaded = load_tree(self.tree_file)
+        self.gains: GainTable = load_gains(self.gains_file)
+        if self.episode is None:
+            self.episode = setup_episode(self.scenario, self.rng)
+        ep = self.episode
+        self.loop = ControlLoop(ep.cell, ep.sensors, self.gains.limits)
+        self.loop.set_task_frame(ep.detected_pos, ep.detected_rot)
+        self.loop.reset()
+        self.context = SkillContext(ep, self.loop, self.gains, history_len=self.history_len,
+                                    policies=dict(self.policies))
+        self.tree = py_trees.trees.BehaviourTree(self.loaded.root)
+        names = {s.name for s in self.loaded.skills}
+        self.counter = SkillTickCounter(names)
+        self.tree.visitors.append(self.counter)
+        self.tree.setup(context=self.context)
+        self.policy_steps = 0
+        self.first_statuses: dict[str, tuple[Status, int]] = {}
+
+    @property
+    def root(self) -> py_trees.behaviour.Behaviour:
+        return self.loaded.root
+
+    def tick(self) -> Status:
+        before = {s.name: action_ticks(s) for s in self.loaded.skills}
+        self.tree.tick()
+        self.policy_steps += 1
+        for s in self.loaded.skills:
+            if s.name not in self.first_statuses and s.status != Status.INVALID:
+                self.first_statuses[s.name] = (s.status, action_ticks(s) - before[s.name])
+        if self.on_tick is not None:
+            self.on_tick(self)
+        return self.root.status
+
+    def interrupt(self) -> None:
+        """Halts the tree (running leaves terminate; the robot holds)."""
+        self.tree.interrupt()
+
+    def run(self, max_ticks: int | None = None) -> Status:
+        budget = self.context.time_budget
+        limit = max_ticks if max_ticks is not None else int(budget * 40) + 80
+        status = self.root.status
+        for _ in range(limit):
+            status = self.tick()
+            if status in (Status.SUCCESS, Status.FAILURE):
+                break
+            if self.context.sim_time > budget + 1.0:
+                break
+        return status
+
+    def failure_reason(self) -> str | None:
+        if self.root.status == Status.SUCCESS and self.success():
+            return None
+        if self.context.sim_error:
+            return f"simulation: {self.context.sim_error}"
+        if self.context.violations:
+            v = self.context.violations[-1]
+            return f"{v.kind}: {v.message}"
+        tip = self.root.tip()
+        if tip is not None and tip.feedback_message:
+            return f"{tip.name}: {tip.feedback_message}"
+        if self.root.status == Status.RUNNING:
+            return "time budget exhausted"
+        return f"tree ended {self.root.status.name}"
+
+    def success(self) -> bool:
+        ep = self.episode
+        assert ep is not None
+        return bool(self.root.status == Status.SUCCESS
+                    and ep.cell.insertion_depth() >= ep.params.insert_depth - 0.001)
+
+    def record(self) -> dict[str, Any]:
+        ep = self.episode
+        assert ep is not None
+        ctx = self.context
+        skills = []
+        for s in self.loaded.skills:
+            if s.name in self.counter.ticks or s.status != Status.INVALID:
+                skills.append({"name": s.name, "status": s.status.name,
+                               "ticks": self.counter.ticks.get(s.name, 0),
+                               "action_ticks": action_ticks(s)})
+        order = list(self.counter.ticks)
+        skills.sort(key=lambda r: order.index(r["name"]) if r["name"] in order else 1e9)
+        resumed = any(st == Status.SUCCESS and n == 0
+                      for st, n in self.first_statuses.values())
+        ok = self.success()
+        return {
+            "success": ok,
+            "sim_time_s": round(ctx.sim_time, 4),
+            "policy_steps": self.policy_steps,
+            "peak_force_n": round(self.loop.peak_force, 3),
+            "final_depth_m": round(ep.cell.insertion_depth(), 6),
+            "failure": None if ok else self.failure_reason(),
+            "seed": self.seed,
+            "scenario": {"values": ep.scenario.resolved(), "sampled": ep.params.as_dict(),
+                         "source": ep.scenario.source},
+            "skills": skills,
+            "resumed": resumed,
+            "violations": [{"kind": v.kind, "message": v.message, "t": round(v.sim_time, 3)}
+                           for v in ctx.violations],
+            "nan_actions": ctx.nan_actions,
+            "tree": os.fspath(self.tree_file),
+        }

@@ -1,0 +1,29 @@
+# Nominal gain sets of the hybrid force-motion controller, one per atomic skill.
+# Axes are the task frame (detected hole frame, z out of the bore): [x, y, z, rx, ry, rz].
+# kp_x [1/s]; kp_f [m/(N s)] for forces, [rad/(N m s)] for torques; sigma 1 = force control;
+# f_des = wrench the tool applies [N, N m] (pressing down is negative z).
+# Kd^X = 2 sqrt(Kp^X) and Ki^F = 0.01 Kp^F are derived by the controller.
+limits: {v_max: 0.05, w_max: 0.5, int_limit: 20.0, max_pose_lead: 0.002, max_rot_lead: 0.02}
+gains:
+  approach: {kp_x: 100, kp_f: 0, sigma: 0, f_des: 0}
+  contact:
+    kp_x: 25
+    kp_f: [0, 0, 0.002, 0, 0, 0]
+    sigma: [0, 0, 1, 0, 0, 0]
+    f_des: [0, 0, -6, 0, 0, 0]
+  probe:
+    kp_x: 25
+    kp_f: [0.002, 0.002, 0.002, 1.0, 1.0, 0]
+    sigma: [1, 1, 1, 1, 1, 0]
+    f_des: [0, 0, -8, 0, 0, 0]
+  center: {kp_x: 100, kp_f: 0, sigma: 0, f_des: 0}
+  engage:
+    kp_x: 25
+    kp_f: [0.002, 0.002, 0.002, 0, 0, 0]
+    sigma: [1, 1, 1, 0, 0, 0]
+    f_des: [0, 0, -8, 0, 0, 0]
+  insert:
+    kp_x: 25
+    kp_f: [0.002, 0.002, 0, 0.2, 0.2, 0]
+    sigma: [1, 1, 0, 1, 1, 0]
+    f_des: [0, 0, 0, 0, 0, 0]

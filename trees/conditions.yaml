@@ -1,0 +1,14 @@
+# Named condition definitions shared by the skill subtrees. A `ref:` to one of these is the
+# same definition used again: C_post(Align) and C_pre(Insert) are both `aligned`.
+conditions:
+  grasped: {type: PegGrasped, params: {max_slip_m: 0.004, max_rot_rad: 0.12}}
+  above_hole: {type: AboveHole, params: {radius_m: 0.008, min_height_m: 0.002}}
+  aligned:
+    type: Aligned
+    params: {engage_depth_m: 0.003, max_lateral_force_n: 12.0, max_torque_nm: 0.6}
+  inserted: {type: Inserted, params: {tol_m: 0.001}}
+  force_ok: {type: ForceBelowLimit}
+  in_workspace: {type: InWorkspace}
+  on_time: {type: WithinTimeBudget}
+  healthy: {type: SimHealthy}
+  progressing: {type: NotJammed, params: {window_s: 1.5, min_progress_m: 0.0005}}
