@@ -53,15 +53,18 @@ def _json_default(obj: Any) -> Any:
 
 
 def _activation_name(fn: Any) -> str:
-    import flax.linen as nn
-    import jax
-
-    if fn is nn.relu or fn is jax.nn.relu:
-        return "relu"
-    if fn is nn.tanh or fn is jax.numpy.tanh:
-        return "tanh"
-    raise PolicyError(f"cannot export an actor with activation {fn!r}; supported: "
-                      f"{', '.join(ACTIVATIONS)}")
+    """``"relu"`` or ``"tanh"``, identified by evaluating ``fn`` (a model loaded from a zip
+    holds an unpickled copy of the function, not the identical object)."""
+    probe = np.linspace(-3.0, 3.0, 25, dtype=np.float32)
+    try:
+        got = np.asarray(fn(probe), dtype=np.float64)
+    except Exception as exc:  # noqa: BLE001 - any failure means "unsupported"
+        raise PolicyError(f"cannot export an actor with activation {fn!r}: {exc}") from None
+    for name, ref in (("relu", np.maximum(probe, 0.0)), ("tanh", np.tanh(probe))):
+        if got.shape == probe.shape and np.allclose(got, ref, rtol=0.0, atol=1e-6):
+            return name
+    raise PolicyError(f"cannot export an actor with activation "
+                      f"{getattr(fn, '__name__', fn)!r}; supported: {', '.join(ACTIVATIONS)}")
 
 
 def _dense_layers(params: Mapping[str, Any]) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -55,7 +55,9 @@ or step 7), ``running``, ``pre_failed``, ``invariant_violated``, ``action_failed
 **Halt.** ``root.stop(Status.INVALID)`` -- and every priority interrupt by a parent --
 calls ``stop(INVALID)`` on every node below that is not INVALID, which calls
 ``terminate(INVALID)`` on each; a RUNNING action leaf must then leave the robot holding (a
-hold set-point, no motion in progress). ``py_trees.trees.BehaviourTree.interrupt()`` only
+hold set-point, no motion in progress). ``terminate(INVALID)`` also reaches leaves that had
+already finished (SUCCESS/FAILURE -> INVALID, also when a memoryless Sequence restarts), so
+a leaf tests ``self.status == Status.RUNNING`` inside ``terminate`` to tell a real halt. ``py_trees.trees.BehaviourTree.interrupt()`` only
 ends ``tick_tock()`` after the current tick; it stops no node, so halt with
 ``tree.root.stop(Status.INVALID)`` (after ``interrupt()`` when tick-tocking).
 

@@ -58,6 +58,7 @@ class Runner:
     history_len: int = 4
     episode: Episode | None = None
     on_tick: Callable[[Runner], None] | None = None
+    resume_state: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         from bt_assembly.skills.loader import load_tree
@@ -73,6 +74,14 @@ class Runner:
         self.loop.reset()
         self.context = SkillContext(ep, self.loop, self.gains, history_len=self.history_len,
                                     policies=dict(self.policies))
+        if self.resume_state:
+            st = self.resume_state
+            if st.get("tilt_estimate") is not None:
+                self.context.apply_tilt_estimate(*st["tilt_estimate"])
+            if st.get("align_goal") is not None:
+                self.context.align_goal = (np.array(st["align_goal"][0]),
+                                           np.array(st["align_goal"][1]))
+            self.context.period_index = int(st.get("period_index", 0))
         self.tree = py_trees.trees.BehaviourTree(self.loaded.root)
         names = {s.name for s in self.loaded.skills}
         self.counter = SkillTickCounter(names)
@@ -97,8 +106,20 @@ class Runner:
         return self.root.status
 
     def interrupt(self) -> None:
-        """Halts the tree (running leaves terminate; the robot holds)."""
+        """Halts the tree: every running node gets ``stop(INVALID)`` (running leaves
+        terminate and leave the robot holding)."""
         self.tree.interrupt()
+        self.root.stop(Status.INVALID)
+        self.first_statuses.clear()  # the next activation decides whether it resumed
+
+    def checkpoint(self) -> dict[str, Any]:
+        """What the skills learned about the cell (tilt estimate, align goal), so a new
+        process on the same cell state can resume (``Runner(..., resume_state=...)``)."""
+        ctx = self.context
+        ag = ctx.align_goal
+        return {"tilt_estimate": ctx.tilt_estimate,
+                "align_goal": None if ag is None else [ag[0].tolist(), ag[1].tolist()],
+                "period_index": ctx.period_index}
 
     def run(self, max_ticks: int | None = None) -> Status:
         budget = self.context.time_budget

@@ -1,0 +1,109 @@
+"""Skills in the simulated cell: one test per skill, invariants, and resume at Insert."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import py_trees
+import pytest
+
+from bt_assembly.cli import main
+from bt_assembly.paths import resource
+from bt_assembly.sim.scenario import default_scenario
+from bt_assembly.skills.runner import Runner, action_ticks
+
+Status = py_trees.common.Status
+TREE = str(resource("trees", "assembly.yaml"))
+GAINS = str(resource("controllers", "nominal.yaml"))
+STRAIGHT = {"tilt_alpha_rad": 0.0, "tilt_beta_rad": 0.0, "start_offset_m": 0.0,
+            "detector_pos_err_m": 0.0, "detector_yaw_err_rad": 0.0}
+TILTED = {"tilt_alpha_rad": 0.12, "tilt_beta_rad": 0.12, "friction_peg": 0.1,
+          "friction_hole": 0.1}
+
+
+def skill(runner: Runner, name: str) -> py_trees.behaviour.Behaviour:
+    return next(s for s in runner.loaded.skills if s.name == name)
+
+
+def tick_until(runner: Runner, pred, limit: int = 2000) -> None:  # type: ignore[no-untyped-def]
+    for _ in range(limit):
+        if pred():
+            return
+        runner.tick()
+    raise AssertionError("condition not reached")
+
+
+def test_straight_insertion_succeeds_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["run", "--json", "--policy", "none", "--seed", "5"]
+    for k, v in STRAIGHT.items():
+        args += ["--set", f"{k}={v}"]
+    code = main(args)
+    rec = json.loads(capsys.readouterr().out)
+    assert code == 0 and rec["success"] is True
+    for key in ("sim_time_s", "policy_steps", "peak_force_n", "final_depth_m", "failure",
+                "seed", "scenario", "skills", "resumed"):
+        assert key in rec
+    assert rec["failure"] is None and rec["seed"] == 5
+    assert rec["final_depth_m"] >= 0.019
+    assert [s["name"] for s in rec["skills"]] == ["Align", "Insert"]
+    assert rec["peak_force_n"] < 40.0
+
+
+def test_align_skill_localises_bore_under_tilt() -> None:
+    sc = default_scenario().with_overrides(TILTED)
+    r = Runner(TREE, sc, 11, GAINS)
+    align = skill(r, "Align")
+    tick_until(r, lambda: align.status == Status.SUCCESS or r.root.status == Status.FAILURE)
+    assert align.status == Status.SUCCESS, r.failure_reason()
+    cell = r.episode.cell  # type: ignore[union-attr]
+    # the true tip is inside the bore: deeper than the chamfer, within the clearance band
+    assert cell.insertion_depth() > 0.002
+    assert cell.lateral_error() < 0.001
+    alpha, beta = r.context.tilt_estimate
+    ep = r.episode.params  # type: ignore[union-attr]
+    assert abs(alpha - ep.alpha) < 0.03 and abs(beta - ep.beta) < 0.03
+
+
+def test_insert_skill_reaches_depth_goal_under_tilt() -> None:
+    sc = default_scenario().with_overrides(TILTED)
+    r = Runner(TREE, sc, 11, GAINS)
+    assert r.run() == Status.SUCCESS, r.failure_reason()
+    assert r.success()
+    ins = skill(r, "Insert")
+    assert ins.status == Status.SUCCESS and action_ticks(ins) > 0
+    assert r.episode.cell.insertion_depth() >= 0.019  # type: ignore[union-attr]
+
+
+def test_invariant_violation_stops_safely() -> None:
+    sc = default_scenario().with_overrides({**STRAIGHT, "force_limit_n": 2.0})
+    r = Runner(TREE, sc, 3, GAINS)
+    status = r.run()
+    assert status == Status.FAILURE
+    assert r.context.violations and "force_ok violated" in r.context.violations[0].message
+    assert "limit 2.0" in r.context.violations[0].message
+    # safe hold: after the violation the robot is (nearly) still
+    cell = r.episode.cell  # type: ignore[union-attr]
+    assert float(np.abs(cell.data.qvel[cell.arm_dof_adr]).max()) < 0.05
+
+
+@pytest.mark.parametrize("restart", [False, True], ids=["halt", "new-process"])
+def test_interrupted_insert_resumes_without_align(restart: bool) -> None:
+    rng = np.random.default_rng(7 + restart)
+    sc = default_scenario().with_overrides(TILTED)
+    r = Runner(TREE, sc, 21, GAINS)
+    ins = skill(r, "Insert")
+    tick_until(r, lambda: action_ticks(ins) > 0)
+    for _ in range(int(rng.integers(1, 25))):  # a random tick during Insert
+        r.tick()
+    assert ins.status == Status.RUNNING
+    r.interrupt()
+    assert ins.status == Status.INVALID
+    if restart:  # a new tree and context on the same cell state
+        r = Runner(TREE, sc, 21, GAINS, episode=r.episode, resume_state=r.checkpoint())
+    align_before = action_ticks(skill(r, "Align"))
+    assert r.run() == Status.SUCCESS, r.failure_reason()
+    assert action_ticks(skill(r, "Align")) == align_before  # Align's leaves ticked 0 times
+    assert r.success()
+    rec = r.record()
+    assert rec["resumed"] is True
