@@ -626,3 +626,33 @@ def test_validate_accepts_scenarios(tmp_path):
     library = tmp_path / "lib.yaml"
     library.write_text("skills:\n  S: {action: {type: TAction}}\n")
     assert validate_file(library) == "tree"
+
+
+def test_shipped_trees_load_and_render_without_mujoco():
+    # In a fresh interpreter, so that no other test's imports hide a MuJoCo import.
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    trees = sorted((Path(__file__).resolve().parents[1] / "trees").glob("*.yaml"))
+    assert trees, "no trees/*.yaml"
+    script = textwrap.dedent("""
+        import sys
+        import py_trees
+        from bt_assembly.skills.loader import load_tree, validate_file
+        for path in sys.argv[1:]:
+            assert validate_file(path) == "tree", path
+            try:
+                tree = load_tree(path)
+            except Exception as exc:  # a skill library without root: validated above
+                assert "no 'root:'" in str(exc), exc
+                continue
+            assert py_trees.display.ascii_tree(tree.root)
+            assert py_trees.display.dot_tree(tree.root).to_string()
+            print(path, [s.name for s in tree.skills])
+        assert "mujoco" not in sys.modules, "loading a tree imported mujoco"
+    """)
+    proc = subprocess.run([sys.executable, "-c", script, *map(str, trees)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "assembly.yaml ['Align', 'Insert']" in proc.stdout

@@ -32,8 +32,9 @@ skills:
                 name: Search
                 params: {memory: true}
                 children:
-                  - {type: ProbeTilt, name: ProbeTilt, params: {timeout_s: 6.0}}
+                  - {type: ProbeTilt, name: ProbeTilt, params: {timeout_s: 6.0, residual: shared}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.01}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
-                     params: {height_m: 0.0015, tol_m: 0.0005, timeout_s: 8.0}}
-                  - {type: Engage, name: EngageEntrance, params: {engage_depth_m: 0.004}}
+                     params: {height_m: 0.0015, tol_m: 0.0005, timeout_s: 8.0, residual: shared}}
+                  - {type: Engage, name: EngageEntrance,
+                     params: {engage_depth_m: 0.004, residual: shared}}

@@ -8,11 +8,13 @@ context; ``initialise()`` latches the leaf's goal from the current observation;
 leaf was halted) freezes the servo reference at the measured joints, so the robot holds.
 
 Residual policy. With ``residual: shared`` (one model for Align and Insert, as in the paper) or
-``residual: skill`` (the model named by ``policy_key``, one per skill), the policy maps the
-stacked observation to ``(u_rl, Kp^X, Kp^F, Sigma)``: the executed twist is ``u_nom + u_rl``
-and the policy's gains and selection replace the leaf's nominal ones (``f_des`` stays
-nominal). A non-finite action falls back to the nominal command and is counted in
-``context.nan_actions`` with a warning.
+``residual: skill`` (the model named by ``policy_key``, default the leaf's phase ``align`` or
+``insert``: one model per skill), the context's policy for that key is called as
+``policy(observation, nominal_gains)`` and returns ``(u_rl, gains)`` -- the executed twist is
+``u_nom + u_rl`` computed with the policy's gains and selection (``A_t``; see
+:mod:`bt_assembly.learn.residual`) -- or ``None`` for a non-finite action, which falls back to
+the nominal command and is counted in ``context.nan_actions`` with a warning. Without a policy
+for the key (``--policy none``) the leaf runs the nominal controller.
 """
 
 from __future__ import annotations
@@ -87,7 +89,9 @@ class ControlAction(ActionBehaviour):
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        if new_status == Status.INVALID and self.context is not None:
+        # Halted while moving (py_trees also calls terminate(INVALID) on finished leaves).
+        if (new_status == Status.INVALID and self.status == Status.RUNNING
+                and self.context is not None):
             loop = self.context.loop
             obs = loop.last_obs
             if obs is not None:
@@ -103,14 +107,15 @@ class ControlAction(ActionBehaviour):
         policy = ctx.policies.get(key)
         if policy is None:
             return gains, None
-        cmd = policy(ctx.stacked_observation())
+        cmd = policy(ctx.stacked_observation(), gains)
         if cmd is None:
             ctx.nan_actions += 1
             warnings.warn(f"{self.name}: non-finite policy action; using the nominal command",
                           RuntimeWarning, stacklevel=2)
             return gains, None
-        twist, kp_x, kp_f, sigma = cmd
-        return HybridGains(kp_x, kp_f, sigma, gains.f_des), np.asarray(twist, float)
+        twist, new_gains = cmd
+        ctx.policy_calls += 1
+        return new_gains, np.asarray(twist, float)
 
     def step(self) -> Status:
         ctx = self.context
@@ -191,7 +196,8 @@ class Retract(ControlAction):
 
     def progress(self, obs: Any) -> Status:
         e = float(np.linalg.norm(self.goal_pos - obs.pos))
-        self.feedback_message = f"lift error {e * 1e3:.2f} mm (tol {self.params['tol_m'] * 1e3:.2f})"
+        tol = self.params["tol_m"]
+        self.feedback_message = f"lift error {e * 1e3:.2f} mm (tol {tol * 1e3:.2f})"
         return Status.SUCCESS if e <= self.params["tol_m"] else Status.RUNNING
 
 

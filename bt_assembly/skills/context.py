@@ -41,8 +41,9 @@ class Violation:
 
 @dataclass
 class SkillContext:
-    """Shared state of one run. ``policy`` maps an observation (18*l,) to an action (24,) for
-    a residual mode name (``"shared"`` or a skill name), or is None (nominal)."""
+    """Shared state of one run. ``policies`` maps a residual key (``"shared"``, ``"align"``,
+    ``"insert"``) to ``policy(observation (18*l,), nominal HybridGains) -> (u_rl, gains) or
+    None`` (see :mod:`bt_assembly.skills.actions`)."""
 
     episode: Episode
     loop: ControlLoop
@@ -62,6 +63,7 @@ class SkillContext:
     period_force_mean: float = 0.0
     period_force_max: float = 0.0
     nan_actions: int = 0
+    policy_calls: int = 0
     history: deque = field(default_factory=deque)  # type: ignore[type-arg]
     depth_trace: list[tuple[float, float]] = field(default_factory=list)
 

@@ -56,10 +56,11 @@ or step 7), ``running``, ``pre_failed``, ``invariant_violated``, ``action_failed
 calls ``stop(INVALID)`` on every node below that is not INVALID, which calls
 ``terminate(INVALID)`` on each; a RUNNING action leaf must then leave the robot holding (a
 hold set-point, no motion in progress). ``terminate(INVALID)`` also reaches leaves that had
-already finished (SUCCESS/FAILURE -> INVALID, also when a memoryless Sequence restarts), so
-a leaf tests ``self.status == Status.RUNNING`` inside ``terminate`` to tell a real halt. ``py_trees.trees.BehaviourTree.interrupt()`` only
-ends ``tick_tock()`` after the current tick; it stops no node, so halt with
-``tree.root.stop(Status.INVALID)`` (after ``interrupt()`` when tick-tocking).
+already finished (SUCCESS/FAILURE -> INVALID; a Sequence does this to its children whenever
+it starts again), so a leaf tests ``self.status == Status.RUNNING`` inside ``terminate`` to
+tell a real halt. ``py_trees.trees.BehaviourTree.interrupt()`` only ends ``tick_tock()``
+after the current tick and stops no node: halt with ``tree.root.stop(Status.INVALID)``
+(after ``interrupt()`` when tick-tocking).
 
 **Resume.** After a halt, the next tick restarts every memory Sequence at its first child.
 Each skill begins with its post guard, so a skill whose postcondition holds returns SUCCESS
@@ -80,7 +81,7 @@ step 7 checks the action's claim of success instead of running a ``_post`` scrip
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import py_trees
 from py_trees.behaviour import Behaviour
@@ -260,7 +261,7 @@ def iter_preorder(root: Behaviour) -> Iterator[Behaviour]:
 
 def skills_in(root: Behaviour) -> list[Skill]:
     """The skill nodes of a tree in depth-first (tick) order."""
-    return [n for n in iter_preorder(root) if getattr(n, "is_skill", False)]
+    return [cast(Skill, n) for n in iter_preorder(root) if getattr(n, "is_skill", False)]
 
 
 def skill_phases(root: Behaviour) -> dict[str, str]:

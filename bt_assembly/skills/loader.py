@@ -58,8 +58,8 @@ includes is read once; an include cycle is an error.
 
 (one line; wrapped here). Node paths read ``root``, ``children[i]``, ``child``, ``skill S``,
 ``pre[i]``, ``post[i]``, ``invariants[i]``, ``action``, ``when``, ``do``, ``else``,
-``params.NAME``; definitions not reached from the root are checked under
-``conditions/NAME`` and ``skills/NAME``.
+``params.NAME``. Condition definitions are checked where they are defined
+(``conditions/NAME``), skills where they are used and, if never used, under ``skills/NAME``.
 
 Loading constructs behaviours only (no ``setup()``), so a tree loads, renders and can be
 inspected without a simulator.
@@ -226,7 +226,10 @@ class _Builder:
             line = data.line
         elif line is None:
             line = line_of(container, key)
-        if not isinstance(data, Mapping) or not data:
+        if isinstance(data, Mapping) and not data:
+            raise ConfigError("empty node {}: give type: T, ref: NAME or skill: NAME",
+                              file=file, line=line, field=path)
+        if not isinstance(data, Mapping):
             example = ("{ref: grasped}" if slot == "condition"
                        else "{type: Sequence, children: [...]}")
             raise ConfigError(f"expected a node mapping such as {example}, got {_what(data)}",
@@ -279,7 +282,7 @@ class _Builder:
                 hint = f" ({ref!r} is a skill: use skill: {ref})"
             else:
                 hint = did_you_mean(ref, self.lib.conditions) if self.lib.conditions else \
-                    " (no conditions: are defined)"
+                    " (no conditions are defined)"
             raise ConfigError(f"unknown condition ref {ref!r}{hint}", file=file, line=line,
                               field=path)
         return self.condition_def(self.lib.conditions[ref], name)
@@ -314,7 +317,7 @@ class _Builder:
                 hint = f" ({skill!r} is a condition: use ref: {skill})"
             else:
                 hint = did_you_mean(skill, self.lib.skills) if self.lib.skills else \
-                    " (no skills: are defined)"
+                    " (no skills are defined)"
             raise ConfigError(f"unknown skill {skill!r}{hint}", file=file, line=line,
                               field=path)
         if skill in self.expanding:
@@ -336,7 +339,7 @@ class _Builder:
                                   line=line_of(data, k), field=path)
         if "action" not in data:
             raise ConfigError(f"skill {d.name!r} has no 'action' (the node that does the work)",
-                              file=file, line=getattr(data, "line", None) or d.line, field=path)
+                              file=file, line=d.line or getattr(data, "line", None), field=path)
         self.expanding.append(d.name)
         try:
             pre = self.conditions(data, "pre", file, path)
@@ -478,9 +481,9 @@ class _Builder:
                                   field=ipath)
             for k in item:
                 if k not in BRANCH_KEYS:
-                    raise ConfigError(f"unknown key {k!r} in a {type_name} branch"
-                                      f"{did_you_mean(str(k), BRANCH_KEYS)}", file=file,
-                                      line=line_of(item, k), field=ipath)
+                    raise ConfigError(f"unknown key {k!r} in a {type_name} branch (a branch "
+                                      f"is {{when: COND, do: NODE}} or {{else: NODE}})",
+                                      file=file, line=line_of(item, k), field=ipath)
             if "else" in item:
                 if "when" in item or "do" in item:
                     raise ConfigError("an else branch has only 'else:' (no when:/do:)",
