@@ -4,9 +4,11 @@ Two action modes (chosen in the env / policy config):
 
 * ``relative`` (default): the action adjusts the skill's nominal gains, so the zero action is
   exactly the nominal controller -- what makes a *residual* policy start from the nominal
-  behaviour instead of from random gains. ``X_a = a[0:6] * (twist_lin, twist_rot)`` [m/s,
-  rad/s]; ``Kp^X = Kp^X_nom * 2**a[6:12]`` and ``Kp^F = Kp^F_nom * 2**a[12:18]`` (x0.5 to x2);
-  ``Sigma = clip(Sigma_nom + 0.5 a[18:24], 0, 1)``.
+  behaviour instead of from random gains. ``X_a = a[0:6] * (TWIST_LIN, TWIST_ROT)`` (3 mm/s,
+  0.02 rad/s); ``Kp^X = Kp^X_nom * 2**(GAIN_OCTAVES a[6:12])`` and likewise ``Kp^F`` (x0.71 to
+  x1.41); ``Sigma = clip(Sigma_nom + SIGMA_SPAN a[18:24], 0, 1)`` (+-0.3). The authority is
+  deliberately small: SAC explores with near-uniform actions at first, and a residual that
+  can double gains and add 1 cm/s wrecks the episodes it should learn from.
 * ``absolute``: the paper's literal reading; the action *sets* gains and selection inside the
   fixed ranges of :class:`bt_assembly.learn.action_map.ActionRanges` (a = 0 is mid-range).
 
@@ -23,6 +25,10 @@ from bt_assembly.control.hybrid import HybridGains
 from bt_assembly.learn.action_map import ActionRanges, map_action
 
 ACTION_MODES = ("relative", "absolute")
+TWIST_LIN = 0.003  # m/s
+TWIST_ROT = 0.02  # rad/s
+GAIN_OCTAVES = 0.5
+SIGMA_SPAN = 0.3
 Policy = Callable[[np.ndarray, HybridGains], "tuple[np.ndarray, HybridGains] | None"]
 
 
@@ -44,10 +50,10 @@ def apply_action(a: np.ndarray, nominal: HybridGains, mode: str = "relative",
     if mode != "relative":
         raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
     a = np.clip(a, -1.0, 1.0)
-    twist = np.concatenate([a[0:3] * r.twist_lin, a[3:6] * r.twist_rot])
-    kp_x = np.clip(nominal.kp_x * np.exp2(a[6:12]), 0.0, 500.0)
-    kp_f = np.clip(nominal.kp_f * np.exp2(a[12:18]), 0.0, 1.0)
-    sigma = np.clip(nominal.sigma + 0.5 * a[18:24], 0.0, 1.0)
+    twist = np.concatenate([a[0:3] * TWIST_LIN, a[3:6] * TWIST_ROT])
+    kp_x = np.clip(nominal.kp_x * np.exp2(GAIN_OCTAVES * a[6:12]), 0.0, 500.0)
+    kp_f = np.clip(nominal.kp_f * np.exp2(GAIN_OCTAVES * a[12:18]), 0.0, 1.0)
+    sigma = np.clip(nominal.sigma + SIGMA_SPAN * a[18:24], 0.0, 1.0)
     return twist, HybridGains(kp_x, kp_f, sigma, nominal.f_des)
 
 

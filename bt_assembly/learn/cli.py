@@ -1,0 +1,60 @@
+"""``bt-assembly train``: residual policy training from a preset (``policies/<name>.yaml``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from typing import Any
+
+import numpy as np
+
+
+class ZeroPolicy:
+    """The nominal controller as a 'model': the zero residual action (relative mode)."""
+
+    def predict(self, obs: Any, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        return np.zeros(24, np.float32), None
+
+
+def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("train", help="train a residual policy with sbx (SAC or CrossQ)")
+    p.add_argument("--config", required=True,
+                   help="preset name or YAML (policies/paper.yaml, policies/fast.yaml)")
+    p.add_argument("--steps", type=int, default=None, help="env steps (default: the config's)")
+    p.add_argument("--out", default=None, help="output directory (default runs/train/<name>)")
+    p.add_argument("--resume", action="store_true", help="continue from the newest checkpoint")
+    p.add_argument("--env", default=None, help="override env_id (e.g. bt_assembly/Align-v0)")
+    p.add_argument("--no-nominal", action="store_true",
+                   help="skip evaluating the nominal controller on the eval seeds")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    import bt_assembly.learn.envs  # noqa: F401  (registers the env ids)
+    from bt_assembly.learn.presets import load_preset
+    from bt_assembly.learn.train import _build_env, evaluate, plot_training_curve, train
+
+    overrides = {"env_id": args.env} if args.env else None
+    cfg = load_preset(args.config, overrides)
+    name = os.path.splitext(os.path.basename(str(args.config)))[0]
+    out = args.out or os.path.join("runs", "train", name)
+    result = train(cfg, out, steps=args.steps, resume=args.resume)
+    nominal = None
+    if not args.no_nominal:
+        env = _build_env(cfg, None)
+        try:
+            nominal = evaluate(ZeroPolicy(), env, cfg.eval_episodes, cfg.eval_seeds_base)
+        finally:
+            env.close()
+        tmp = os.path.join(out, "nominal.json.tmp")
+        with open(tmp, "w") as fh:
+            json.dump(nominal, fh)
+        os.replace(tmp, os.path.join(out, "nominal.json"))
+    plot_training_curve(os.path.join(out, "eval.jsonl"), os.path.join(out, "curve.png"),
+                        nominal_success=None if nominal is None else nominal["success_rate"])
+    print(f"trained: {result}")
+    if nominal is not None:
+        print(f"nominal on the eval seeds: success {nominal['success_rate']}, "
+              f"mean return {nominal['mean_return']:.1f}")
+    return 0
