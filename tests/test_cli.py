@@ -1,0 +1,76 @@
+"""The bt-assembly command: exit codes, validate, render, the tick log and its replay."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from bt_assembly.cli import main
+from bt_assembly.paths import resource
+
+STRAIGHT = ["--set", "tilt_alpha_rad=0", "--set", "tilt_beta_rad=0", "--set",
+            "start_offset_m=0", "--set", "detector_pos_err_m=0"]
+
+
+def test_bad_input_exits_2(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    bad = tmp_path / "scenario.yaml"
+    bad.write_text("tilt_alpha_rad: [0.1, 0.15]\nfriction_pegg: 0.1\n")
+    assert main(["run", "--scenario", str(bad), "--policy", "none"]) == 2
+    err = capsys.readouterr().err
+    assert "scenario.yaml:2" in err and "friction_pegg" in err and "friction_peg" in err
+    assert main(["run", "--set", "tilt_alpha_rad=9", "--policy", "none"]) == 2
+    assert "out of range" in capsys.readouterr().err
+    assert main(["run", "--policy", str(tmp_path / "missing.npz")]) == 2
+    assert "missing.npz" in capsys.readouterr().err
+
+
+def test_validate_tree_and_scenario(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["validate", str(resource("trees", "assembly.yaml"))]) == 0
+    assert main(["validate", str(resource("assets", "paper.yaml"))]) == 0
+    bad = tmp_path / "t.yaml"
+    bad.write_text("root:\n  type: Sequense\n")
+    assert main(["validate", str(bad)]) == 2
+    assert "did you mean 'Sequence'" in capsys.readouterr().err
+
+
+def test_render_dot_and_ascii(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "tree.dot"
+    assert main(["render", str(resource("trees", "assembly.yaml")), "-o", str(out)]) == 0
+    text = out.read_text()
+    assert "Align" in text and "Insert" in text and "digraph" in text
+    assert main(["render", str(resource("trees", "assembly.yaml")), "--ascii"]) == 0
+    assert "ProbeTilt" in capsys.readouterr().out
+
+
+def test_run_failed_insertion_exits_1_and_logs(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    log = tmp_path / "run.jsonl"
+    code = main(["run", "--json", "--policy", "none", "--seed", "1", *STRAIGHT,
+                 "--set", "time_budget_s=1.0", "--log", str(log)])
+    rec = json.loads(capsys.readouterr().out)
+    assert code == 1 and rec["success"] is False and rec["failure"]
+    lines = [json.loads(x) for x in log.read_text().splitlines()]
+    ticks = [x for x in lines if "tick" in x]
+    assert len(ticks) == rec["policy_steps"]
+    assert "tip_mm" in ticks[-1]["values"] and "wrench" in ticks[-1]["values"]
+    assert main(["replay", str(log)]) == 0
+    shown = capsys.readouterr().out
+    assert "Assembly" in shown and "Align" in shown
+
+
+def test_video_records_frames(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    try:
+        import mujoco
+
+        from bt_assembly.sim.cell import make_cell
+
+        mujoco.Renderer(make_cell().model, 48, 64).close()
+    except Exception as exc:  # no offscreen GL on this machine
+        pytest.skip(f"no offscreen OpenGL: {exc}")
+    out = tmp_path / "ep.mp4"
+    code = main(["run", "--policy", "none", *STRAIGHT, "--set", "time_budget_s=0.5",
+                 "--video", str(out)])
+    assert code == 1  # 0.5 s is too short to insert; the video is still written
+    assert out.exists() and out.stat().st_size > 1000
