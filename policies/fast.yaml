@@ -9,9 +9,10 @@
 #
 # Why these values: lr 1e-3 and policy_delay 3 are CrossQ's published settings (sbx's
 # defaults; Adam beta1 = 0.5 is set by sbx's CrossQ policy). Nets [256, 256] for actor and
-# critics (net_arch is shared) make each update ~2.5x cheaper than [400, 400, 200] while
-# CrossQ still learns well at that width; batch 256 is CrossQ's. A 3e5 buffer holds the
-# whole run. tau is unused (no target networks).
+# critics (net_arch is shared) and batch 256 (CrossQ's) make each update about 5x cheaper
+# than the paper preset's (bench/train_speed.py on a 2-core CPU: ~26 vs ~5 updates/s), and
+# CrossQ still learns well at that width. A 3e5 buffer holds the whole run. tau is unused
+# (no target networks).
 algo: crossq
 env_id: bt_assembly/Assembly-v0
 env_kwargs: {}

@@ -36,7 +36,7 @@ ACTION_DIM = 24
 
 # Limits the hybrid controller accepts (bt_assembly.control.hybrid.HybridGains).
 _KP_X_MAX = 500.0
-_KP_F_MAX = 0.1
+_KP_F_MAX = 1.0
 
 
 @dataclass(frozen=True)
@@ -47,9 +47,9 @@ class ActionRanges:
         twist_lin: residual translational speed limit [m/s] (``X_a`` axes x, y, z), > 0.
         twist_rot: residual rotational speed limit [rad/s] (``X_a`` axes rx, ry, rz), > 0.
         kp_x_lo, kp_x_hi: ``Kp^X`` range [1/s], within [0, 500].
-        kp_f_lin_lo, kp_f_lin_hi: ``Kp^F`` range of the force axes [m/(N s)], within [0, 0.1].
+        kp_f_lin_lo, kp_f_lin_hi: ``Kp^F`` range of the force axes [m/(N s)], within [0, 1].
         kp_f_rot_lo, kp_f_rot_hi: ``Kp^F`` range of the torque axes [rad/(N m s)], within
-            [0, 0.1].
+            [0, 1].
         sigma_lo, sigma_hi: selection range, within [0, 1].
 
     Each ``lo`` must be <= its ``hi``; ``lo == hi`` fixes that component (the policy's value

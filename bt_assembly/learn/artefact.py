@@ -216,6 +216,7 @@ class CompactPolicy:
         self._rescale = bool(header["rescale_action"])
         self._low = np.asarray(action_low, np.float32)
         self._span = (np.asarray(action_high, np.float32) - self._low).astype(np.float32)
+        self._half_span = (np.float32(0.5) * self._span).astype(np.float32)
         self._n_hidden = len(self._w) - 1
 
     @property
@@ -236,9 +237,10 @@ class CompactPolicy:
         if not os.path.isfile(p):
             raise PolicyError(f"{p}: policy file not found")
         try:
-            with np.load(p, allow_pickle=False) as npz:
-                if not isinstance(npz, np.lib.npyio.NpzFile):
-                    raise PolicyError(f"{p}: not a compact policy (a .npy array, not an .npz)")
+            npz = np.load(p, allow_pickle=False)
+            if not isinstance(npz, np.lib.npyio.NpzFile):
+                raise PolicyError(f"{p}: not a compact policy (a .npy array, not an .npz)")
+            with npz:
                 data = {k: npz[k] for k in npz.files}
         except PolicyError:
             raise
@@ -328,7 +330,7 @@ class CompactPolicy:
         if self._rescale:
             np.clip(res, -1.0, 1.0, out=res)
             res += 1.0
-            res *= 0.5 * self._span
+            res *= self._half_span
             res += self._low
         return res
 
@@ -339,5 +341,5 @@ class CompactPolicy:
             h = np.maximum(h, self._zero) if self._relu else np.tanh(h)
         a = np.tanh(h @ self._w[-1] + self._b[-1])
         if self._rescale:
-            a = self._low + (np.clip(a, -1.0, 1.0) + 1.0) * np.float32(0.5) * self._span
+            a = self._low + (np.clip(a, -1.0, 1.0) + 1.0) * self._half_span
         return a.astype(np.float32, copy=False)

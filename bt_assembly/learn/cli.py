@@ -33,7 +33,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
 def cmd_train(args: argparse.Namespace) -> int:
     import bt_assembly.learn.envs  # noqa: F401  (registers the env ids)
     from bt_assembly.learn.presets import load_preset
-    from bt_assembly.learn.train import _build_env, evaluate, plot_training_curve, train
+    from bt_assembly.learn.train import build_env, evaluate, plot_training_curve, train
 
     overrides = {"env_id": args.env} if args.env else None
     cfg = load_preset(args.config, overrides)
@@ -42,7 +42,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     result = train(cfg, out, steps=args.steps, resume=args.resume)
     nominal = None
     if not args.no_nominal:
-        env = _build_env(cfg, None)
+        env = build_env(cfg, None)
         try:
             nominal = evaluate(ZeroPolicy(), env, cfg.eval_episodes, cfg.eval_seeds_base)
         finally:

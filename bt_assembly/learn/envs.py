@@ -135,18 +135,24 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         from bt_assembly.skills.runner import Runner
 
         self._stop_worker()
-        self._episode_seed = int(self.np_random.integers(0, 2**31 - 1)) if seed is None \
-            else int(seed)
-        policies = {k: self._policy for k in self.keys}
-        self.runner = Runner(self.tree, self.scenario, self._episode_seed, self.gains_file,
-                             policies=policies, history_len=self.history_len)
-        self._aligned_paid = False
-        self._thread = threading.Thread(target=self._work, args=(self.runner,), daemon=True)
-        self._thread.start()
-        kind, obs = self._wait()
-        if kind != "obs":  # the episode ended before any decision (e.g. nominal failure)
-            return np.zeros(self.observation_space.shape, np.float32), self._info(True)
-        return obs, self._info(False)
+        base = int(self.np_random.integers(0, 2**31 - 1)) if seed is None else int(seed)
+        # An episode that ends before its first residual decision (e.g. the nominal approach
+        # already failed) offers nothing to learn and cannot be stepped: draw the next seed.
+        for k in range(20):
+            self._episode_seed = base + 7919 * k
+            policies = {key: self._policy for key in self.keys}
+            self.runner = Runner(self.tree, self.scenario, self._episode_seed, self.gains_file,
+                                 policies=policies, history_len=self.history_len)
+            self._aligned_paid = False
+            self._thread = threading.Thread(target=self._work, args=(self.runner,),
+                                            daemon=True)
+            self._thread.start()
+            kind, obs = self._wait()
+            if kind == "obs":
+                return obs, self._info(False)
+            self._thread.join()
+            self._thread = None
+        raise RuntimeError(f"20 episodes from seed {base} ended before any residual decision")
 
     def _info(self, done: bool) -> dict[str, Any]:
         info: dict[str, Any] = {"seed": self._episode_seed}

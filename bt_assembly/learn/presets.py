@@ -1,4 +1,8 @@
-"""Named training presets: the YAML files in the repository's ``policies/`` directory.
+"""Named training presets: the YAML files in the ``policies/`` resource folder.
+
+The folder is :func:`bt_assembly.paths.resource` ``("policies")``: ``<checkout>/policies`` in a
+source checkout, ``bt_assembly/data/policies`` in an installed wheel, or
+``$BT_ASSEMBLY_HOME/policies``.
 
 ``paper``  the paper's SAC configuration (``policies/paper.yaml``).
 ``fast``   CrossQ, a more sample-efficient alternative (``policies/fast.yaml``; the file
@@ -18,16 +22,20 @@ from typing import Any
 from bt_assembly.config import did_you_mean
 from bt_assembly.errors import ConfigError
 from bt_assembly.learn.train import TrainConfig
+from bt_assembly.paths import resource
 
-PRESET_DIR = Path(__file__).resolve().parents[2] / "policies"
-"""``<repository>/policies``."""
+
+def preset_dir() -> Path:
+    """The folder holding the preset YAML files."""
+    return resource("policies")
 
 
 def list_presets() -> list[str]:
-    """Names of the presets found in :data:`PRESET_DIR` (file stems), sorted."""
-    if not PRESET_DIR.is_dir():
+    """Names of the presets found in :func:`preset_dir` (file stems), sorted."""
+    d = preset_dir()
+    if not d.is_dir():
         return []
-    return sorted(p.stem for p in PRESET_DIR.glob("*.yaml"))
+    return sorted(p.stem for p in d.glob("*.yaml"))
 
 
 def preset_path(name: str | os.PathLike[str]) -> Path:
@@ -37,7 +45,7 @@ def preset_path(name: str | os.PathLike[str]) -> Path:
         if not p.is_file():
             raise ConfigError("file not found", file=os.fspath(p))
         return p
-    candidate = PRESET_DIR / f"{name}.yaml"
+    candidate = preset_dir() / f"{name}.yaml"
     if not candidate.is_file():
         raise ConfigError(f"unknown preset {os.fspath(name)!r}"
                           f"{did_you_mean(os.fspath(name), list_presets())}", field="preset")

@@ -294,12 +294,21 @@ def _algo_class(algo: str) -> Any:
     return {"sac": SAC, "crossq": CrossQ}[algo]
 
 
-def _build_env(config: TrainConfig, make_env: Callable[[], Any] | None) -> Any:
+def build_env(config: TrainConfig, make_env: Callable[[], Any] | None = None) -> Any:
+    """The env :func:`train` uses: ``make_env()`` if given, else
+    ``gymnasium.make(config.env_id, history_len=config.history_len, **config.env_kwargs)``
+    with its spaces checked against ``(18 * history_len,)`` and ``(24,)``.
+
+    Ids under ``bt_assembly/`` are registered by importing :mod:`bt_assembly.learn.envs`
+    first; other ids must be registered already or written ``module:EnvId``.
+    """
     import gymnasium
 
     if make_env is not None:
         return make_env()
     env_id = config.env_id
+    if env_id.startswith("bt_assembly/") and env_id not in gymnasium.registry:
+        import bt_assembly.learn.envs  # noqa: F401  (registers the bt_assembly/ ids)
     if ":" not in env_id and env_id not in gymnasium.registry:
         raise ConfigError(f"environment {env_id!r} is not registered"
                           f"{did_you_mean(env_id, gymnasium.registry.keys())}; import the "
@@ -316,6 +325,9 @@ def _build_env(config: TrainConfig, make_env: Callable[[], Any] | None) -> Any:
         raise ConfigError(f"env {env_id!r} has action shape {env.action_space.shape}, "
                           f"expected ({ACT_DIM},)", field="env_id")
     return env
+
+
+_build_env = build_env  # the name bt_assembly.learn.cli imports
 
 
 def _new_model(config: TrainConfig, env: Any, tb_dir: Path) -> Any:
@@ -342,13 +354,18 @@ def evaluate(model: Any, env: Any, episodes: int, seeds_base: int,
     ``info["is_success"]``), ``mean_return``, ``std_return`` and ``episodes``.
 
     An episode that has not ended after ``max_steps`` steps raises :class:`BtAssemblyError`
-    (the env must be time-limited).
+    (the env must be time-limited). A reset whose info already holds ``is_success`` is an
+    episode that ended before any decision: it counts with return 0 and is not stepped.
     """
     returns: list[float] = []
     successes: list[float] = []
     for i in range(episodes):
         obs, info = env.reset(seed=seeds_base + i)
         total = 0.0
+        if "is_success" in info:  # the episode ended at reset, before any decision
+            returns.append(total)
+            successes.append(float(bool(info["is_success"])))
+            continue
         for _ in range(max_steps):
             action, _ = model.predict(obs, deterministic=True)
             obs, rew, terminated, truncated, info = env.step(action)
@@ -499,8 +516,12 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     cfg.save_yaml(out / "config.yaml")
     tb_dir = out / cfg.log_dir if not os.path.isabs(cfg.log_dir) else Path(cfg.log_dir)
 
-    env = _build_env(cfg, make_env)
-    eval_env = _build_env(cfg, make_env)
+    env = build_env(cfg, make_env)
+    try:
+        eval_env = build_env(cfg, make_env)
+    except BaseException:
+        env.close()
+        raise
     state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg}
     if (out / "best.json").exists():
         state["best"] = json.loads((out / "best.json").read_text())
@@ -521,8 +542,10 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         cb = _make_callback(cfg, out, eval_env, state)
         remaining = target - int(model.num_timesteps)
         if remaining > 0:
-            model.learn(total_timesteps=remaining, callback=cb, progress_bar=progress,
-                        reset_num_timesteps=resumed_from is None, tb_log_name="run")
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="rich is experimental")
+                model.learn(total_timesteps=remaining, callback=cb, progress_bar=progress,
+                            reset_num_timesteps=resumed_from is None, tb_log_name="run")
         else:  # already at the target: no learning, but the callback needs its model
             from stable_baselines3.common.logger import configure
 
@@ -539,6 +562,9 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         meta = {"train_config": cfg.to_dict(), "best": best, "env_id": cfg.env_id,
                 "history_len": cfg.history_len,
                 "observation_scaling": _observation_scaling(env)}
+        action_mode = getattr(getattr(env, "unwrapped", env), "action_mode", None)
+        if action_mode is not None:  # read by bt_assembly.learn.runtime
+            meta["action_mode"] = action_mode
         policy_path = export_actor(best_model, out / "policy.npz", meta)
     finally:
         env.close()
@@ -552,10 +578,22 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
 
 
 def _observation_scaling(env: Any) -> Any:
-    """``env.unwrapped.observation_scaling()`` if the env provides it (recorded in the
-    artefact's meta so a deployment can check it scales observations the same way)."""
-    fn = getattr(getattr(env, "unwrapped", env), "observation_scaling", None)
-    return _plain(fn()) if callable(fn) else None
+    """How the env scales observations, recorded in the artefact's meta so a deployment can
+    check it feeds the policy the same way: ``env.unwrapped.observation_scaling()`` if the env
+    provides it; for this package's envs, ``bt_assembly.skills.obs.SCALE`` and the
+    observation bounds; else ``None``."""
+    base = getattr(env, "unwrapped", env)
+    fn = getattr(base, "observation_scaling", None)
+    if callable(fn):
+        return _plain(fn())
+    if type(base).__module__.startswith("bt_assembly."):
+        from bt_assembly.skills.obs import SCALE
+
+        space = env.observation_space
+        return {"source": "bt_assembly.skills.obs.SCALE (sample / SCALE, then clipped)",
+                "scale": np.asarray(SCALE, float).tolist(),
+                "clip": [float(np.min(space.low)), float(np.max(space.high))]}
+    return None
 
 
 def read_eval_log(eval_jsonl: str | os.PathLike[str]) -> list[dict[str, Any]]:

@@ -1,0 +1,228 @@
+import json
+import shutil
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from bt_assembly.config import parse_yaml
+from bt_assembly.errors import BtAssemblyError, ConfigError
+from bt_assembly.learn.artefact import CompactPolicy
+from bt_assembly.learn.presets import list_presets, load_preset, preset_path
+from bt_assembly.learn.train import (
+    TrainConfig,
+    evaluate,
+    latest_checkpoint,
+    list_checkpoints,
+    plot_training_curve,
+    read_eval_log,
+    train,
+)
+
+sbx = pytest.importorskip("sbx")
+
+HISTORY = 2
+
+
+class Reach(gym.Env):
+    """Toy stand-in with the real spaces: drive a 2-D point to the origin with a[0:2].
+
+    Observation (18 * l,) with the point in the first two entries; 20-step episodes;
+    ``info["is_success"]`` at the end (within 0.2 of the origin).
+    """
+
+    def __init__(self, history_len: int = HISTORY, horizon: int = 20):
+        self.horizon = horizon
+        self.observation_space = spaces.Box(-10.0, 10.0, (18 * history_len,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (24,), np.float32)
+
+    def _obs(self):
+        o = np.zeros(self.observation_space.shape, np.float32)
+        o[:2] = self.x
+        return o
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x = self.np_random.uniform(-1.0, 1.0, 2)
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action):
+        self.x = np.clip(self.x + 0.2 * np.asarray(action[:2], float), -2.0, 2.0)
+        self.t += 1
+        d = float(np.linalg.norm(self.x))
+        done = self.t >= self.horizon
+        return self._obs(), -d, False, done, ({"is_success": d < 0.2} if done else {})
+
+
+def small_config(**kw) -> TrainConfig:
+    base = dict(env_id="toy/Reach-v0", total_steps=600, net_arch=(32, 32), batch_size=32,
+                buffer_size=2000, learning_rate=1e-3, learning_starts=100, eval_every=200,
+                eval_episodes=3, checkpoint_every=300, history_len=HISTORY)
+    return TrainConfig(**(base | kw))
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("train") / "run"
+    result = train(small_config(), out, progress=False, make_env=Reach)
+    return out, result
+
+
+def test_outputs(run):
+    out, res = run
+    assert res.num_timesteps == 600 and res.resumed_from is None
+    for name in ("config.yaml", "eval.jsonl", "best_model.zip", "best.json", "policy.npz"):
+        assert (out / name).is_file(), name
+    assert list((out / "tb").rglob("events.out.tfevents.*"))
+    rows = read_eval_log(out / "eval.jsonl")
+    assert [r["step"] for r in rows] == [200, 400, 600]
+    assert all(0.0 <= r["success_rate"] <= 1.0 and r["episodes"] == 3 for r in rows)
+    best = json.loads((out / "best.json").read_text())
+    top = max(rows, key=lambda r: (r["success_rate"], r["mean_return"]))
+    assert best["step"] == top["step"] == res.best_step
+    assert TrainConfig.from_yaml(out / "config.yaml") == small_config()
+
+
+def test_checkpoints(run):
+    out, _ = run
+    ckpts = list_checkpoints(out)
+    assert [c.step for c in ckpts] == [300, 600]
+    assert ckpts[0].replay_path is None and ckpts[1].replay_path is not None  # newest only
+    assert all(c.config_path.is_file() for c in ckpts)
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_reload_gives_identical_actions(run, tmp_path):
+    out, _ = run
+    model = sbx.SAC.load(out / "best_model.zip")
+    model.save(tmp_path / "again.zip")
+    again = sbx.SAC.load(tmp_path / "again.zip")
+    pol = CompactPolicy.load(out / "policy.npz")
+    assert pol.meta["best"]["step"] == json.loads((out / "best.json").read_text())["step"]
+    assert pol.meta["train_config"]["net_arch"] == [32, 32]
+    obs = np.random.default_rng(2).normal(0.0, 1.0, (20, 18 * HISTORY)).astype(np.float32)
+    a1 = np.stack([model.predict(o, deterministic=True)[0] for o in obs])
+    a2 = np.stack([again.predict(o, deterministic=True)[0] for o in obs])
+    np.testing.assert_array_equal(a1, a2)
+    assert np.max(np.abs(pol.act(obs) - a1)) < 1e-5
+
+
+def test_resume_continues_the_step_count(run, tmp_path):
+    src, _ = run
+    out = tmp_path / "run"
+    shutil.copytree(src, out)
+    res = train(small_config(), out, steps=900, resume=True, progress=True, make_env=Reach)
+    assert res.resumed_from == 600 and res.num_timesteps == 900
+    assert [r["step"] for r in read_eval_log(out / "eval.jsonl")] == [200, 400, 600, 800, 900]
+    assert latest_checkpoint(out).step == 900
+    assert [c.step for c in list_checkpoints(out) if c.replay_path is not None] == [900]
+    assert TrainConfig.from_yaml(out / "config.yaml").total_steps == 900
+    png = plot_training_curve(out / "eval.jsonl", tmp_path / "curve.png", nominal_success=0.4)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+
+
+def test_fresh_run_refuses_existing_dir_and_resume_checks(run, tmp_path):
+    src, _ = run
+    with pytest.raises(FileExistsError, match="resume=True"):
+        train(small_config(), src, progress=False, make_env=Reach)
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        train(small_config(), tmp_path / "empty", resume=True, make_env=Reach)
+    with pytest.raises(ConfigError, match=r"net_arch: \[32, 32\] -> \[64, 64\]"):
+        train(small_config(net_arch=(64, 64)), src, steps=900, resume=True, make_env=Reach)
+
+
+def test_unregistered_env_id_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="'nope/Nothing-v0' is not registered"):
+        train(small_config(env_id="nope/Nothing-v0"), tmp_path / "x")
+
+
+class _ZeroModel:
+    def predict(self, obs, deterministic=True):
+        return np.zeros(24, np.float32), None
+
+
+class _Endless(Reach):
+    def step(self, action):
+        obs, r, _, _, _ = super().step(action)
+        return obs, r, False, False, {}
+
+
+def test_evaluate_fixed_seeds_and_errors():
+    env = Reach()
+    first = evaluate(_ZeroModel(), env, 4, seeds_base=10)
+    assert first == evaluate(_ZeroModel(), env, 4, seeds_base=10)
+    assert first != evaluate(_ZeroModel(), env, 4, seeds_base=20)
+    with pytest.raises(BtAssemblyError, match="did not end within 50 steps"):
+        evaluate(_ZeroModel(), _Endless(), 1, 0, max_steps=50)
+
+    class NoSuccess(Reach):
+        def step(self, action):
+            obs, r, term, trunc, _ = super().step(action)
+            return obs, r, term, trunc, {}
+
+    assert evaluate(_ZeroModel(), NoSuccess(), 2, 0)["success_rate"] is None
+
+    class SometimesSuccess(Reach):
+        def step(self, action):
+            obs, r, term, trunc, info = super().step(action)
+            return obs, r, term, trunc, (info if self.x[0] > 0 else {})
+
+    with pytest.raises(BtAssemblyError, match="only 1 of 2"):
+        evaluate(_ZeroModel(), SometimesSuccess(), 2, seeds_base=1)
+
+    class EndsAtReset(Reach):
+        def reset(self, seed=None, options=None):
+            obs, _ = super().reset(seed=seed)
+            return obs, {"is_success": True}
+
+        def step(self, action):
+            raise AssertionError("an episode that ended at reset must not be stepped")
+
+    res = evaluate(_ZeroModel(), EndsAtReset(), 3, 0)
+    assert (res["success_rate"], res["mean_return"]) == (1.0, 0.0)
+
+
+def test_config_yaml_errors(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("algo: sac\nlearning_rte: 0.001\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml:2: .*'learning_rte'.*did you mean "
+                                          r"'learning_rate'"):
+        TrainConfig.from_yaml(p)
+    p.write_text("algo: sac\nbatch_size: 0\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml:2: batch_size: 0 is out of range"):
+        TrainConfig.from_yaml(p)
+    p.write_text("algo: ppo\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml:1: algo: 'ppo' is not one of"):
+        TrainConfig.from_yaml(p)
+    p.write_text("gamma: 0.9\nnet_arch: [64, -1]\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml:2: net_arch: .*positive integers"):
+        TrainConfig.from_yaml(p)
+    p.write_text("ent_coef: autoo\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml:1: ent_coef: .*did you mean 'auto'"):
+        TrainConfig.from_yaml(p)
+    p.write_text("env_kwargs: {history_len: 3}\n")
+    with pytest.raises(ConfigError, match="top-level key 'history_len'"):
+        TrainConfig.from_yaml(p)
+    p.write_text("ent_coef: 0.2\nenv_kwargs: {friction: 0.2}\n")
+    cfg = TrainConfig.from_yaml(p, overrides={"seed": 3})
+    assert (cfg.ent_coef, cfg.env_kwargs, cfg.seed) == (0.2, {"friction": 0.2}, 3)
+    with pytest.raises(ConfigError, match="override: unknown key 'sed'"):
+        TrainConfig.from_yaml(p, overrides={"sed": 3})
+    with pytest.raises(ConfigError, match="gradient_steps"):
+        TrainConfig(gradient_steps=0)
+    assert TrainConfig.from_mapping(parse_yaml(cfg.to_yaml())) == cfg
+
+
+def test_presets():
+    assert {"paper", "fast"} <= set(list_presets())
+    paper = load_preset("paper")
+    assert paper == TrainConfig()  # the dataclass defaults are the paper's preset
+    assert (paper.algo, paper.net_arch, paper.learning_rate, paper.batch_size,
+            paper.buffer_size, paper.total_steps) == ("sac", (400, 400, 200), 1e-4, 400,
+                                                      1_000_000, 250_000)
+    fast = load_preset(preset_path("fast"), overrides={"total_steps": 1000})
+    assert fast.algo == "crossq" and fast.total_steps == 1000
+    with pytest.raises(ConfigError, match="unknown preset 'papr'.*did you mean 'paper'"):
+        load_preset("papr")
