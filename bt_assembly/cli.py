@@ -11,10 +11,14 @@ import json
 import os
 import sys
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 from bt_assembly.errors import BtAssemblyError
 from bt_assembly.paths import resource
+
+if TYPE_CHECKING:
+    from bt_assembly.skills.runner import Runner
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -66,7 +70,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     seed = args.seed if args.seed is not None else int(scenario["seed"])
     policies, policy_name = load_policies(args.policy, args.tree)
     runner = Runner(args.tree, scenario, seed, args.gains, policies=policies)
-    hooks = []
+    hooks: list[Callable[[Runner], Any]] = []
     logger = None
     if args.log:
         from bt_assembly.skills.ticklog import TickLogger
@@ -93,7 +97,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         viewer = open_viewer(runner.episode.cell)  # type: ignore[union-attr]
         hooks.append(lambda r: viewer.sync())
     if hooks:
-        runner.on_tick = lambda r: [h(r) for h in hooks]  # type: ignore[func-returns-value]
+        def on_tick(r: Runner) -> None:
+            for h in hooks:
+                h(r)
+
+        runner.on_tick = on_tick
     t0 = time.perf_counter()
     try:
         runner.run()
@@ -136,7 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
             mod = __import__(extra, fromlist=["add_subcommands"])
         except ImportError:
             continue
-        getattr(mod, "add_tree_subcommands", getattr(mod, "add_subcommands", None))(sub)
+        register = getattr(mod, "add_tree_subcommands", None) or mod.add_subcommands
+        register(sub)
     return parser
 
 

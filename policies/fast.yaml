@@ -27,7 +27,7 @@ train_freq: 1
 gradient_steps: 1
 policy_delay: 3
 learning_starts: 1000
-ent_coef: auto
+ent_coef: auto_0.05
 seed: 0
 eval_every: 2500
 eval_episodes: 20

@@ -138,3 +138,24 @@ def test_tilted_peg_cannot_go_deeper_than_geometry_allows(start_episode, quiet_s
     # then it reaches 5.1 mm, still inside its bound.
     assert max(depth) < 5.5e-3, f"reached {max(depth) * 1e3:.2f} mm ({info})"
     assert max(depth) < bound + 0.1e-3, f"reached {max(depth) * 1e3:.2f} mm ({info})"
+
+
+def test_nan_residual_never_reaches_the_servos(quiet_scenario) -> None:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    from bt_assembly.control.hybrid import HybridGains
+    from bt_assembly.control.loop import ControlLoop
+    from bt_assembly.sim.episode import setup_episode
+
+    e = setup_episode(quiet_scenario, np.random.default_rng(0))
+    loop = ControlLoop(e.cell, e.sensors)
+    loop.set_task_frame(e.detected_pos, e.detected_rot)
+    loop.reset()
+    q0 = e.cell.data.qpos[e.cell.arm_qpos_adr].copy()
+    g = HybridGains(kp_x=20, kp_f=0.0, sigma=0.0)
+    bad = np.full(6, np.nan)
+    for _ in range(50):
+        loop.tick(np.array([0.0, 0.0, 0.015]), np.eye(3), g, residual=bad)
+    assert loop.bad_commands == 50
+    assert np.isfinite(e.cell.data.ctrl).all()
+    assert np.abs(e.cell.data.qpos[e.cell.arm_qpos_adr] - q0).max() < 1e-3

@@ -29,7 +29,7 @@ def test_zero_action_is_the_nominal_controller() -> None:
 def test_relative_action_ranges() -> None:
     a = np.ones(24)
     twist, g = apply_action(a, NOMINAL)  # type: ignore[misc]
-    np.testing.assert_allclose(twist, [0.003] * 3 + [0.02] * 3)
+    np.testing.assert_allclose(twist, [0.001] * 3 + [0.01] * 3)
     np.testing.assert_allclose(g.kp_x, np.sqrt(2) * NOMINAL.kp_x)
     np.testing.assert_allclose(g.kp_f, np.sqrt(2) * NOMINAL.kp_f)
     np.testing.assert_allclose(g.sigma, [1, 1, 0.3, 1, 1, 0.3])

@@ -7,6 +7,7 @@ One :meth:`ControlLoop.tick` is one physics step of ``TIMESTEP`` = 2 ms:
 2. express pose error, twist and wrench in the task frame (detected hole frame, wrench about
    the nominal tip);
 3. ``u = u_nom + u_rl`` (twist), clipped by :class:`~bt_assembly.control.hybrid.CommandLimits`;
+   a non-finite ``u`` is replaced by zero (hold) and counted in ``bad_commands``;
 4. the joint reference advances by ``J^+ u dt`` (damped least squares); the reference may lead
    the measured joints by at most ``max_pose_lead`` / ``max_rot_lead`` at the tip, so a blocked
    motion axis cannot build up unbounded servo force (force-limited motion);
@@ -88,6 +89,7 @@ class ControlLoop:
         self.last_obs: Observation | None = None
         self.last_u = np.zeros(6)
         self.peak_force = 0.0
+        self.bad_commands = 0
         self.tool_offset = np.zeros(3)  # correction of the nominal tip, tcp frame [m]
         self.tool_rot = np.eye(3)  # correction of the nominal tip orientation (tcp frame)
 
@@ -165,13 +167,20 @@ class ControlLoop:
                            gains.sigma)
         if residual is not None:
             u = u + residual
+        if not np.isfinite(u).all():
+            # A NaN/Inf command (a corrupt residual or observation) must never reach the
+            # servos: hold still this tick instead, and count it.
+            self.bad_commands += 1
+            u = np.zeros(6)
+            self.f_int[:] = 0.0
         u = np.minimum(np.maximum(u, self._u_lo), self._u_hi)
         self.last_u = u
         jinv = dls_matrix(obs.jac, self.damping)
         q_ref = self.q_ref + jinv @ (u * self.dt)
         lead = obs.jac @ (q_ref - obs.q)
-        scale = min(1.0, lim.max_pose_lead / max(np.linalg.norm(lead[:3]), 1e-12),
-                    lim.max_rot_lead / max(np.linalg.norm(lead[3:]), 1e-12))
+        lead_p = max(float(np.linalg.norm(lead[:3])), 1e-12)
+        lead_r = max(float(np.linalg.norm(lead[3:])), 1e-12)
+        scale = min(1.0, lim.max_pose_lead / lead_p, lim.max_rot_lead / lead_r)
         if scale < 1.0:
             q_ref = obs.q + scale * (q_ref - obs.q)
         self.q_ref = q_ref
@@ -195,7 +204,7 @@ class ControlLoop:
         if not (np.isfinite(d.qacc).all() and np.isfinite(d.qpos).all()):
             raise SimulationError(f"physics produced NaN/Inf at t={d.time:.3f} s")
         for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-                  mujoco.mjtWarning.mjWARN_BADQVEL):
+                  mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL):
             if d.warning[w].number > 0:
                 raise SimulationError(f"MuJoCo instability warning {w.name} at "
                                       f"t={d.time:.3f} s")

@@ -109,6 +109,7 @@ def _extract(model: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict[str,
     if actor is None or state is None:
         raise PolicyError(f"cannot export {type(model).__name__}: not an sbx SAC/CrossQ model "
                           "(no policy.actor / policy.actor_state)")
+    assert policy is not None  # checked above through getattr(policy, ...)
     if not isinstance(policy.action_space, spaces.Box):
         raise PolicyError("cannot export: the action space is not a Box")
     if not isinstance(policy.observation_space, spaces.Box):
@@ -174,7 +175,7 @@ def export_actor(model: Any, path: str | os.PathLike[str],
     tmp = Path(f"{path}.tmp")
     try:
         with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
+            np.savez(fh, **arrays)  # type: ignore[arg-type]
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)

@@ -4,8 +4,8 @@ Two action modes (chosen in the env / policy config):
 
 * ``relative`` (default): the action adjusts the skill's nominal gains, so the zero action is
   exactly the nominal controller -- what makes a *residual* policy start from the nominal
-  behaviour instead of from random gains. ``X_a = a[0:6] * (TWIST_LIN, TWIST_ROT)`` (3 mm/s,
-  0.02 rad/s); ``Kp^X = Kp^X_nom * 2**(GAIN_OCTAVES a[6:12])`` and likewise ``Kp^F`` (x0.71 to
+  behaviour instead of from random gains. ``X_a = a[0:6] * (TWIST_LIN, TWIST_ROT)`` (1 mm/s,
+  0.01 rad/s); ``Kp^X = Kp^X_nom * 2**(GAIN_OCTAVES a[6:12])`` and likewise ``Kp^F`` (x0.71 to
   x1.41); ``Sigma = clip(Sigma_nom + SIGMA_SPAN a[18:24], 0, 1)`` (+-0.3). The authority is
   deliberately small: SAC explores with near-uniform actions at first, and a residual that
   can double gains and add 1 cm/s wrecks the episodes it should learn from.
@@ -25,8 +25,8 @@ from bt_assembly.control.hybrid import HybridGains
 from bt_assembly.learn.action_map import ActionRanges, map_action
 
 ACTION_MODES = ("relative", "absolute")
-TWIST_LIN = 0.003  # m/s
-TWIST_ROT = 0.02  # rad/s
+TWIST_LIN = 0.001  # m/s
+TWIST_ROT = 0.01  # rad/s
 GAIN_OCTAVES = 0.5
 SIGMA_SPAN = 0.3
 Policy = Callable[[np.ndarray, HybridGains], "tuple[np.ndarray, HybridGains] | None"]

@@ -71,7 +71,8 @@ TRAIN_PARAMS: tuple[Param, ...] = (
     Param("policy_delay", "int", 1, "critic updates per actor update", lo=1),
     Param("learning_starts", "int", 1000, "env steps of random actions before learning",
           lo=0),
-    Param("ent_coef", "any", "auto", "entropy coefficient: 'auto' or a number > 0"),
+    Param("ent_coef", "any", "auto", "entropy coefficient: 'auto', 'auto_<initial>' or a "
+          "number > 0"),
     Param("seed", "int", 0, "seed of the networks, the replay sampling and the env", lo=0),
     Param("eval_every", "int", 5000, "env steps between evaluations", lo=1),
     Param("eval_episodes", "int", 20, "episodes per evaluation", lo=1),
@@ -122,9 +123,14 @@ def _check_extra(v: dict[str, Any], raw: Mapping[str, Any] | None, file: str | N
     v["env_kwargs"] = _plain(kwargs)
     ent = v["ent_coef"]
     if isinstance(ent, str):
-        if ent != "auto":
-            raise err("ent_coef", f"{ent!r} is neither 'auto' nor a number > 0"
-                      f"{did_you_mean(ent, ['auto'])}")
+        init = ent[5:] if ent.startswith("auto_") else ""
+        try:
+            ok_init = float(init) > 0 if init else False
+        except ValueError:
+            ok_init = False
+        if ent != "auto" and not ok_init:
+            raise err("ent_coef", f"{ent!r} is neither 'auto', 'auto_<initial value>' nor a "
+                      f"number > 0{did_you_mean(ent, ['auto'])}")
     elif (isinstance(ent, bool) or not isinstance(ent, (int, float)) or not math.isfinite(ent)
           or ent <= 0):
         raise err("ent_coef", f"{ent!r} is neither 'auto' nor a number > 0")
@@ -442,7 +448,7 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             best = state.get("best")
             if best is None or (_score(res["success_rate"], res["mean_return"])
                                 > _score(best["success_rate"], best["mean_return"])):
-                _atomic_write(out_dir / "best_model.zip", self.model.save)
+                _atomic_write(out_dir / "best_model.zip", self.model.save)  # type: ignore[arg-type]
                 state["best"] = {"step": int(n), "success_rate": res["success_rate"],
                                  "mean_return": res["mean_return"]}
                 text = json.dumps(state["best"]).encode()
@@ -455,9 +461,9 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             ckpt_dir.mkdir(exist_ok=True)
             zip_path, cfg_path, replay_path = _ckpt_paths(ckpt_dir, n)
             if config.save_replay_buffer:
-                _atomic_write(replay_path, self.model.save_replay_buffer)
+                _atomic_write(replay_path, self.model.save_replay_buffer)  # type: ignore[attr-defined]
             state["config"].save_yaml(cfg_path)
-            _atomic_write(zip_path, self.model.save)
+            _atomic_write(zip_path, self.model.save)  # type: ignore[arg-type]
             for old in list_checkpoints(out_dir):
                 if old.step != n and old.replay_path is not None:
                     old.replay_path.unlink()

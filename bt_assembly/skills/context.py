@@ -49,13 +49,13 @@ class SkillContext:
     loop: ControlLoop
     gains: GainTable
     history_len: int = 4
-    policies: dict[str, Callable[[np.ndarray], np.ndarray]] = field(default_factory=dict)
+    policies: dict[str, Callable[..., Any]] = field(default_factory=dict)
     action_ranges: Any = None
     residual_hook: Callable[[str, np.ndarray, np.ndarray], None] | None = None
     period_index: int = 0
     sim_error: str | None = None
     violations: list[Violation] = field(default_factory=list)
-    align_goal: np.ndarray | None = None
+    align_goal: tuple[np.ndarray, np.ndarray] | None = None
     tilt_estimate: tuple[float, float] | None = None
     phase: str = ""
     collisions: int = 0

@@ -34,7 +34,8 @@ skills:
                 name: Search
                 params: {memory: true}
                 children:
-                  - {type: ProbeTilt, name: ProbeTilt, params: {timeout_s: 6.0, residual: skill}}
+                  # no residual while probing: it is a measurement (settling of torque and rate)
+                  - {type: ProbeTilt, name: ProbeTilt, params: {timeout_s: 6.0}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.01}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0015, tol_m: 0.0005, timeout_s: 8.0, residual: skill}}
