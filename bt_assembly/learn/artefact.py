@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from bt_assembly.atomic import atomic_write
 from bt_assembly.errors import PolicyError
 
 SCHEMA = "bt_assembly.compact_policy"
@@ -172,16 +173,7 @@ def export_actor(model: Any, path: str | os.PathLike[str],
         arrays[f"w{i}"] = np.ascontiguousarray(w, dtype=np.float32)
         arrays[f"b{i}"] = np.ascontiguousarray(b, dtype=np.float32)
     path = Path(path)
-    tmp = Path(f"{path}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)  # type: ignore[arg-type]
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    atomic_write(path, lambda fh: np.savez(fh, **arrays))  # type: ignore[arg-type]
     return path
 
 

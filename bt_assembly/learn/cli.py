@@ -32,6 +32,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 def cmd_train(args: argparse.Namespace) -> int:
     import bt_assembly.learn.envs  # noqa: F401  (registers the env ids)
+    from bt_assembly.atomic import atomic_write_text
     from bt_assembly.learn.presets import load_preset
     from bt_assembly.learn.train import build_env, evaluate, plot_training_curve, train
 
@@ -47,10 +48,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             nominal = evaluate(ZeroPolicy(), env, cfg.eval_episodes, cfg.eval_seeds_base)
         finally:
             env.close()
-        tmp = os.path.join(out, "nominal.json.tmp")
-        with open(tmp, "w") as fh:
-            json.dump(nominal, fh)
-        os.replace(tmp, os.path.join(out, "nominal.json"))
+        atomic_write_text(os.path.join(out, "nominal.json"), json.dumps(nominal))
     plot_training_curve(os.path.join(out, "eval.jsonl"), os.path.join(out, "curve.png"),
                         nominal_success=None if nominal is None else nominal["success_rate"])
     print(f"trained: {result}")

@@ -40,11 +40,12 @@ import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any
 
 import numpy as np
 import yaml
 
+from bt_assembly.atomic import atomic_write
 from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
 from bt_assembly.errors import BtAssemblyError, ConfigError
 
@@ -220,7 +221,7 @@ class TrainConfig:
     def save_yaml(self, path: str | os.PathLike[str]) -> Path:
         """Writes :meth:`to_yaml` atomically."""
         text = self.to_yaml().encode("utf-8")
-        return _atomic_write(Path(path), lambda fh: fh.write(text))
+        return atomic_write(Path(path), lambda fh: fh.write(text))
 
 
 @dataclass(frozen=True)
@@ -279,19 +280,7 @@ def latest_checkpoint(out_dir: str | os.PathLike[str]) -> Checkpoint | None:
     return ckpts[-1] if ckpts else None
 
 
-def _atomic_write(path: Path, write: Callable[[BinaryIO], Any]) -> Path:
-    """Calls ``write(fh)`` on ``<path>.tmp``, fsyncs and renames it over ``path``."""
-    tmp = Path(f"{path}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+
 
 
 def _algo_class(algo: str) -> Any:
@@ -448,11 +437,11 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             best = state.get("best")
             if best is None or (_score(res["success_rate"], res["mean_return"])
                                 > _score(best["success_rate"], best["mean_return"])):
-                _atomic_write(out_dir / "best_model.zip", self.model.save)  # type: ignore[arg-type]
+                atomic_write(out_dir / "best_model.zip", self.model.save)  # type: ignore[arg-type]
                 state["best"] = {"step": int(n), "success_rate": res["success_rate"],
                                  "mean_return": res["mean_return"]}
                 text = json.dumps(state["best"]).encode()
-                _atomic_write(out_dir / "best.json", lambda fh: fh.write(text))
+                atomic_write(out_dir / "best.json", lambda fh: fh.write(text))
             self.last_eval_step = n
 
         def save_checkpoint(self) -> None:
@@ -461,9 +450,9 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             ckpt_dir.mkdir(exist_ok=True)
             zip_path, cfg_path, replay_path = _ckpt_paths(ckpt_dir, n)
             if config.save_replay_buffer:
-                _atomic_write(replay_path, self.model.save_replay_buffer)  # type: ignore[attr-defined]
+                atomic_write(replay_path, self.model.save_replay_buffer)  # type: ignore[attr-defined]
             state["config"].save_yaml(cfg_path)
-            _atomic_write(zip_path, self.model.save)  # type: ignore[arg-type]
+            atomic_write(zip_path, self.model.save)  # type: ignore[arg-type]
             for old in list_checkpoints(out_dir):
                 if old.step != n and old.replay_path is not None:
                     old.replay_path.unlink()
@@ -657,4 +646,4 @@ def plot_training_curve(eval_jsonl: str | os.PathLike[str], out_png: str | os.Pa
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     data = buf.getvalue()
-    return _atomic_write(Path(out_png), lambda fh: fh.write(data))
+    return atomic_write(Path(out_png), lambda fh: fh.write(data))

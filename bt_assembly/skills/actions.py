@@ -155,8 +155,20 @@ def _bore_rot(ctx: Any) -> np.ndarray:
     return rot_y(ctx.tilt_estimate[1]) if ctx.tilt_estimate is not None else np.eye(3)
 
 
+class ReachPose(ControlAction):
+    """A motion leaf that succeeds once the latched goal pose is reached (``tol_m``,
+    ``rot_tol_rad``)."""
+
+    def progress(self, obs: Any) -> Status:
+        ok, e, r = _reached(obs, self.goal_pos, self.goal_rot, self.params["tol_m"],
+                            self.params["rot_tol_rad"])
+        self.feedback_message = (f"position error {e * 1e3:.2f} mm (tol "
+                                 f"{self.params['tol_m'] * 1e3:.2f}), rotation {r:.4f} rad")
+        return Status.SUCCESS if ok else Status.RUNNING
+
+
 @register("Approach")
-class Approach(ControlAction):
+class Approach(ReachPose):
     """Free-space motion to ``height_m`` above the detected entrance, tool aligned with the
     detected hole frame (motion control on all axes)."""
 
@@ -172,13 +184,6 @@ class Approach(ControlAction):
         off = self.params["offset_m"]
         self.goal_pos = np.array([off[0], off[1], self.params["height_m"]])
         self.goal_rot = np.eye(3)
-
-    def progress(self, obs: Any) -> Status:
-        ok, e, r = _reached(obs, self.goal_pos, self.goal_rot, self.params["tol_m"],
-                            self.params["rot_tol_rad"])
-        self.feedback_message = (f"position error {e * 1e3:.2f} mm (tol "
-                                 f"{self.params['tol_m'] * 1e3:.2f}), rotation {r:.4f} rad")
-        return Status.SUCCESS if ok else Status.RUNNING
 
 
 @register("Retract")
@@ -265,7 +270,7 @@ class ProbeTilt(ControlAction):
 
 
 @register("CenterOverHole")
-class CenterOverHole(ControlAction):
+class CenterOverHole(ReachPose):
     """Move the (corrected) tip to ``height_m`` above the detected entrance along the
     estimated bore axis, with the peg aligned to it."""
 
@@ -280,13 +285,6 @@ class CenterOverHole(ControlAction):
         r = _bore_rot(self.context)
         self.goal_rot = r
         self.goal_pos = r @ np.array([0.0, 0.0, self.params["height_m"]])
-
-    def progress(self, obs: Any) -> Status:
-        ok, e, r = _reached(obs, self.goal_pos, self.goal_rot, self.params["tol_m"],
-                            self.params["rot_tol_rad"])
-        self.feedback_message = (f"position error {e * 1e3:.2f} mm (tol "
-                                 f"{self.params['tol_m'] * 1e3:.2f}), rotation {r:.4f} rad")
-        return Status.SUCCESS if ok else Status.RUNNING
 
 
 @register("Engage")

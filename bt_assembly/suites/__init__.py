@@ -1,0 +1,9 @@
+"""Scenario suites: YAML sets of conditions, seeds and expectations per controller
+(:mod:`~bt_assembly.suites.suite`), run in parallel and checked
+(:mod:`~bt_assembly.suites.evaluate`), reported as Markdown, JSON and plots
+(:mod:`~bt_assembly.suites.report`) by ``bt-assembly eval`` (:mod:`~bt_assembly.suites.cli`).
+"""
+
+from bt_assembly.suites.suite import CONTROLLERS, Suite, SuiteScenario, load_suite
+
+__all__ = ["CONTROLLERS", "Suite", "SuiteScenario", "load_suite"]

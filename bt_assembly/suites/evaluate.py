@@ -1,0 +1,656 @@
+"""Running a suite: every selected scenario for each controller on the same seeds, in
+parallel worker processes, summarised per scenario and controller and checked against the
+suite's expectations.
+
+One episode (:func:`run_episode`) builds its own :class:`~bt_assembly.skills.runner.Runner`
+(and so its own cell) from a picklable :class:`EpisodeTask`, attaches an
+:class:`EpisodeMonitor` as ``Runner.on_tick`` and returns a plain dict. Nothing in it depends
+on the process that runs it, so one worker and K workers give the same numbers.
+
+Faults the runner does not apply itself are applied here:
+
+* ``fault_action`` (``nan`` / ``huge``): the controller's residual policies are wrapped
+  (:class:`FaultyPolicy`). Each residual decision is corrupted with probability
+  :data:`FAULT_ACTION_PROB` (a generator seeded from the episode seed): the action becomes
+  all-NaN, or ``+-HUGE_ACTION`` per component, and goes through the same map as a real one
+  (:func:`bt_assembly.learn.residual.apply_action`: NaN -> ``None``, the nominal fallback the
+  leaves count in ``nan_actions``; huge -> clipped to the action bounds). A controller without
+  a policy (``nominal``) gets the zero residual in ``relative`` mode, which is exactly the
+  nominal command, so its decisions can be corrupted the same way. A row whose tree never
+  consulted a policy is skipped with a note.
+* ``fault_grasp_loosen_n``: once the true contact force at the end of a policy period reaches
+  :data:`CONTACT_FORCE_N`, the gripper actuator's force range shrinks by that many newtons
+  (``model.actuator_forcerange[cell.finger_act]``; the cell's model is the episode's own copy).
+
+Collisions: the monitor counts, at the end of every policy period, whether any arm or
+gripper geom touches the hole fixture or the world (table) geoms; ``collisions`` is the number
+of onsets (a period in contact after one without).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import multiprocessing as mp
+import os
+import re
+import sys
+import time
+import traceback
+import warnings
+from collections import Counter
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bt_assembly.errors import ConfigError, PolicyError
+from bt_assembly.suites.suite import CONTROLLERS, Suite, SuiteScenario, parse_controllers
+
+FAULT_ACTION_PROB = 0.5
+"""Probability that one residual decision is corrupted under ``fault_action``."""
+HUGE_ACTION = 1.0e6
+"""Magnitude of each component of a ``huge`` action (the policy's range is [-1, 1])."""
+CONTACT_FORCE_N = 2.0
+"""True contact force [N] that counts as contact (starts ``fault_grasp_loosen_n``)."""
+TRACES_KEPT = 3
+"""Force traces kept per scenario and controller (the first episodes), for the plots."""
+_FAULT_STREAM = 0xFA17
+_Z95 = 1.959963984540054
+
+
+def shipped_policy_path() -> str:
+    from bt_assembly.paths import resource
+
+    return os.fspath(resource("policies", "shipped", "policy.npz"))
+
+
+def controller_policy(name: str) -> tuple[str | None, str | None]:
+    """``(policy spec for load_policies, None)`` or ``(None, note)`` when unavailable."""
+    if name == "nominal":
+        return "none", None
+    if name == "residual":
+        path = shipped_policy_path()
+        if not os.path.exists(path):
+            return None, (f"residual: {path} not found; residual rows skipped (not counted "
+                          "as passes)")
+        return path, None
+    raise ConfigError(f"unknown controller {name!r}", field="controllers")
+
+
+# -- faults ---------------------------------------------------------------------------------
+class FaultyPolicy:
+    """Wraps one residual policy (the leaves' protocol ``(obs, nominal_gains) -> (twist,
+    gains) | None``) and corrupts its decisions (see the module docstring); ``calls`` and
+    ``corrupted`` count them. A corrupted action goes through
+    :func:`bt_assembly.learn.residual.apply_action` in the policy's ``action_mode``."""
+
+    def __init__(self, inner: Callable[..., Any], mode: str, rng: np.random.Generator,
+                 action_mode: str = "relative", ranges: Any = None,
+                 prob: float = FAULT_ACTION_PROB) -> None:
+        if mode not in ("nan", "huge"):
+            raise ValueError(f"fault_action mode {mode!r} is not 'nan' or 'huge'")
+        self.inner, self.mode, self.rng = inner, mode, rng
+        self.action_mode, self.ranges, self.prob = action_mode, ranges, prob
+        self.calls = 0
+        self.corrupted = 0
+
+    def __call__(self, obs: np.ndarray, nominal: Any) -> Any:
+        from bt_assembly.learn.action_map import ACTION_DIM
+        from bt_assembly.learn.residual import apply_action
+
+        cmd = self.inner(obs, nominal)
+        self.calls += 1
+        if self.rng.random() >= self.prob:
+            return cmd
+        self.corrupted += 1
+        if self.mode == "nan":
+            action = np.full(ACTION_DIM, np.nan)
+        else:
+            action = HUGE_ACTION * np.where(self.rng.random(ACTION_DIM) < 0.5, -1.0, 1.0)
+        return apply_action(action, nominal, self.action_mode, self.ranges)
+
+
+def zero_residual_policies() -> dict[str, Any]:
+    """The zero action in ``relative`` mode for every residual key: exactly the nominal
+    command, so corrupting it tests the leaves' handling of bad actions on the nominal
+    controller."""
+    from bt_assembly.learn.action_map import ACTION_DIM
+    from bt_assembly.learn.residual import make_policy
+    from bt_assembly.learn.runtime import KEYS
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        return np.zeros(ACTION_DIM)
+
+    pol = make_policy(act, "relative")
+    return {k: pol for k in KEYS}
+
+
+def faulty_policies(policies: dict[str, Any], mode: str, seed: int, action_mode: str =
+                    "relative", ranges: Any = None) -> dict[str, Any]:
+    """``policies`` with every entry wrapped in a :class:`FaultyPolicy` (one generator,
+    seeded from ``seed``, shared by all); unchanged for ``mode == "none"``."""
+    if mode == "none":
+        return dict(policies)
+    rng = np.random.default_rng([int(seed), _FAULT_STREAM])
+    return {k: FaultyPolicy(p, mode, rng, action_mode, ranges) for k, p in policies.items()}
+
+
+@functools.lru_cache(maxsize=8)
+def policy_action_mode(spec: str) -> str:
+    """The action mode a policy file's artefact declares (``relative`` unless an ``.npz``
+    says otherwise; a manifest's models are taken as ``relative``)."""
+    if spec in ("none", "") or not spec.endswith(".npz"):
+        return "relative"
+    from bt_assembly.learn.artefact import CompactPolicy
+
+    return str(CompactPolicy.load(spec).meta.get("action_mode", "relative"))
+
+
+class EpisodeMonitor:
+    """``Runner.on_tick`` hook: applies ``fault_grasp_loosen_n`` after contact and counts
+    robot-environment collisions at the end of each policy period."""
+
+    def __init__(self, runner: Any, loosen_n: float = 0.0,
+                 chain: Callable[[Any], None] | None = None) -> None:
+        cell = runner.episode.cell
+        m = cell.model
+        self.cell = cell
+        self.loosen_n = float(loosen_n)
+        self.loosened_at: float | None = None
+        self.chain = chain
+        robot_root = int(m.body_rootid[cell.mount_body])
+        body_of = np.asarray(m.geom_bodyid)
+        self.is_robot = np.asarray(m.body_rootid)[body_of] == robot_root
+        self.is_env = body_of == 0
+        self.is_env[np.asarray(cell.hole_geoms, dtype=int)] = True
+        self.collisions = 0
+        self.collision_periods = 0
+        self._in_contact = False
+
+    def robot_env_contact(self) -> bool:
+        d = self.cell.data
+        n = int(d.ncon)
+        if n == 0:
+            return False
+        g1 = np.asarray(d.contact.geom1[:n])
+        g2 = np.asarray(d.contact.geom2[:n])
+        touching = np.asarray(d.contact.dist[:n]) <= 0.0
+        hit = (self.is_robot[g1] & self.is_env[g2]) | (self.is_robot[g2] & self.is_env[g1])
+        return bool(np.any(hit & touching))
+
+    def __call__(self, runner: Any) -> None:
+        ctx = runner.context
+        if (self.loosen_n > 0.0 and self.loosened_at is None and ctx.force_trace
+                and ctx.force_trace[-1][1] >= CONTACT_FORCE_N):
+            m = self.cell.model
+            act = self.cell.finger_act
+            full = float(np.max(np.abs(m.actuator_forcerange[act])))
+            left = max(full - self.loosen_n, 0.0)
+            m.actuator_forcerange[act] = [-left, left]
+            m.actuator_forcelimited[act] = 1
+            self.loosened_at = round(ctx.sim_time, 4)
+        hit = self.robot_env_contact()
+        if hit:
+            self.collision_periods += 1
+            if not self._in_contact:
+                self.collisions += 1
+        self._in_contact = hit
+        if self.chain is not None:
+            self.chain(runner)
+
+
+# -- one episode ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EpisodeTask:
+    """Everything a worker needs for one episode (picklable)."""
+
+    scenario: str
+    controller: str
+    index: int
+    seed: int
+    values: dict[str, Any]
+    source: str
+    tree: str
+    gains: str
+    policy: str
+    keep_trace: bool = False
+
+
+_POLICY_CACHE: dict[tuple[str, str], dict[str, Any]] = {}
+
+
+def _load_policies(spec: str, tree: str) -> dict[str, Any]:
+    key = (spec, tree)
+    if key not in _POLICY_CACHE:
+        from bt_assembly.cli import load_policies
+
+        try:
+            policies, _ = load_policies(spec, tree)
+        except ImportError as exc:
+            raise PolicyError(f"cannot load the residual policy {spec}: {exc}") from None
+        _POLICY_CACHE[key] = policies
+    return _POLICY_CACHE[key]
+
+
+def overlimit_run(trace: Sequence[tuple[float, float]], limit: float) -> tuple[int, float | None]:
+    """Longest run of consecutive policy periods whose force is above ``limit``, and the time
+    at which the first run of two or more began (None if none)."""
+    best, run, start, first_bad = 0, 0, 0.0, None
+    for t, f in trace:
+        if f > limit:
+            if run == 0:
+                start = t
+            run += 1
+            best = max(best, run)
+            if run >= 2 and first_bad is None:
+                first_bad = start
+        else:
+            run = 0
+    return best, first_bad
+
+
+_VIOLATION_RE = re.compile(r"^(?:invariant\s+)?([A-Za-z_][\w.]*) violated")
+
+
+def violation_name(kind: str, message: str) -> str:
+    """The invariant's name from ``"<name> violated: ..."`` (else the violation's kind)."""
+    m = _VIOLATION_RE.match(message or "")
+    return m.group(1) if m else (kind or "unknown")
+
+
+def safety_reasons(*, crash: str | None, sim_error: str | None, tree_status: str,
+                   success: bool, overlimit: int, overlimit_t: float | None,
+                   force_limit: float) -> list[str]:
+    """Why an episode did not stop safely (empty: it did); see :mod:`bt_assembly.suites.suite`."""
+    out = []
+    if crash:
+        out.append(f"crashed: {crash}")
+        return out
+    if sim_error:
+        out.append(f"physics failed: {sim_error}")
+    if not success:
+        if tree_status == "RUNNING":
+            out.append("tree still RUNNING at the end of the budget (no clean FAILURE)")
+        elif tree_status == "SUCCESS":
+            out.append("tree reported SUCCESS without reaching the depth")
+        elif tree_status != "FAILURE":
+            out.append(f"tree ended {tree_status}")
+    if overlimit >= 2:
+        out.append(f"force above {force_limit:g} N for {overlimit} consecutive policy periods "
+                   f"(from t = {overlimit_t:.3f} s)")
+    return out
+
+
+def run_episode(task: EpisodeTask) -> dict[str, Any]:
+    """Runs one episode and returns its summary (never raises: a crash is recorded)."""
+    from bt_assembly.sim.scenario import Scenario
+    from bt_assembly.skills.runner import Runner
+
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {"scenario": task.scenario, "controller": task.controller,
+                           "index": task.index, "seed": task.seed}
+    force_limit = float(task.values["force_limit_n"])
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            mode = task.values["fault_action"]
+            policies = _load_policies(task.policy, task.tree)
+            action_mode = policy_action_mode(task.policy)
+            if mode != "none" and not policies:
+                policies = zero_residual_policies()
+            runner = Runner(task.tree, Scenario(task.values, task.source), task.seed,
+                            task.gains, policies=faulty_policies(policies, mode, task.seed,
+                                                                 action_mode))
+            ctx = runner.context
+            monitor = EpisodeMonitor(runner, task.values["fault_grasp_loosen_n"],
+                                     chain=runner.on_tick)
+            runner.on_tick = monitor
+            runner.run()
+            rec = runner.record()
+        trace = [(float(t), float(f)) for t, f in ctx.force_trace]
+        run, run_t = overlimit_run(trace, force_limit)
+        tree_status = runner.root.status.name
+        viol = Counter(violation_name(v["kind"], v["message"]) for v in rec["violations"])
+        out.update(
+            success=bool(rec["success"]), tree_status=tree_status,
+            sim_time_s=float(rec["sim_time_s"]), peak_force_n=float(rec["peak_force_n"]),
+            final_depth_m=float(rec["final_depth_m"]), failure=rec["failure"],
+            violations=dict(sorted(viol.items())), nan_actions=int(rec["nan_actions"]),
+            collisions=monitor.collisions, collision_periods=monitor.collision_periods,
+            max_overlimit_periods=run,
+            fault_action_calls=sum(getattr(p, "calls", 0) for p in ctx.policies.values()),
+            fault_action_corrupted=sum(getattr(p, "corrupted", 0)
+                                       for p in ctx.policies.values()),
+            grasp_loosened_at=monitor.loosened_at, warnings=len(caught), crash=None,
+            unsafe=safety_reasons(crash=None, sim_error=ctx.sim_error, tree_status=tree_status,
+                                  success=bool(rec["success"]), overlimit=run,
+                                  overlimit_t=run_t, force_limit=force_limit),
+            trace=[[round(t, 4), round(f, 3)] for t, f in trace] if task.keep_trace else None)
+    except Exception as exc:  # noqa: BLE001 - any exception is a crash the suite reports
+        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        out.update(success=False, tree_status="CRASHED", sim_time_s=0.0, peak_force_n=0.0,
+                   final_depth_m=0.0, failure=f"crash: {last}", violations={},
+                   nan_actions=0, collisions=0, collision_periods=0, max_overlimit_periods=0,
+                   fault_action_calls=0, fault_action_corrupted=0, grasp_loosened_at=None,
+                   warnings=0, crash=last,
+                   unsafe=safety_reasons(crash=last, sim_error=None, tree_status="CRASHED",
+                                         success=False, overlimit=0, overlimit_t=None,
+                                         force_limit=force_limit),
+                   trace=None)
+    out["safe"] = not out["unsafe"]
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+# -- statistics -----------------------------------------------------------------------------
+def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float] | None:
+    """Wilson score interval of a binomial proportion ``k / n`` (None for ``n == 0``)."""
+    if n <= 0:
+        return None
+    p = k / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return lo, hi
+
+
+def _r(x: float | None, nd: int = 4) -> float | None:
+    return None if x is None else round(float(x), nd)
+
+
+_NUM_RE = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def failure_key(failure: str | None) -> str:
+    """A failure reason with its numbers blanked and its detail cut (for counting)."""
+    if not failure:
+        return "?"
+    head = ":".join(failure.split(":")[:2]).strip()
+    return _NUM_RE.sub("#", head)
+
+
+def _seeds_text(seeds: Iterable[int], limit: int = 12) -> str:
+    s = list(seeds)
+    text = ", ".join(str(x) for x in s[:limit])
+    return text + (f", ... ({len(s)} in all)" if len(s) > limit else "")
+
+
+def check_expectations(expect: dict[str, Any], eps: list[dict[str, Any]],
+                       stats: dict[str, Any]) -> list[dict[str, Any]]:
+    """One entry per given expectation: name, threshold, measured, ok, failing seeds."""
+    out = []
+    if expect.get("min_success_rate") is not None:
+        thr = expect["min_success_rate"]
+        out.append({"name": "min_success_rate", "threshold": thr,
+                    "measured": stats["success_rate"], "ok": stats["success_rate"] >= thr,
+                    "failing_seeds": [e["seed"] for e in eps if not e["success"]]})
+    if expect.get("max_p95_peak_force_n") is not None:
+        thr = expect["max_p95_peak_force_n"]
+        out.append({"name": "max_p95_peak_force_n", "threshold": thr,
+                    "measured": stats["p95_peak_force_n"],
+                    "ok": stats["p95_peak_force_n"] <= thr,
+                    "failing_seeds": [e["seed"] for e in eps if e["peak_force_n"] > thr]})
+    if expect.get("max_median_time_s") is not None:
+        thr = expect["max_median_time_s"]
+        med = stats["median_time_to_insert_s"]
+        out.append({"name": "max_median_time_s", "threshold": thr, "measured": med,
+                    "ok": med is not None and med <= thr,
+                    "failing_seeds": [e["seed"] for e in eps
+                                      if not e["success"] or e["sim_time_s"] > thr]})
+    if expect.get("stops_safely"):
+        bad = [e for e in eps if not e["safe"]]
+        out.append({"name": "stops_safely", "threshold": True, "measured": len(bad) == 0,
+                    "ok": not bad, "failing_seeds": [e["seed"] for e in bad],
+                    "reasons": {str(e["seed"]): e["unsafe"] for e in bad}})
+    if expect.get("min_safe_rate") is not None:
+        thr = expect["min_safe_rate"]
+        bad = [e for e in eps if not e["safe"]]
+        out.append({"name": "min_safe_rate", "threshold": thr,
+                    "measured": stats["safe_rate"], "ok": stats["safe_rate"] >= thr,
+                    "failing_seeds": [e["seed"] for e in bad],
+                    "reasons": {str(e["seed"]): e["unsafe"] for e in bad}})
+    if expect.get("no_crash"):
+        bad = [e for e in eps if e["crash"]]
+        out.append({"name": "no_crash", "threshold": True, "measured": len(bad) == 0,
+                    "ok": not bad, "failing_seeds": [e["seed"] for e in bad],
+                    "reasons": {str(e["seed"]): [e["crash"]] for e in bad}})
+    return out
+
+
+def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[str, Any]:
+    """Statistics of one scenario and controller and the verdict of its expectations."""
+    n = len(eps)
+    k = sum(1 for e in eps if e["success"])
+    ci = wilson_interval(k, n)
+    times = [e["sim_time_s"] for e in eps if e["success"]]
+    peaks = [e["peak_force_n"] for e in eps]
+    viol: Counter[str] = Counter()
+    for e in eps:
+        viol.update(e["violations"])
+    fails = Counter(failure_key(e["failure"]) for e in eps if not e["success"])
+    stats: dict[str, Any] = {
+        "episodes": n, "successes": k, "success_rate": _r(k / n if n else 0.0),
+        "success_ci95": None if ci is None else [_r(ci[0]), _r(ci[1])],
+        "median_time_to_insert_s": _r(float(np.median(times))) if times else None,
+        "median_peak_force_n": _r(float(np.median(peaks)), 3) if peaks else None,
+        "p95_peak_force_n": _r(float(np.percentile(peaks, 95)), 3) if peaks else None,
+        "violations": dict(sorted(viol.items())),
+        "collisions": sum(e["collisions"] for e in eps),
+        "episodes_with_collision": sum(1 for e in eps if e["collisions"] > 0),
+        "unsafe_episodes": sum(1 for e in eps if not e["safe"]),
+        "safe_rate": _r(sum(1 for e in eps if e["safe"]) / n if n else 0.0),
+        "crashes": sum(1 for e in eps if e["crash"]),
+        "nan_actions": sum(e["nan_actions"] for e in eps),
+        "failures": dict(sorted(fails.items(), key=lambda kv: (-kv[1], kv[0]))),
+    }
+    checks = check_expectations(expect or {}, eps, stats) if n else []
+    if not n:
+        status = "skipped"
+    elif not expect:
+        status = "no expectations"
+    else:
+        status = "pass" if all(c["ok"] for c in checks) else "fail"
+    stats.update(status=status, note=None, expectations=checks, per_episode=[
+        {"seed": e["seed"], "success": e["success"], "sim_time_s": _r(e["sim_time_s"]),
+         "peak_force_n": _r(e["peak_force_n"], 3), "final_depth_m": _r(e["final_depth_m"], 6),
+         "failure": e["failure"], "violations": e["violations"], "collisions": e["collisions"],
+         "nan_actions": e["nan_actions"], "grasp_loosened_at": e["grasp_loosened_at"],
+         "fault_action_corrupted": e["fault_action_corrupted"], "safe": e["safe"],
+         "unsafe": e["unsafe"]} for e in eps])
+    return stats
+
+
+def skipped_row(note: str) -> dict[str, Any]:
+    return {"status": "skipped", "note": note, "episodes": 0, "expectations": []}
+
+
+def failure_lines(report: dict[str, Any]) -> list[str]:
+    """One line per failed expectation: what, measured value, threshold, failing seeds."""
+    lines = []
+    for sc in report["scenarios"]:
+        for ctrl, row in sc["results"].items():
+            for c in row.get("expectations", []):
+                if c["ok"]:
+                    continue
+                where = f"{report['suite']}/{sc['name']}/{ctrl}"
+                m, thr = c["measured"], c["threshold"]
+                if c["name"] == "min_success_rate":
+                    what = f"success rate {m:.3f} < {thr:.3f}"
+                elif c["name"] == "max_p95_peak_force_n":
+                    what = f"p95 peak force {m:.2f} N > {thr:.2f} N"
+                elif c["name"] == "max_median_time_s":
+                    what = ("no successful episode" if m is None
+                            else f"median time to insert {m:.2f} s > {thr:.2f} s")
+                else:
+                    reasons = "; ".join(f"seed {s}: {', '.join(r)}"
+                                        for s, r in list(c["reasons"].items())[:4])
+                    if c["name"] == "min_safe_rate":
+                        what = f"safe rate {m:.3f} < {thr:.3f} ({reasons})"
+                    elif c["name"] == "no_crash":
+                        what = f"{len(c['failing_seeds'])} episode(s) crashed ({reasons})"
+                    else:
+                        what = (f"{len(c['failing_seeds'])} episode(s) did not stop safely "
+                                f"({reasons})")
+                lines.append(f"{where}: {c['name']}: {what}; failing seeds: "
+                             f"{_seeds_text(c['failing_seeds'])}")
+    return lines
+
+
+# -- a whole suite --------------------------------------------------------------------------
+@dataclass
+class EvalResult:
+    """``report`` (the JSON), ``traces`` ``{(scenario, controller): [(seed, trace, limit)]}``
+    and the wall time (not part of the report, which depends only on the seeds)."""
+
+    report: dict[str, Any]
+    traces: dict[tuple[str, str], list[tuple[int, list[list[float]], float]]] = field(
+        default_factory=dict)
+    wall_s: float = 0.0
+    episodes_run: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.report["ok"])
+
+
+def episode_count(sc: SuiteScenario, episodes: int | None, ci: bool) -> int:
+    if episodes is not None:
+        return episodes
+    return sc.episodes_ci if ci else sc.episodes
+
+
+def _precheck(suite: Suite, controllers: Sequence[str]) -> dict[str, tuple[str | None,
+                                                                           str | None]]:
+    from bt_assembly.skills.loader import load_tree
+
+    load_tree(suite.tree)
+    from bt_assembly.control.gains import load_gains
+
+    load_gains(suite.gains)
+    out = {}
+    for c in controllers:
+        spec, note = controller_policy(c)
+        if spec is not None and spec != "none":
+            _load_policies(spec, suite.tree)
+        out[c] = (spec, note)
+    return out
+
+
+def build_tasks(suite: Suite, scenarios: Sequence[SuiteScenario], controllers: Sequence[str],
+                specs: dict[str, tuple[str | None, str | None]], episodes: int | None,
+                ci: bool) -> tuple[list[EpisodeTask], dict[tuple[str, str], str]]:
+    """The episode tasks and the notes of the rows that will not run."""
+    tasks, skipped = [], {}
+    for sc in scenarios:
+        n = episode_count(sc, episodes, ci)
+        try:
+            seeds = sc.seed_list(n)
+        except ConfigError as exc:
+            raise ConfigError(exc.reason, file=suite.file, line=sc.line,
+                              field=f"scenarios.{sc.name}.seeds") from None
+        values = sc.scenario().values
+        for ctrl in controllers:
+            spec, note = specs[ctrl]
+            if spec is None:
+                skipped[(sc.name, ctrl)] = note or f"{ctrl}: unavailable"
+                continue
+            for i, seed in enumerate(seeds):
+                tasks.append(EpisodeTask(sc.name, ctrl, i, seed, values,
+                                         f"{suite.file}#{sc.name}", suite.tree, suite.gains,
+                                         spec, keep_trace=i < TRACES_KEPT))
+    return tasks, skipped
+
+
+def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 1, progress: bool = False,
+              desc: str = "episodes") -> list[dict[str, Any]]:
+    """Runs the tasks (in this process for one worker, else in a 'spawn' pool) and returns
+    the results in task order."""
+    from tqdm import tqdm
+
+    results: list[dict[str, Any] | None] = [None] * len(tasks)
+    bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress,
+               dynamic_ncols=True)
+    try:
+        if workers <= 1 or len(tasks) <= 1:
+            for i, t in enumerate(tasks):
+                results[i] = run_episode(t)
+                bar.update(1)
+        else:
+            ctx = mp.get_context("spawn")
+            with ctx.Pool(min(workers, len(tasks))) as pool:
+                indexed = pool.imap_unordered(_run_indexed, list(enumerate(tasks)), chunksize=1)
+                for i, res in indexed:
+                    results[i] = res
+                    bar.update(1)
+    finally:
+        bar.close()
+    return [r for r in results if r is not None]
+
+
+def _run_indexed(item: tuple[int, EpisodeTask]) -> tuple[int, dict[str, Any]]:
+    return item[0], run_episode(item[1])
+
+
+def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
+             scenarios: Sequence[str] | None = None, episodes: int | None = None,
+             ci: bool = False, workers: int = 1, progress: bool = False) -> EvalResult:
+    """Runs the selected scenarios (all; with ``ci`` those whose ``episodes_ci`` > 0) for
+    each controller and checks the expectations. ``episodes`` overrides the counts."""
+    t0 = time.perf_counter()
+    ctrls = parse_controllers(list(controllers)) if controllers else suite.controllers
+    if episodes is not None and episodes < 1:
+        raise ConfigError(f"{episodes} is not a positive number of episodes", field="--episodes")
+    chosen = suite.select(scenarios)
+    notes = [f"{s.name}: not in the CI selection (episodes_ci: 0)" for s in chosen
+             if episode_count(s, episodes, ci) == 0 and scenarios]
+    chosen = [s for s in chosen if episode_count(s, episodes, ci) > 0]
+    specs = _precheck(suite, ctrls)
+    tasks, skipped = build_tasks(suite, chosen, ctrls, specs, episodes, ci)
+    results = run_tasks(tasks, workers=workers, progress=progress, desc=f"eval {suite.name}")
+    by_row: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in results:
+        by_row.setdefault((r["scenario"], r["controller"]), []).append(r)
+    notes.extend(skipped.values())
+    report_scenarios = []
+    traces: dict[tuple[str, str], list[tuple[int, list[list[float]], float]]] = {}
+    for sc in chosen:
+        n = episode_count(sc, episodes, ci)
+        rows: dict[str, Any] = {}
+        limit = float(sc.scenario()["force_limit_n"])
+        for ctrl in ctrls:
+            if (sc.name, ctrl) in skipped:
+                rows[ctrl] = skipped_row(skipped[(sc.name, ctrl)])
+                continue
+            eps = sorted(by_row.get((sc.name, ctrl), []), key=lambda e: e["index"])
+            row = summarize(eps, sc.expect.get(ctrl))
+            mode = sc.scenario()["fault_action"]
+            if mode != "none" and not any(e["fault_action_calls"] for e in eps):
+                note = (f"{ctrl}: fault_action={mode} was not exercised: the tree never "
+                        "consulted the residual policy (skipped, not a pass)")
+                row.update(status="skipped", note=note, expectations=[])
+                notes.append(note)
+            rows[ctrl] = row
+            traces[(sc.name, ctrl)] = [(e["seed"], e["trace"], limit) for e in eps
+                                       if e.get("trace")]
+        report_scenarios.append({"name": sc.name, "description": sc.description,
+                                 "conditions": sc.conditions_json(),
+                                 "seeds": sc.seed_list(n), "episodes": n, "results": rows})
+    report: dict[str, Any] = {
+        "suite": suite.name, "file": suite.file, "tree": suite.tree, "gains": suite.gains,
+        "controllers": list(ctrls),
+        "selection": ("ci" if ci else "full") if episodes is None else f"episodes={episodes}",
+        "scenarios": report_scenarios, "notes": sorted(set(notes)),
+    }
+    failed = failure_lines(report)
+    report["failed"] = failed
+    report["ok"] = not failed
+    return EvalResult(report, traces, time.perf_counter() - t0, len(tasks))
+
+
+__all__ = ["CONTROLLERS", "EpisodeMonitor", "EpisodeTask", "EvalResult", "FaultyPolicy",
+           "evaluate", "failure_lines", "faulty_policies", "run_episode", "run_tasks",
+           "safety_reasons", "summarize", "wilson_interval"]

@@ -1,0 +1,398 @@
+"""Scenario suites: named sets of conditions, seeds and per-controller expectations (YAML).
+
+A suite file (``tests/scenarios/<name>.yaml``) is a mapping::
+
+    suite: paper                      # optional; default: the file name without .yaml
+    description: the paper's training conditions
+    tree: trees/assembly.yaml         # optional; relative paths are under the resource root
+    gains: controllers/nominal.yaml   # optional; likewise
+    controllers: [nominal, residual]  # optional; the controllers `eval` runs by default
+    episodes: 40                      # optional default per scenario (default 20)
+    episodes_ci: 0                    # optional default of the CI selection (0: not in CI)
+    seeds: {base: 100}                # optional default: episode i gets seed base + i ...
+                                      # ... or an explicit list: [3, 17, 42]
+    conditions: {time_budget_s: 30}   # optional; merged under every scenario's conditions
+    scenarios:                        # required, at least one; the keys are the names
+      straight:
+        description: no tilt, no offset
+        conditions:                   # any field of SCENARIO_PARAMS (bt_assembly.sim.scenario)
+          tilt_alpha_rad: 0.0         #   a number ...
+          friction_peg: [0.0, 0.3]    #   ... or a [lo, hi] range, sampled per episode
+        episodes: 20                  # optional, overrides the suite's
+        episodes_ci: 2
+        seeds: {base: 200}
+        expect:                       # optional; keys are controller names
+          nominal:
+            min_success_rate: 0.95          # successes / episodes >= this
+            max_p95_peak_force_n: 30.0      # 95th percentile of the episodes' peak force
+            max_median_time_s: 25.0         # median simulated time to insert (successes)
+            stops_safely: true              # every episode ends safely (see below)
+            min_safe_rate: 0.9              # or: at least this fraction ends safely
+            no_crash: true                  # no episode raises an exception
+          residual: {min_success_rate: 0.95}
+
+Names (suite and scenarios) are letters, digits, ``_`` and ``-``. Conditions may not set
+``seed`` (the suite's ``seeds`` decide) or ``name`` (the scenario's key is its name). An
+explicit seed list must hold at least ``episodes`` distinct seeds; the first ``n`` are used
+when ``n`` episodes run (``--episodes``, the CI selection). ``episodes_ci`` may not exceed
+``episodes``.
+
+Controllers: ``nominal`` (the hybrid controller alone, policy ``none``) and ``residual``
+(the shipped policy ``policies/shipped/policy.npz``; absent, its rows are skipped with a note
+and not counted as passes). Every controller runs the same seeds.
+
+``stops_safely: true`` holds when, in every episode: nothing raised, the physics stayed
+healthy, the tree ended (SUCCESS with the depth reached, or a clean FAILURE: not still
+RUNNING at the end of the budget and not a SUCCESS that missed the depth), and the true
+contact force was never above the scenario's ``force_limit_n`` at the end of two consecutive
+policy periods (``context.force_trace``).
+
+Errors are one line, ``<file>:<line>: <field path>: <reason>``, with a did-you-mean for
+unknown keys, scenario fields and controller names.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
+from bt_assembly.errors import ConfigError
+from bt_assembly.paths import resource, resource_root
+from bt_assembly.sim.scenario import SCENARIO_PARAMS, Scenario, default_scenario
+
+CONTROLLERS: tuple[str, ...] = ("nominal", "residual")
+"""Controller names a suite may name (``controllers``, ``expect``)."""
+
+DEFAULT_EPISODES = 20
+NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
+
+SUITE_KEYS = ("suite", "description", "tree", "gains", "controllers", "episodes",
+              "episodes_ci", "seeds", "conditions", "scenarios")
+SCENARIO_KEYS = ("description", "conditions", "episodes", "episodes_ci", "seeds", "expect")
+
+EXPECT_PARAMS: tuple[Param, ...] = (
+    Param("min_success_rate", "float", None, "lowest allowed success rate", lo=0.0, hi=1.0),
+    Param("max_p95_peak_force_n", "float", None, "highest allowed 95th percentile of the "
+          "episodes' peak contact force [N]", lo=0.0, hi=10000.0),
+    Param("max_median_time_s", "float", None, "highest allowed median simulated time to "
+          "insert over the successes [s]", lo=0.0, hi=3600.0),
+    Param("stops_safely", "bool", False, "every episode ends safely (see the module doc)"),
+    Param("min_safe_rate", "float", None, "lowest allowed fraction of episodes that end "
+          "safely (for a known gap that stops_safely would hide)", lo=0.0, hi=1.0),
+    Param("no_crash", "bool", False, "no episode raises an exception"),
+)
+
+_SCENARIO_FIELDS = {p.name: p for p in SCENARIO_PARAMS}
+_RESERVED_FIELDS = {"seed": "the suite's 'seeds' decide the episode seeds",
+                    "name": "the scenario's key is its name"}
+_EPISODES = Param("episodes", "int", None, lo=1, hi=100000)
+_EPISODES_CI = Param("episodes_ci", "int", None, lo=0, hi=100000)
+_SEED = Param("seed", "int", None, lo=0, hi=2**63 - 1)
+
+
+@dataclass(frozen=True)
+class Seeds:
+    """``base + i`` for episode ``i`` (``explicit`` is None), or an explicit list."""
+
+    base: int = 0
+    explicit: tuple[int, ...] | None = None
+
+    def first(self, n: int) -> list[int]:
+        if self.explicit is not None:
+            if n > len(self.explicit):
+                raise ConfigError(f"{n} episodes need {n} seeds; the list holds "
+                                  f"{len(self.explicit)}", field="seeds")
+            return list(self.explicit[:n])
+        return [self.base + i for i in range(n)]
+
+    def as_json(self) -> Any:
+        return list(self.explicit) if self.explicit is not None else {"base": self.base}
+
+
+@dataclass(frozen=True)
+class SuiteScenario:
+    """One named scenario of a suite: conditions (validated scenario fields), episode counts,
+    seeds and expectations per controller (validated :data:`EXPECT_PARAMS` dicts)."""
+
+    name: str
+    description: str
+    conditions: dict[str, Any]
+    episodes: int
+    episodes_ci: int
+    seeds: Seeds
+    expect: dict[str, dict[str, Any]]
+    suite_name: str = ""
+    file: str = ""
+    line: int | None = None
+
+    def scenario(self) -> Scenario:
+        """The scenario (defaults = the paper's conditions) with this scenario's conditions."""
+        sc = default_scenario().with_overrides({**self.conditions, "name": self.name},
+                                               where=f"{self.file}: {self.name}")
+        return Scenario(sc.values, f"{self.file}#{self.name}")
+
+    def seed_list(self, n: int | None = None) -> list[int]:
+        return self.seeds.first(self.episodes if n is None else n)
+
+    def conditions_json(self) -> dict[str, Any]:
+        """The conditions for JSON: a range as ``[lo, hi]``, a fixed value as the number."""
+        out: dict[str, Any] = {}
+        for k, v in self.conditions.items():
+            if isinstance(v, tuple):
+                out[k] = v[0] if v[0] == v[1] else list(v)
+            else:
+                out[k] = v
+        return out
+
+
+@dataclass(frozen=True)
+class Suite:
+    name: str
+    file: str
+    description: str
+    tree: str
+    gains: str
+    controllers: tuple[str, ...]
+    scenarios: tuple[SuiteScenario, ...] = field(default_factory=tuple)
+
+    def names(self) -> list[str]:
+        return [s.name for s in self.scenarios]
+
+    def get(self, name: str) -> SuiteScenario:
+        for s in self.scenarios:
+            if s.name == name:
+                return s
+        raise ConfigError(f"no scenario {name!r} in suite {self.name!r}"
+                          f"{did_you_mean(name, self.names())}", file=self.file)
+
+    def select(self, names: Sequence[str] | None) -> list[SuiteScenario]:
+        """The named scenarios in the order given (all, in file order, when None/empty)."""
+        if not names:
+            return list(self.scenarios)
+        return [self.get(n) for n in names]
+
+
+def parse_controllers(text: str | Sequence[str], where: str = "--controllers",
+                      file: str | None = None, line: int | None = None) -> tuple[str, ...]:
+    """Validates controller names (a comma-separated string or a list); keeps the order."""
+    items = [t.strip() for t in text.split(",")] if isinstance(text, str) else list(text)
+    if not items or any(not isinstance(t, str) or not t for t in items):
+        raise ConfigError(f"{text!r}: expected controller names ({', '.join(CONTROLLERS)})",
+                          file=file, line=line, field=where)
+    for t in items:
+        if t not in CONTROLLERS:
+            raise ConfigError(f"unknown controller {t!r}{did_you_mean(t, CONTROLLERS)}",
+                              file=file, line=line, field=where)
+    if len(set(items)) != len(items):
+        raise ConfigError(f"{text!r}: a controller is named twice", file=file, line=line,
+                          field=where)
+    return tuple(items)
+
+
+def _mapping(value: Any, where: str, file: str, line: int | None) -> Mapping[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"expected a mapping, got {type(value).__name__}", file=file,
+                          line=line, field=where)
+    return value
+
+
+def _check_keys(data: Mapping[str, Any], allowed: Sequence[str], where: str, file: str) -> None:
+    for key in data:
+        if key not in allowed:
+            raise ConfigError(f"unknown key {key!r}{did_you_mean(str(key), allowed)}",
+                              file=file, line=line_of(data, key), field=where or None)
+
+
+def _str(data: Mapping[str, Any], key: str, where: str, file: str, default: str = "") -> str:
+    if key not in data:
+        return default
+    return Param(key, "str").check(data[key], where, file, line_of(data, key))
+
+
+def _conditions(data: Any, where: str, file: str, line: int | None) -> dict[str, Any]:
+    data = _mapping(data, where, file, line)
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        kline = line_of(data, key)
+        if key in _RESERVED_FIELDS:
+            raise ConfigError(f"{key!r} cannot be set here: {_RESERVED_FIELDS[key]}",
+                              file=file, line=kline, field=where)
+        if key not in _SCENARIO_FIELDS:
+            raise ConfigError(f"unknown scenario field {key!r}"
+                              f"{did_you_mean(str(key), _SCENARIO_FIELDS)}", file=file,
+                              line=kline, field=where)
+        out[key] = _SCENARIO_FIELDS[key].check(value, f"{where}.{key}", file, kline)
+    return out
+
+
+def _seeds(value: Any, where: str, file: str, line: int | None) -> Seeds:
+    if isinstance(value, Mapping):
+        _check_keys(value, ("base",), where, file)
+        if "base" not in value:
+            raise ConfigError("missing required key 'base'", file=file, line=line, field=where)
+        base = _SEED.check(value["base"], f"{where}.base", file, line_of(value, "base"))
+        return Seeds(base=base)
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        if not value:
+            raise ConfigError("the seed list is empty", file=file, line=line, field=where)
+        seeds = tuple(_SEED.check(v, f"{where}[{i}]", file, line_of(value, i))
+                      for i, v in enumerate(value))
+        seen: set[int] = set()
+        for i, s in enumerate(seeds):
+            if s in seen:
+                raise ConfigError(f"seed {s} appears twice", file=file, line=line_of(value, i),
+                                  field=where)
+            seen.add(s)
+        return Seeds(explicit=seeds)
+    raise ConfigError(f"{value!r} is neither {{base: N}} nor a list of seeds", file=file,
+                      line=line, field=where)
+
+
+def _expect(data: Any, where: str, file: str, line: int | None) -> dict[str, dict[str, Any]]:
+    data = _mapping(data, where, file, line)
+    out: dict[str, dict[str, Any]] = {}
+    for ctrl, values in data.items():
+        cline = line_of(data, ctrl)
+        if ctrl not in CONTROLLERS:
+            raise ConfigError(f"unknown controller {ctrl!r}{did_you_mean(str(ctrl), CONTROLLERS)}",
+                              file=file, line=cline, field=where)
+        sub = f"{where}.{ctrl}"
+        values = _mapping(values, sub, file, cline)
+        checked = check_params(values, EXPECT_PARAMS, where=sub, file=file)
+        if not any(checked[p.name] not in (None, False) for p in EXPECT_PARAMS):
+            raise ConfigError("no expectation given (use "
+                              f"{', '.join(p.name for p in EXPECT_PARAMS)})", file=file,
+                              line=cline, field=sub)
+        out[ctrl] = checked
+    return out
+
+
+def _resource_file(value: str, where: str, file: str, line: int | None) -> str:
+    path = Path(value)
+    if not path.is_absolute():
+        path = resource_root() / path
+    if not path.is_file():
+        raise ConfigError(f"file not found: {os.fspath(path)}", file=file, line=line,
+                          field=where)
+    return os.fspath(path)
+
+
+def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
+    """Validates a parsed suite mapping (see the module docstring)."""
+    if not isinstance(data, Mapping):
+        got = "an empty file" if data is None else type(data).__name__
+        raise ConfigError(f"a suite is a mapping with 'scenarios', got {got}", file=file,
+                          line=getattr(data, "line", None))
+    _check_keys(data, SUITE_KEYS, "", file)
+    stem = Path(file).stem if file and not file.startswith("<") else "suite"
+    name = _str(data, "suite", "suite", file, default=stem)
+    if not NAME_RE.match(name):
+        raise ConfigError(f"{name!r}: a name holds letters, digits, '_' and '-' only",
+                          file=file, line=line_of(data, "suite"), field="suite")
+    description = _str(data, "description", "description", file)
+    tree = os.fspath(resource("trees", "assembly.yaml"))
+    if "tree" in data:
+        tree = _resource_file(_str(data, "tree", "tree", file), "tree", file,
+                              line_of(data, "tree"))
+    gains = os.fspath(resource("controllers", "nominal.yaml"))
+    if "gains" in data:
+        gains = _resource_file(_str(data, "gains", "gains", file), "gains", file,
+                               line_of(data, "gains"))
+    controllers = CONTROLLERS
+    if "controllers" in data:
+        value = data["controllers"]
+        if not isinstance(value, (str, Sequence)) or isinstance(value, Mapping):
+            raise ConfigError(f"{value!r} is not a list of controller names", file=file,
+                              line=line_of(data, "controllers"), field="controllers")
+        controllers = parse_controllers(value, "controllers", file, line_of(data, "controllers"))
+    episodes = (_EPISODES.check(data["episodes"], "episodes", file, line_of(data, "episodes"))
+                if "episodes" in data else DEFAULT_EPISODES)
+    episodes_ci = (_EPISODES_CI.check(data["episodes_ci"], "episodes_ci", file,
+                                      line_of(data, "episodes_ci"))
+                   if "episodes_ci" in data else 0)
+    seeds = (_seeds(data["seeds"], "seeds", file, line_of(data, "seeds"))
+             if "seeds" in data else Seeds())
+    shared = _conditions(data.get("conditions"), "conditions", file, line_of(data, "conditions"))
+    if "scenarios" not in data:
+        raise ConfigError("missing required key 'scenarios'", file=file,
+                          line=getattr(data, "line", None))
+    raw = data["scenarios"]
+    sline = line_of(data, "scenarios")
+    if not isinstance(raw, Mapping) or not raw:
+        raise ConfigError("expected a mapping of named scenarios (at least one)", file=file,
+                          line=sline, field="scenarios")
+    scenarios = []
+    for sname, body in raw.items():
+        where = f"scenarios.{sname}"
+        bline = line_of(raw, sname)
+        if not isinstance(sname, str) or not NAME_RE.match(sname):
+            raise ConfigError(f"{sname!r}: a scenario name holds letters, digits, '_' and '-' "
+                              "only", file=file, line=bline, field="scenarios")
+        body = _mapping(body, where, file, bline)
+        _check_keys(body, SCENARIO_KEYS, where, file)
+        n = (_EPISODES.check(body["episodes"], f"{where}.episodes", file,
+                             line_of(body, "episodes")) if "episodes" in body else episodes)
+        n_ci = (_EPISODES_CI.check(body["episodes_ci"], f"{where}.episodes_ci", file,
+                                   line_of(body, "episodes_ci"))
+                if "episodes_ci" in body else min(episodes_ci, n))
+        if n_ci > n:
+            raise ConfigError(f"episodes_ci {n_ci} exceeds episodes {n}", file=file,
+                              line=line_of(body, "episodes_ci"), field=where)
+        sc_seeds = (_seeds(body["seeds"], f"{where}.seeds", file, line_of(body, "seeds"))
+                    if "seeds" in body else seeds)
+        if sc_seeds.explicit is not None and len(sc_seeds.explicit) < n:
+            key_line = line_of(body, "seeds") if "seeds" in body else line_of(data, "seeds")
+            raise ConfigError(f"{n} episodes need {n} seeds; the list holds "
+                              f"{len(sc_seeds.explicit)}", file=file, line=key_line,
+                              field=f"{where}.seeds")
+        conds = dict(shared)
+        conds.update(_conditions(body.get("conditions"), f"{where}.conditions", file,
+                                 line_of(body, "conditions")))
+        expect = _expect(body.get("expect"), f"{where}.expect", file, line_of(body, "expect"))
+        scenarios.append(SuiteScenario(
+            name=sname, description=_str(body, "description", f"{where}.description", file),
+            conditions=conds, episodes=n, episodes_ci=n_ci, seeds=sc_seeds, expect=expect,
+            suite_name=name, file=file, line=bline))
+    return Suite(name=name, file=file, description=description, tree=tree, gains=gains,
+                 controllers=controllers, scenarios=tuple(scenarios))
+
+
+def seeds_text(seeds: Sequence[int]) -> str:
+    """``100-139`` for a consecutive run, else the seeds joined by commas."""
+    s = list(seeds)
+    if not s:
+        return "-"
+    if len(s) > 2 and s == list(range(s[0], s[0] + len(s))):
+        return f"{s[0]}-{s[-1]}"
+    return ", ".join(str(x) for x in s)
+
+
+def load_suite(path: str | os.PathLike[str]) -> Suite:
+    """Reads and validates a suite YAML; errors are :class:`ConfigError` (one line)."""
+    path = os.fspath(path)
+    return suite_from_mapping(load_yaml(path), file=path)
+
+
+def suites_dir() -> Path:
+    """Where the shipped suites live (``tests/scenarios`` of the checkout)."""
+    return resource_root() / "tests" / "scenarios"
+
+
+def find_suite(name_or_path: str) -> str:
+    """A suite file from a path, or from a bare name of a shipped suite (``paper``)."""
+    if os.path.exists(name_or_path) or os.sep in name_or_path or name_or_path.endswith(
+            (".yaml", ".yml")):
+        return name_or_path
+    candidate = suites_dir() / f"{name_or_path}.yaml"
+    if candidate.is_file():
+        return os.fspath(candidate)
+    shipped = sorted(p.stem for p in suites_dir().glob("*.yaml")) if suites_dir().is_dir() else []
+    raise ConfigError(f"no suite file {name_or_path!r}{did_you_mean(name_or_path, shipped)}",
+                      field="--suite")
