@@ -37,6 +37,7 @@ class VideoRecorder:
     def close(self) -> None:
         import imageio.v2 as imageio
 
+        self.renderer.close()
         tmp = self.path + ".part.mp4"
         imageio.mimwrite(tmp, self.frames, fps=40)
         os.replace(tmp, self.path)
