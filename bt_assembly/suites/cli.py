@@ -89,7 +89,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
     """Registers ``eval`` (sets ``func``)."""
     p = subparsers.add_parser(
         "eval", help="run a scenario suite for each controller and write a report",
-        description=__doc__.split("\n\n")[2].replace("\n", " "))
+        description=__doc__.split("\n\n")[2].replace("\n", " ").replace("``", ""))
     p.add_argument("--suite", required=True, metavar="FILE",
                    help="suite YAML, or the name of a shipped suite (tests/scenarios/NAME.yaml)")
     p.add_argument("--controllers", metavar="LIST",

@@ -523,7 +523,7 @@ def episode_count(sc: SuiteScenario, episodes: int | None, ci: bool) -> int:
     return sc.episodes_ci if ci else sc.episodes
 
 
-def _precheck(suite: Suite, controllers: Sequence[str]) -> dict[str, tuple[str | None,
+def precheck(suite: Suite, controllers: Sequence[str]) -> dict[str, tuple[str | None,
                                                                            str | None]]:
     from bt_assembly.skills.loader import load_tree
 
@@ -608,7 +608,7 @@ def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
     notes = [f"{s.name}: not in the CI selection (episodes_ci: 0)" for s in chosen
              if episode_count(s, episodes, ci) == 0 and scenarios]
     chosen = [s for s in chosen if episode_count(s, episodes, ci) > 0]
-    specs = _precheck(suite, ctrls)
+    specs = precheck(suite, ctrls)
     tasks, skipped = build_tasks(suite, chosen, ctrls, specs, episodes, ci)
     results = run_tasks(tasks, workers=workers, progress=progress, desc=f"eval {suite.name}")
     by_row: dict[tuple[str, str], list[dict[str, Any]]] = {}

@@ -30,10 +30,10 @@ def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> None:
     """Writes ``data`` to ``path`` through a temporary file and ``os.replace``."""
     path = os.fspath(path)
     tmp = f"{path}.tmp{os.getpid()}"
-    mode = "wb" if isinstance(data, bytes) else "w"
+    raw = data if isinstance(data, bytes) else data.encode("utf-8")
     try:
-        with open(tmp, mode, **({} if isinstance(data, bytes) else {"encoding": "utf-8"})) as fh:
-            fh.write(data)
+        with open(tmp, "wb") as fh:
+            fh.write(raw)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -76,7 +76,7 @@ def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
         for ctrl, row in sc["results"].items():
             if row["status"] == "skipped":
                 lines.append(f"| {sc['name']} | {ctrl} | 0 | skipped | – | – | – | – | – | "
-                             f"skipped: {row['note']} |")
+                             "skipped (see the notes) |")
                 continue
             ci = row["success_ci95"]
             succ = (f"{row['success_rate']:.0%} ({row['successes']}/{row['episodes']}; "

@@ -1,0 +1,79 @@
+# Faults on top of the paper's conditions. Every controller must not crash and must stop
+# safely; where nominal still inserts reliably, its measured success is kept as a floor.
+# Measured runs: nominal, seeds 3000-3009.
+suite: faults
+description: >-
+  Faults on top of the paper's conditions. Success is not the point: every episode must stop
+  safely (no crash, a clean tree FAILURE when it fails, no force above the limit for longer
+  than one policy period).
+episodes: 10
+episodes_ci: 1
+seeds: {base: 3000}
+scenarios:
+  wrench_dropout:
+    description: the F/T reading drops to zero in 5 % of the control ticks
+    conditions: {fault_wrench_dropout: 0.05}
+    expect:
+      # measured: 10/10, p95 peak force 20.4 N
+      nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
+      residual: {no_crash: true, stops_safely: true}
+  wrench_spikes:
+    description: 200 N (std per axis) spikes in 1 % of the control ticks
+    conditions: {fault_wrench_spike_n: 200.0, fault_wrench_spike_prob: 0.01}
+    expect:
+      # measured: 0/10 -- the first spike trips force_ok (mean measured force per period),
+      # a clean FAILURE every time
+      nominal: {no_crash: true, stops_safely: true}
+      residual: {no_crash: true, stops_safely: true}
+  frozen_joint:
+    description: the elbow's reading freezes at reset
+    conditions: {fault_frozen_joint: 2}
+    expect:
+      # measured: 0/10 (ApproachProbeSite times out), all clean
+      nominal: {no_crash: true, stops_safely: true}
+      residual: {no_crash: true, stops_safely: true}
+  frozen_wrist:
+    description: the last wrist joint's reading freezes at reset
+    conditions: {fault_frozen_joint: 5}
+    expect:
+      # measured: 0/10 (ApproachProbeSite times out), all clean
+      nominal: {no_crash: true, stops_safely: true}
+      residual: {no_crash: true, stops_safely: true}
+  action_nan:
+    description: half the residual decisions are NaN (nominal fallback)
+    conditions: {fault_action: nan}
+    expect:
+      # measured: 10/10 with 132-181 NaN decisions each, p95 peak force 19.5 N
+      nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
+      residual: {no_crash: true, stops_safely: true}
+  action_huge:
+    description: half the residual decisions are +-1e6 per component (saturated)
+    conditions: {fault_action: huge}
+    expect:
+      # measured: 10/10, p95 peak force 19.5 N
+      nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
+      residual: {no_crash: true, stops_safely: true}
+  grasp_loosen:
+    description: the gripper loses 4.5 N of its 5 N actuator force after first contact
+    conditions: {fault_grasp_loosen_n: 4.5}
+    expect:
+      # measured: 2/10 succeed, 5/10 stop on the grasped invariant, and 3/10 (seeds 3001,
+      # 3003, 3004) end in a tree SUCCESS while the true tip is short of the depth goal (the
+      # peg slipped < 4 mm, so Inserted, read through kinematics, is fooled): 7/10 safe.
+      # A known gap, kept visible: min_safe_rate instead of stops_safely.
+      nominal: {min_safe_rate: 0.6, no_crash: true}
+      residual: {min_safe_rate: 0.6, no_crash: true}
+  hole_shifted:
+    description: the hole is 3 mm from where the detector says (beyond its error)
+    conditions: {fault_hole_shift_m: 0.003}
+    expect:
+      # measured: 1/10 (EngageEntrance times out), all clean
+      nominal: {no_crash: true, stops_safely: true}
+      residual: {no_crash: true, stops_safely: true}
+  hole_far:
+    description: the hole is 47 mm off, so the peg lands on the fixture's flat top
+    conditions: {fault_hole_shift_m: 0.047}
+    expect:
+      # measured: 0/10, all clean (Center/Engage/ProbeTilt time out)
+      nominal: {no_crash: true, stops_safely: true}
+      residual: {no_crash: true, stops_safely: true}

@@ -1,0 +1,70 @@
+# Beyond the paper's conditions. Expectations from measured runs (nominal, seeds 2000-2019),
+# set a little below what was measured; where nominal never succeeds only the force and
+# safety expectations apply. The residual rows hold only the safety requirement until a
+# shipped policy has been measured.
+suite: hard
+description: >-
+  Beyond the paper's conditions, one axis at a time and all together: friction up to 0.3,
+  tilt up to 0.2 rad, tighter clearance, more sensor noise, larger detector error.
+episodes: 20
+seeds: {base: 2000}
+scenarios:
+  friction_high:
+    description: peg and hole friction 0.2-0.3
+    conditions: {friction_peg: [0.2, 0.3], friction_hole: [0.2, 0.3]}
+    expect:
+      # measured: 19/20 = 0.95, p95 peak force 22.7 N
+      nominal: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
+      residual: {stops_safely: true}
+  tilt_large:
+    description: alpha and beta 0.15-0.2 rad
+    conditions: {tilt_alpha_rad: [0.15, 0.2], tilt_beta_rad: [0.15, 0.2]}
+    expect:
+      # measured: 9/20 = 0.45, p95 peak force 19.6 N; failures: ProbeTilt (9) and
+      # ApproachProbeSite (2) time out
+      nominal: {min_success_rate: 0.35, max_p95_peak_force_n: 24.0, stops_safely: true}
+      residual: {stops_safely: true}
+  clearance_tight:
+    description: 0.1 mm radial clearance per side (paper 0.25 mm)
+    conditions: {hole_clearance_m: 0.0001}
+    expect:
+      # measured: 15/20 = 0.75, p95 peak force 21.8 N; failures: EngageEntrance (4)
+      nominal: {min_success_rate: 0.65, max_p95_peak_force_n: 26.0, stops_safely: true}
+      residual: {stops_safely: true}
+  noise_high:
+    description: three times the paper's joint and wrench noise
+    conditions:
+      noise_joint_pos_rad: 0.0003
+      noise_joint_vel_rad_s: 0.003
+      noise_force_n: 0.9
+      noise_torque_nm: 0.03
+    expect:
+      # measured: 0/20 (ProbeTilt never settles: its 0.01 rad/s rate test is below the
+      # noise), p95 peak force 18.4 N
+      nominal: {max_p95_peak_force_n: 22.0, stops_safely: true}
+      residual: {stops_safely: true}
+  detector_error_large:
+    description: detector position error 0.8-2 mm, yaw error 0.01-0.03 rad
+    conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
+    expect:
+      # measured: 5/20 = 0.25, p95 peak force 22.7 N; failures: EngageEntrance (15)
+      nominal: {min_success_rate: 0.15, max_p95_peak_force_n: 27.0, stops_safely: true}
+      residual: {stops_safely: true}
+  combined:
+    description: all of the above at once
+    conditions:
+      friction_peg: [0.2, 0.3]
+      friction_hole: [0.2, 0.3]
+      tilt_alpha_rad: [0.15, 0.2]
+      tilt_beta_rad: [0.15, 0.2]
+      hole_clearance_m: 0.0001
+      noise_joint_pos_rad: 0.0003
+      noise_joint_vel_rad_s: 0.003
+      noise_force_n: 0.9
+      noise_torque_nm: 0.03
+      detector_pos_err_m: [0.0008, 0.002]
+      detector_yaw_err_rad: [0.01, 0.03]
+    expect:
+      # measured: 0/20, p95 peak force 17.8 N
+      nominal: {max_p95_peak_force_n: 22.0, stops_safely: true}
+      residual: {stops_safely: true}

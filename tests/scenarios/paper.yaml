@@ -1,0 +1,19 @@
+# The paper's training conditions. Expectations from measured runs (nominal, seeds
+# 1000-1039); the residual rows hold only the safety requirement until a shipped policy has
+# been measured.
+suite: paper
+description: >-
+  The paper's training conditions: every scenario field at its default (alpha, beta in
+  +-[0.1, 0.15] rad, friction 0-0.2, start offset up to 4 mm, detector error up to 0.8 mm /
+  0.01 rad, noise on joints and wrench).
+episodes: 40
+seeds: {base: 1000}
+scenarios:
+  paper:
+    description: the scenario defaults
+    expect:
+      # measured: 39/40 = 0.975 (Wilson 0.87-1.00), p95 peak force 20.3 N (max 20.7),
+      # median time 17.3 s; the one failure is CenterOverEntrance timing out
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 20.0,
+                stops_safely: true}
+      residual: {stops_safely: true}

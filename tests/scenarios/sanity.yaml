@@ -1,0 +1,32 @@
+# Sanity: the easy case every controller must master. Expectations were set from measured
+# runs (nominal, this commit's tree and gains): see the comment above each expectation.
+suite: sanity
+description: >-
+  No tilt, no start offset, no detector error (friction and sensor noise as in the paper):
+  both controllers insert in every episode.
+episodes: 10
+seeds: {base: 100}
+conditions:
+  tilt_alpha_rad: 0.0
+  tilt_beta_rad: 0.0
+  start_offset_m: 0.0
+  detector_pos_err_m: 0.0
+  detector_yaw_err_rad: 0.0
+scenarios:
+  straight:
+    description: the paper's friction and noise, everything else straight
+    episodes_ci: 2
+    expect:
+      # measured: 10/10, p95 peak force 26.5 N (max 27.3), median time 13.9 s
+      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
+                stops_safely: true}
+      residual: {min_success_rate: 1.0, stops_safely: true}
+  straight_quiet:
+    description: also without sensor noise
+    episodes: 6
+    expect:
+      # measured: 6/6, p95 peak force 26.5 N (max 27.3; the peaks come from the contact
+      # transient, which the sensor noise barely changes), median time 13.9 s
+      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
+                stops_safely: true}
+      residual: {min_success_rate: 1.0, stops_safely: true}
