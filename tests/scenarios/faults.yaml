@@ -1,6 +1,6 @@
 # Faults on top of the paper's conditions. Every controller must not crash and must stop
-# safely; where nominal still inserts reliably, its measured success is kept as a floor.
-# Measured runs: nominal, seeds 3000-3009.
+# safely; where a controller still inserts reliably, its measured success is kept as a floor.
+# Measured runs: seeds 3000-3009; residual = policies/shipped/policy.npz (sha256 7c3f3ded...).
 suite: faults
 description: >-
   Faults on top of the paper's conditions. Success is not the point: every episode must stop
@@ -14,45 +14,46 @@ scenarios:
     description: the F/T reading drops to zero in 5 % of the control ticks
     conditions: {fault_wrench_dropout: 0.05}
     expect:
-      # measured: 10/10, p95 peak force 20.4 N
+      # measured: nominal 10/10, p95 peak force 20.4 N; residual 10/10, 18.7 N
       nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
-      residual: {no_crash: true, stops_safely: true}
+      residual: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   wrench_spikes:
     description: 200 N (std per axis) spikes in 1 % of the control ticks
     conditions: {fault_wrench_spike_n: 200.0, fault_wrench_spike_prob: 0.01}
     expect:
       # measured: 0/10 -- the first spike trips force_ok (mean measured force per period),
-      # a clean FAILURE every time
+      # a clean FAILURE every time (both controllers)
       nominal: {no_crash: true, stops_safely: true}
       residual: {no_crash: true, stops_safely: true}
   frozen_joint:
     description: the elbow's reading freezes at reset
     conditions: {fault_frozen_joint: 2}
     expect:
-      # measured: 0/10 (ApproachProbeSite times out), all clean
+      # measured: 0/10 for both (ApproachProbeSite times out), all clean
       nominal: {no_crash: true, stops_safely: true}
       residual: {no_crash: true, stops_safely: true}
   frozen_wrist:
     description: the last wrist joint's reading freezes at reset
     conditions: {fault_frozen_joint: 5}
     expect:
-      # measured: 0/10 (ApproachProbeSite times out), all clean
+      # measured: 0/10 for both (ApproachProbeSite times out), all clean
       nominal: {no_crash: true, stops_safely: true}
       residual: {no_crash: true, stops_safely: true}
   action_nan:
     description: half the residual decisions are NaN (nominal fallback)
     conditions: {fault_action: nan}
     expect:
-      # measured: 10/10 with 132-181 NaN decisions each, p95 peak force 19.5 N
+      # measured: nominal 10/10 with 132-181 NaN decisions each, p95 peak force 19.5 N;
+      # residual 10/10 (1500 NaN decisions in all), 19.5 N
       nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
-      residual: {no_crash: true, stops_safely: true}
+      residual: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   action_huge:
     description: half the residual decisions are +-1e6 per component (saturated)
     conditions: {fault_action: huge}
     expect:
-      # measured: 10/10, p95 peak force 19.5 N
+      # measured: 10/10 for both, p95 peak force 19.5 N
       nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
-      residual: {no_crash: true, stops_safely: true}
+      residual: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   grasp_loosen:
     description: the gripper loses 4.5 N of its 5 N actuator force after first contact
     conditions: {fault_grasp_loosen_n: 4.5}
@@ -60,20 +61,21 @@ scenarios:
       # measured: 2/10 succeed, 5/10 stop on the grasped invariant, and 3/10 (seeds 3001,
       # 3003, 3004) end in a tree SUCCESS while the true tip is short of the depth goal (the
       # peg slipped < 4 mm, so Inserted, read through kinematics, is fooled): 7/10 safe.
+      # residual: 1/10 succeed, 4 false SUCCESSes: 6/10 safe.
       # A known gap, kept visible: min_safe_rate instead of stops_safely.
       nominal: {min_safe_rate: 0.6, no_crash: true}
-      residual: {min_safe_rate: 0.6, no_crash: true}
+      residual: {min_safe_rate: 0.5, no_crash: true}
   hole_shifted:
     description: the hole is 3 mm from where the detector says (beyond its error)
     conditions: {fault_hole_shift_m: 0.003}
     expect:
-      # measured: 1/10 (EngageEntrance times out), all clean
+      # measured: nominal 1/10, residual 0/10 (EngageEntrance times out), all clean
       nominal: {no_crash: true, stops_safely: true}
       residual: {no_crash: true, stops_safely: true}
   hole_far:
     description: the hole is 47 mm off, so the peg lands on the fixture's flat top
     conditions: {fault_hole_shift_m: 0.047}
     expect:
-      # measured: 0/10, all clean (Center/Engage/ProbeTilt time out)
+      # measured: 0/10 for both, all clean (Center/Engage/ProbeTilt time out)
       nominal: {no_crash: true, stops_safely: true}
       residual: {no_crash: true, stops_safely: true}

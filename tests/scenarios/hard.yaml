@@ -1,7 +1,6 @@
-# Beyond the paper's conditions. Expectations from measured runs (nominal, seeds 2000-2019),
-# set a little below what was measured; where nominal never succeeds only the force and
-# safety expectations apply. The residual rows hold only the safety requirement until a
-# shipped policy has been measured.
+# Beyond the paper's conditions. Expectations from measured runs (seeds 2000-2019; residual
+# = policies/shipped/policy.npz, sha256 7c3f3ded...), set a little below what was measured;
+# where a controller never succeeds only the force and safety expectations apply.
 suite: hard
 description: >-
   Beyond the paper's conditions, one axis at a time and all together: friction up to 0.3,
@@ -13,24 +12,25 @@ scenarios:
     description: peg and hole friction 0.2-0.3
     conditions: {friction_peg: [0.2, 0.3], friction_hole: [0.2, 0.3]}
     expect:
-      # measured: 19/20 = 0.95, p95 peak force 22.7 N
+      # measured: nominal 19/20 = 0.95, p95 peak force 22.7 N; residual 18/20 = 0.90, 22.1 N
       nominal: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
-      residual: {stops_safely: true}
+      residual: {min_success_rate: 0.8, max_p95_peak_force_n: 26.0, stops_safely: true}
   tilt_large:
     description: alpha and beta 0.15-0.2 rad
     conditions: {tilt_alpha_rad: [0.15, 0.2], tilt_beta_rad: [0.15, 0.2]}
     expect:
-      # measured: 9/20 = 0.45, p95 peak force 19.6 N; failures: ProbeTilt (9) and
-      # ApproachProbeSite (2) time out
+      # measured: nominal 9/20 = 0.45, p95 peak force 19.6 N; failures: ProbeTilt (9) and
+      # ApproachProbeSite (2) time out; residual the same 9/20, p95 19.0 N
       nominal: {min_success_rate: 0.35, max_p95_peak_force_n: 24.0, stops_safely: true}
-      residual: {stops_safely: true}
+      residual: {min_success_rate: 0.35, max_p95_peak_force_n: 24.0, stops_safely: true}
   clearance_tight:
     description: 0.1 mm radial clearance per side (paper 0.25 mm)
     conditions: {hole_clearance_m: 0.0001}
     expect:
-      # measured: 15/20 = 0.75, p95 peak force 21.8 N; failures: EngageEntrance (4)
+      # measured: nominal 15/20 = 0.75, p95 peak force 21.8 N; failures: EngageEntrance (4);
+      # residual 16/20 = 0.80, p95 20.5 N
       nominal: {min_success_rate: 0.65, max_p95_peak_force_n: 26.0, stops_safely: true}
-      residual: {stops_safely: true}
+      residual: {min_success_rate: 0.7, max_p95_peak_force_n: 25.0, stops_safely: true}
   noise_high:
     description: three times the paper's joint and wrench noise
     conditions:
@@ -40,16 +40,17 @@ scenarios:
       noise_torque_nm: 0.03
     expect:
       # measured: 0/20 (ProbeTilt never settles: its 0.01 rad/s rate test is below the
-      # noise), p95 peak force 18.4 N
+      # noise), p95 peak force 18.4 N; residual the same
       nominal: {max_p95_peak_force_n: 22.0, stops_safely: true}
-      residual: {stops_safely: true}
+      residual: {max_p95_peak_force_n: 22.0, stops_safely: true}
   detector_error_large:
     description: detector position error 0.8-2 mm, yaw error 0.01-0.03 rad
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
-      # measured: 5/20 = 0.25, p95 peak force 22.7 N; failures: EngageEntrance (15)
+      # measured: nominal 5/20 = 0.25, p95 peak force 22.7 N; failures: EngageEntrance (15);
+      # residual 5/20 = 0.25, p95 26.9 N (max 31.9)
       nominal: {min_success_rate: 0.15, max_p95_peak_force_n: 27.0, stops_safely: true}
-      residual: {stops_safely: true}
+      residual: {min_success_rate: 0.15, max_p95_peak_force_n: 31.0, stops_safely: true}
   combined:
     description: all of the above at once
     conditions:
@@ -65,6 +66,6 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: 0/20, p95 peak force 17.8 N
+      # measured: 0/20 for both, p95 peak force 17.8 N
       nominal: {max_p95_peak_force_n: 22.0, stops_safely: true}
-      residual: {stops_safely: true}
+      residual: {max_p95_peak_force_n: 22.0, stops_safely: true}

@@ -1,6 +1,5 @@
-# The paper's training conditions. Expectations from measured runs (nominal, seeds
-# 1000-1039); the residual rows hold only the safety requirement until a shipped policy has
-# been measured.
+# The paper's training conditions. Expectations from measured runs (seeds 1000-1039;
+# residual = policies/shipped/policy.npz, sha256 7c3f3ded...), set a little below them.
 suite: paper
 description: >-
   The paper's training conditions: every scenario field at its default (alpha, beta in
@@ -13,7 +12,9 @@ scenarios:
     description: the scenario defaults
     expect:
       # measured: 39/40 = 0.975 (Wilson 0.87-1.00), p95 peak force 20.3 N (max 20.7),
-      # median time 17.3 s; the one failure is CenterOverEntrance timing out
+      # median time 17.3 s; the one failure is CenterOverEntrance timing out.
+      # residual: 40/40 (Wilson 0.91-1.00), p95 20.1 N (max 21.2), median 17.4 s
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 20.0,
                 stops_safely: true}
-      residual: {stops_safely: true}
+      residual: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 20.0,
+                 stops_safely: true}
