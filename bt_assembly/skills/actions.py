@@ -27,7 +27,7 @@ import numpy as np
 import py_trees
 
 from bt_assembly.config import Param
-from bt_assembly.control.hybrid import HybridGains
+from bt_assembly.control.hybrid import HybridGains, rotation_error
 from bt_assembly.skills.base import ActionBehaviour
 from bt_assembly.skills.registry import register
 
@@ -128,8 +128,6 @@ class ControlAction(ActionBehaviour):
         if obs is None:
             self.feedback_message = f"simulation failed: {ctx.sim_error}"
             return Status.FAILURE
-        from bt_assembly.control.hybrid import rotation_error
-
         x_err = np.concatenate([self.goal_pos - obs.pos, rotation_error(self.goal_rot, obs.rot)])
         ctx.push_sample(x_err, obs.twist, base.f_des - obs.wrench)
         ctx.depth_trace.append((ctx.sim_time, -float(obs.pos[2])))
@@ -144,8 +142,6 @@ class ControlAction(ActionBehaviour):
 
 def _reached(obs: Any, pos: np.ndarray, rot: np.ndarray, tol: float, rtol: float) -> tuple[
         bool, float, float]:
-    from bt_assembly.control.hybrid import rotation_error
-
     e = float(np.linalg.norm(pos - obs.pos))
     r = float(np.linalg.norm(rotation_error(rot, obs.rot)))
     return e <= tol and r <= rtol, e, r

@@ -95,11 +95,13 @@ class Runner:
         return self.loaded.root
 
     def tick(self) -> Status:
-        before = {s.name: action_ticks(s) for s in self.loaded.skills}
+        # Only skills not yet seen in this activation need their action ticks counted.
+        pending = [s for s in self.loaded.skills if s.name not in self.first_statuses]
+        before = {s.name: action_ticks(s) for s in pending}
         self.tree.tick()
         self.policy_steps += 1
-        for s in self.loaded.skills:
-            if s.name not in self.first_statuses and s.status != Status.INVALID:
+        for s in pending:
+            if s.status != Status.INVALID:
                 self.first_statuses[s.name] = (s.status, action_ticks(s) - before[s.name])
         if self.on_tick is not None:
             self.on_tick(self)
