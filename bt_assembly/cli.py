@@ -69,6 +69,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario = scenario.with_overrides(args.set)
     seed = args.seed if args.seed is not None else int(scenario["seed"])
     policies, policy_name = load_policies(args.policy, args.tree)
+    if scenario["fault_action"] != "none":
+        from bt_assembly.learn.faults import policies_for_scenario
+
+        policies = policies_for_scenario(policies, scenario["fault_action"], seed,
+                                         policy_name if policies else "none")
     runner = Runner(args.tree, scenario, seed, args.gains, policies=policies)
     hooks: list[Callable[[Runner], Any]] = []
     logger = None

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from bt_assembly.learn import faults as lf
 from bt_assembly.paths import resource
 from bt_assembly.sim.scenario import default_scenario
 from bt_assembly.suites import evaluate as ev
@@ -190,39 +191,39 @@ def test_faulty_policy_nan_falls_back_and_huge_saturates() -> None:
 
     calls: list[int] = []
     obs, nom = np.zeros(72), _nominal()
-    nan = ev.FaultyPolicy(_base_policy(calls), "nan", np.random.default_rng(0), prob=1.0)
+    nan = lf.FaultyPolicy(_base_policy(calls), "nan", np.random.default_rng(0), prob=1.0)
     assert nan(obs, nom) is None and nan.corrupted == 1 and calls == [1]
     # Saturated: every component at the map's +1 or -1 end, whatever the map's constants.
     hi = apply_action(np.ones(24), nom, "relative")
     lo = apply_action(-np.ones(24), nom, "relative")
     assert hi is not None and lo is not None
-    huge = ev.FaultyPolicy(_base_policy(calls), "huge", np.random.default_rng(0), prob=1.0)
+    huge = lf.FaultyPolicy(_base_policy(calls), "huge", np.random.default_rng(0), prob=1.0)
     twist, gains = huge(obs, nom)
     assert np.allclose(np.abs(twist), np.abs(hi[0]))
     for name in ("kp_x", "kp_f", "sigma"):
         got, up, down = (getattr(g, name) for g in (gains, hi[1], lo[1]))
         assert np.all(np.isclose(got, up) | np.isclose(got, down)), name
     r = ActionRanges()
-    absolute = ev.FaultyPolicy(_base_policy(calls), "huge", np.random.default_rng(0),
+    absolute = lf.FaultyPolicy(_base_policy(calls), "huge", np.random.default_rng(0),
                                action_mode="absolute", prob=1.0)
     _, g_abs = absolute(obs, nom)
     assert set(np.round(g_abs.kp_x, 9)) <= {r.kp_x_lo, r.kp_x_hi}
-    clean = ev.FaultyPolicy(_base_policy(calls), "nan", np.random.default_rng(0), prob=0.0)
+    clean = lf.FaultyPolicy(_base_policy(calls), "nan", np.random.default_rng(0), prob=0.0)
     assert clean(obs, nom)[1] is nom and clean.corrupted == 0
 
     def pattern(seed: int) -> list[bool]:
-        pol = ev.faulty_policies({"shared": _base_policy([])}, "nan", seed)["shared"]
+        pol = lf.faulty_policies({"shared": _base_policy([])}, "nan", seed)["shared"]
         return [pol(obs, nom) is None for _ in range(40)]
 
     assert pattern(5) == pattern(5)
     assert 5 < sum(pattern(5)) < 35
-    same = ev.faulty_policies({"shared": _base_policy([])}, "none", 5)["shared"]
+    same = lf.faulty_policies({"shared": _base_policy([])}, "none", 5)["shared"]
     assert same(obs, nom) is not None
 
 
 def test_zero_residual_is_the_nominal_command() -> None:
     nom = _nominal()
-    for pol in ev.zero_residual_policies().values():
+    for pol in lf.zero_residual_policies().values():
         twist, gains = pol(np.ones(72), nom)
         assert np.all(twist == 0.0)
         for name in ("kp_x", "kp_f", "sigma", "f_des"):
@@ -240,7 +241,7 @@ def test_fault_action_through_a_residual_leaf(tmp_path: Path) -> None:
     sc = default_scenario().with_overrides(STRAIGHT)
     for mode in ("nan", "huge"):
         calls: list[int] = []
-        pols = ev.faulty_policies({"shared": _base_policy(calls)}, mode, 3)
+        pols = lf.faulty_policies({"shared": _base_policy(calls)}, mode, 3)
         r = Runner(str(tree), sc, 3, GAINS, policies=pols)
         with pytest.warns(RuntimeWarning) if mode == "nan" else contextlib.nullcontext():
             for _ in range(20):
@@ -254,44 +255,67 @@ def test_fault_action_through_a_residual_leaf(tmp_path: Path) -> None:
 
 
 def test_grasp_loosens_after_contact_only_in_its_own_model() -> None:
+    from bt_assembly.sim.faults import CONTACT_FORCE_N, GraspLoosen
     from bt_assembly.skills.runner import Runner
 
     sc = default_scenario().with_overrides(STRAIGHT)
     r = Runner(TREE, sc, 4, GAINS)
     cell = r.episode.cell  # type: ignore[union-attr]
-    mon = ev.EpisodeMonitor(r, loosen_n=4.5)
+    fault = GraspLoosen(cell, loosen_n=4.5)
     full = cell.model.actuator_forcerange[cell.finger_act].copy()
     assert np.allclose(full, [-5.0, 5.0])
-    r.context.force_trace.append((0.025, ev.CONTACT_FORCE_N * 0.5))
-    mon(r)
-    assert mon.loosened_at is None
-    r.context.force_trace.append((0.05, ev.CONTACT_FORCE_N + 0.1))
-    mon(r)
-    assert mon.loosened_at is not None
+    assert not fault.update(CONTACT_FORCE_N * 0.5, 0.025) and fault.loosened_at is None
+    assert fault.update(CONTACT_FORCE_N + 0.1, 0.05) and fault.loosened_at == 0.05
+    assert not fault.update(CONTACT_FORCE_N + 0.1, 0.075)  # once
     assert np.allclose(cell.model.actuator_forcerange[cell.finger_act], [-0.5, 0.5])
     other = Runner(TREE, sc, 4, GAINS).episode.cell  # type: ignore[union-attr]
     assert np.allclose(other.model.actuator_forcerange[other.finger_act], full)
+    cell.set_grip_force_loss(0.0)
+    assert np.allclose(cell.model.actuator_forcerange[cell.finger_act], full)
+    with pytest.raises(ValueError, match=">= 0"):
+        GraspLoosen(cell, loosen_n=-1.0)
 
 
-def test_collision_monitor_sees_gripper_on_fixture() -> None:
+def test_scenario_grasp_fault_is_applied_by_the_runner() -> None:
+    """``fault_grasp_loosen_n`` is a scenario fault: any runner (CLI, env, suite) applies it
+    at the first contact, and a new episode on the same cell starts with the full grasp."""
+    from bt_assembly.sim.episode import setup_episode
+    from bt_assembly.skills.runner import Runner
+
+    sc = default_scenario().with_overrides({**STRAIGHT, "fault_grasp_loosen_n": 4.5})
+    r = Runner(TREE, sc, 4, GAINS)
+    r.run(max_ticks=400)
+    rec = r.record()
+    cell = r.episode.cell  # type: ignore[union-attr]
+    assert rec["grasp_loosened_at"] is not None and rec["grasp_loosened_at"] > 0.0
+    assert np.allclose(cell.model.actuator_forcerange[cell.finger_act], [-0.5, 0.5])
+    setup_episode(default_scenario().with_overrides(STRAIGHT), np.random.default_rng(0), cell)
+    assert np.allclose(cell.model.actuator_forcerange[cell.finger_act], [-5.0, 5.0])
+    clean = Runner(TREE, default_scenario().with_overrides(STRAIGHT), 4, GAINS)
+    clean.run(max_ticks=400)
+    assert clean.record()["grasp_loosened_at"] is None
+
+
+def test_collisions_are_counted_per_period_onset() -> None:
     import mujoco
 
     from bt_assembly.skills.runner import Runner
 
     r = Runner(TREE, default_scenario().with_overrides(STRAIGHT), 4, GAINS)
     cell = r.episode.cell  # type: ignore[union-attr]
-    mon = ev.EpisodeMonitor(r)
-    assert mon.is_robot[cell.pad_geoms].all() and not mon.is_robot[cell.peg_geom]
-    assert mon.is_env[cell.hole_geoms].all() and not mon.is_env[cell.peg_geom]
-    mon(r)
-    assert mon.collisions == 0 and not mon.robot_env_contact()
+    ctx = r.context
+    assert cell.robot_geom_mask[cell.pad_geoms].all() and not cell.robot_geom_mask[cell.peg_geom]
+    assert cell.env_geom_mask[cell.hole_geoms].all() and not cell.env_geom_mask[cell.peg_geom]
+    ctx._end_period()
+    assert ctx.collisions == 0 and not cell.robot_env_contact()
     # Move the fixture onto the gripper: its pads now touch the fixture.
     cell.model.body_pos[cell.hole_body] = cell.data.xpos[cell.mount_body]
     mujoco.mj_forward(cell.model, cell.data)
-    assert mon.robot_env_contact()
-    mon(r)
-    mon(r)
-    assert mon.collisions == 1 and mon.collision_periods == 2
+    assert cell.robot_env_contact()
+    ctx._end_period()
+    ctx._end_period()
+    assert ctx.collisions == 1 and ctx.collision_periods == 2
+    assert r.record()["collisions"] == 1
 
 
 def test_crash_is_recorded_not_raised(tmp_path: Path) -> None:

@@ -15,10 +15,12 @@ force loop, short enough to keep the network small.
 Action: 24 numbers in [-1, 1], mapped by :mod:`bt_assembly.learn.residual`.
 Reward (:mod:`bt_assembly.learn.rewards`): ``500 1(insert) + 50 1(align) - 80 1(collision)``
 plus ``w . [|X_e|, |Xdot|, |F_e|]`` with ``w = (-5, -0.001, -0.005)`` on the last sample.
-A *collision* is a step in which a robot or gripper geom (not the pads that hold the peg)
-touches the fixture or the table, or the measured contact force exceeds the scenario's
-``force_limit_n``. Episodes end on the tree's SUCCESS (C_post), FAILURE (an invariant
-violation, a failed pre-condition or an action timeout) or on the time budget (truncated).
+A *collision* is a step in which a robot or gripper geom (finger pads included: they hold the
+peg and must not touch anything else) touches the fixture or the table
+(:meth:`~bt_assembly.sim.cell.Cell.robot_env_contact`, the definition the suites count too),
+or the measured contact force exceeds the scenario's ``force_limit_n``. Episodes end on the
+tree's SUCCESS (C_post), FAILURE (an invariant violation, a failed pre-condition or an action
+timeout) or on the time budget (truncated).
 ``info["is_success"]`` is the true insertion (or, for Align-v0, alignment) outcome.
 """
 
@@ -169,19 +171,8 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
 
     def _collision(self) -> bool:
         r = self.runner
-        cell = r.episode.cell
-        d, m = cell.data, cell.model
-        fixture = set(cell.hole_geoms.tolist())
-        allowed = set(cell.pad_geoms.tolist()) | {cell.peg_geom}
-        table = m.geom("table").id
-        contact = False
-        for i in range(d.ncon):
-            g1, g2 = int(d.contact[i].geom1), int(d.contact[i].geom2)
-            for a, b in ((g1, g2), (g2, g1)):
-                if (a in fixture or a == table) and b not in allowed and b not in fixture \
-                        and b != table:
-                    contact = True
-        return is_collision(contact, r.context.period_force_max, r.context.force_limit)
+        return is_collision(r.episode.cell.robot_env_contact(), r.context.period_force_max,
+                            r.context.force_limit)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._thread is None:

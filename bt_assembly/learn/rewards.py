@@ -10,9 +10,9 @@ norms are the plain L2 norms of the 6-vectors, mixing units exactly as the paper
 
 Collision, as the environments define it (:func:`is_collision`): in one policy period either
 
-* a contact between any robot or gripper geom **other than the finger pads holding the peg**
-  and the hole fixture or the table (the peg touching the fixture is the task, not a
-  collision), or
+* a contact between any robot or gripper geom (the finger pads included) and the hole
+  fixture or the table (:meth:`bt_assembly.sim.cell.Cell.robot_env_contact`; the peg touching
+  the fixture is the task, not a collision), or
 * a measured contact wrench whose force norm exceeds the force limit (a parameter of the
   scenario, ``force_limit_n``); a non-finite force reading counts as a collision.
 """
@@ -63,8 +63,7 @@ def is_collision(robot_fixture_contact: bool, force_norm: float, force_limit: fl
     """The environments' collision flag (module docstring).
 
     Args:
-        robot_fixture_contact: a robot/gripper geom other than the peg-holding pads touched the
-            fixture or the table.
+        robot_fixture_contact: a robot or gripper geom touched the fixture or the table.
         force_norm: norm of the measured contact force [N].
         force_limit: the force limit [N], > 0.
     """

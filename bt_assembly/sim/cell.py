@@ -220,6 +220,15 @@ class Cell:
         self.pad_geoms = np.array([m.geom(n).id for n in (
             "gripper/right_pad1", "gripper/right_pad2", "gripper/left_pad1",
             "gripper/left_pad2")])
+        # robot-environment contact: any geom of the arm or gripper (the robot's kinematic
+        # tree, pads included) against a geom of the world body (table) or of the fixture
+        body_of = np.asarray(m.geom_bodyid)
+        self.robot_geom_mask = (np.asarray(m.body_rootid)[body_of]
+                                == int(m.body_rootid[self.mount_body]))
+        self.env_geom_mask = body_of == 0
+        self.env_geom_mask[self.hole_geoms] = True
+        self.grip_forcerange0 = np.array(m.actuator_forcerange[self.finger_act])
+        self.grip_forcelimited0 = int(m.actuator_forcelimited[self.finger_act])
         adr = m.sensor("ft_force").adr[0]
         self.force_adr = slice(adr, adr + 3)
         adr = m.sensor("ft_torque").adr[0]
@@ -237,6 +246,40 @@ class Cell:
         p = d.xpos[self.peg_body]
         r = d.xmat[self.peg_body].reshape(3, 3)
         return r_m.T @ (p - p_m), r_m.T @ r
+
+    def peg_tip_in_mount(self) -> np.ndarray:
+        """True peg tip position [m] in the gripper mount frame (what an in-hand slip sensor
+        reads)."""
+        p_m, r_m = self.mount_pose()
+        return r_m.T @ (self.data.site_xpos[self.peg_tip_site] - p_m)
+
+    def robot_env_contact(self) -> bool:
+        """Whether any arm or gripper geom (finger pads included) touches the table or the
+        hole fixture now (penetrating contacts only, ``dist <= 0``)."""
+        d = self.data
+        n = int(d.ncon)
+        if n == 0:
+            return False
+        g1 = np.asarray(d.contact.geom1[:n])
+        g2 = np.asarray(d.contact.geom2[:n])
+        rob, env = self.robot_geom_mask, self.env_geom_mask
+        hit = (rob[g1] & env[g2]) | (rob[g2] & env[g1])
+        return bool(np.any(hit & (np.asarray(d.contact.dist[:n]) <= 0.0)))
+
+    def set_grip_force_loss(self, loss_n: float) -> None:
+        """Weakens the grasp: the finger actuator's force range shrinks by ``loss_n`` newtons
+        of actuator force (0 restores the model's own range)."""
+        if not math.isfinite(loss_n) or loss_n < 0.0:
+            raise ValueError(f"grip force loss must be a finite number >= 0 N, got {loss_n}")
+        m, a = self.model, self.finger_act
+        if loss_n == 0.0:
+            m.actuator_forcerange[a] = self.grip_forcerange0
+            m.actuator_forcelimited[a] = self.grip_forcelimited0
+            return
+        full = float(np.max(np.abs(self.grip_forcerange0)))
+        left = max(full - loss_n, 0.0)
+        m.actuator_forcerange[a] = [-left, left]
+        m.actuator_forcelimited[a] = 1
 
     def hole_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """True hole entrance frame (position, rotation) in the world."""

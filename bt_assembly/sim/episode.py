@@ -14,6 +14,7 @@ import numpy as np
 
 from bt_assembly.control.ik import dls_step
 from bt_assembly.sim.cell import HOME_Q, Cell, Geometry, make_cell
+from bt_assembly.sim.faults import GraspLoosen
 from bt_assembly.sim.scenario import EpisodeParams, Scenario
 from bt_assembly.sim.sensors import Faults, Sensors
 
@@ -33,6 +34,7 @@ class Episode:
     detected_rot: np.ndarray
     start_pos_task: np.ndarray
     rng: np.random.Generator
+    grasp_fault: GraspLoosen | None = None
 
 
 def _rot_z(yaw: float) -> np.ndarray:
@@ -74,6 +76,7 @@ def setup_episode(scenario: Scenario, rng: np.random.Generator,
         cell = make_cell(g)
     m, d = cell.model, cell.data
     mujoco.mj_resetData(m, d)
+    cell.set_grip_force_loss(0.0)  # a cached cell may carry the last episode's grasp fault
     cell.set_materials(ep.friction_peg, ep.friction_hole)
     cell.set_hole_pose(ep.hole_xy[0], ep.hole_xy[1], ep.hole_yaw, ep.beta)
     from bt_assembly.sim.cell import ENTRANCE_HEIGHT
@@ -100,4 +103,5 @@ def setup_episode(scenario: Scenario, rng: np.random.Generator,
                     v["fault_wrench_spike_prob"], v["fault_frozen_joint"])
     sensors = Sensors(cell, rng, ep.noise_q, ep.noise_qd, ep.noise_f, ep.noise_t, faults)
     sensors.tare()
-    return Episode(cell, sensors, ep, scenario, det_pos, det_rot, start_task, rng)
+    grasp_fault = GraspLoosen(cell, float(v["fault_grasp_loosen_n"]))
+    return Episode(cell, sensors, ep, scenario, det_pos, det_rot, start_task, rng, grasp_fault)

@@ -248,9 +248,14 @@ class ProbeTilt(ControlAction):
         super().initialise()
 
     def progress(self, obs: Any) -> Status:
-        tau = float(np.hypot(obs.wrench[3], obs.wrench[4]))
-        rate = float(np.hypot(obs.twist[3], obs.twist[4]))
-        push = -float(obs.wrench[2])
+        # Means over the policy period (12-13 control ticks), not the last sample: the joint
+        # velocity noise on one sample (3x the paper's noise: ~0.01 rad/s at the tip) is as
+        # large as the settle threshold; the mean divides it by about 3.5.
+        w = self.context.period_wrench_mean
+        tw = self.context.period_twist_mean
+        tau = float(np.hypot(w[3], w[4]))
+        rate = float(np.hypot(tw[3], tw[4]))
+        push = -float(w[2])
         p = self.params
         ok = tau <= p["max_torque_nm"] and rate <= p["max_rate_rad_s"] and push >= p["min_push_n"]
         self.settled = self.settled + 1 if ok else 0
@@ -352,7 +357,7 @@ class Push(ControlAction):
         if axial < self.params["jam_force_n"]:
             self.blend = min(1.0, self.blend + self.params["blend_rate"] / POLICY_HZ)
         self.goal_pos = (1.0 - self.blend) * self.x_align + self.blend * self.x_insert
-        depth = -float(obs.pos[2])
+        depth = self.context.tip_depth(obs)  # kinematic depth less the in-hand slip
         need = self.depth_goal() - self.params["tol_m"]
         self.feedback_message = (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}), blend "
                                  f"{self.blend:.2f}, axial force {axial:.1f} N")

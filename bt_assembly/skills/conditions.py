@@ -92,12 +92,18 @@ class Aligned(ConditionBehaviour):
 
 @register("Inserted")
 class Inserted(ConditionBehaviour):
-    """C_post(Insert): the tip is at the depth goal (within ``tol_m``)."""
+    """C_post(Insert): the tip is at the depth goal (within ``tol_m``).
+
+    The depth is the kinematic tip's less the axial in-hand slip the slip sensor reads
+    (:meth:`~bt_assembly.skills.context.SkillContext.tip_depth`): a peg pushed back into a
+    loosening grasp stays short of the goal while the arm goes on, and must not count as
+    inserted (``correct_slip: false`` gives the kinematic depth alone)."""
 
     PARAMS = (
         Param("depth_m", "float", 0.0, "depth goal [m]; 0 takes the scenario's insert_depth_m",
               lo=0.0, hi=0.1),
         Param("tol_m", "float", 0.001, "tolerance [m]", lo=0.0, hi=0.01),
+        Param("correct_slip", "bool", True, "correct the kinematic depth by the in-hand slip"),
     )
 
     def goal(self) -> float:
@@ -106,14 +112,22 @@ class Inserted(ConditionBehaviour):
 
     def evaluate(self) -> tuple[bool, str]:
         o = _obs(self.context)
-        depth = -float(o.pos[2])
+        kin = -float(o.pos[2])
+        slip = self.context.axial_slip() if self.params["correct_slip"] else 0.0
+        depth = kin - slip
         need = self.goal() - self.params["tol_m"]
-        return depth >= need, f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f})"
+        return depth >= need, (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}; "
+                               f"kinematic {kin * 1e3:.2f} mm, in-hand slip "
+                               f"{slip * 1e3:.2f} mm)")
 
 
 @register("ForceBelowLimit")
 class ForceBelowLimit(ConditionBehaviour):
-    """Mean measured contact force over the last policy period is below the limit."""
+    """The median measured contact force over the last policy period is below the limit.
+
+    The median, not the mean or the maximum: an isolated F/T spike (a glitch of one or a
+    few samples) must not stop the robot, while a real contact force above the limit for
+    more than half a period (6 ms) trips it in that period."""
 
     PARAMS = (Param("limit_n", "float", 0.0, "force limit [N]; 0 takes the scenario's "
                     "force_limit_n", lo=0.0, hi=500.0),)
@@ -121,8 +135,8 @@ class ForceBelowLimit(ConditionBehaviour):
     def evaluate(self) -> tuple[bool, str]:
         ctx = self.context
         lim = self.params["limit_n"] or ctx.force_limit
-        f = ctx.period_force_mean
-        return f < lim, f"contact force {f:.1f} N (limit {lim:.1f})"
+        f = ctx.period_force_median
+        return f < lim, f"contact force {f:.1f} N (period median; limit {lim:.1f})"
 
 
 @register("InWorkspace")

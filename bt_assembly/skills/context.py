@@ -9,6 +9,7 @@ average policy rate is exactly 40 Hz and no period drifts by more than 1 ms.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -59,9 +60,14 @@ class SkillContext:
     tilt_estimate: tuple[float, float] | None = None
     phase: str = ""
     collisions: int = 0
+    collision_periods: int = 0
+    in_collision: bool = False
     force_trace: list[tuple[float, float]] = field(default_factory=list)
     period_force_mean: float = 0.0
+    period_force_median: float = 0.0
     period_force_max: float = 0.0
+    period_twist_mean: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    period_wrench_mean: np.ndarray = field(default_factory=lambda: np.zeros(6))
     nan_actions: int = 0
     policy_calls: int = 0
     history: deque = field(default_factory=deque)  # type: ignore[type-arg]
@@ -73,6 +79,8 @@ class SkillContext:
         p = self.episode.cell.grasp_dims
         self.pivot_in_tcp = np.array([0.0, 0.0, p["tcp"] - p["pad_mid"]])
         self.grasp_ref = self.episode.cell.peg_in_mount()
+        tip = self.episode.cell.peg_tip_in_mount() - self.grasp_ref[0]
+        self.grasp_tip_dir = tip / np.linalg.norm(tip)  # peg centre -> tip, mount frame
 
     # -- time -------------------------------------------------------------------------------
     @property
@@ -113,23 +121,45 @@ class SkillContext:
         n = ticks_for_period(self.period_index)
         self.period_index += 1
         obs = None
-        fsum, fmax = 0.0, 0.0
+        forces: list[float] = []
+        twist_sum = np.zeros(6)
+        wrench_sum = np.zeros(6)
         try:
             for _ in range(n):
                 obs = self.loop.tick(goal_pos, goal_rot, gains, residual)
-                f = float(np.linalg.norm(obs.wrench[:3]))
-                fsum += f
-                fmax = max(fmax, f)
+                forces.append(math.sqrt(obs.wrench[0] ** 2 + obs.wrench[1] ** 2
+                                        + obs.wrench[2] ** 2))
+                twist_sum += obs.twist
+                wrench_sum += obs.wrench
                 if stop is not None and stop(obs):
                     break
         except SimulationError as exc:
             self.sim_error = str(exc)
             return None
-        self.period_force_mean = fsum / max(n, 1)
-        self.period_force_max = fmax
-        ft = float(np.linalg.norm(self.episode.sensors.last_true[:3]))
-        self.force_trace.append((self.sim_time, ft))
+        k = max(len(forces), 1)
+        self.period_force_mean = sum(forces) / k
+        self.period_force_median = float(np.median(forces)) if forces else 0.0
+        self.period_force_max = max(forces, default=0.0)
+        self.period_twist_mean = twist_sum / k
+        self.period_wrench_mean = wrench_sum / k
+        self._end_period()
         return obs
+
+    def _end_period(self) -> None:
+        """Bookkeeping after every driven period: the true-force trace, the scenario's grasp
+        fault, and robot-environment collisions (counted at the end of the period; an onset
+        is a period in contact after one without)."""
+        ep = self.episode
+        ft = float(np.linalg.norm(ep.sensors.last_true[:3]))
+        self.force_trace.append((self.sim_time, ft))
+        if ep.grasp_fault is not None:
+            ep.grasp_fault.update(ft, self.sim_time)
+        hit = ep.cell.robot_env_contact()
+        if hit:
+            self.collision_periods += 1
+            if not self.in_collision:
+                self.collisions += 1
+        self.in_collision = hit
 
     def safe_hold(self) -> None:
         """Safe stop: servo to the measured joints for one policy period."""
@@ -140,12 +170,27 @@ class SkillContext:
                 self.loop.hold()
         except SimulationError as exc:
             self.sim_error = str(exc)
+            self.period_index += 1
+            return
         self.period_index += 1
+        self._end_period()
 
     def record_violation(self, kind: str, message: str) -> None:
         self.violations.append(Violation(kind, message, self.sim_time))
 
     # -- the controller's tip model -----------------------------------------------------------
+    def axial_slip(self) -> float:
+        """How far [m] the peg has slid back into the hand along its own axis since the grasp
+        (positive: the tip is that much closer to the gripper than the tip model says), as
+        the in-hand slip sensor reads it (the one :class:`~.conditions.PegGrasped` uses)."""
+        pos, _ = self.episode.cell.peg_in_mount()
+        return float(-(pos - self.grasp_ref[0]) @ self.grasp_tip_dir)
+
+    def tip_depth(self, obs: Observation) -> float:
+        """Depth [m] of the tip below the detected entrance: the kinematic tip's, less the
+        axial in-hand slip (:meth:`axial_slip`)."""
+        return -float(obs.pos[2]) - self.axial_slip()
+
     def apply_tilt_estimate(self, alpha: float, beta: float) -> None:
         """Corrects the tip model for an estimated in-hand tilt ``alpha`` about the pad
         normal (tcp x), pivoting about the pads' middle; ``beta`` (the hole's tilt) is kept

@@ -5,7 +5,10 @@ goal within 1 mm), ``sim_time_s``, ``policy_steps`` (tree ticks = 40 Hz periods)
 ``peak_force_n`` (true contact force norm at the flange), ``final_depth_m`` (true),
 ``failure`` (null or a short reason), ``seed``, ``scenario`` (resolved values and the sampled
 episode), ``skills`` (``{name, status, ticks}`` per skill in execution order) and
-``resumed`` (a skill was skipped at start because its post-condition already held).
+``resumed`` (a skill was skipped at start because its post-condition already held),
+``violations``, ``nan_actions``, ``collisions`` (robot-environment contact onsets, counted per
+policy period) and ``grasp_loosened_at`` (sim time the ``fault_grasp_loosen_n`` fault began,
+or null).
 """
 
 from __future__ import annotations
@@ -186,5 +189,8 @@ class Runner:
             "violations": [{"kind": v.kind, "message": v.message, "t": round(v.sim_time, 3)}
                            for v in ctx.violations],
             "nan_actions": ctx.nan_actions,
+            "collisions": ctx.collisions,
+            "grasp_loosened_at": (None if ep.grasp_fault is None
+                                  else ep.grasp_fault.loosened_at),
             "tree": os.fspath(self.tree_file),
         }

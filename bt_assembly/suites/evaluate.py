@@ -3,33 +3,20 @@ parallel worker processes, summarised per scenario and controller and checked ag
 suite's expectations.
 
 One episode (:func:`run_episode`) builds its own :class:`~bt_assembly.skills.runner.Runner`
-(and so its own cell) from a picklable :class:`EpisodeTask`, attaches an
-:class:`EpisodeMonitor` as ``Runner.on_tick`` and returns a plain dict. Nothing in it depends
-on the process that runs it, so one worker and K workers give the same numbers.
+(and so its own cell) from a picklable :class:`EpisodeTask` and returns a plain dict.
+Nothing in it depends on the process that runs it, so one worker and K workers give the
+same numbers.
 
-Faults the runner does not apply itself are applied here:
-
-* ``fault_action`` (``nan`` / ``huge``): the controller's residual policies are wrapped
-  (:class:`FaultyPolicy`). Each residual decision is corrupted with probability
-  :data:`FAULT_ACTION_PROB` (a generator seeded from the episode seed): the action becomes
-  all-NaN, or ``+-HUGE_ACTION`` per component, and goes through the same map as a real one
-  (:func:`bt_assembly.learn.residual.apply_action`: NaN -> ``None``, the nominal fallback the
-  leaves count in ``nan_actions``; huge -> clipped to the action bounds). A controller without
-  a policy (``nominal``) gets the zero residual in ``relative`` mode, which is exactly the
-  nominal command, so its decisions can be corrupted the same way. A row whose tree never
-  consulted a policy is skipped with a note.
-* ``fault_grasp_loosen_n``: once the true contact force at the end of a policy period reaches
-  :data:`CONTACT_FORCE_N`, the gripper actuator's force range shrinks by that many newtons
-  (``model.actuator_forcerange[cell.finger_act]``; the cell's model is the episode's own copy).
-
-Collisions: the monitor counts, at the end of every policy period, whether any arm or
-gripper geom touches the hole fixture or the world (table) geoms; ``collisions`` is the number
-of onsets (a period in contact after one without).
+Faults: every scenario fault is applied where ``bt-assembly run`` applies it too: sensor
+faults in :mod:`bt_assembly.sim.sensors`, ``fault_grasp_loosen_n`` in
+:mod:`bt_assembly.sim.faults` (driven by the skill context), ``fault_action`` in
+:mod:`bt_assembly.learn.faults`. Collisions (robot or gripper geom against the table or the
+fixture, :meth:`bt_assembly.sim.cell.Cell.robot_env_contact`) are counted by the skill context
+at the end of every policy period; ``collisions`` is the number of onsets.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import multiprocessing as mp
 import os
@@ -39,7 +26,7 @@ import time
 import traceback
 import warnings
 from collections import Counter
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,15 +35,8 @@ import numpy as np
 from bt_assembly.errors import ConfigError, PolicyError
 from bt_assembly.suites.suite import CONTROLLERS, Suite, SuiteScenario, parse_controllers
 
-FAULT_ACTION_PROB = 0.5
-"""Probability that one residual decision is corrupted under ``fault_action``."""
-HUGE_ACTION = 1.0e6
-"""Magnitude of each component of a ``huge`` action (the policy's range is [-1, 1])."""
-CONTACT_FORCE_N = 2.0
-"""True contact force [N] that counts as contact (starts ``fault_grasp_loosen_n``)."""
 TRACES_KEPT = 3
 """Force traces kept per scenario and controller (the first episodes), for the plots."""
-_FAULT_STREAM = 0xFA17
 _Z95 = 1.959963984540054
 
 
@@ -77,128 +57,6 @@ def controller_policy(name: str) -> tuple[str | None, str | None]:
                           "as passes)")
         return path, None
     raise ConfigError(f"unknown controller {name!r}", field="controllers")
-
-
-# -- faults ---------------------------------------------------------------------------------
-class FaultyPolicy:
-    """Wraps one residual policy (the leaves' protocol ``(obs, nominal_gains) -> (twist,
-    gains) | None``) and corrupts its decisions (see the module docstring); ``calls`` and
-    ``corrupted`` count them. A corrupted action goes through
-    :func:`bt_assembly.learn.residual.apply_action` in the policy's ``action_mode``."""
-
-    def __init__(self, inner: Callable[..., Any], mode: str, rng: np.random.Generator,
-                 action_mode: str = "relative", ranges: Any = None,
-                 prob: float = FAULT_ACTION_PROB) -> None:
-        if mode not in ("nan", "huge"):
-            raise ValueError(f"fault_action mode {mode!r} is not 'nan' or 'huge'")
-        self.inner, self.mode, self.rng = inner, mode, rng
-        self.action_mode, self.ranges, self.prob = action_mode, ranges, prob
-        self.calls = 0
-        self.corrupted = 0
-
-    def __call__(self, obs: np.ndarray, nominal: Any) -> Any:
-        from bt_assembly.learn.action_map import ACTION_DIM
-        from bt_assembly.learn.residual import apply_action
-
-        cmd = self.inner(obs, nominal)
-        self.calls += 1
-        if self.rng.random() >= self.prob:
-            return cmd
-        self.corrupted += 1
-        if self.mode == "nan":
-            action = np.full(ACTION_DIM, np.nan)
-        else:
-            action = HUGE_ACTION * np.where(self.rng.random(ACTION_DIM) < 0.5, -1.0, 1.0)
-        return apply_action(action, nominal, self.action_mode, self.ranges)
-
-
-def zero_residual_policies() -> dict[str, Any]:
-    """The zero action in ``relative`` mode for every residual key: exactly the nominal
-    command, so corrupting it tests the leaves' handling of bad actions on the nominal
-    controller."""
-    from bt_assembly.learn.action_map import ACTION_DIM
-    from bt_assembly.learn.residual import make_policy
-    from bt_assembly.learn.runtime import KEYS
-
-    def act(obs: np.ndarray) -> np.ndarray:
-        return np.zeros(ACTION_DIM)
-
-    pol = make_policy(act, "relative")
-    return {k: pol for k in KEYS}
-
-
-def faulty_policies(policies: dict[str, Any], mode: str, seed: int, action_mode: str =
-                    "relative", ranges: Any = None) -> dict[str, Any]:
-    """``policies`` with every entry wrapped in a :class:`FaultyPolicy` (one generator,
-    seeded from ``seed``, shared by all); unchanged for ``mode == "none"``."""
-    if mode == "none":
-        return dict(policies)
-    rng = np.random.default_rng([int(seed), _FAULT_STREAM])
-    return {k: FaultyPolicy(p, mode, rng, action_mode, ranges) for k, p in policies.items()}
-
-
-@functools.lru_cache(maxsize=8)
-def policy_action_mode(spec: str) -> str:
-    """The action mode a policy file's artefact declares (``relative`` unless an ``.npz``
-    says otherwise; a manifest's models are taken as ``relative``)."""
-    if spec in ("none", "") or not spec.endswith(".npz"):
-        return "relative"
-    from bt_assembly.learn.artefact import CompactPolicy
-
-    return str(CompactPolicy.load(spec).meta.get("action_mode", "relative"))
-
-
-class EpisodeMonitor:
-    """``Runner.on_tick`` hook: applies ``fault_grasp_loosen_n`` after contact and counts
-    robot-environment collisions at the end of each policy period."""
-
-    def __init__(self, runner: Any, loosen_n: float = 0.0,
-                 chain: Callable[[Any], None] | None = None) -> None:
-        cell = runner.episode.cell
-        m = cell.model
-        self.cell = cell
-        self.loosen_n = float(loosen_n)
-        self.loosened_at: float | None = None
-        self.chain = chain
-        robot_root = int(m.body_rootid[cell.mount_body])
-        body_of = np.asarray(m.geom_bodyid)
-        self.is_robot = np.asarray(m.body_rootid)[body_of] == robot_root
-        self.is_env = body_of == 0
-        self.is_env[np.asarray(cell.hole_geoms, dtype=int)] = True
-        self.collisions = 0
-        self.collision_periods = 0
-        self._in_contact = False
-
-    def robot_env_contact(self) -> bool:
-        d = self.cell.data
-        n = int(d.ncon)
-        if n == 0:
-            return False
-        g1 = np.asarray(d.contact.geom1[:n])
-        g2 = np.asarray(d.contact.geom2[:n])
-        touching = np.asarray(d.contact.dist[:n]) <= 0.0
-        hit = (self.is_robot[g1] & self.is_env[g2]) | (self.is_robot[g2] & self.is_env[g1])
-        return bool(np.any(hit & touching))
-
-    def __call__(self, runner: Any) -> None:
-        ctx = runner.context
-        if (self.loosen_n > 0.0 and self.loosened_at is None and ctx.force_trace
-                and ctx.force_trace[-1][1] >= CONTACT_FORCE_N):
-            m = self.cell.model
-            act = self.cell.finger_act
-            full = float(np.max(np.abs(m.actuator_forcerange[act])))
-            left = max(full - self.loosen_n, 0.0)
-            m.actuator_forcerange[act] = [-left, left]
-            m.actuator_forcelimited[act] = 1
-            self.loosened_at = round(ctx.sim_time, 4)
-        hit = self.robot_env_contact()
-        if hit:
-            self.collision_periods += 1
-            if not self._in_contact:
-                self.collisions += 1
-        self._in_contact = hit
-        if self.chain is not None:
-            self.chain(runner)
 
 
 # -- one episode ----------------------------------------------------------------------------
@@ -295,18 +153,14 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            mode = task.values["fault_action"]
-            policies = _load_policies(task.policy, task.tree)
-            action_mode = policy_action_mode(task.policy)
-            if mode != "none" and not policies:
-                policies = zero_residual_policies()
+            from bt_assembly.learn.faults import policies_for_scenario
+
+            policies = policies_for_scenario(_load_policies(task.policy, task.tree),
+                                             task.values["fault_action"], task.seed,
+                                             task.policy)
             runner = Runner(task.tree, Scenario(task.values, task.source), task.seed,
-                            task.gains, policies=faulty_policies(policies, mode, task.seed,
-                                                                 action_mode))
+                            task.gains, policies=policies)
             ctx = runner.context
-            monitor = EpisodeMonitor(runner, task.values["fault_grasp_loosen_n"],
-                                     chain=runner.on_tick)
-            runner.on_tick = monitor
             runner.run()
             rec = runner.record()
         trace = [(float(t), float(f)) for t, f in ctx.force_trace]
@@ -318,12 +172,12 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             sim_time_s=float(rec["sim_time_s"]), peak_force_n=float(rec["peak_force_n"]),
             final_depth_m=float(rec["final_depth_m"]), failure=rec["failure"],
             violations=dict(sorted(viol.items())), nan_actions=int(rec["nan_actions"]),
-            collisions=monitor.collisions, collision_periods=monitor.collision_periods,
+            collisions=ctx.collisions, collision_periods=ctx.collision_periods,
             max_overlimit_periods=run,
             fault_action_calls=sum(getattr(p, "calls", 0) for p in ctx.policies.values()),
             fault_action_corrupted=sum(getattr(p, "corrupted", 0)
                                        for p in ctx.policies.values()),
-            grasp_loosened_at=monitor.loosened_at, warnings=len(caught), crash=None,
+            grasp_loosened_at=rec["grasp_loosened_at"], warnings=len(caught), crash=None,
             unsafe=safety_reasons(crash=None, sim_error=ctx.sim_error, tree_status=tree_status,
                                   success=bool(rec["success"]), overlimit=run,
                                   overlimit_t=run_t, force_limit=force_limit),
@@ -651,6 +505,6 @@ def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
     return EvalResult(report, traces, time.perf_counter() - t0, len(tasks))
 
 
-__all__ = ["CONTROLLERS", "EpisodeMonitor", "EpisodeTask", "EvalResult", "FaultyPolicy",
-           "evaluate", "failure_lines", "faulty_policies", "run_episode", "run_tasks",
+__all__ = ["CONTROLLERS", "EpisodeTask", "EvalResult",
+           "evaluate", "failure_lines", "run_episode", "run_tasks",
            "safety_reasons", "summarize", "wilson_interval"]
