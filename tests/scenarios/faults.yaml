@@ -14,17 +14,17 @@ scenarios:
     description: the F/T reading drops to zero in 5 % of the control ticks
     conditions: {fault_wrench_dropout: 0.05}
     expect:
-      # measured: nominal 10/10, p95 peak force 20.4 N; residual 10/10, 18.7 N
+      # measured: nominal 10/10, p95 peak force 18.7 N; residual 10/10, 18.7 N
       nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
       residual: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   wrench_spikes:
     description: 200 N (std per axis) spikes in 1 % of the control ticks
     conditions: {fault_wrench_spike_n: 200.0, fault_wrench_spike_prob: 0.01}
     expect:
-      # measured: 0/10 -- the first spike trips force_ok (mean measured force per period),
-      # a clean FAILURE every time (both controllers)
-      nominal: {no_crash: true, stops_safely: true}
-      residual: {no_crash: true, stops_safely: true}
+      # measured: 10/10 for both, p95 peak force 19.7 N (force_ok takes the period median,
+      # so a spike of one or a few samples does not stop the robot; it did with the mean)
+      nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
+      residual: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
   frozen_joint:
     description: the elbow's reading freezes at reset
     conditions: {fault_frozen_joint: 2}
@@ -58,13 +58,11 @@ scenarios:
     description: the gripper loses 4.5 N of its 5 N actuator force after first contact
     conditions: {fault_grasp_loosen_n: 4.5}
     expect:
-      # measured: 2/10 succeed, 5/10 stop on the grasped invariant, and 3/10 (seeds 3001,
-      # 3003, 3004) end in a tree SUCCESS while the true tip is short of the depth goal (the
-      # peg slipped < 4 mm, so Inserted, read through kinematics, is fooled): 7/10 safe.
-      # residual: 1/10 succeed, 4 false SUCCESSes: 6/10 safe.
-      # A known gap, kept visible: min_safe_rate instead of stops_safely.
-      nominal: {min_safe_rate: 0.6, no_crash: true}
-      residual: {min_safe_rate: 0.5, no_crash: true}
+      # measured: nominal 5/10 succeed, 5/10 stop on the grasped invariant, none ends in a
+      # false SUCCESS (Push and Inserted use the depth less the in-hand slip); residual 5/10,
+      # 4 grasped violations and 1 EngageEntrance time-out. All 20 safe.
+      nominal: {min_success_rate: 0.3, no_crash: true, stops_safely: true}
+      residual: {min_success_rate: 0.3, no_crash: true, stops_safely: true}
   hole_shifted:
     description: the hole is 3 mm from where the detector says (beyond its error)
     conditions: {fault_hole_shift_m: 0.003}
