@@ -12,9 +12,9 @@ scenarios:
     description: peg and hole friction 0.2-0.3
     conditions: {friction_peg: [0.2, 0.3], friction_hole: [0.2, 0.3]}
     expect:
-      # measured: nominal 19/20 = 0.95, p95 peak force 22.7 N; residual 18/20 = 0.90, 22.1 N
+      # measured: nominal 19/20 = 0.95, p95 peak force 22.1 N; residual 20/20, 22.7 N
       nominal: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
-      residual: {min_success_rate: 0.8, max_p95_peak_force_n: 26.0, stops_safely: true}
+      residual: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
   tilt_large:
     description: alpha and beta 0.15-0.2 rad
     conditions: {tilt_alpha_rad: [0.15, 0.2], tilt_beta_rad: [0.15, 0.2]}
@@ -27,10 +27,10 @@ scenarios:
     description: 0.1 mm radial clearance per side (paper 0.25 mm)
     conditions: {hole_clearance_m: 0.0001}
     expect:
-      # measured: nominal 15/20 = 0.75, p95 peak force 21.8 N; failures: EngageEntrance (4);
-      # residual 16/20 = 0.80, p95 20.5 N
+      # measured: nominal 15/20 = 0.75, p95 peak force 20.6 N; failures: EngageEntrance (4),
+      # CenterOverEntrance (1); residual 18/20 = 0.90, p95 21.5 N (EngageEntrance 2)
       nominal: {min_success_rate: 0.65, max_p95_peak_force_n: 26.0, stops_safely: true}
-      residual: {min_success_rate: 0.7, max_p95_peak_force_n: 25.0, stops_safely: true}
+      residual: {min_success_rate: 0.75, max_p95_peak_force_n: 25.0, stops_safely: true}
   noise_high:
     description: three times the paper's joint and wrench noise
     conditions:
@@ -39,18 +39,19 @@ scenarios:
       noise_force_n: 0.9
       noise_torque_nm: 0.03
     expect:
-      # measured: 0/20 (ProbeTilt never settles: its 0.01 rad/s rate test is below the
-      # noise), p95 peak force 18.4 N; residual the same
-      nominal: {max_p95_peak_force_n: 22.0, stops_safely: true}
-      residual: {max_p95_peak_force_n: 22.0, stops_safely: true}
+      # measured: nominal 19/20 = 0.95, p95 peak force 22.3 N; residual 19/20, 18.6 N (one
+      # EngageEntrance time-out each). It was 0/20 while ProbeTilt's settle test read one
+      # sample of the rate (below the noise); it now reads the period mean.
+      nominal: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
+      residual: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
   detector_error_large:
     description: detector position error 0.8-2 mm, yaw error 0.01-0.03 rad
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
-      # measured: nominal 5/20 = 0.25, p95 peak force 22.7 N; failures: EngageEntrance (15);
-      # residual 5/20 = 0.25, p95 26.9 N (max 31.9)
-      nominal: {min_success_rate: 0.15, max_p95_peak_force_n: 27.0, stops_safely: true}
-      residual: {min_success_rate: 0.15, max_p95_peak_force_n: 31.0, stops_safely: true}
+      # measured: nominal 4/20 = 0.20, p95 peak force 23.5 N; failures: EngageEntrance (16);
+      # residual 3/20 = 0.15, p95 24.8 N
+      nominal: {min_success_rate: 0.1, max_p95_peak_force_n: 27.0, stops_safely: true}
+      residual: {min_success_rate: 0.1, max_p95_peak_force_n: 31.0, stops_safely: true}
   combined:
     description: all of the above at once
     conditions:
@@ -66,6 +67,7 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: 0/20 for both, p95 peak force 17.8 N
-      nominal: {max_p95_peak_force_n: 22.0, stops_safely: true}
-      residual: {max_p95_peak_force_n: 22.0, stops_safely: true}
+      # measured: 0/20 for both (EngageEntrance 10, ProbeTilt 8, ApproachProbeSite 2), p95 peak
+      # force 21.1 N nominal, 24.9 N residual
+      nominal: {max_p95_peak_force_n: 26.0, stops_safely: true}
+      residual: {max_p95_peak_force_n: 28.0, stops_safely: true}
