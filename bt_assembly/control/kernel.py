@@ -1,0 +1,583 @@
+"""The compiled per-tick math of :class:`~bt_assembly.control.loop.ControlLoop` (numba).
+
+The loop's default backend (``backend="numba"``) runs the arithmetic of one 2 ms tick in one
+call of :func:`tick` (:func:`observe` for an observation alone); the noise draw and
+``mj_step`` stay in Python. The functions mirror the numpy reference path
+(``backend="numpy"``: :mod:`bt_assembly.control.loop`, :mod:`bt_assembly.control.hybrid`,
+:mod:`bt_assembly.control.ik`, :mod:`bt_assembly.sim.sensors`) operation by operation in IEEE
+double precision, without ``fastmath``, so the two backends agree to rounding:
+
+* :func:`_sense`: ``Sensors.joints()`` and ``Sensors.wrench()`` without faults: measured
+  joints from the noise draws ``z`` (the 18 standard normals, in the same order, that the four
+  ``rng.normal`` calls of :class:`~bt_assembly.sim.sensors.Sensors` draw), the payload-
+  compensated, tared true wrench (``Sensors.last_true``) and the measured wrench;
+* :func:`_kinematics`: forward kinematics and tcp site Jacobian of the *measured* joints. The
+  reference runs ``mj_kinematics``, ``mj_comPos`` and ``mj_jacSite`` on a private ``MjData``
+  (all 72 geoms and 20 dofs of the cell); here only the hinge chain from the world to the tcp
+  site is computed, with MuJoCo's own formulas (``mj_kinematics``, ``mj_local2Global`` and
+  the quaternion utilities of ``engine_util_spatial.c``), from the live model arrays. The
+  Jacobian column of hinge ``j`` is ``[axis_j x (p - anchor_j); axis_j]`` (``mj_jac`` gets
+  the same through the subtree centre of mass, so the two differ by rounding;
+  ``tests/test_loop_backends.py`` checks both against MuJoCo). With the three MuJoCo calls
+  kept in the loop the tick cost about 1.55x a bare ``mj_step``, with this about 1.45x;
+* :func:`_frames`: the observation in the task frame (tip pose with the tool correction,
+  Jacobian, twist, wrench about the tip);
+* :func:`_command`: hybrid law, anti-windup integral, residual, non-finite hold, clipping,
+  damped least-squares step (Cholesky here, LU there) and the pose-lead limit; writes
+  ``ctrl``;
+* :func:`physics_status`: the NaN/Inf and instability-warning checks after ``mj_step``.
+
+What a tick produces lives in one flat float64 buffer (offsets ``POS`` ... ``QREF``), so the
+loop hands out fresh arrays every tick, as the numpy path does; scratch lives in one work
+array (``W_*``), so a call allocates twice. Small vectors are passed around as scalars,
+not array views (every view costs reference counting).
+
+Compilation: ``cache=True`` stores the machine code beside this module (``__pycache__``;
+numba falls back to a per-user cache folder where that is not writable). The first tick in
+a fresh environment compiles for about 11 s (2.6 s more for the first tick with a residual,
+0.6 s for the first :meth:`~bt_assembly.control.loop.ControlLoop.observe`, measured on a
+loaded 2-core machine); a later process loads everything in about 0.5 s (numba's import
+included). Editing this file invalidates the cache.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# -- layout of the per-tick buffer ------------------------------------------------------------
+POS, ROT, TWIST, WRENCH, Q, QD, JAC = 0, 3, 12, 18, 24, 30, 36  # the Observation (72 values)
+TRUE = 72  # noise-free compensated wrench, sensor frame (Sensors.last_true)
+WMEAS = 78  # measured wrench, sensor frame
+FINT = 84  # force-error integral after this tick
+U = 90  # clipped twist command
+QREF = 96  # joint reference after this tick
+SIZE = 102
+
+# -- layout of the index array (see ControlLoop._init_compiled) -------------------------------
+I_QPOS, I_DOF, I_FORCE, I_TORQUE = 0, 6, 12, 15  # arm qpos/dof addresses, F/T sensor adr
+I_TCP, I_FT = 18, 19  # site ids
+I_TCP_LINK, I_FT_LINK = 20, 21  # position of each site's body in the chain
+I_TCP_SAME, I_FT_SAME = 22, 23  # each site's mjtSameFrame
+I_SIZE = 24
+# chain rows (root first): body id, hinge joint id or -1, arm joint index (0..5) or -1
+C_BODY, C_JNT, C_ARM = 0, 1, 2
+
+# -- layout of the parameter array: dt, int_limit, max_pose_lead, max_rot_lead, damping, the
+# command's lower and upper bounds (6 each), then the gains kp_x, kp_f, sigma, f_des (6 each)
+L_DT, L_INT, L_POSE, L_ROT, L_DAMP, L_ULO, L_UHI = 0, 1, 2, 3, 4, 5, 11
+P_KPX, P_KPF, P_SIGMA, P_FDES, P_SIZE = 17, 23, 29, 35, 41
+
+# -- return codes of tick() -------------------------------------------------------------------
+OK, HELD, FALLBACK, BAD_SHAPE = 0, 1, 2, 3
+
+# -- layout of the work array (scratch of one call) -----------------------------------------
+W_TCP_POS, W_TCP_MAT, W_FT_POS, W_FT_MAT = 0, 3, 12, 15  # site poses (rotations row-major)
+W_JP, W_JR = 24, 42  # tcp site Jacobian, translation and rotation rows, (3, 6) row-major
+W_ANCHOR, W_AXIS, W_HAS = 60, 78, 96  # per arm joint: anchor, axis (world), on the chain
+W_LINK_TCP, W_LINK_FT = 102, 118  # pose of each site's body: pos (3), quat (4), mat (9)
+W_RW = 134  # corrected tip rotation (3, 3)
+W_XERR, W_U, W_FI, W_A, W_Y, W_QN, W_DQ = 143, 149, 155, 161, 197, 203, 209  # the law
+W_SIZE = 215
+
+_MINVAL = 1e-15  # mjMINVAL
+_SAMEFRAME_NONE, _SAMEFRAME_BODY = 0, 1  # mjtSameFrame (BODYROT: position as NONE)
+
+
+# -- sensing ----------------------------------------------------------------------------------
+@njit(cache=True, error_model="numpy")
+def _sense(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
+           idx: np.ndarray, z: np.ndarray, noise_q: float, noise_qd: float, noise_f: float,
+           noise_t: float, payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
+           buf: np.ndarray) -> None:
+    """``buf[Q]``, ``buf[QD]``, ``buf[TRUE]``, ``buf[WMEAS]`` as ``Sensors`` without faults."""
+    for i in range(6):
+        buf[Q + i] = qpos[idx[I_QPOS + i]] + z[i] * noise_q
+        buf[QD + i] = qvel[idx[I_DOF + i]] + z[6 + i] * noise_qd
+    ft = idx[I_FT]
+    # payload reading: f = R^T (0, 0, m g) = m g R[2, :], t = com x f
+    f0 = site_xmat[ft, 6] * payload_mg
+    f1 = site_xmat[ft, 7] * payload_mg
+    f2 = site_xmat[ft, 8] * payload_mg
+    t0 = payload_com[1] * f2 - payload_com[2] * f1
+    t1 = payload_com[2] * f0 - payload_com[0] * f2
+    t2 = payload_com[0] * f1 - payload_com[1] * f0
+    fa, ta = idx[I_FORCE], idx[I_TORQUE]
+    buf[TRUE + 0] = sensordata[fa + 0] - f0 - bias[0]
+    buf[TRUE + 1] = sensordata[fa + 1] - f1 - bias[1]
+    buf[TRUE + 2] = sensordata[fa + 2] - f2 - bias[2]
+    buf[TRUE + 3] = sensordata[ta + 0] - t0 - bias[3]
+    buf[TRUE + 4] = sensordata[ta + 1] - t1 - bias[4]
+    buf[TRUE + 5] = sensordata[ta + 2] - t2 - bias[5]
+    for i in range(3):
+        buf[WMEAS + i] = buf[TRUE + i] + z[12 + i] * noise_f
+        buf[WMEAS + 3 + i] = buf[TRUE + 3 + i] + z[15 + i] * noise_t
+
+
+# -- kinematics (MuJoCo's formulas: engine_util_spatial.c, engine_core_smooth.c) --------------
+# Quaternions and vectors as tuples of scalars: no arrays, no reference counting.
+@njit(cache=True, error_model="numpy")
+def _mul_quat(a0: float, a1: float, a2: float, a3: float, b0: float, b1: float, b2: float,
+              b3: float) -> tuple[float, float, float, float]:
+    """``mju_mulQuat``."""
+    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+            a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+            a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
+
+
+@njit(cache=True, error_model="numpy")
+def _rot_vec_quat(v0: float, v1: float, v2: float, q0: float, q1: float, q2: float,
+                  q3: float) -> tuple[float, float, float]:
+    """``mju_rotVecQuat``."""
+    if v0 == 0 and v1 == 0 and v2 == 0:
+        return 0.0, 0.0, 0.0
+    if q0 == 1 and q1 == 0 and q2 == 0 and q3 == 0:
+        return v0, v1, v2
+    t0 = q0 * v0 + q2 * v2 - q3 * v1
+    t1 = q0 * v1 + q3 * v0 - q1 * v2
+    t2 = q0 * v2 + q1 * v1 - q2 * v0
+    return (v0 + 2 * (q2 * t2 - q3 * t1), v1 + 2 * (q3 * t0 - q1 * t2),
+            v2 + 2 * (q1 * t1 - q2 * t0))
+
+
+@njit(cache=True, error_model="numpy")
+def _normalize4(q0: float, q1: float, q2: float,
+                q3: float) -> tuple[float, float, float, float]:
+    """``mju_normalize4``."""
+    n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    if n < _MINVAL:
+        return 1.0, 0.0, 0.0, 0.0
+    if abs(n - 1) > _MINVAL:
+        inv = 1 / n
+        return q0 * inv, q1 * inv, q2 * inv, q3 * inv
+    return q0, q1, q2, q3
+
+
+@njit(cache=True, error_model="numpy")
+def _quat2mat(w: np.ndarray, o: int, q0: float, q1: float, q2: float,
+              q3: float) -> None:
+    """``mju_quat2Mat`` into ``w[o:o + 9]`` (row-major)."""
+    if q0 == 1 and q1 == 0 and q2 == 0 and q3 == 0:
+        for i in range(9):
+            w[o + i] = 1.0 if i % 4 == 0 else 0.0
+        return
+    q00, q01, q02, q03 = q0 * q0, q0 * q1, q0 * q2, q0 * q3
+    q11, q12, q13 = q1 * q1, q1 * q2, q1 * q3
+    q22, q23, q33 = q2 * q2, q2 * q3, q3 * q3
+    w[o + 0] = q00 + q11 - q22 - q33
+    w[o + 4] = q00 - q11 + q22 - q33
+    w[o + 8] = q00 - q11 - q22 + q33
+    w[o + 1] = 2 * (q12 - q03)
+    w[o + 2] = 2 * (q13 + q02)
+    w[o + 3] = 2 * (q12 + q03)
+    w[o + 5] = 2 * (q23 - q01)
+    w[o + 6] = 2 * (q13 - q02)
+    w[o + 7] = 2 * (q23 + q01)
+
+
+@njit(cache=True, error_model="numpy")
+def _site(w: np.ndarray, link: int, same: int, site: int, site_pos: np.ndarray,
+          site_quat: np.ndarray, pos: int, mat: int) -> None:
+    """``mj_local2Global`` of a site on the body whose pose is at ``w[link:link + 16]``,
+    into ``w[pos:pos + 3]`` and ``w[mat:mat + 9]``."""
+    m = link + 7
+    for a in range(3):
+        if same == _SAMEFRAME_BODY:
+            w[pos + a] = w[link + a]
+        else:
+            w[pos + a] = w[m + 3 * a] * site_pos[site, 0] + w[m + 3 * a + 1] * site_pos[site, 1] \
+                + w[m + 3 * a + 2] * site_pos[site, 2]
+            w[pos + a] += w[link + a]
+    if same == _SAMEFRAME_NONE:
+        t = _mul_quat(w[link + 3], w[link + 4], w[link + 5], w[link + 6], site_quat[site, 0],
+                      site_quat[site, 1], site_quat[site, 2], site_quat[site, 3])
+        _quat2mat(w, mat, t[0], t[1], t[2], t[3])
+    else:
+        for i in range(9):
+            w[mat + i] = w[m + i]
+
+
+@njit(cache=True, error_model="numpy")
+def _store_link(w: np.ndarray, o: int, px: float, py: float, pz: float, q0: float, q1: float,
+                q2: float, q3: float) -> None:
+    """A body pose into ``w[o:o + 16]``: pos, quat and the rotation at ``w[W_RW]``."""
+    w[o], w[o + 1], w[o + 2] = px, py, pz
+    w[o + 3], w[o + 4], w[o + 5], w[o + 6] = q0, q1, q2, q3
+    for i in range(9):
+        w[o + 7 + i] = w[W_RW + i]
+
+
+@njit(cache=True, error_model="numpy")
+def _kinematics(buf: np.ndarray, idx: np.ndarray, chain: np.ndarray, body_pos: np.ndarray,
+                body_quat: np.ndarray, jnt_pos: np.ndarray, jnt_axis: np.ndarray,
+                qpos0: np.ndarray, site_pos: np.ndarray, site_quat: np.ndarray,
+                w: np.ndarray) -> None:
+    """Forward kinematics (``mj_kinematics``) of the joints in ``buf[Q]`` along ``chain``
+    into ``w``: the tcp and ft site poses and the tcp site Jacobian of the arm joints."""
+    for k in range(6):
+        w[W_HAS + k] = 0.0
+    px, py, pz = 0.0, 0.0, 0.0  # the world frame
+    q0, q1, q2, q3 = 1.0, 0.0, 0.0, 0.0
+    m0, m1, m2, m3, m4, m5, m6, m7, m8 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    tcp_link, ft_link = idx[I_TCP_LINK], idx[I_FT_LINK]
+    for c in range(chain.shape[0]):
+        b = chain[c, C_BODY]
+        bx, by, bz = body_pos[b, 0], body_pos[b, 1], body_pos[b, 2]
+        vx = m0 * bx + m1 * by + m2 * bz  # mju_rotVecMat + mju_add3
+        vy = m3 * bx + m4 * by + m5 * bz
+        vz = m6 * bx + m7 * by + m8 * bz
+        px, py, pz = px + vx, py + vy, pz + vz
+        q0, q1, q2, q3 = _mul_quat(q0, q1, q2, q3, body_quat[b, 0], body_quat[b, 1],
+                                   body_quat[b, 2], body_quat[b, 3])
+        j = chain[c, C_JNT]
+        if j >= 0:  # one hinge
+            k = chain[c, C_ARM]
+            ja0, ja1, ja2 = jnt_axis[j, 0], jnt_axis[j, 1], jnt_axis[j, 2]
+            jo0, jo1, jo2 = jnt_pos[j, 0], jnt_pos[j, 1], jnt_pos[j, 2]
+            x0, x1, x2 = _rot_vec_quat(ja0, ja1, ja2, q0, q1, q2, q3)
+            a0, a1, a2 = _rot_vec_quat(jo0, jo1, jo2, q0, q1, q2, q3)
+            a0, a1, a2 = a0 + px, a1 + py, a2 + pz
+            angle = buf[Q + k] - qpos0[idx[I_QPOS + k]]
+            if angle == 0:
+                l0, l1, l2, l3 = 1.0, 0.0, 0.0, 0.0
+            else:
+                s = math.sin(angle * 0.5)
+                l0, l1, l2, l3 = math.cos(angle * 0.5), ja0 * s, ja1 * s, ja2 * s
+            q0, q1, q2, q3 = _mul_quat(q0, q1, q2, q3, l0, l1, l2, l3)
+            e0, e1, e2 = a0 - px, a1 - py, a2 - pz
+            f0, f1, f2 = _rot_vec_quat(jo0, jo1, jo2, q0, q1, q2, q3)
+            px += e0 - f0
+            py += e1 - f1
+            pz += e2 - f2
+            w[W_AXIS + 3 * k], w[W_AXIS + 3 * k + 1], w[W_AXIS + 3 * k + 2] = x0, x1, x2
+            w[W_ANCHOR + 3 * k], w[W_ANCHOR + 3 * k + 1], w[W_ANCHOR + 3 * k + 2] = a0, a1, a2
+            w[W_HAS + k] = 1.0
+        q0, q1, q2, q3 = _normalize4(q0, q1, q2, q3)
+        _quat2mat(w, W_RW, q0, q1, q2, q3)  # W_RW as scratch here
+        m0, m1, m2, m3, m4 = w[W_RW], w[W_RW + 1], w[W_RW + 2], w[W_RW + 3], w[W_RW + 4]
+        m5, m6, m7, m8 = w[W_RW + 5], w[W_RW + 6], w[W_RW + 7], w[W_RW + 8]
+        if c == tcp_link:
+            _store_link(w, W_LINK_TCP, px, py, pz, q0, q1, q2, q3)
+        if c == ft_link:
+            _store_link(w, W_LINK_FT, px, py, pz, q0, q1, q2, q3)
+    _site(w, W_LINK_TCP, idx[I_TCP_SAME], idx[I_TCP], site_pos, site_quat, W_TCP_POS,
+          W_TCP_MAT)
+    _site(w, W_LINK_FT, idx[I_FT_SAME], idx[I_FT], site_pos, site_quat, W_FT_POS, W_FT_MAT)
+    for k in range(6):  # jacp = axis x (p - anchor), jacr = axis
+        if w[W_HAS + k] == 0.0:
+            for a in range(3):
+                w[W_JP + 6 * a + k] = 0.0
+                w[W_JR + 6 * a + k] = 0.0
+            continue
+        x0, x1, x2 = w[W_AXIS + 3 * k], w[W_AXIS + 3 * k + 1], w[W_AXIS + 3 * k + 2]
+        d0 = w[W_TCP_POS] - w[W_ANCHOR + 3 * k]
+        d1 = w[W_TCP_POS + 1] - w[W_ANCHOR + 3 * k + 1]
+        d2 = w[W_TCP_POS + 2] - w[W_ANCHOR + 3 * k + 2]
+        w[W_JP + k] = x1 * d2 - x2 * d1
+        w[W_JP + 6 + k] = x2 * d0 - x0 * d2
+        w[W_JP + 12 + k] = x0 * d1 - x1 * d0
+        w[W_JR + k], w[W_JR + 6 + k], w[W_JR + 12 + k] = x0, x1, x2
+
+
+# -- observation ------------------------------------------------------------------------------
+@njit(cache=True, error_model="numpy")
+def _frames(w: np.ndarray, task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
+            tool_rot: np.ndarray, buf: np.ndarray) -> None:
+    """The task-frame observation (``ControlLoop._observe_numpy`` from ``site_xpos``,
+    ``site_xmat`` and the Jacobian on) from the kinematics in ``w`` (modified). The tool
+    correction applies when ``tool_offset`` is not zero (``tool_offset.any()``)."""
+    px, py, pz = w[W_TCP_POS], w[W_TCP_POS + 1], w[W_TCP_POS + 2]
+    rw = W_TCP_MAT
+    if tool_offset[0] != 0.0 or tool_offset[1] != 0.0 or tool_offset[2] != 0.0:
+        r = W_TCP_MAT
+        o0 = w[r] * tool_offset[0] + w[r + 1] * tool_offset[1] + w[r + 2] * tool_offset[2]
+        o1 = w[r + 3] * tool_offset[0] + w[r + 4] * tool_offset[1] + w[r + 5] * tool_offset[2]
+        o2 = w[r + 6] * tool_offset[0] + w[r + 7] * tool_offset[1] + w[r + 8] * tool_offset[2]
+        px, py, pz = px + o0, py + o1, pz + o2
+        for j in range(6):  # jp - skew(o) @ jr
+            r0, r1, r2 = w[W_JR + j], w[W_JR + 6 + j], w[W_JR + 12 + j]
+            s0 = -o2 * r1 + o1 * r2
+            s1 = o2 * r0 - o0 * r2
+            s2 = -o1 * r0 + o0 * r1
+            w[W_JP + j] = w[W_JP + j] - s0
+            w[W_JP + 6 + j] = w[W_JP + 6 + j] - s1
+            w[W_JP + 12 + j] = w[W_JP + 12 + j] - s2
+        for b in range(3):  # r_w @ tool_rot
+            for c in range(3):
+                w[W_RW + 3 * b + c] = w[r + 3 * b] * tool_rot[0, c] \
+                    + w[r + 3 * b + 1] * tool_rot[1, c] + w[r + 3 * b + 2] * tool_rot[2, c]
+        rw = W_RW
+    # rt = task_rot^T: rt[a, b] = task_rot[b, a]
+    for a in range(3):
+        t0, t1, t2 = task_rot[0, a], task_rot[1, a], task_rot[2, a]
+        for j in range(6):
+            buf[JAC + 6 * a + j] = t0 * w[W_JP + j] + t1 * w[W_JP + 6 + j] \
+                + t2 * w[W_JP + 12 + j]
+            buf[JAC + 6 * (a + 3) + j] = t0 * w[W_JR + j] + t1 * w[W_JR + 6 + j] \
+                + t2 * w[W_JR + 12 + j]
+        buf[POS + a] = t0 * (px - task_pos[0]) + t1 * (py - task_pos[1]) \
+            + t2 * (pz - task_pos[2])
+        for c in range(3):
+            buf[ROT + 3 * a + c] = t0 * w[rw + c] + t1 * w[rw + 3 + c] + t2 * w[rw + 6 + c]
+    for i in range(6):
+        s = 0.0
+        for j in range(6):
+            s += buf[JAC + 6 * i + j] * buf[QD + j]
+        buf[TWIST + i] = s
+    # wrench: sensor -> world, torque about the (corrected) tip, world -> task
+    r, m = W_FT_MAT, WMEAS
+    fx = w[r] * buf[m] + w[r + 1] * buf[m + 1] + w[r + 2] * buf[m + 2]
+    fy = w[r + 3] * buf[m] + w[r + 4] * buf[m + 1] + w[r + 5] * buf[m + 2]
+    fz = w[r + 6] * buf[m] + w[r + 7] * buf[m + 1] + w[r + 8] * buf[m + 2]
+    tx = w[r] * buf[m + 3] + w[r + 1] * buf[m + 4] + w[r + 2] * buf[m + 5]
+    ty = w[r + 3] * buf[m + 3] + w[r + 4] * buf[m + 4] + w[r + 5] * buf[m + 5]
+    tz = w[r + 6] * buf[m + 3] + w[r + 7] * buf[m + 4] + w[r + 8] * buf[m + 5]
+    ax, ay, az = w[W_FT_POS] - px, w[W_FT_POS + 1] - py, w[W_FT_POS + 2] - pz
+    tx = tx + (ay * fz - az * fy)
+    ty = ty + (az * fx - ax * fz)
+    tz = tz + (ax * fy - ay * fx)
+    for a in range(3):
+        t0, t1, t2 = task_rot[0, a], task_rot[1, a], task_rot[2, a]
+        buf[WRENCH + a] = t0 * fx + t1 * fy + t2 * fz
+        buf[WRENCH + 3 + a] = t0 * tx + t1 * ty + t2 * tz
+
+
+# -- hybrid law, DLS step, lead limit ---------------------------------------------------------
+@njit(cache=True, error_model="numpy")
+def _rotation_error(r_goal: np.ndarray, buf: np.ndarray,
+                    w: np.ndarray) -> bool:
+    """``hybrid.rotation_error(r_goal, rot)`` with ``rot`` in ``buf[ROT]``, into
+    ``w[W_XERR + 3:W_XERR + 6]``. False near an angle of pi, where the reference takes an
+    eigenvector: the caller then falls back to it."""
+    r = W_A  # (3, 3) scratch: r_goal @ rot^T
+    for a in range(3):
+        for c in range(3):
+            w[r + 3 * a + c] = r_goal[a, 0] * buf[ROT + 3 * c] \
+                + r_goal[a, 1] * buf[ROT + 3 * c + 1] + r_goal[a, 2] * buf[ROT + 3 * c + 2]
+    e = W_XERR + 3
+    cos = (w[r] + w[r + 4] + w[r + 8] - 1.0) / 2.0
+    if cos != cos:  # NaN: np.clip and arccos keep it, and so does the result
+        w[e] = w[e + 1] = w[e + 2] = cos
+        return True
+    angle = math.acos(min(max(cos, -1.0), 1.0))
+    a0, a1, a2 = w[r + 7] - w[r + 5], w[r + 2] - w[r + 6], w[r + 3] - w[r + 1]
+    if angle < 1e-7:
+        w[e], w[e + 1], w[e + 2] = 0.5 * a0, 0.5 * a1, 0.5 * a2
+        return True
+    s = math.sin(angle)
+    if s < 1e-6:
+        return False
+    k = angle / (2.0 * s)
+    w[e], w[e + 1], w[e + 2] = a0 * k, a1 * k, a2 * k
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
+             residual: np.ndarray | None, f_int: np.ndarray, q_ref: np.ndarray,
+             p: np.ndarray, ctrl: np.ndarray, w: np.ndarray) -> int:
+    """``ControlLoop._command_numpy`` for the observation in ``buf``; ``f_int``, ``q_ref``
+    are the state before the tick (read only). Writes ``buf[FINT]``, ``buf[U]``,
+    ``buf[QREF]`` and ``ctrl[:6]``; returns :data:`OK`, :data:`HELD` (non-finite command
+    replaced by a hold) or :data:`FALLBACK` (nothing written: an orientation error near pi or
+    a DLS system that is not positive definite; the caller runs the reference instead)."""
+    for i in range(3):
+        w[W_XERR + i] = goal_pos[i] - buf[POS + i]
+    if not _rotation_error(goal_rot, buf, w):
+        return FALLBACK
+    dt, int_lim = p[L_DT], p[L_INT]
+    finite = True
+    for i in range(6):
+        kp_x, kp_f, sigma, f_des = p[P_KPX + i], p[P_KPF + i], p[P_SIGMA + i], p[P_FDES + i]
+        f_err = f_des - buf[WRENCH + i]
+        v = f_int[i] + sigma * f_err * dt
+        fi = min(max(v, -int_lim), int_lim) if v == v else v
+        motion = kp_x * w[W_XERR + i] + 2.0 * math.sqrt(kp_x) * (-buf[TWIST + i])
+        force = kp_f * f_err + 0.01 * kp_f * fi
+        ui = (1.0 - sigma) * motion + sigma * force
+        if residual is not None:
+            ui = ui + residual[i]
+        w[W_U + i] = ui
+        w[W_FI + i] = fi
+        if not math.isfinite(ui):
+            finite = False
+    for i in range(6):
+        if not finite:  # a NaN/Inf command never reaches the servos: hold this tick
+            w[W_U + i] = 0.0
+            w[W_FI + i] = 0.0
+        w[W_U + i] = min(max(w[W_U + i], p[L_ULO + i]), p[L_UHI + i])
+    # (J J^T + damping^2 I) y = u dt by Cholesky; dq = J^T y
+    lam2 = p[L_DAMP] * p[L_DAMP]
+    for i in range(6):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(6):
+                s += buf[JAC + 6 * i + k] * buf[JAC + 6 * j + k]
+            w[W_A + 6 * i + j] = s + lam2 if i == j else s
+    for j in range(6):
+        s = w[W_A + 7 * j]
+        for k in range(j):
+            s -= w[W_A + 6 * j + k] * w[W_A + 6 * j + k]
+        if not s > 0.0:
+            return FALLBACK
+        d = math.sqrt(s)
+        w[W_A + 7 * j] = d
+        for i in range(j + 1, 6):
+            t = w[W_A + 6 * i + j]
+            for k in range(j):
+                t -= w[W_A + 6 * i + k] * w[W_A + 6 * j + k]
+            w[W_A + 6 * i + j] = t / d
+    for i in range(6):
+        s = w[W_U + i] * dt
+        for k in range(i):
+            s -= w[W_A + 6 * i + k] * w[W_Y + k]
+        w[W_Y + i] = s / w[W_A + 7 * i]
+    for i in range(5, -1, -1):
+        s = w[W_Y + i]
+        for k in range(i + 1, 6):
+            s -= w[W_A + 6 * k + i] * w[W_Y + k]
+        w[W_Y + i] = s / w[W_A + 7 * i]
+    for j in range(6):
+        s = 0.0
+        for i in range(6):
+            s += buf[JAC + 6 * i + j] * w[W_Y + i]
+        w[W_QN + j] = q_ref[j] + s
+        w[W_DQ + j] = w[W_QN + j] - buf[Q + j]
+    lp = 0.0
+    lr = 0.0
+    for i in range(6):
+        s = 0.0
+        for j in range(6):
+            s += buf[JAC + 6 * i + j] * w[W_DQ + j]
+        if i < 3:
+            lp += s * s
+        else:
+            lr += s * s
+    lead_p = max(math.sqrt(lp), 1e-12)
+    lead_r = max(math.sqrt(lr), 1e-12)
+    scale = min(1.0, p[L_POSE] / lead_p, p[L_ROT] / lead_r)
+    for j in range(6):
+        v = buf[Q + j] + scale * w[W_DQ + j] if scale < 1.0 else w[W_QN + j]
+        buf[QREF + j] = v
+        ctrl[j] = v
+        buf[FINT + j] = w[W_FI + j]
+        buf[U + j] = w[W_U + j]
+    return OK if finite else HELD
+
+
+# -- entry points -----------------------------------------------------------------------------
+# Arguments: first what stays the same for a loop (data and model arrays, indices, the noise
+# buffer ``z``), then the sensors' and the loop's values of this tick, then the buffer.
+@njit(cache=True, error_model="numpy")
+def _observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
+             body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
+             jnt_axis: np.ndarray, qpos0: np.ndarray, site_pos: np.ndarray,
+             site_quat: np.ndarray, idx: np.ndarray, chain: np.ndarray, z: np.ndarray,
+             sensed: bool, noise_q: float, noise_qd: float, noise_f: float, noise_t: float,
+             payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
+             task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
+             tool_rot: np.ndarray, buf: np.ndarray, w: np.ndarray) -> bool:
+    if not sensed:
+        _sense(qpos, qvel, sensordata, site_xmat, idx, z, noise_q, noise_qd, noise_f, noise_t,
+               payload_mg, payload_com, bias, buf)
+    if not (task_pos.shape == (3,) and task_rot.shape == (3, 3)
+            and tool_offset.shape == (3,) and tool_rot.shape == (3, 3)):
+        return False
+    _kinematics(buf, idx, chain, body_pos, body_quat, jnt_pos, jnt_axis, qpos0, site_pos,
+                site_quat, w)
+    _frames(w, task_pos, task_rot, tool_offset, tool_rot, buf)
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
+            body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
+            jnt_axis: np.ndarray, qpos0: np.ndarray, site_pos: np.ndarray,
+            site_quat: np.ndarray, idx: np.ndarray, chain: np.ndarray, z: np.ndarray,
+            sensed: bool, noise_q: float, noise_qd: float, noise_f: float, noise_t: float,
+            payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
+            task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
+            tool_rot: np.ndarray, buf: np.ndarray) -> bool:
+    """The observation into ``buf`` (``ControlLoop.observe``): the sensing from the true data
+    (``qpos`` ... ``site_xmat``, the noise draws ``z``, the sensors' noise levels, payload
+    and bias; skipped when ``sensed``, the measurements being in ``buf`` already),
+    kinematics of the measured joints from the model arrays (``body_pos`` ... ``site_quat``,
+    along ``chain``), frames. False (only the measurements done) when the task frame or the
+    tool correction has the wrong shape."""
+    w = np.empty(W_SIZE)
+    return _observe(qpos, qvel, sensordata, site_xmat, body_pos, body_quat, jnt_pos, jnt_axis,
+                    qpos0, site_pos, site_quat, idx, chain, z, sensed, noise_q, noise_qd,
+                    noise_f, noise_t, payload_mg, payload_com, bias, task_pos, task_rot,
+                    tool_offset, tool_rot, buf, w)
+
+
+@njit(cache=True, error_model="numpy")
+def tick(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
+         body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray, jnt_axis: np.ndarray,
+         qpos0: np.ndarray, site_pos: np.ndarray, site_quat: np.ndarray, idx: np.ndarray,
+         chain: np.ndarray, z: np.ndarray, sensed: bool, noise_q: float, noise_qd: float,
+         noise_f: float, noise_t: float, payload_mg: float, payload_com: np.ndarray,
+         bias: np.ndarray, task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
+         tool_rot: np.ndarray, buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
+         residual: np.ndarray | None, f_int: np.ndarray, q_ref: np.ndarray,
+         params: np.ndarray, ctrl: np.ndarray) -> int:
+    """:func:`observe`, then the hybrid law, DLS step and lead limit (``params``: limits and
+    gains, see ``L_*``, ``P_*``; ``residual``: None or (6,); ``f_int``, ``q_ref``: the state
+    before the tick, read only). Writes ``buf`` and ``ctrl[:6]``. Returns :data:`OK`,
+    :data:`HELD` (a non-finite command replaced by a hold, the integral cleared),
+    :data:`FALLBACK` (observation done, nothing else written: an orientation error near pi or
+    a DLS system that is not positive definite, for the reference to handle) or
+    :data:`BAD_SHAPE` (only the measurements done: an argument from outside has the wrong
+    shape)."""
+    w = np.empty(W_SIZE)
+    if not _observe(qpos, qvel, sensordata, site_xmat, body_pos, body_quat, jnt_pos, jnt_axis,
+                    qpos0, site_pos, site_quat, idx, chain, z, sensed, noise_q, noise_qd,
+                    noise_f, noise_t, payload_mg, payload_com, bias, task_pos, task_rot,
+                    tool_offset, tool_rot, buf, w):
+        return BAD_SHAPE
+    if not (goal_pos.shape == (3,) and goal_rot.shape == (3, 3) and f_int.shape == (6,)
+            and q_ref.shape == (6,)):
+        return BAD_SHAPE
+    if residual is not None and residual.shape != (6,):
+        return BAD_SHAPE
+    return _command(buf, goal_pos, goal_rot, residual, f_int, q_ref, params, ctrl, w)
+
+
+@njit(cache=True, error_model="numpy")
+def kinematics(q: np.ndarray, idx: np.ndarray, chain: np.ndarray, body_pos: np.ndarray,
+               body_quat: np.ndarray, jnt_pos: np.ndarray, jnt_axis: np.ndarray,
+               qpos0: np.ndarray, site_pos: np.ndarray,
+               site_quat: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Tcp site position (3,), rotation (3, 3), ft site position and rotation, and the tcp
+    site Jacobian (6, 6: translation rows first) of the arm joints ``q`` (6,), world frame:
+    what the tick computes, for tests against ``mj_kinematics`` / ``mj_jacSite``."""
+    buf = np.zeros(SIZE)
+    buf[Q:Q + 6] = q
+    w = np.empty(W_SIZE)
+    _kinematics(buf, idx, chain, body_pos, body_quat, jnt_pos, jnt_axis, qpos0, site_pos,
+                site_quat, w)
+    return (w[W_TCP_POS:W_TCP_POS + 3].copy(), w[W_TCP_MAT:W_TCP_MAT + 9].reshape(3, 3).copy(),
+            w[W_FT_POS:W_FT_POS + 3].copy(), w[W_FT_MAT:W_FT_MAT + 9].reshape(3, 3).copy(),
+            w[W_JP:W_JR + 18].reshape(6, 6).copy())
+
+
+@njit(cache=True, error_model="numpy")
+def physics_status(qacc: np.ndarray, qpos: np.ndarray, warning_number: np.ndarray,
+                   warnings: np.ndarray, last_true: np.ndarray) -> float:
+    """After ``mj_step``: ``-1`` when ``qacc`` or ``qpos`` holds NaN/Inf, else ``-2 - w``
+    for the first ``w`` of ``warnings`` (indices into ``warning_number``) raised since the
+    last reset, else the norm of the true force ``last_true[:3]`` (>= 0, for the peak)."""
+    for i in range(qacc.shape[0]):
+        if not math.isfinite(qacc[i]):
+            return -1.0
+    for i in range(qpos.shape[0]):
+        if not math.isfinite(qpos[i]):
+            return -1.0
+    for w in warnings:
+        if warning_number[w] > 0:
+            return -2.0 - w
+    return math.sqrt(last_true[0] * last_true[0] + last_true[1] * last_true[1]
+                     + last_true[2] * last_true[2])
