@@ -176,13 +176,19 @@ def test_integral_anti_windup_clamps_and_recovers_at_once():
 
 
 # -- saturate -----------------------------------------------------------------------------
-def test_saturate_clips_linear_and_angular_separately():
+def test_saturate_scales_by_magnitude_and_keeps_direction():
     u = np.array([0.2, -0.2, 0.01, 3.0, -0.1, -3.0])
     before = u.copy()
     out = saturate(u, 0.05, 0.5)
-    np.testing.assert_allclose(out, [0.05, -0.05, 0.01, 0.5, -0.1, -0.5])
     np.testing.assert_array_equal(u, before)  # input untouched
-    # Large angular values do not limit linear ones and vice versa.
+    assert np.linalg.norm(out[:3]) == pytest.approx(0.05)
+    assert np.linalg.norm(out[3:]) == pytest.approx(0.5)
+    # same direction (a per-axis clip would give [0.05, -0.05, 0.01]: bent to the diagonal)
+    np.testing.assert_allclose(out[:3] / np.linalg.norm(out[:3]), u[:3] / np.linalg.norm(u[:3]))
+    np.testing.assert_allclose(out[3:] / np.linalg.norm(out[3:]), u[3:] / np.linalg.norm(u[3:]))
+    # below the limits nothing changes; linear and angular parts are limited separately
+    small = np.array([0.01, 0.02, -0.03, 0.1, 0.0, -0.2])
+    np.testing.assert_array_equal(saturate(small, 0.05, 0.5), small)
     out = saturate(np.array([0.01, 0, 0, 100.0, 0, 0]), 0.05, 0.5)
     np.testing.assert_allclose(out, [0.01, 0, 0, 0.5, 0, 0])
     out = saturate(np.array([100.0, 0, 0, 0.1, 0, 0]), 0.05, 0.5)

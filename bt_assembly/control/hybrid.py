@@ -19,12 +19,16 @@ frame: origin at the bore entrance, z out of the bore):
   torques. ``Kd^X`` is used numerically as the paper fixes it.
 
 Limits. The integral is anti-windup clamped to ``|int F_e| <= int_limit`` per axis and only
-integrates where ``S > 0`` (weighted by ``S``). The command is clipped to ``v_max`` (first three
-axes) and ``w_max`` (last three).
+integrates where ``S > 0`` (weighted by ``S``). The command is saturated by magnitude, keeping
+its direction: the linear part is scaled down to a norm of at most ``v_max``, the angular part
+to at most ``w_max`` (:func:`saturate`). Clipping each axis instead would bend a long motion
+towards the diagonal: a move 40 mm across and 13 mm down finished the descent first and then
+slid across at the final height, which over a tilted fixture scraped the peg along its top.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,8 +91,8 @@ class CommandLimits:
     """Saturation of the twist command and of the force integral.
 
     Args:
-        v_max: translational speed limit per axis [m/s], in (0, 1].
-        w_max: rotational speed limit per axis [rad/s], in (0, 5].
+        v_max: translational speed limit (norm of the linear twist) [m/s], in (0, 1].
+        w_max: rotational speed limit (norm of the angular twist) [rad/s], in (0, 5].
         int_limit: clamp of each component of the force-error integral [N s], > 0.
         max_pose_lead: how far the pose reference may lead the measured pose [m]; this bounds
             the servo force in contact (force-limited motion), in (0, 0.05].
@@ -129,10 +133,17 @@ def integrate_force_error(f_int: np.ndarray, f_err: np.ndarray, sigma: np.ndarra
 
 
 def saturate(u: np.ndarray, v_max: float, w_max: float) -> np.ndarray:
-    """Clips the linear part of the twist to ``v_max`` and the angular part to ``w_max``."""
-    out = np.empty(6)
-    out[:3] = np.clip(u[:3], -v_max, v_max)
-    out[3:] = np.clip(u[3:], -w_max, w_max)
+    """The twist ``u`` (6,) with its linear part scaled down to a norm of at most ``v_max``
+    [m/s] and its angular part to at most ``w_max`` [rad/s], directions kept; a new array.
+    Non-finite input gives non-finite output (the loop replaces it by a hold first)."""
+    out = np.array(u, dtype=float)
+    for k, lim in ((0, v_max), (3, w_max)):
+        n = math.sqrt(out[k] * out[k] + out[k + 1] * out[k + 1] + out[k + 2] * out[k + 2])
+        if n > lim:
+            scale = lim / n
+            out[k] *= scale
+            out[k + 1] *= scale
+            out[k + 2] *= scale
     return out
 
 

@@ -408,7 +408,16 @@ def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
         if not finite:  # a NaN/Inf command never reaches the servos: hold this tick
             w[W_U + i] = 0.0
             w[W_FI + i] = 0.0
-        w[W_U + i] = min(max(w[W_U + i], p[L_ULO + i]), p[L_UHI + i])
+    # saturation by magnitude, directions kept (hybrid.saturate, the same operations)
+    for k in (0, 3):
+        lim = p[L_UHI + k]
+        n = math.sqrt(w[W_U + k] * w[W_U + k] + w[W_U + k + 1] * w[W_U + k + 1]
+                      + w[W_U + k + 2] * w[W_U + k + 2])
+        if n > lim:
+            scale = lim / n
+            w[W_U + k] *= scale
+            w[W_U + k + 1] *= scale
+            w[W_U + k + 2] *= scale
     # (J J^T + damping^2 I) y = u dt by Cholesky; dq = J^T y
     lam2 = p[L_DAMP] * p[L_DAMP]
     for i in range(6):

@@ -6,7 +6,7 @@ One :meth:`ControlLoop.tick` is one physics step of ``TIMESTEP`` = 2 ms:
    joints gives the nominal tip pose, twist and Jacobian;
 2. express pose error, twist and wrench in the task frame (detected hole frame, wrench about
    the nominal tip);
-3. ``u = u_nom + u_rl`` (twist), clipped by :class:`~bt_assembly.control.hybrid.CommandLimits`;
+3. ``u = u_nom + u_rl`` (twist), saturated by magnitude (:func:`~bt_assembly.control.hybrid.saturate`);
    a non-finite ``u`` is replaced by zero (hold) and counted in ``bad_commands``;
 4. the joint reference advances by ``J^+ u dt`` (damped least squares); the reference may lead
    the measured joints by at most ``max_pose_lead`` / ``max_rot_lead`` at the tip, so a blocked
@@ -47,6 +47,7 @@ from bt_assembly.control.hybrid import (
     hybrid_command,
     integrate_force_error,
     rotation_error,
+    saturate,
 )
 from bt_assembly.control.ik import dls_matrix
 from bt_assembly.errors import SimulationError
@@ -245,7 +246,7 @@ class ControlLoop:
             self.bad_commands += 1
             u = np.zeros(6)
             self.f_int[:] = 0.0
-        u = np.minimum(np.maximum(u, self._u_lo), self._u_hi)
+        u = saturate(u, lim.v_max, lim.w_max)
         self.last_u = u
         jinv = dls_matrix(obs.jac, self.damping)
         q_ref = self.q_ref + jinv @ (u * self.dt)
