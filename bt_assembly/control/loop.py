@@ -7,7 +7,8 @@ One :meth:`ControlLoop.tick` is one physics step of ``TIMESTEP`` = 2 ms:
 2. express pose error, twist and wrench in the task frame (detected hole frame, wrench about
    the nominal tip);
 3. ``u = u_nom + u_rl`` (twist), saturated by magnitude, direction kept
-   (:func:`~bt_assembly.control.hybrid.saturate`); a non-finite ``u`` is replaced by zero (hold) and counted in ``bad_commands``;
+   (:func:`~bt_assembly.control.hybrid.saturate`); a non-finite ``u`` is replaced by zero
+   (hold) and counted in ``bad_commands``;
 4. the joint reference advances by ``J^+ u dt`` (damped least squares); the reference may lead
    the measured joints by at most ``max_pose_lead`` / ``max_rot_lead`` at the tip, so a blocked
    motion axis cannot build up unbounded servo force (force-limited motion);
