@@ -1,0 +1,25 @@
+algo: crossq
+env_id: bt_assembly/Align-v0
+env_kwargs: {}
+total_steps: 40000
+learning_rate: 0.001
+batch_size: 256
+buffer_size: 300000
+net_arch:
+- 256
+- 256
+gamma: 0.99
+tau: 0.005
+train_freq: 2
+gradient_steps: 1
+policy_delay: 3
+learning_starts: 1000
+ent_coef: auto_0.05
+seed: 0
+eval_every: 5000
+eval_episodes: 8
+eval_seeds_base: 1000000
+checkpoint_every: 5000
+history_len: 4
+log_dir: tb
+save_replay_buffer: true
