@@ -12,23 +12,23 @@ scenarios:
     description: peg and hole friction 0.2-0.3
     conditions: {friction_peg: [0.2, 0.3], friction_hole: [0.2, 0.3]}
     expect:
-      # measured: nominal 19/20 = 0.95, p95 peak force 22.1 N; residual 20/20, 22.7 N
+      # measured: 20/20 for both, p95 peak force 23.6 N nominal, 22.9 N residual
       nominal: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
       residual: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
   tilt_large:
     description: alpha and beta 0.15-0.2 rad
     conditions: {tilt_alpha_rad: [0.15, 0.2], tilt_beta_rad: [0.15, 0.2]}
     expect:
-      # measured: nominal 9/20 = 0.45, p95 peak force 19.6 N; failures: ProbeTilt (9) and
-      # ApproachProbeSite (2) time out; residual the same 9/20, p95 19.0 N
+      # measured: nominal 9/20 = 0.45, p95 peak force 20.8 N; failures: ProbeTilt (9) and
+      # ApproachProbeSite (2) time out; residual the same 9/20, p95 20.3 N
       nominal: {min_success_rate: 0.35, max_p95_peak_force_n: 24.0, stops_safely: true}
       residual: {min_success_rate: 0.35, max_p95_peak_force_n: 24.0, stops_safely: true}
   clearance_tight:
     description: 0.1 mm radial clearance per side (paper 0.25 mm)
     conditions: {hole_clearance_m: 0.0001}
     expect:
-      # measured: nominal 15/20 = 0.75, p95 peak force 20.6 N; failures: EngageEntrance (4),
-      # CenterOverEntrance (1); residual 18/20 = 0.90, p95 21.5 N (EngageEntrance 2)
+      # measured: nominal 16/20 = 0.80, p95 peak force 21.3 N; failures: EngageEntrance (4);
+      # residual 17/20 = 0.85, p95 20.7 N (EngageEntrance 3)
       nominal: {min_success_rate: 0.65, max_p95_peak_force_n: 26.0, stops_safely: true}
       residual: {min_success_rate: 0.75, max_p95_peak_force_n: 25.0, stops_safely: true}
   noise_high:
@@ -39,7 +39,7 @@ scenarios:
       noise_force_n: 0.9
       noise_torque_nm: 0.03
     expect:
-      # measured: nominal 19/20 = 0.95, p95 peak force 22.3 N; residual 19/20, 18.6 N (one
+      # measured: 19/20 = 0.95 for both, p95 peak force 17.9 N nominal, 19.0 N residual (one
       # EngageEntrance time-out each). It was 0/20 while ProbeTilt's settle test read one
       # sample of the rate (below the noise); it now reads the period mean.
       nominal: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
@@ -48,8 +48,8 @@ scenarios:
     description: detector position error 0.8-2 mm, yaw error 0.01-0.03 rad
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
-      # measured: nominal 4/20 = 0.20, p95 peak force 23.5 N; failures: EngageEntrance (16);
-      # residual 3/20 = 0.15, p95 24.8 N
+      # measured: 4/20 = 0.20 for both, p95 peak force 23.3 N nominal, 25.5 N residual;
+      # failures: EngageEntrance (16 each)
       nominal: {min_success_rate: 0.1, max_p95_peak_force_n: 27.0, stops_safely: true}
       residual: {min_success_rate: 0.1, max_p95_peak_force_n: 31.0, stops_safely: true}
   combined:
@@ -67,7 +67,7 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: 0/20 for both (EngageEntrance 10, ProbeTilt 8, ApproachProbeSite 2), p95 peak
-      # force 21.1 N nominal, 24.9 N residual
+      # measured: 0/20 for both (EngageEntrance 9, ProbeTilt 9, ApproachProbeSite 2), p95 peak
+      # force 23.5 N nominal, 24.4 N residual
       nominal: {max_p95_peak_force_n: 26.0, stops_safely: true}
       residual: {max_p95_peak_force_n: 28.0, stops_safely: true}
