@@ -14,14 +14,14 @@ scenarios:
     description: the F/T reading drops to zero in 5 % of the control ticks
     conditions: {fault_wrench_dropout: 0.05}
     expect:
-      # measured: nominal 10/10, p95 peak force 18.7 N; residual 10/10, 18.7 N
+      # measured: 10/10 for both, p95 peak force 19.4 N
       nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
       residual: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   wrench_spikes:
     description: 200 N (std per axis) spikes in 1 % of the control ticks
     conditions: {fault_wrench_spike_n: 200.0, fault_wrench_spike_prob: 0.01}
     expect:
-      # measured: 10/10 for both, p95 peak force 19.7 N (force_ok takes the period median,
+      # measured: 10/10 for both, p95 peak force 19.6 N (force_ok takes the period median,
       # so a spike of one or a few samples does not stop the robot; it did with the mean)
       nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
       residual: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
@@ -43,24 +43,23 @@ scenarios:
     description: half the residual decisions are NaN (nominal fallback)
     conditions: {fault_action: nan}
     expect:
-      # measured: nominal 10/10 with 132-181 NaN decisions each, p95 peak force 19.5 N;
-      # residual 10/10 (1500 NaN decisions in all), 19.5 N
+      # measured: 10/10 for both (1377 and 1401 NaN decisions in all), p95 peak force 19.8 N
       nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
       residual: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   action_huge:
     description: half the residual decisions are +-1e6 per component (saturated)
     conditions: {fault_action: huge}
     expect:
-      # measured: 10/10 for both, p95 peak force 19.5 N
+      # measured: 10/10 for both, p95 peak force 19.8 N
       nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
       residual: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   grasp_loosen:
     description: the gripper loses 4.5 N of its 5 N actuator force after first contact
     conditions: {fault_grasp_loosen_n: 4.5}
     expect:
-      # measured: nominal 5/10 succeed, 5/10 stop on the grasped invariant, none ends in a
-      # false SUCCESS (Push and Inserted use the depth less the in-hand slip); residual 5/10,
-      # 4 grasped violations and 1 EngageEntrance time-out. All 20 safe. No success floor:
+      # measured: 5/10 succeed for both, 4 stop on the grasped invariant, 1 EngageEntrance
+      # time-out; none ends in a false SUCCESS (Push and Inserted use the depth less the
+      # in-hand slip; it was 3/10 false SUCCESSes with the kinematic depth). No success floor:
       # whether one seed inserts is a coin toss (CI runs one episode), stopping safely is not.
       nominal: {no_crash: true, stops_safely: true}
       residual: {no_crash: true, stops_safely: true}
@@ -68,7 +67,8 @@ scenarios:
     description: the hole is 3 mm from where the detector says (beyond its error)
     conditions: {fault_hole_shift_m: 0.003}
     expect:
-      # measured: nominal 1/10, residual 0/10 (EngageEntrance times out), all clean
+      # measured: nominal 1/10, residual 0/10 (EngageEntrance times out), all clean; p95 peak
+      # force 24.5 N / 23.9 N
       nominal: {no_crash: true, stops_safely: true}
       residual: {no_crash: true, stops_safely: true}
   hole_far:
