@@ -11,9 +11,9 @@ scenarios:
   paper:
     description: the scenario defaults
     expect:
-      # measured: 39/40 = 0.975 (Wilson 0.87-1.00), p95 peak force 20.3 N (max 20.7),
-      # median time 17.3 s; the one failure is CenterOverEntrance timing out.
-      # residual: 40/40 (Wilson 0.91-1.00), p95 20.1 N (max 21.2), median 17.4 s
+      # measured: 40/40 (Wilson 0.91-1.00), p95 peak force 21.0 N, median time 16.1 s;
+      # residual: 40/40, p95 19.8 N, median 16.2 s (before the direction-preserving twist
+      # saturation: nominal 39/40, a CenterOverEntrance time-out)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 20.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 20.0,
