@@ -406,9 +406,9 @@ class ControlLoop:
         else:
             self._sense_reference(buf)
             sensed = True
-        com, bias = s._payload_com, s._bias
+        mass, com, bias = s.compensation
         tp, tr, to, tor = self.task_pos, self.task_rot, self.tool_offset, self.tool_rot
-        return (sensed, s.noise_q, s.noise_qd, s.noise_f, s.noise_t, s._payload_mass * GRAVITY,
+        return (sensed, s.noise_q, s.noise_qd, s.noise_f, s.noise_t, mass * GRAVITY,
                 com if com is self._ok_com else self._checked("com", com),
                 bias if bias is self._ok_bias else self._checked("bias", bias),
                 tp if tp is self._ok_tp else self._checked("tp", tp),

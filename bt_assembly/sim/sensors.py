@@ -104,6 +104,13 @@ class Sensors:
         self._payload_com = r.T @ (com_w - d.site_xpos[c.ft_site])
         self._bias = self._raw() - self._payload()
 
+    @property
+    def compensation(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """The tare :meth:`tare` identified: payload mass [kg], payload centre of mass in the
+        sensor frame (3,) [m] and the bias (6,) [N, N m] subtracted from the raw reading (the
+        arrays themselves, not copies: read only)."""
+        return self._payload_mass, self._payload_com, self._bias
+
     def wrench_true(self) -> np.ndarray:
         """Noise-free compensated wrench (sensor frame), for logging and tests."""
         self.last_true = self._raw() - self._payload() - self._bias
