@@ -130,3 +130,4 @@ def test_cli_run_applies_the_scenario_action_fault(tmp_path, capsys) -> None:  #
     assert rec["collisions"] == 0 and rec["grasp_loosened_at"] is None
     main(args)
     assert json.loads(capsys.readouterr().out)["nan_actions"] == 0
+
