@@ -65,10 +65,10 @@ I_SIZE = 24
 # chain rows (root first): body id, hinge joint id or -1, arm joint index (0..5) or -1
 C_BODY, C_JNT, C_ARM = 0, 1, 2
 
-# -- layout of the parameter array: dt, int_limit, max_pose_lead, max_rot_lead, damping, the
-# command's lower and upper bounds (6 each), then the gains kp_x, kp_f, sigma, f_des (6 each)
-L_DT, L_INT, L_POSE, L_ROT, L_DAMP, L_ULO, L_UHI = 0, 1, 2, 3, 4, 5, 11
-P_KPX, P_KPF, P_SIGMA, P_FDES, P_SIZE = 17, 23, 29, 35, 41
+# -- layout of the parameter array: dt, int_limit, max_pose_lead, max_rot_lead, damping,
+# v_max, w_max (the twist's norm limits), then the gains kp_x, kp_f, sigma, f_des (6 each)
+L_DT, L_INT, L_POSE, L_ROT, L_DAMP, L_VMAX, L_WMAX = 0, 1, 2, 3, 4, 5, 6
+P_KPX, P_KPF, P_SIGMA, P_FDES, P_SIZE = 7, 13, 19, 25, 31
 
 # -- return codes of tick() -------------------------------------------------------------------
 OK, HELD, FALLBACK, BAD_SHAPE = 0, 1, 2, 3
@@ -409,8 +409,8 @@ def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
             w[W_U + i] = 0.0
             w[W_FI + i] = 0.0
     # saturation by magnitude, directions kept (hybrid.saturate, the same operations)
-    for k in (0, 3):
-        lim = p[L_UHI + k]
+    for k, li in ((0, L_VMAX), (3, L_WMAX)):
+        lim = p[li]
         n = math.sqrt(w[W_U + k] * w[W_U + k] + w[W_U + k + 1] * w[W_U + k + 1]
                       + w[W_U + k + 2] * w[W_U + k + 2])
         if n > lim:
@@ -481,14 +481,20 @@ def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
 # Arguments: first what stays the same for a loop (data and model arrays, indices, the noise
 # buffer ``z``), then the sensors' and the loop's values of this tick, then the buffer.
 @njit(cache=True, error_model="numpy")
-def _observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
-             body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
-             jnt_axis: np.ndarray, qpos0: np.ndarray, site_pos: np.ndarray,
-             site_quat: np.ndarray, idx: np.ndarray, chain: np.ndarray, z: np.ndarray,
-             sensed: bool, noise_q: float, noise_qd: float, noise_f: float, noise_t: float,
-             payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
-             task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
-             tool_rot: np.ndarray, buf: np.ndarray, w: np.ndarray) -> bool:
+def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
+            body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
+            jnt_axis: np.ndarray, qpos0: np.ndarray, site_pos: np.ndarray,
+            site_quat: np.ndarray, idx: np.ndarray, chain: np.ndarray, z: np.ndarray,
+            sensed: bool, noise_q: float, noise_qd: float, noise_f: float, noise_t: float,
+            payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
+            task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
+            tool_rot: np.ndarray, buf: np.ndarray, w: np.ndarray) -> bool:
+    """The observation into ``buf`` (``ControlLoop.observe``): the sensing from the true data
+    (``qpos`` ... ``site_xmat``, the noise draws ``z``, the sensors' noise levels, payload
+    and bias; skipped when ``sensed``, the measurements being in ``buf`` already),
+    kinematics of the measured joints from the model arrays (``body_pos`` ... ``site_quat``,
+    along ``chain``), frames; ``w`` is scratch of :data:`W_SIZE`. False (only the
+    measurements done) when the task frame or the tool correction has the wrong shape."""
     if not sensed:
         _sense(qpos, qvel, sensordata, site_xmat, idx, z, noise_q, noise_qd, noise_f, noise_t,
                payload_mg, payload_com, bias, buf)
@@ -499,28 +505,6 @@ def _observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xm
                 site_quat, w)
     _frames(w, task_pos, task_rot, tool_offset, tool_rot, buf)
     return True
-
-
-@njit(cache=True, error_model="numpy")
-def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
-            body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
-            jnt_axis: np.ndarray, qpos0: np.ndarray, site_pos: np.ndarray,
-            site_quat: np.ndarray, idx: np.ndarray, chain: np.ndarray, z: np.ndarray,
-            sensed: bool, noise_q: float, noise_qd: float, noise_f: float, noise_t: float,
-            payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
-            task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
-            tool_rot: np.ndarray, buf: np.ndarray) -> bool:
-    """The observation into ``buf`` (``ControlLoop.observe``): the sensing from the true data
-    (``qpos`` ... ``site_xmat``, the noise draws ``z``, the sensors' noise levels, payload
-    and bias; skipped when ``sensed``, the measurements being in ``buf`` already),
-    kinematics of the measured joints from the model arrays (``body_pos`` ... ``site_quat``,
-    along ``chain``), frames. False (only the measurements done) when the task frame or the
-    tool correction has the wrong shape."""
-    w = np.empty(W_SIZE)
-    return _observe(qpos, qvel, sensordata, site_xmat, body_pos, body_quat, jnt_pos, jnt_axis,
-                    qpos0, site_pos, site_quat, idx, chain, z, sensed, noise_q, noise_qd,
-                    noise_f, noise_t, payload_mg, payload_com, bias, task_pos, task_rot,
-                    tool_offset, tool_rot, buf, w)
 
 
 @njit(cache=True, error_model="numpy")
@@ -542,10 +526,10 @@ def tick(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: 
     :data:`BAD_SHAPE` (only the measurements done: an argument from outside has the wrong
     shape)."""
     w = np.empty(W_SIZE)
-    if not _observe(qpos, qvel, sensordata, site_xmat, body_pos, body_quat, jnt_pos, jnt_axis,
-                    qpos0, site_pos, site_quat, idx, chain, z, sensed, noise_q, noise_qd,
-                    noise_f, noise_t, payload_mg, payload_com, bias, task_pos, task_rot,
-                    tool_offset, tool_rot, buf, w):
+    if not observe(qpos, qvel, sensordata, site_xmat, body_pos, body_quat, jnt_pos, jnt_axis,
+                   qpos0, site_pos, site_quat, idx, chain, z, sensed, noise_q, noise_qd,
+                   noise_f, noise_t, payload_mg, payload_com, bias, task_pos, task_rot,
+                   tool_offset, tool_rot, buf, w):
         return BAD_SHAPE
     if not (goal_pos.shape == (3,) and goal_rot.shape == (3, 3) and f_int.shape == (6,)
             and q_ref.shape == (6,)):

@@ -123,9 +123,6 @@ class ControlLoop:
         self.dt = TIMESTEP
         # the reference's private data for the kinematics of the measured joints
         self._kin = mujoco.MjData(cell.model) if backend == "numpy" else None
-        lim = self.limits
-        self._u_hi = np.array([lim.v_max] * 3 + [lim.w_max] * 3)
-        self._u_lo = -self._u_hi
         self._jacp = np.zeros((3, cell.model.nv))
         self._jacr = np.zeros((3, cell.model.nv))
         self.task_pos = np.zeros(3)
@@ -387,10 +384,8 @@ class ControlLoop:
         """Limits and gains into the kernel's parameter array (when either changed)."""
         kn, lim, p = _kernel, self.limits, self._params
         self._lim_key, self._gains_key = lim, gains
-        p[:kn.L_ULO] = (self.dt, lim.int_limit, lim.max_pose_lead, lim.max_rot_lead,
-                        self.damping)
-        p[kn.L_ULO:kn.L_UHI] = self._u_lo
-        p[kn.L_UHI:kn.P_KPX] = self._u_hi
+        p[:kn.P_KPX] = (self.dt, lim.int_limit, lim.max_pose_lead, lim.max_rot_lead,
+                        self.damping, lim.v_max, lim.w_max)
         for off, g in ((kn.P_KPX, gains.kp_x), (kn.P_KPF, gains.kp_f),
                        (kn.P_SIGMA, gains.sigma), (kn.P_FDES, gains.f_des)):
             p[off:off + 6] = g
@@ -428,7 +423,7 @@ class ControlLoop:
     def _observe_compiled(self) -> Observation:
         buf = np.empty(_kernel.SIZE)
         self._views()
-        if not _kernel.observe(*self._static, *self._args(buf)):
+        if not _kernel.observe(*self._static, *self._args(buf), np.empty(_kernel.W_SIZE)):
             self._bad_shape()
         return self._observation(buf)
 
