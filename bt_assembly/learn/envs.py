@@ -171,7 +171,9 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
 
     def _collision(self) -> bool:
         r = self.runner
-        return is_collision(r.episode.cell.robot_env_contact(), r.context.period_force_max,
+        # in_collision: Cell.robot_env_contact() at the end of the last driven period, the
+        # state the physics is still in when the tree hands control back
+        return is_collision(r.context.in_collision, r.context.period_force_max,
                             r.context.force_limit)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:

@@ -113,8 +113,8 @@ class Inserted(ConditionBehaviour):
     def evaluate(self) -> tuple[bool, str]:
         o = _obs(self.context)
         kin = -float(o.pos[2])
-        slip = self.context.axial_slip() if self.params["correct_slip"] else 0.0
-        depth = kin - slip
+        depth = self.context.tip_depth(o) if self.params["correct_slip"] else kin
+        slip = kin - depth
         need = self.goal() - self.params["tol_m"]
         return depth >= need, (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}; "
                                f"kinematic {kin * 1e3:.2f} mm, in-hand slip "

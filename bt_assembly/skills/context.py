@@ -63,7 +63,6 @@ class SkillContext:
     collision_periods: int = 0
     in_collision: bool = False
     force_trace: list[tuple[float, float]] = field(default_factory=list)
-    period_force_mean: float = 0.0
     period_force_median: float = 0.0
     period_force_max: float = 0.0
     period_twist_mean: np.ndarray = field(default_factory=lambda: np.zeros(6))
@@ -137,7 +136,6 @@ class SkillContext:
             self.sim_error = str(exc)
             return None
         k = max(len(forces), 1)
-        self.period_force_mean = sum(forces) / k
         self.period_force_median = float(np.median(forces)) if forces else 0.0
         self.period_force_max = max(forces, default=0.0)
         self.period_twist_mean = twist_sum / k
@@ -170,10 +168,9 @@ class SkillContext:
                 self.loop.hold()
         except SimulationError as exc:
             self.sim_error = str(exc)
-            self.period_index += 1
-            return
         self.period_index += 1
-        self._end_period()
+        if self.sim_error is None:
+            self._end_period()
 
     def record_violation(self, kind: str, message: str) -> None:
         self.violations.append(Violation(kind, message, self.sim_time))
