@@ -280,9 +280,6 @@ def latest_checkpoint(out_dir: str | os.PathLike[str]) -> Checkpoint | None:
     return ckpts[-1] if ckpts else None
 
 
-
-
-
 def _algo_class(algo: str) -> Any:
     from sbx import SAC, CrossQ
 
