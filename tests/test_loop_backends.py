@@ -65,15 +65,17 @@ def _compare(a: dict[str, object], b: dict[str, object], tick: int,
     assert a["rng"] == b["rng"], f"tick {tick}: the noise draws differ"
 
 
+def _loop(ep, backend: str, limits: CommandLimits | None = None) -> ControlLoop:
+    """A reset loop of ``backend`` on the episode, its task frame the detected hole."""
+    loop = ControlLoop(ep.cell, ep.sensors, limits, backend=backend)
+    loop.set_task_frame(ep.detected_pos, ep.detected_rot)
+    loop.reset()
+    return loop
+
+
 def _pair(warm_cell, scenario, seed: int = 0, limits: CommandLimits | None = None):
     ep = setup_episode(scenario, np.random.default_rng(seed), cell=warm_cell)
-    loops = []
-    for backend in ("numpy", "numba"):
-        loop = ControlLoop(ep.cell, ep.sensors, limits, backend=backend)
-        loop.set_task_frame(ep.detected_pos, ep.detected_rot)
-        loop.reset()
-        loops.append(loop)
-    return ep, loops[0], loops[1]
+    return ep, _loop(ep, "numpy", limits), _loop(ep, "numba", limits)
 
 
 def _sync(src: ControlLoop, dst: ControlLoop) -> None:
@@ -326,9 +328,7 @@ def test_free_run_agrees_until_contact_amplifies_rounding(warm_cell, top_scenari
     runs = []
     for backend in ("numpy", "numba"):
         ep = setup_episode(top_scenario, np.random.default_rng(11), cell=warm_cell)
-        loop = ControlLoop(ep.cell, ep.sensors, backend=backend)
-        loop.set_task_frame(ep.detected_pos, ep.detected_rot)
-        loop.reset()
+        loop = _loop(ep, backend)
         rows = []
         for _ in range(150):
             obs = loop.tick(np.zeros(3), np.eye(3), contact_gains)
@@ -345,9 +345,7 @@ def test_instability_raises_the_same_error(warm_cell, quiet_scenario):
     messages = []
     for backend in ("numpy", "numba"):
         ep = setup_episode(quiet_scenario, np.random.default_rng(0), cell=warm_cell)
-        loop = ControlLoop(ep.cell, ep.sensors, backend=backend)
-        loop.set_task_frame(ep.detected_pos, ep.detected_rot)
-        loop.reset()
+        loop = _loop(ep, backend)
         loop.tick(np.zeros(3), np.eye(3), HybridGains(kp_x=20, kp_f=0.0, sigma=0.0))
         ep.cell.data.qvel[ep.cell.arm_dof_adr[1]] = 1e12  # far beyond MuJoCo's limit
         with pytest.raises(SimulationError) as err:
