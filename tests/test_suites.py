@@ -329,7 +329,7 @@ def test_crash_is_recorded_not_raised(tmp_path: Path) -> None:
 
 def test_residual_rows_skipped_without_policy_file(tmp_path: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(ev, "shipped_policy_path", lambda: str(tmp_path / "policy.npz"))
+    monkeypatch.setattr(ev, "shipped_policy_path", lambda name="policy.npz": str(tmp_path / name))
     suite_file = tmp_path / "s.yaml"
     suite_file.write_text("scenarios:\n  a:\n    episodes: 1\n    expect:\n"
                           "      residual: {min_success_rate: 1.0}\n")

@@ -143,8 +143,10 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         for k in range(20):
             self._episode_seed = base + 7919 * k
             policies = {key: self._policy for key in self.keys}
+            # Only the trained skill's keys: the other skill's leaves run the nominal.
             self.runner = Runner(self.tree, self.scenario, self._episode_seed, self.gains_file,
-                                 policies=policies, history_len=self.history_len)
+                                 policies=policies, history_len=self.history_len,
+                                 check_policies=False)
             self._aligned_paid = False
             self._thread = threading.Thread(target=self._work, args=(self.runner,),
                                             daemon=True)

@@ -14,13 +14,15 @@ Residual policy. With ``residual: shared`` (one model for Align and Insert, as i
 ``u_nom + u_rl`` computed with the policy's gains and selection (``A_t``; see
 :mod:`bt_assembly.learn.residual`) -- or ``None`` for a non-finite action, which falls back to
 the nominal command and is counted in ``context.nan_actions`` with a warning. Without a policy
-for the key (``--policy none``) the leaf runs the nominal controller.
+for the key (``--policy none``) the leaf runs the nominal controller; a policy set that covers
+some keys but not this leaf's is rejected when the episode starts (:func:`check_policy_keys`).
 """
 
 from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -28,6 +30,7 @@ import py_trees
 
 from bt_assembly.config import Param
 from bt_assembly.control.hybrid import HybridGains, rotation_error
+from bt_assembly.errors import PolicyError
 from bt_assembly.skills.base import ActionBehaviour
 from bt_assembly.skills.registry import register
 
@@ -98,12 +101,19 @@ class ControlAction(ActionBehaviour):
                 loop.q_ref = obs.q.copy()
                 self.context.episode.cell.data.ctrl[:6] = loop.q_ref
 
-    def _residual(self, gains: HybridGains) -> tuple[HybridGains, np.ndarray | None]:
+    def policy_key(self) -> str | None:
+        """The key of the residual policy this leaf asks the context for (``shared``, its
+        ``policy_key`` or its phase), or ``None`` with ``residual: none``."""
         mode = self.params.get("residual", "none")
         if mode == "none":
+            return None
+        return "shared" if mode == "shared" else (self.params.get("policy_key") or self.PHASE)
+
+    def _residual(self, gains: HybridGains) -> tuple[HybridGains, np.ndarray | None]:
+        key = self.policy_key()
+        if key is None:
             return gains, None
         ctx = self.context
-        key = "shared" if mode == "shared" else (self.params.get("policy_key") or self.PHASE)
         policy = ctx.policies.get(key)
         if policy is None:
             return gains, None
@@ -362,3 +372,29 @@ class Push(ControlAction):
         self.feedback_message = (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}), blend "
                                  f"{self.blend:.2f}, axial force {axial:.1f} N")
         return Status.SUCCESS if depth >= need else Status.RUNNING
+
+
+def residual_leaves(root: py_trees.behaviour.Behaviour) -> dict[str, list[str]]:
+    """``{policy key: [leaf names]}`` of the leaves under ``root`` that consult a residual
+    policy (``residual: shared`` or ``skill``)."""
+    out: dict[str, list[str]] = {}
+    for node in root.iterate():
+        key = node.policy_key() if isinstance(node, ControlAction) else None
+        if key is not None:
+            out.setdefault(key, []).append(node.name)
+    return out
+
+
+def check_policy_keys(root: py_trees.behaviour.Behaviour, provided: Iterable[str],
+                      source: str = "the policy") -> None:
+    """Raises :class:`~bt_assembly.errors.PolicyError` when a residual leaf under ``root``
+    asks for a policy key that ``provided`` lacks (that leaf would silently run the nominal
+    command), e.g. a per-skill manifest on a tree whose leaves say ``residual: shared``."""
+    have = set(provided)
+    missing = {k: v for k, v in residual_leaves(root).items() if k not in have}
+    if missing:
+        asks = "; ".join(f"{', '.join(v)} ask for {k!r}" for k, v in sorted(missing.items()))
+        raise PolicyError(f"{source} provides {', '.join(sorted(have)) or 'no model'}, but "
+                          f"the tree's leaves {asks} (use a tree whose leaves match, e.g. "
+                          "trees/per_skill/assembly.yaml for a per-skill manifest)")
+

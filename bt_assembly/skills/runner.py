@@ -25,6 +25,7 @@ from bt_assembly.control.gains import GainTable, load_gains
 from bt_assembly.control.loop import ControlLoop
 from bt_assembly.sim.episode import Episode, setup_episode
 from bt_assembly.sim.scenario import Scenario
+from bt_assembly.skills.actions import check_policy_keys
 from bt_assembly.skills.context import SkillContext
 
 Status = py_trees.common.Status
@@ -62,12 +63,18 @@ class Runner:
     episode: Episode | None = None
     on_tick: Callable[[Runner], None] | None = None
     resume_state: dict[str, Any] | None = None
+    check_policies: bool = True
+    """Reject ``policies`` that miss a key the tree's residual leaves ask for (they would run
+    the nominal unnoticed); off where that is the intent (an env training one skill)."""
 
     def __post_init__(self) -> None:
         from bt_assembly.skills.loader import load_tree
 
         self.rng = np.random.default_rng(self.seed)
         self.loaded = load_tree(self.tree_file)
+        if self.policies and self.check_policies:
+            check_policy_keys(self.loaded.root, self.policies,
+                              f"the policy set for {self.tree_file}")
         self.gains: GainTable = load_gains(self.gains_file)
         if self.episode is None:
             self.episode = setup_episode(self.scenario, self.rng)

@@ -1,6 +1,7 @@
 """``bt-assembly eval``: run a scenario suite for each controller and report.
 
-    bt-assembly eval --suite FILE|NAME [--controllers nominal,residual] [--episodes N]
+    bt-assembly eval --suite FILE|NAME [--controllers nominal,residual,per_skill,NAME=POLICY[@TREE]]
+                     [--episodes N]
                      [--ci] [--workers K] [--json] [--out DIR] [--scenario NAME ...]
                      [--no-plots] [--list]
 
@@ -10,6 +11,11 @@ and writes ``report.md``, ``report.json`` and the plots into ``DIR`` (default
 ``runs/eval-<suite>``). ``--json`` prints the JSON report on stdout. ``--ci`` runs each
 scenario's ``episodes_ci`` (those with 0 are left out); ``--episodes`` overrides the counts.
 ``--list`` validates the suite and prints its scenarios without running anything.
+Each controller is also compared with ``nominal`` seed by seed (success, peak force, time:
+mean difference with a 95 % bootstrap interval), in the report and one line per controller.
+``--controllers`` takes the built-in ``nominal``, ``residual`` (the shipped shared policy)
+and ``per_skill`` (the shipped per-skill models on the per-skill tree), or ``NAME=POLICY``
+for any policy file, ``NAME=POLICY@TREE`` to run it on another tree.
 
 Exit codes: 0 every expectation holds, 1 an expectation failed, 2 bad input (malformed suite,
 unknown scenario or controller, unloadable tree or policy).
@@ -75,6 +81,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
                       f"({row['successes']}/{row['episodes']}), p95 peak force "
                       f"{row['p95_peak_force_n']:.1f} N, unsafe {row['unsafe_episodes']}: "
                       f"{row['status']}")
+            for ctrl, cmp in sc.get("paired", {}).items():
+                print(f"{sc['name']:>22s} {ctrl:>8s}: {cmp['summary']}")
         print(f"wrote {', '.join(paths)}")
     for note in rep["notes"]:
         print(f"note: {note}", file=sys.stderr)
@@ -93,7 +101,8 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
     p.add_argument("--suite", required=True, metavar="FILE",
                    help="suite YAML, or the name of a shipped suite (tests/scenarios/NAME.yaml)")
     p.add_argument("--controllers", metavar="LIST",
-                   help="comma-separated controllers (default: the suite's; nominal,residual)")
+                   help="comma-separated controllers: nominal, residual, per_skill or "
+                   "NAME=POLICY[@TREE] (default: the suite's; nominal,residual)")
     p.add_argument("--episodes", type=_positive, metavar="N",
                    help="episodes per scenario (default: the suite's)")
     p.add_argument("--ci", action="store_true",

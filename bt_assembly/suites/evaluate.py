@@ -33,29 +33,53 @@ from typing import Any
 import numpy as np
 
 from bt_assembly.errors import ConfigError, PolicyError
-from bt_assembly.suites.suite import CONTROLLERS, Suite, SuiteScenario, parse_controllers
+from bt_assembly.suites.paired import paired_comparison
+from bt_assembly.suites.suite import (
+    CONTROLLERS,
+    PAIRED_EXPECTATIONS,
+    Suite,
+    SuiteScenario,
+    controller_name,
+    parse_controllers,
+    split_controller,
+)
 
 TRACES_KEPT = 3
 """Force traces kept per scenario and controller (the first episodes), for the plots."""
 _Z95 = 1.959963984540054
+BASELINE = "nominal"
+"""Each other controller is compared with this one per seed (``report["scenarios"][i]
+["paired"]``, :mod:`bt_assembly.suites.paired`) when both ran."""
 
 
-def shipped_policy_path() -> str:
+def shipped_policy_path(name: str = "policy.npz") -> str:
     from bt_assembly.paths import resource
 
-    return os.fspath(resource("policies", "shipped", "policy.npz"))
+    return os.fspath(resource("policies", "shipped", name))
 
 
-def controller_policy(name: str) -> tuple[str | None, str | None]:
-    """``(policy spec for load_policies, None)`` or ``(None, note)`` when unavailable."""
+def per_skill_tree_path() -> str:
+    from bt_assembly.paths import resource
+
+    return os.fspath(resource("trees", "per_skill", "assembly.yaml"))
+
+
+def resolve_controller(spec: str, suite_tree: str) -> tuple[str | None, str, str | None]:
+    """``(policy, tree, note)`` of a parsed controller spec (see
+    :func:`bt_assembly.suites.suite.parse_controllers`): the policy spec for ``load_policies``
+    (``"none"`` for the nominal; ``None`` with a ``note`` when a shipped file is absent) and
+    the tree it runs on."""
+    name, policy, tree = split_controller(spec)
+    if policy is not None:
+        return policy, tree or suite_tree, None
     if name == "nominal":
-        return "none", None
-    if name == "residual":
-        path = shipped_policy_path()
+        return "none", suite_tree, None
+    if name in ("residual", "per_skill"):
+        path = shipped_policy_path("policy.npz" if name == "residual" else "per_skill.yaml")
         if not os.path.exists(path):
-            return None, (f"residual: {path} not found; residual rows skipped (not counted "
-                          "as passes)")
-        return path, None
+            return None, suite_tree, (f"{name}: {path} not found; {name} rows skipped (not "
+                                      "counted as passes)")
+        return path, per_skill_tree_path() if name == "per_skill" else suite_tree, None
     raise ConfigError(f"unknown controller {name!r}", field="controllers")
 
 
@@ -275,6 +299,35 @@ def check_expectations(expect: dict[str, Any], eps: list[dict[str, Any]],
     return out
 
 
+def check_paired_expectations(row: dict[str, Any], expect: dict[str, Any],
+                              paired: dict[str, Any] | None, base_eps: list[dict[str, Any]],
+                              eps: list[dict[str, Any]]) -> str | None:
+    """Adds the paired expectations (:data:`~bt_assembly.suites.suite.PAIRED_EXPECTATIONS`)
+    to ``row`` and updates its status; returns a note when they could not be checked
+    (the nominal did not run: they are left out, not passed)."""
+    wanted = [(k, expect[k]) for k in PAIRED_EXPECTATIONS if expect.get(k) is not None]
+    if not wanted:
+        return None
+    if paired is None:
+        return (f"{', '.join(k for k, _ in wanted)} not checked: it needs the "
+                f"{BASELINE} controller in the same run")
+    base = {e["seed"]: e for e in base_eps}
+    for key, thr in wanted:
+        field_name = PAIRED_EXPECTATIONS[key]
+        delta = paired[field_name]
+        hi = None if delta["ci95"] is None else delta["ci95"][1]
+        metric = "peak_force_n" if field_name == "peak_force_delta_n" else "sim_time_s"
+        worse = [e["seed"] for e in eps if e["seed"] in base
+                 and (metric == "peak_force_n" or (e["success"] and base[e["seed"]]["success"]))
+                 and e[metric] > base[e["seed"]][metric] + 1e-9]
+        row["expectations"].append({"name": key, "threshold": thr, "measured": hi,
+                                    "ok": hi is not None and hi <= thr,
+                                    "failing_seeds": worse})
+    if row["status"] != "skipped":
+        row["status"] = "pass" if all(c["ok"] for c in row["expectations"]) else "fail"
+    return None
+
+
 def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[str, Any]:
     """Statistics of one scenario and controller and the verdict of its expectations."""
     n = len(eps)
@@ -339,6 +392,12 @@ def failure_lines(report: dict[str, Any]) -> list[str]:
                 elif c["name"] == "max_median_time_s":
                     what = ("no successful episode" if m is None
                             else f"median time to insert {m:.2f} s > {thr:.2f} s")
+                elif c["name"] in PAIRED_EXPECTATIONS:
+                    unit, what_ = (("N", "peak force") if "force" in c["name"]
+                                   else ("s", "time to insert"))
+                    what = (f"no pairs to compare with {BASELINE}" if m is None else
+                            f"{what_} vs {BASELINE}: upper end of the 95 % interval of the "
+                            f"mean difference {m:+.3f} {unit} > {thr:+.3f} {unit}")
                 else:
                     reasons = "; ".join(f"seed {s}: {', '.join(r)}"
                                         for s, r in list(c["reasons"].items())[:4])
@@ -377,27 +436,34 @@ def episode_count(sc: SuiteScenario, episodes: int | None, ci: bool) -> int:
     return sc.episodes_ci if ci else sc.episodes
 
 
-def precheck(suite: Suite, controllers: Sequence[str]) -> dict[str, tuple[str | None,
-                                                                           str | None]]:
+Resolved = dict[str, tuple[str | None, str, str | None]]
+
+
+def precheck(suite: Suite, controllers: Sequence[str]) -> Resolved:
+    """``{spec: (policy, tree, note)}`` for each controller, after loading every tree, the
+    gains and every policy and checking that each policy covers its tree's residual leaves
+    (so bad input fails before any episode runs)."""
+    from bt_assembly.control.gains import load_gains
+    from bt_assembly.skills.actions import check_policy_keys
     from bt_assembly.skills.loader import load_tree
 
     load_tree(suite.tree)
-    from bt_assembly.control.gains import load_gains
-
     load_gains(suite.gains)
-    out = {}
+    out: Resolved = {}
     for c in controllers:
-        spec, note = controller_policy(c)
-        if spec is not None and spec != "none":
-            _load_policies(spec, suite.tree)
-        out[c] = (spec, note)
+        policy, tree, note = resolve_controller(c, suite.tree)
+        if policy is not None and policy != "none":
+            check_policy_keys(load_tree(tree).root, _load_policies(policy, tree),
+                              f"controller {controller_name(c)} ({policy})")
+        out[c] = (policy, tree, note)
     return out
 
 
 def build_tasks(suite: Suite, scenarios: Sequence[SuiteScenario], controllers: Sequence[str],
-                specs: dict[str, tuple[str | None, str | None]], episodes: int | None,
+                specs: Resolved, episodes: int | None,
                 ci: bool) -> tuple[list[EpisodeTask], dict[tuple[str, str], str]]:
-    """The episode tasks and the notes of the rows that will not run."""
+    """The episode tasks and the notes of the rows that will not run (keyed by scenario and
+    controller name)."""
     tasks, skipped = [], {}
     for sc in scenarios:
         n = episode_count(sc, episodes, ci)
@@ -408,14 +474,15 @@ def build_tasks(suite: Suite, scenarios: Sequence[SuiteScenario], controllers: S
                               field=f"scenarios.{sc.name}.seeds") from None
         values = sc.scenario().values
         for ctrl in controllers:
-            spec, note = specs[ctrl]
-            if spec is None:
-                skipped[(sc.name, ctrl)] = note or f"{ctrl}: unavailable"
+            policy, tree, note = specs[ctrl]
+            name = controller_name(ctrl)
+            if policy is None:
+                skipped[(sc.name, name)] = note or f"{name}: unavailable"
                 continue
             for i, seed in enumerate(seeds):
-                tasks.append(EpisodeTask(sc.name, ctrl, i, seed, values,
-                                         f"{suite.file}#{sc.name}", suite.tree, suite.gains,
-                                         spec, keep_trace=i < TRACES_KEPT))
+                tasks.append(EpisodeTask(sc.name, name, i, seed, values,
+                                         f"{suite.file}#{sc.name}", tree, suite.gains,
+                                         policy, keep_trace=i < TRACES_KEPT))
     return tasks, skipped
 
 
@@ -463,6 +530,7 @@ def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
              if episode_count(s, episodes, ci) == 0 and scenarios]
     chosen = [s for s in chosen if episode_count(s, episodes, ci) > 0]
     specs = precheck(suite, ctrls)
+    names = [controller_name(c) for c in ctrls]
     tasks, skipped = build_tasks(suite, chosen, ctrls, specs, episodes, ci)
     results = run_tasks(tasks, workers=workers, progress=progress, desc=f"eval {suite.name}")
     by_row: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -474,8 +542,9 @@ def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
     for sc in chosen:
         n = episode_count(sc, episodes, ci)
         rows: dict[str, Any] = {}
+        ran: dict[str, list[dict[str, Any]]] = {}
         limit = float(sc.scenario()["force_limit_n"])
-        for ctrl in ctrls:
+        for ctrl in names:
             if (sc.name, ctrl) in skipped:
                 rows[ctrl] = skipped_row(skipped[(sc.name, ctrl)])
                 continue
@@ -488,14 +557,26 @@ def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
                 row.update(status="skipped", note=note, expectations=[])
                 notes.append(note)
             rows[ctrl] = row
+            if row["status"] != "skipped":
+                ran[ctrl] = eps
             traces[(sc.name, ctrl)] = [(e["seed"], e["trace"], limit) for e in eps
                                        if e.get("trace")]
+        paired = ({c: paired_comparison(ran[BASELINE], e, against=BASELINE)
+                   for c, e in ran.items() if c != BASELINE} if BASELINE in ran else {})
+        for ctrl, eps in ran.items():
+            unchecked = check_paired_expectations(rows[ctrl], sc.expect.get(ctrl) or {},
+                                                  paired.get(ctrl), ran.get(BASELINE, []), eps)
+            if unchecked:
+                notes.append(f"{sc.name} / {ctrl}: {unchecked}")
         report_scenarios.append({"name": sc.name, "description": sc.description,
                                  "conditions": sc.conditions_json(),
-                                 "seeds": sc.seed_list(n), "episodes": n, "results": rows})
+                                 "seeds": sc.seed_list(n), "episodes": n, "results": rows,
+                                 "paired": paired})
     report: dict[str, Any] = {
         "suite": suite.name, "file": suite.file, "tree": suite.tree, "gains": suite.gains,
-        "controllers": list(ctrls),
+        "controllers": names,
+        "controller_specs": {controller_name(c): {"policy": specs[c][0], "tree": specs[c][1]}
+                             for c in ctrls},
         "selection": ("ci" if ci else "full") if episodes is None else f"episodes={episodes}",
         "scenarios": report_scenarios, "notes": sorted(set(notes)),
     }

@@ -7,7 +7,9 @@ Files (each written to a temporary name in the same folder, then ``os.replace``-
 ``report.md``           a table per scenario and controller: success rate with its 95 %
                         Wilson interval, median time to insert (successes), median and p95 peak
                         force, invariant violations by name, collisions, unsafe episodes, the
-                        expectations' verdict; then the failed expectations and the notes
+                        expectations' verdict; the paired comparison of each controller
+                        with the nominal on the same seeds (:mod:`bt_assembly.suites.paired`);
+                        then the failed expectations and the notes
 ``success.png``         success rate by scenario and controller (bars, Wilson intervals)
 ``force_<ctrl>.png``    true contact force versus time of the first episodes of each scenario
                         (``context.force_trace``, one value per policy period), with the limit
@@ -87,6 +89,7 @@ def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
                 f" / {_f(row['p95_peak_force_n'], '.1f')} | {_dict_text(row['violations'])} | "
                 f"{row['collisions']} | {row['unsafe_episodes']} | {_verdict(row)} |")
     lines.append("")
+    lines.extend(paired_markdown(rep))
     checked = sum(len(row.get("expectations", [])) for sc in rep["scenarios"]
                   for row in sc["results"].values())
     if not rep["ok"]:
@@ -115,6 +118,35 @@ def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
         lines.append(f"- **{sc['name']}**: {cond}; seeds {seeds_text(sc['seeds'])}"
                      + (f". {sc['description']}" if sc["description"] else ""))
     return "\n".join(lines) + "\n"
+
+
+def _ci(delta: dict[str, Any], fmt: str) -> str:
+    if delta["mean"] is None:
+        return "–"
+    lo, hi = delta["ci95"]
+    b = "**" if delta["measurable"] else ""
+    return (f"{b}{delta['mean']:{fmt}}{b} ({lo:{fmt}} to {hi:{fmt}}); "
+            f"lower {delta['lower']}, higher {delta['higher']}, equal {delta['equal']}")
+
+
+def paired_markdown(rep: dict[str, Any]) -> list[str]:
+    """The per-seed comparison table (each controller against the baseline), or nothing."""
+    rows = [(sc["name"], ctrl, cmp) for sc in rep["scenarios"]
+            for ctrl, cmp in sc.get("paired", {}).items()]
+    if not rows:
+        return []
+    lines = [f"Paired against `{rows[0][2]['against']}` on the same seeds (this − baseline; "
+             "mean, 95 % bootstrap interval; **bold**: the interval excludes 0):", "",
+             "| scenario | controller | pairs | success +this / +baseline (sign test p) | "
+             "Δ peak force [N] | Δ time to insert [s] (both succeeded) |",
+             "|---|---|---:|---|---|---|"]
+    for name, ctrl, cmp in rows:
+        s = cmp["success"]
+        lines.append(f"| {name} | {ctrl} | {cmp['episodes']} | +{s['only_this']} / "
+                     f"+{s['only_baseline']} (p {s['sign_test_p']:.3g}) | "
+                     f"{_ci(cmp['peak_force_delta_n'], '+.2f')} | "
+                     f"{_ci(cmp['time_delta_s'], '+.3f')} |")
+    return lines + [""]
 
 
 def _png(fig: Any) -> bytes:

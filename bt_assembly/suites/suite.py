@@ -29,7 +29,12 @@ A suite file (``tests/scenarios/<name>.yaml``) is a mapping::
             stops_safely: true              # every episode ends safely (see below)
             min_safe_rate: 0.9              # or: at least this fraction ends safely
             no_crash: true                  # no episode raises an exception
-          residual: {min_success_rate: 0.95}
+          residual:
+            min_success_rate: 0.95
+            max_paired_force_delta_n: 0.0   # per seed against nominal (same run): the 95 %
+                                            #   interval of the mean peak-force difference
+                                            #   lies below this (0: measurably lower force)
+            max_paired_time_delta_s: 0.5    # likewise for the time to insert
 
 Names (suite and scenarios) are letters, digits, ``_`` and ``-``. Conditions may not set
 ``seed`` (the suite's ``seeds`` decide) or ``name`` (the scenario's key is its name). An
@@ -37,9 +42,21 @@ explicit seed list must hold at least ``episodes`` distinct seeds; the first ``n
 when ``n`` episodes run (``--episodes``, the CI selection). ``episodes_ci`` may not exceed
 ``episodes``.
 
-Controllers: ``nominal`` (the hybrid controller alone, policy ``none``) and ``residual``
-(the shipped policy ``policies/shipped/policy.npz``; absent, its rows are skipped with a note
-and not counted as passes). Every controller runs the same seeds.
+Controllers (every controller runs the same seeds):
+
+* ``nominal``: the hybrid controller alone (policy ``none``);
+* ``residual``: the shipped shared policy ``policies/shipped/policy.npz`` on the suite's tree;
+* ``per_skill``: the shipped per-skill manifest ``policies/shipped/per_skill.yaml`` on
+  ``trees/per_skill/assembly.yaml`` (whose leaves say ``residual: skill``);
+* ``NAME=POLICY[@TREE]``: any policy file (a compact ``.npz`` or a per-skill ``.yaml``
+  manifest), on ``TREE`` if given, else on the suite's tree, reported as ``NAME``. In a suite
+  file relative paths are under the resource root; on the command line, under the working
+  directory. Expectations may then name ``NAME``.
+
+A shipped policy that is absent makes its rows skipped with a note (not counted as passes); a
+declared ``POLICY`` or ``TREE`` that does not exist is an error. A policy whose models do not
+cover the tree's residual leaves (a per-skill manifest on a ``residual: shared`` tree) is an
+error before anything runs, not a silent nominal run.
 
 ``stops_safely: true`` holds when, in every episode: nothing raised, the physics stayed
 healthy, the tree ended (SUCCESS with the depth reached, or a clean FAILURE: not still
@@ -66,7 +83,10 @@ from bt_assembly.paths import resource, resource_root
 from bt_assembly.sim.scenario import SCENARIO_PARAMS, Scenario, default_scenario
 
 CONTROLLERS: tuple[str, ...] = ("nominal", "residual")
-"""Controller names a suite may name (``controllers``, ``expect``)."""
+"""The controllers a suite runs when it names none."""
+
+BUILTIN_CONTROLLERS: tuple[str, ...] = ("nominal", "residual", "per_skill")
+"""Built-in controller names; others are declared as ``NAME=POLICY[@TREE]``."""
 
 DEFAULT_EPISODES = 20
 NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -85,7 +105,16 @@ EXPECT_PARAMS: tuple[Param, ...] = (
     Param("min_safe_rate", "float", None, "lowest allowed fraction of episodes that end "
           "safely (for a known gap that stops_safely would hide)", lo=0.0, hi=1.0),
     Param("no_crash", "bool", False, "no episode raises an exception"),
+    Param("max_paired_force_delta_n", "float", None, "highest allowed upper end of the 95 % "
+          "interval of the mean per-seed peak force difference to the nominal [N] (0: "
+          "measurably lower); needs nominal in the same run", lo=-1000.0, hi=1000.0),
+    Param("max_paired_time_delta_s", "float", None, "highest allowed upper end of the 95 % "
+          "interval of the mean per-seed time-to-insert difference to the nominal [s], over "
+          "the seeds both insert; needs nominal in the same run", lo=-3600.0, hi=3600.0),
 )
+PAIRED_EXPECTATIONS = {"max_paired_force_delta_n": "peak_force_delta_n",
+                       "max_paired_time_delta_s": "time_delta_s"}
+"""Expectations checked on the paired comparison with the nominal (key in its report)."""
 
 _SCENARIO_FIELDS = {p.name: p for p in SCENARIO_PARAMS}
 _RESERVED_FIELDS = {"seed": "the suite's 'seeds' decide the episode seeds",
@@ -177,21 +206,75 @@ class Suite:
         return [self.get(n) for n in names]
 
 
+def controller_name(spec: str) -> str:
+    """The report name of a controller spec (``NAME`` of ``NAME=POLICY[@TREE]``)."""
+    return spec.split("=", 1)[0]
+
+
+def split_controller(spec: str) -> tuple[str, str | None, str | None]:
+    """``(name, policy, tree)`` of a parsed controller spec; ``policy`` and ``tree`` are
+    ``None`` for the built-in controllers (and ``tree`` when the spec names none)."""
+    name, eq, rest = spec.partition("=")
+    if not eq:
+        return name, None, None
+    policy, at, tree = rest.partition("@")
+    return name, policy, (tree if at else None)
+
+
+def _controller_path(value: str, what: str, base: str | os.PathLike[str] | None, where: str,
+                     file: str | None, line: int | None) -> str:
+    if not value:
+        raise ConfigError(f"{what}: empty path", file=file, line=line, field=where)
+    path = Path(value).expanduser()
+    if not path.is_absolute():
+        path = Path(base if base is not None else os.getcwd()) / path
+    if not path.is_file():
+        raise ConfigError(f"{what}: file not found: {os.fspath(path)}", file=file, line=line,
+                          field=where)
+    return os.fspath(path.resolve())
+
+
 def parse_controllers(text: str | Sequence[str], where: str = "--controllers",
-                      file: str | None = None, line: int | None = None) -> tuple[str, ...]:
-    """Validates controller names (a comma-separated string or a list); keeps the order."""
+                      file: str | None = None, line: int | None = None,
+                      base: str | os.PathLike[str] | None = None) -> tuple[str, ...]:
+    """Validates controllers (a comma-separated string or a list) and keeps the order.
+
+    Each is a built-in name (:data:`BUILTIN_CONTROLLERS`) or ``NAME=POLICY[@TREE]``, whose
+    paths must exist and are returned absolute (relative ones are taken under ``base``, by
+    default the working directory)."""
     items = [t.strip() for t in text.split(",")] if isinstance(text, str) else list(text)
     if not items or any(not isinstance(t, str) or not t for t in items):
-        raise ConfigError(f"{text!r}: expected controller names ({', '.join(CONTROLLERS)})",
+        raise ConfigError(f"{text!r}: expected controller names "
+                          f"({', '.join(BUILTIN_CONTROLLERS)} or NAME=POLICY[@TREE])",
                           file=file, line=line, field=where)
+    out = []
     for t in items:
-        if t not in CONTROLLERS:
-            raise ConfigError(f"unknown controller {t!r}{did_you_mean(t, CONTROLLERS)}",
-                              file=file, line=line, field=where)
-    if len(set(items)) != len(items):
+        name, eq, rest = t.partition("=")
+        name = name.strip()
+        if not eq:
+            if t not in BUILTIN_CONTROLLERS:
+                raise ConfigError(f"unknown controller {t!r}{did_you_mean(t, BUILTIN_CONTROLLERS)}"
+                                  " (or declare one as NAME=POLICY[@TREE])", file=file,
+                                  line=line, field=where)
+            out.append(t)
+            continue
+        if not NAME_RE.match(name):
+            raise ConfigError(f"{t!r}: a controller name holds letters, digits, '_' and '-' "
+                              "only", file=file, line=line, field=where)
+        if name in BUILTIN_CONTROLLERS:
+            raise ConfigError(f"{t!r}: {name!r} is a built-in controller; give the policy "
+                              "another name", file=file, line=line, field=where)
+        policy, at, tree = rest.partition("@")
+        spec = f"{name}={_controller_path(policy.strip(), name, base, where, file, line)}"
+        if at:
+            spec += "@" + _controller_path(tree.strip(), f"{name} tree", base, where, file,
+                                           line)
+        out.append(spec)
+    names = [controller_name(c) for c in out]
+    if len(set(names)) != len(names):
         raise ConfigError(f"{text!r}: a controller is named twice", file=file, line=line,
                           field=where)
-    return tuple(items)
+    return tuple(out)
 
 
 def _mapping(value: Any, where: str, file: str, line: int | None) -> Mapping[str, Any]:
@@ -255,17 +338,26 @@ def _seeds(value: Any, where: str, file: str, line: int | None) -> Seeds:
                       line=line, field=where)
 
 
-def _expect(data: Any, where: str, file: str, line: int | None) -> dict[str, dict[str, Any]]:
+def _expect(data: Any, where: str, file: str, line: int | None,
+            declared: Sequence[str] = ()) -> dict[str, dict[str, Any]]:
     data = _mapping(data, where, file, line)
     out: dict[str, dict[str, Any]] = {}
+    known = tuple(BUILTIN_CONTROLLERS) + tuple(n for n in declared
+                                               if n not in BUILTIN_CONTROLLERS)
     for ctrl, values in data.items():
         cline = line_of(data, ctrl)
-        if ctrl not in CONTROLLERS:
-            raise ConfigError(f"unknown controller {ctrl!r}{did_you_mean(str(ctrl), CONTROLLERS)}",
-                              file=file, line=cline, field=where)
+        if ctrl not in known:
+            raise ConfigError(f"unknown controller {ctrl!r}{did_you_mean(str(ctrl), known)}"
+                              " (a NAME=POLICY controller must be declared in the suite's "
+                              "controllers)", file=file, line=cline, field=where)
         sub = f"{where}.{ctrl}"
         values = _mapping(values, sub, file, cline)
         checked = check_params(values, EXPECT_PARAMS, where=sub, file=file)
+        paired = [k for k in PAIRED_EXPECTATIONS if checked[k] is not None]
+        if ctrl == "nominal" and paired:
+            raise ConfigError(f"{paired[0]} compares a controller with the nominal; it cannot "
+                              "be expected of the nominal itself", file=file, line=cline,
+                              field=f"{sub}.{paired[0]}")
         if not any(checked[p.name] not in (None, False) for p in EXPECT_PARAMS):
             raise ConfigError("no expectation given (use "
                               f"{', '.join(p.name for p in EXPECT_PARAMS)})", file=file,
@@ -311,7 +403,8 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
         if not isinstance(value, (str, Sequence)) or isinstance(value, Mapping):
             raise ConfigError(f"{value!r} is not a list of controller names", file=file,
                               line=line_of(data, "controllers"), field="controllers")
-        controllers = parse_controllers(value, "controllers", file, line_of(data, "controllers"))
+        controllers = parse_controllers(value, "controllers", file, line_of(data, "controllers"),
+                                        base=resource_root())
     episodes = (_EPISODES.check(data["episodes"], "episodes", file, line_of(data, "episodes"))
                 if "episodes" in data else DEFAULT_EPISODES)
     episodes_ci = (_EPISODES_CI.check(data["episodes_ci"], "episodes_ci", file,
@@ -355,7 +448,8 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
         conds = dict(shared)
         conds.update(_conditions(body.get("conditions"), f"{where}.conditions", file,
                                  line_of(body, "conditions")))
-        expect = _expect(body.get("expect"), f"{where}.expect", file, line_of(body, "expect"))
+        expect = _expect(body.get("expect"), f"{where}.expect", file, line_of(body, "expect"),
+                         [controller_name(c) for c in controllers])
         scenarios.append(SuiteScenario(
             name=sname, description=_str(body, "description", f"{where}.description", file),
             conditions=conds, episodes=n, episodes_ci=n_ci, seeds=sc_seeds, expect=expect,
