@@ -226,3 +226,34 @@ def test_presets():
     assert fast.algo == "crossq" and fast.total_steps == 1000
     with pytest.raises(ConfigError, match="unknown preset 'papr'.*did you mean 'paper'"):
         load_preset("papr")
+
+
+def test_sigterm_stops_with_a_checkpoint_and_resume_continues(tmp_path, capsys):
+    """A SIGTERM during learning (sent here from the first evaluation's hook) ends the run at
+    that step with a checkpoint and the best policy written, and no further evaluation; a
+    resume then continues from exactly that step to the target."""
+    import os
+    import signal
+
+    out = tmp_path / "run"
+    seen = []
+
+    def hook(row):
+        seen.append(row["step"])
+        if len(seen) == 1:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    res = train(small_config(), out, progress=False, make_env=Reach, on_eval=hook)
+    assert res.interrupted == "SIGTERM"
+    assert 200 <= res.num_timesteps < 600
+    assert seen == [200]  # no final evaluation after the stop
+    ckpt = latest_checkpoint(out)
+    assert ckpt.step == res.num_timesteps and ckpt.replay_path is not None
+    assert (out / "policy.npz").is_file() and res.best_step == 200
+    err = capsys.readouterr().err
+    assert "[train] step 200/600: eval success" in err and "SIGTERM: stopping" in err
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handler restored
+    again = train(small_config(), out, resume=True, progress=False, make_env=Reach)
+    assert again.resumed_from == res.num_timesteps and again.num_timesteps == 600
+    assert again.interrupted is None
+    assert [r["step"] for r in read_eval_log(out / "eval.jsonl")][-1] == 600

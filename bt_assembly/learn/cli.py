@@ -31,6 +31,12 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    """Trains; the nominal controller is evaluated on the eval seeds once (at the first
+    evaluation, or read back from ``nominal.json`` on resume) and ``curve.png`` is redrawn
+    after every evaluation, so a long run can be watched. Exit code 0, or 128 + the signal
+    number when SIGINT/SIGTERM stopped it early (a checkpoint was written: ``--resume``)."""
+    import signal
+
     import bt_assembly.learn.envs  # noqa: F401  (registers the env ids)
     from bt_assembly.atomic import atomic_write_text
     from bt_assembly.learn.presets import load_preset
@@ -40,19 +46,37 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = load_preset(args.config, overrides)
     name = os.path.splitext(os.path.basename(str(args.config)))[0]
     out = args.out or os.path.join("runs", "train", name)
-    result = train(cfg, out, steps=args.steps, resume=args.resume)
-    nominal = None
-    if not args.no_nominal:
-        env = build_env(cfg, None)
-        try:
-            nominal = evaluate(ZeroPolicy(), env, cfg.eval_episodes, cfg.eval_seeds_base)
-        finally:
-            env.close()
-        atomic_write_text(os.path.join(out, "nominal.json"), json.dumps(nominal))
-    plot_training_curve(os.path.join(out, "eval.jsonl"), os.path.join(out, "curve.png"),
-                        nominal_success=None if nominal is None else nominal["success_rate"])
+    nominal_path = os.path.join(out, "nominal.json")
+    nominal: dict[str, Any] | None = None
+    if args.resume and not args.no_nominal and os.path.exists(nominal_path):
+        with open(nominal_path, encoding="utf-8") as fh:
+            nominal = json.load(fh)
+
+    def nominal_baseline() -> dict[str, Any] | None:
+        nonlocal nominal
+        if nominal is None and not args.no_nominal:
+            env = build_env(cfg, None)
+            try:
+                nominal = evaluate(ZeroPolicy(), env, cfg.eval_episodes, cfg.eval_seeds_base)
+            finally:
+                env.close()
+            atomic_write_text(nominal_path, json.dumps(nominal))
+        return nominal
+
+    def redraw(_row: dict[str, Any] | None = None) -> None:
+        base = nominal_baseline()
+        plot_training_curve(os.path.join(out, "eval.jsonl"), os.path.join(out, "curve.png"),
+                            nominal_success=None if base is None else base["success_rate"],
+                            nominal_return=None if base is None else base["mean_return"])
+
+    result = train(cfg, out, steps=args.steps, resume=args.resume, on_eval=redraw)
+    redraw()
     print(f"trained: {result}")
     if nominal is not None:
         print(f"nominal on the eval seeds: success {nominal['success_rate']}, "
               f"mean return {nominal['mean_return']:.1f}")
+    if result.interrupted is not None:
+        print(f"interrupted by {result.interrupted} at step {result.num_timesteps}; continue "
+              f"with: bt-assembly train --config {args.config} --out {out} --resume")
+        return 128 + int(signal.Signals[result.interrupted])
     return 0

@@ -25,6 +25,16 @@ complete. Only the newest checkpoint keeps its replay buffer (``save_replay_buff
 buffers are deleted (they are large: about 0.7 GB at 1e6 transitions of 72 + 24 numbers).
 ``resume=True`` loads the newest checkpoint's model and replay buffer and continues its step
 count to the target; the model hyperparameters must equal the checkpoint's.
+
+Interruption: SIGINT (Ctrl-C) or SIGTERM during learning stops at the end of the current env
+step, writes a checkpoint at that step and the best model's ``policy.npz``, and returns with
+``TrainResult.interrupted`` set to the signal's name (no final evaluation), so
+``resume=True`` continues from exactly there. A second signal is not caught.
+
+Progress: a progress bar on a terminal (sb3's, rich), and after every evaluation one line on
+stderr (flushed, so a log file shows it too): step, eval success and return, the best so far,
+env steps/s and the time left at that rate. ``on_eval(row)`` is called after each evaluation
+(the CLI redraws ``curve.png`` there).
 """
 
 from __future__ import annotations
@@ -35,6 +45,9 @@ import json
 import math
 import os
 import re
+import signal
+import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable, Mapping
@@ -238,6 +251,8 @@ class TrainResult:
     resumed_from: int | None
     evals: tuple[dict[str, Any], ...]
     wall_s: float
+    interrupted: str | None = None
+    """The signal (``SIGINT``, ``SIGTERM``) that stopped the run early, else ``None``."""
 
 
 @dataclass(frozen=True)
@@ -411,7 +426,7 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
                 self.next_ckpt = (n // config.checkpoint_every + 1) * config.checkpoint_every
 
         def _on_step(self) -> bool:
-            return True
+            return state.get("stop") is None
 
         def run_eval(self) -> None:
             n = self.model.num_timesteps
@@ -427,6 +442,9 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             with open(out_dir / "eval.jsonl", "a", encoding="utf-8") as fh:
                 fh.write(json.dumps(row) + "\n")
             state["evals"].append(row)
+            _progress_line(row, state, config.total_steps)
+            if state.get("on_eval") is not None:
+                state["on_eval"](row)
             if res["success_rate"] is not None:
                 self.logger.record("eval/success_rate", res["success_rate"])
             self.logger.record("eval/mean_return", res["mean_return"])
@@ -458,6 +476,56 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
     return _EvalCheckpoint()
 
 
+def _progress_line(row: Mapping[str, Any], state: Mapping[str, Any], target: int) -> None:
+    """One flushed stderr line per evaluation (readable in a log file, unlike a bar)."""
+    n = int(row["step"])
+    start = int(state.get("start_step", 0))
+    wall = float(row["wall_s"])
+    rate = (n - start) / wall if wall > 0 and n > start else 0.0
+    left = f"{(target - n) / rate / 60.0:.0f} min left" if rate > 0 and n < target else ""
+    best = state.get("best") or {}
+    succ = row["success_rate"]
+    sys.stderr.write(
+        f"[train] step {n}/{target}: eval success "
+        f"{'-' if succ is None else format(succ, '.2f')}, return {row['mean_return']:.1f}; "
+        f"best {best.get('mean_return', float('nan')):.1f} at {best.get('step', '-')}; "
+        f"{rate:.1f} env steps/s{'; ' + left if left else ''}\n")
+    sys.stderr.flush()
+
+
+class _StopOnSignal:
+    """Within ``with``: SIGINT and SIGTERM set ``state["stop"]`` to the signal's name instead
+    of killing the process (the callback then ends learning); the previous handlers come
+    back after the first signal and on exit. Does nothing outside the main thread."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self, state: dict[str, Any]) -> None:
+        self.state = state
+        self.previous: dict[int, Any] = {}
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.state["stop"] = signal.Signals(signum).name
+        sys.stderr.write(f"[train] {self.state['stop']}: stopping after this step and "
+                         "writing a checkpoint (send it again to abort)\n")
+        sys.stderr.flush()
+        self._restore()
+
+    def _restore(self) -> None:
+        for sig, old in self.previous.items():
+            signal.signal(sig, old)
+        self.previous = {}
+
+    def __enter__(self) -> _StopOnSignal:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self.previous[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._restore()
+
+
 def _check_resume(config: TrainConfig, ckpt: Checkpoint) -> None:
     saved = TrainConfig.from_yaml(ckpt.config_path).to_dict()
     now = config.to_dict()
@@ -471,7 +539,8 @@ def _check_resume(config: TrainConfig, ckpt: Checkpoint) -> None:
 
 def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | None = None,
           resume: bool = False, progress: bool = True,
-          make_env: Callable[[], Any] | None = None) -> TrainResult:
+          make_env: Callable[[], Any] | None = None,
+          on_eval: Callable[[dict[str, Any]], None] | None = None) -> TrainResult:
     """Trains (or, with ``resume``, continues) a residual policy into ``out_dir``.
 
     Args:
@@ -485,6 +554,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         make_env: a factory ``() -> gymnasium.Env`` used instead of
             ``gymnasium.make(config.env_id, history_len=config.history_len,
             **config.env_kwargs)``; called twice (training and evaluation env).
+        on_eval: called with each evaluation's row (as written to ``eval.jsonl``).
 
     Returns a :class:`TrainResult`; ``out_dir/policy.npz`` is the best model's compact
     artefact.
@@ -514,7 +584,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     except BaseException:
         env.close()
         raise
-    state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg}
+    state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg,
+                             "on_eval": on_eval, "stop": None}
     if (out / "best.json").exists():
         state["best"] = json.loads((out / "best.json").read_text())
     try:
@@ -532,9 +603,10 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
             model = _new_model(cfg, env, tb_dir)
             resumed_from = None
         cb = _make_callback(cfg, out, eval_env, state)
+        state["start_step"] = int(model.num_timesteps)
         remaining = target - int(model.num_timesteps)
         if remaining > 0:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), _StopOnSignal(state):
                 warnings.filterwarnings("ignore", message="rich is experimental")
                 model.learn(total_timesteps=remaining, callback=cb, progress_bar=progress,
                             reset_num_timesteps=resumed_from is None, tb_log_name="run")
@@ -544,7 +616,9 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
             model.set_logger(configure(str(tb_dir / "run_1"), ["tensorboard"]))
             cb.init_callback(model)
         n = int(model.num_timesteps)
-        if cb.last_eval_step != n and (remaining > 0 or "best" not in state):
+        stopped = state["stop"]
+        if (cb.last_eval_step != n and (remaining > 0 or "best" not in state)
+                and (stopped is None or "best" not in state)):
             cb.run_eval()
         newest = latest_checkpoint(out)
         if newest is None or newest.step != n:
@@ -566,7 +640,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
                        best_success_rate=best["success_rate"],
                        best_mean_return=float(best["mean_return"]), num_timesteps=n,
                        resumed_from=resumed_from, evals=tuple(state["evals"]),
-                       wall_s=time.perf_counter() - t_start)
+                       wall_s=time.perf_counter() - t_start, interrupted=stopped)
 
 
 def _observation_scaling(env: Any) -> Any:
@@ -607,11 +681,13 @@ def read_eval_log(eval_jsonl: str | os.PathLike[str]) -> list[dict[str, Any]]:
 
 
 def plot_training_curve(eval_jsonl: str | os.PathLike[str], out_png: str | os.PathLike[str],
-                        nominal_success: float | None = None) -> Path:
+                        nominal_success: float | None = None,
+                        nominal_return: float | None = None) -> Path:
     """Success rate and mean return of the evaluations against env steps (PNG).
 
-    ``nominal_success`` (a rate in [0, 1]) draws the nominal controller's success rate as a
-    horizontal line. Uses matplotlib's Agg canvas directly (no pyplot, no backend change).
+    ``nominal_success`` (a rate in [0, 1]) and ``nominal_return`` draw the nominal
+    controller's values on the same seeds as horizontal lines. Uses matplotlib's Agg canvas
+    directly (no pyplot, no backend change).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -635,7 +711,11 @@ def plot_training_curve(eval_jsonl: str | os.PathLike[str], out_png: str | os.Pa
     ax_s.grid(True, alpha=0.3)
     if succ or nominal_success is not None:
         ax_s.legend(loc="lower right")
-    ax_r.plot(steps, [r["mean_return"] for r in rows], marker="o", color="tab:orange")
+    ax_r.plot(steps, [r["mean_return"] for r in rows], marker="o", color="tab:orange",
+              label="residual policy (eval)")
+    if nominal_return is not None:
+        ax_r.axhline(nominal_return, color="k", linestyle="--", label="nominal controller")
+        ax_r.legend(loc="lower right")
     ax_r.set_ylabel("mean return")
     ax_r.set_xlabel("env steps")
     ax_r.grid(True, alpha=0.3)
