@@ -252,6 +252,7 @@ def test_sigterm_stops_with_a_checkpoint_and_resume_continues(tmp_path, capsys):
     assert (out / "policy.npz").is_file() and res.best_step == 200
     err = capsys.readouterr().err
     assert "[train] step 200/600: eval success" in err and "SIGTERM: stopping" in err
+    assert "; best " in err and "at 200;" in err  # the best is updated before the line
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handler restored
     again = train(small_config(), out, resume=True, progress=False, make_env=Reach)
     assert again.resumed_from == res.num_timesteps and again.num_timesteps == 600

@@ -442,9 +442,6 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             with open(out_dir / "eval.jsonl", "a", encoding="utf-8") as fh:
                 fh.write(json.dumps(row) + "\n")
             state["evals"].append(row)
-            _progress_line(row, state, config.total_steps)
-            if state.get("on_eval") is not None:
-                state["on_eval"](row)
             if res["success_rate"] is not None:
                 self.logger.record("eval/success_rate", res["success_rate"])
             self.logger.record("eval/mean_return", res["mean_return"])
@@ -458,6 +455,9 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
                 text = json.dumps(state["best"]).encode()
                 atomic_write(out_dir / "best.json", lambda fh: fh.write(text))
             self.last_eval_step = n
+            _progress_line(row, state, config.total_steps)
+            if state.get("on_eval") is not None:
+                state["on_eval"](row)
 
         def save_checkpoint(self) -> None:
             n = self.model.num_timesteps
