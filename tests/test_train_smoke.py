@@ -258,3 +258,24 @@ def test_sigterm_stops_with_a_checkpoint_and_resume_continues(tmp_path, capsys):
     assert again.resumed_from == res.num_timesteps and again.num_timesteps == 600
     assert again.interrupted is None
     assert [r["step"] for r in read_eval_log(out / "eval.jsonl")][-1] == 600
+
+
+def test_curves_command_plots_several_runs(run, tmp_path, capsys):
+    """`bt-assembly curves` draws runs given as directories or LABEL=eval.jsonl; a missing or
+    malformed log is a one-line error with exit code 2, and nothing is written."""
+    from bt_assembly.cli import main
+
+    out, _ = run
+    (out / "nominal.json").write_text(json.dumps({"success_rate": 0.5, "mean_return": -3.0}))
+    png = tmp_path / "both.png"
+    assert main(["curves", str(out), f"again={out / 'eval.jsonl'}", "-o", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"step": 1}\n')
+    assert main(["curves", str(bad), "-o", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.jsonl:1: expected an object with 'step' and 'mean_return'" in err
+    assert main(["curves", str(tmp_path / "none"), "-o", str(tmp_path / "x.png")]) == 2
+    assert main(["curves", str(out), str(out), "-o", str(tmp_path / "x.png")]) == 2
+    assert "given twice" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()

@@ -28,6 +28,62 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--no-nominal", action="store_true",
                    help="skip evaluating the nominal controller on the eval seeds")
     p.set_defaults(func=cmd_train)
+    c = sub.add_parser("curves", help="plot the training curves of several runs on one figure",
+                       description="Success rate and mean return against env steps of each "
+                       "run (a training directory or its eval.jsonl, optionally LABEL=PATH), "
+                       "with the nominal controller's values on the same seeds (--nominal, "
+                       "else the first run directory's nominal.json). Compare only runs that "
+                       "evaluated the same seeds.")
+    c.add_argument("runs", nargs="+", metavar="[LABEL=]RUN")
+    c.add_argument("-o", "--out", required=True, help="output PNG")
+    c.add_argument("--nominal", default=None, help="nominal.json of the eval seeds")
+    c.set_defaults(func=cmd_curves)
+
+
+def _eval_log(path: str) -> str:
+    return os.path.join(path, "eval.jsonl") if os.path.isdir(path) else path
+
+
+def cmd_curves(args: argparse.Namespace) -> int:
+    """``bt-assembly curves``: exit 0, or 2 (a one-line error) for a missing or malformed
+    log."""
+    from bt_assembly.errors import ConfigError
+    from bt_assembly.learn.train import plot_training_curves
+
+    runs: dict[str, str] = {}
+    for item in args.runs:
+        label, eq, path = item.partition("=")
+        if not eq:
+            label, path = os.path.basename(os.path.normpath(item)) or item, item
+        log = _eval_log(path)
+        if not os.path.isfile(log):
+            raise ConfigError(f"{log}: no eval log (a training directory holds eval.jsonl)",
+                              field="runs")
+        if label in runs:
+            raise ConfigError(f"{label!r} is given twice (name the runs: LABEL=PATH)",
+                              field="runs")
+        runs[label] = log
+    nominal_file = args.nominal
+    if nominal_file is None:
+        first = args.runs[0].partition("=")[2] or args.runs[0]
+        guess = os.path.join(first, "nominal.json")
+        nominal_file = guess if os.path.isdir(first) and os.path.isfile(guess) else None
+    nominal = None
+    if nominal_file is not None:
+        try:
+            with open(nominal_file, encoding="utf-8") as fh:
+                nominal = json.load(fh)
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{nominal_file}: cannot read the nominal baseline ({exc})",
+                              field="--nominal") from None
+    try:
+        out = plot_training_curves(
+            runs, args.out, None if nominal is None else nominal.get("success_rate"),
+            None if nominal is None else nominal.get("mean_return"))
+    except ValueError as exc:
+        raise ConfigError(str(exc), field="runs") from None
+    print(f"wrote {out}")
+    return 0
 
 
 def cmd_train(args: argparse.Namespace) -> int:

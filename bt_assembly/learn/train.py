@@ -683,42 +683,53 @@ def read_eval_log(eval_jsonl: str | os.PathLike[str]) -> list[dict[str, Any]]:
 def plot_training_curve(eval_jsonl: str | os.PathLike[str], out_png: str | os.PathLike[str],
                         nominal_success: float | None = None,
                         nominal_return: float | None = None) -> Path:
-    """Success rate and mean return of the evaluations against env steps (PNG).
+    """Success rate and mean return of one run's evaluations against env steps (PNG).
 
     ``nominal_success`` (a rate in [0, 1]) and ``nominal_return`` draw the nominal
-    controller's values on the same seeds as horizontal lines. Uses matplotlib's Agg canvas
-    directly (no pyplot, no backend change).
-    """
+    controller's values on the same seeds as horizontal lines."""
+    return plot_training_curves({"residual policy (eval)": eval_jsonl}, out_png,
+                                nominal_success, nominal_return)
+
+
+def plot_training_curves(runs: Mapping[str, str | os.PathLike[str]],
+                         out_png: str | os.PathLike[str], nominal_success: float | None = None,
+                         nominal_return: float | None = None) -> Path:
+    """Several runs' evaluations (``{label: eval.jsonl}``) on one figure: success rate [%] and
+    mean return against env steps, with the nominal's values as dashed lines. Compare runs
+    only when they evaluated the same seeds. Uses matplotlib's Agg canvas directly (no
+    pyplot, no backend change); written atomically."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    rows = sorted(read_eval_log(eval_jsonl), key=lambda r: r["step"])
-    if not rows:
-        raise ValueError(f"{os.fspath(eval_jsonl)}: no evaluations to plot")
-    steps = [r["step"] for r in rows]
+    if not runs:
+        raise ValueError("no runs to plot")
+    logs = {}
+    for label, path in runs.items():
+        rows = sorted(read_eval_log(path), key=lambda r: r["step"])
+        if not rows:
+            raise ValueError(f"{os.fspath(path)}: no evaluations to plot")
+        logs[label] = rows
     fig = Figure(figsize=(7, 5.5), dpi=100)
     FigureCanvasAgg(fig)
     ax_s, ax_r = fig.subplots(2, 1, sharex=True)
-    succ = [(r["step"], 100.0 * r["success_rate"]) for r in rows
-            if r.get("success_rate") is not None]
-    if succ:
-        ax_s.plot(*zip(*succ, strict=True), marker="o", label="residual policy (eval)")
-    if nominal_success is not None:
-        ax_s.axhline(100.0 * nominal_success, color="k", linestyle="--",
-                     label="nominal controller")
+    for label, rows in logs.items():
+        succ = [(r["step"], 100.0 * r["success_rate"]) for r in rows
+                if r.get("success_rate") is not None]
+        if succ:
+            ax_s.plot(*zip(*succ, strict=True), marker="o", markersize=3, label=label)
+        ax_r.plot([r["step"] for r in rows], [r["mean_return"] for r in rows], marker="o",
+                  markersize=3, label=label)
+    for ax, value in ((ax_s, None if nominal_success is None else 100.0 * nominal_success),
+                      (ax_r, nominal_return)):
+        if value is not None:
+            ax.axhline(value, color="k", linestyle="--", label="nominal controller")
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="lower right", fontsize="small")
     ax_s.set_ylabel("success rate [%]")
     ax_s.set_ylim(-2, 102)
-    ax_s.grid(True, alpha=0.3)
-    if succ or nominal_success is not None:
-        ax_s.legend(loc="lower right")
-    ax_r.plot(steps, [r["mean_return"] for r in rows], marker="o", color="tab:orange",
-              label="residual policy (eval)")
-    if nominal_return is not None:
-        ax_r.axhline(nominal_return, color="k", linestyle="--", label="nominal controller")
-        ax_r.legend(loc="lower right")
     ax_r.set_ylabel("mean return")
     ax_r.set_xlabel("env steps")
-    ax_r.grid(True, alpha=0.3)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
