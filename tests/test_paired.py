@@ -469,3 +469,18 @@ def test_paired_expectation_on_the_nominal_is_a_config_error(tmp_path: Path) -> 
     with pytest.raises(ConfigError, match=r"s\.yaml:\d+: scenarios\.straight\.expect\.nominal"
                        r"\.max_paired_force_delta_n: .*cannot be expected of the nominal"):
         load_suite(f)
+
+
+def test_per_skill_on_a_suite_with_another_tree_says_so(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The built-in per_skill always runs the per-skill assembly tree; on a suite with its own
+    tree the report says that instead of silently comparing different trees."""
+    monkeypatch.setattr(ev, "run_tasks", lambda tasks, **kw: [])
+    f = tmp_path / "t.yaml"
+    f.write_text(f"suite: t\ntree: trees/recovery.yaml\nepisodes: 1\n{STRAIGHT}"
+                 "scenarios:\n  straight: {}\n")
+    notes = ev.evaluate(load_suite(f), controllers=["nominal", "per_skill"]).report["notes"]
+    assert any(n.startswith("per_skill ran on ") and "recovery.yaml" in n for n in notes)
+    plain = ev.evaluate(load_suite(_one_scenario_suite(tmp_path, 1)),
+                        controllers=["nominal", "per_skill"]).report["notes"]
+    assert not any("per_skill ran on" in n for n in plain)

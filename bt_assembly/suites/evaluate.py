@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from bt_assembly.errors import ConfigError, PolicyError
+from bt_assembly.paths import resource
 from bt_assembly.suites.paired import paired_comparison
 from bt_assembly.suites.suite import (
     CONTROLLERS,
@@ -53,14 +54,10 @@ BASELINE = "nominal"
 
 
 def shipped_policy_path(name: str = "policy.npz") -> str:
-    from bt_assembly.paths import resource
-
     return os.fspath(resource("policies", "shipped", name))
 
 
 def per_skill_tree_path() -> str:
-    from bt_assembly.paths import resource
-
     return os.fspath(resource("trees", "per_skill", "assembly.yaml"))
 
 
@@ -531,6 +528,11 @@ def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
     chosen = [s for s in chosen if episode_count(s, episodes, ci) > 0]
     specs = precheck(suite, ctrls)
     names = [controller_name(c) for c in ctrls]
+    default_tree = os.fspath(resource("trees", "assembly.yaml"))
+    if "per_skill" in names and os.path.realpath(suite.tree) != os.path.realpath(default_tree):
+        notes.append(f"per_skill ran on {per_skill_tree_path()}, not on the suite's tree "
+                     f"{suite.tree} (declare NAME=POLICY@TREE to run a manifest on another "
+                     "tree)")
     tasks, skipped = build_tasks(suite, chosen, ctrls, specs, episodes, ci)
     results = run_tasks(tasks, workers=workers, progress=progress, desc=f"eval {suite.name}")
     by_row: dict[tuple[str, str], list[dict[str, Any]]] = {}
