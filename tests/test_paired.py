@@ -23,17 +23,13 @@ from bt_assembly.skills.actions import check_policy_keys, residual_leaves
 from bt_assembly.skills.loader import load_tree
 from bt_assembly.suites import evaluate as ev
 from bt_assembly.suites.paired import (
+    MIN_PAIRS,
     bootstrap_mean_ci,
     paired_comparison,
     sign_test_p,
     summary_line,
 )
-from bt_assembly.suites.suite import (
-    controller_name,
-    load_suite,
-    parse_controllers,
-    split_controller,
-)
+from bt_assembly.suites.suite import ControllerSpec, load_suite, parse_controllers
 
 SHARED_TREE = os.fspath(resource("trees", "assembly.yaml"))
 PER_SKILL_TREE = os.fspath(resource("trees", "per_skill", "assembly.yaml"))
@@ -195,16 +191,31 @@ def test_custom_controller_spec_round_trip(monkeypatch: pytest.MonkeyPatch,
     out = parse_controllers(f"nominal, {rel}, per_skill", base=resource_root())
     policy = os.fspath(Path(INSERT_NPZ).resolve())
     tree = os.fspath(Path(PER_SKILL_TREE).resolve())
-    assert out == ("nominal", f"mine={policy}@{tree}", "per_skill")
-    assert [controller_name(c) for c in out] == ["nominal", "mine", "per_skill"]
-    assert split_controller(out[1]) == ("mine", policy, tree)
-    assert split_controller("residual") == ("residual", None, None)
-    assert parse_controllers(out) == out  # absolute specs parse to themselves
+    assert out == (ControllerSpec("nominal"), ControllerSpec("mine", policy, tree),
+                   ControllerSpec("per_skill"))
+    assert [c.name for c in out] == ["nominal", "mine", "per_skill"]
+    assert str(out[1]) == f"mine={policy}@{tree}" and str(out[0]) == "nominal"
+    assert parse_controllers(out) == out  # parsed specs pass through
+    assert parse_controllers([str(c) for c in out]) == out  # absolute text round-trips
     monkeypatch.chdir(resource_root())
     only = parse_controllers(["ins=policies/shipped/insert.npz"])
-    assert only == (f"ins={policy}",)
-    assert split_controller(only[0]) == ("ins", policy, None)
-    assert Path(split_controller(only[0])[1] or "").is_absolute()
+    assert only == (ControllerSpec("ins", policy, None),)
+    assert Path(only[0].policy or "").is_absolute()
+
+
+def test_an_at_sign_in_a_path_is_not_a_tree(tmp_path: Path) -> None:
+    """``@`` separates POLICY from TREE only when the whole text is not a file: paths such as
+    a CI workspace ``proj@2`` keep working, with and without a tree."""
+    ws = tmp_path / "proj@2"
+    ws.mkdir()
+    pol = ws / "p.npz"
+    pol.write_bytes(Path(INSERT_NPZ).read_bytes())
+    (spec,) = parse_controllers("mine=p.npz", base=ws)
+    assert spec == ControllerSpec("mine", os.fspath(pol.resolve()), None)
+    (spec,) = parse_controllers(f"mine={pol}@{PER_SKILL_TREE}")
+    assert spec.policy == os.fspath(pol.resolve())
+    assert spec.tree == os.fspath(Path(PER_SKILL_TREE).resolve())
+    assert parse_controllers([str(spec)]) == (spec,)
 
 
 @pytest.mark.parametrize(("spec", "fragment"), [
@@ -244,7 +255,8 @@ def test_suite_declares_a_controller_that_expect_may_name(tmp_path: Path,
                              "      mine: {min_success_rate: 0.5}\n"
                              "      nominal: {stops_safely: true}\n"))
     suite = load_suite(f)
-    assert suite.controllers == ("nominal", f"mine={Path(INSERT_NPZ).resolve()}")
+    assert suite.controllers == (ControllerSpec("nominal"),
+                                 ControllerSpec("mine", os.fspath(Path(INSERT_NPZ).resolve())))
     assert suite.scenarios[0].expect["mine"]["min_success_rate"] == 0.5
 
 
@@ -402,14 +414,14 @@ def test_small_evaluation_reports_the_paired_comparison(tmp_path: Path) -> None:
 def test_crashed_pairs_are_left_out_of_force_and_time() -> None:
     """A crash records a peak force of 0 N; it must not read as a force reduction."""
     base = [{"seed": s, "success": True, "peak_force_n": 20.0, "sim_time_s": 16.0}
-            for s in range(6)]
+            for s in range(12)]
     other = [{"seed": s, "success": s != 0, "peak_force_n": 0.0 if s == 0 else 20.5,
               "sim_time_s": 0.0 if s == 0 else 16.0, "crash": "boom" if s == 0 else None}
-             for s in range(6)]
+             for s in range(12)]
     cmp = paired_comparison(base, other)
     assert cmp["excluded_crashed"] == 1 and cmp["success"]["only_baseline"] == 1
     force = cmp["peak_force_delta_n"]
-    assert force["episodes"] == 5 and force["mean"] == 0.5 and force["higher"] == 5
+    assert force["episodes"] == 11 and force["mean"] == 0.5 and force["higher"] == 11
     assert "peak force higher" in cmp["summary"]
 
 
@@ -433,17 +445,30 @@ def test_paired_force_expectation_checks_the_interval_not_the_mean() -> None:
     assert check["name"] == "max_paired_force_delta_n" and check["ok"]
     assert check["measured"] == -1.0 and check["failing_seeds"] == []
     # A mean below 0 whose interval reaches above it fails, naming the worse seeds.
-    mixed = [_ep(s, peak=20.0 + (0.5 if s % 2 else -0.6)) for s in range(6)]
+    mixed = [_ep(s, peak=20.0 + (0.5 if s % 2 else -0.6)) for s in range(12)]
     row = _row()
     ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
                                  paired_comparison(base, mixed), base, mixed)
     check = row["expectations"][-1]
     assert not check["ok"] and check["measured"] > 0.0 and row["status"] == "fail"
-    assert check["failing_seeds"] == [1, 3, 5]
+    assert check["failing_seeds"] == [1, 3, 5, 7, 9, 11]
     report = {"suite": "s", "scenarios": [{"name": "a", "results": {"x": row}}]}
     line = ev.failure_lines(report)[0]
     assert line.startswith("s/a/x: max_paired_force_delta_n: peak force vs nominal")
-    assert "> +0.000 N" in line and "failing seeds: 1, 3, 5" in line
+    assert "is not below +0.000 N" in line and "failing seeds: 1, 3, 5, 7, 9, 11" in line
+    # Identical episodes (a policy never consulted) give [0, 0]: not below 0, so it fails.
+    row = _row()
+    ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
+                                 paired_comparison(base, base), base, base)
+    assert row["expectations"][-1]["measured"] == 0.0 and row["status"] == "fail"
+    # A clear drop on too few seeds is not enough.
+    few = lower[:MIN_PAIRS - 1]
+    row = _row()
+    ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
+                                 paired_comparison(base, few), base, few)
+    assert not row["expectations"][-1]["ok"]
+    report = {"suite": "s", "scenarios": [{"name": "a", "results": {"x": row}}]}
+    assert f"{MIN_PAIRS - 1} pair(s), at least {MIN_PAIRS} needed" in ev.failure_lines(report)[0]
 
 
 def test_paired_time_expectation_and_missing_nominal() -> None:
@@ -460,6 +485,11 @@ def test_paired_time_expectation_and_missing_nominal() -> None:
                                         slower)
     assert note is not None and "needs the nominal" in note
     assert [c["name"] for c in row["expectations"]] == ["min_success_rate"]
+    assert row["status"] == "pass"  # what was checked holds
+    # A row whose only expectation is paired is "not checked" then, never "pass".
+    row = {"status": "pass", "expectations": []}
+    ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0}, None, [], slower)
+    assert row["status"] == "not checked" and row["expectations"] == []
 
 
 def test_paired_expectation_on_the_nominal_is_a_config_error(tmp_path: Path) -> None:
@@ -484,3 +514,20 @@ def test_per_skill_on_a_suite_with_another_tree_says_so(tmp_path: Path,
     plain = ev.evaluate(load_suite(_one_scenario_suite(tmp_path, 1)),
                         controllers=["nominal", "per_skill"]).report["notes"]
     assert not any("per_skill ran on" in n for n in plain)
+
+
+def test_a_manifest_key_given_as_none_runs_those_leaves_nominal(tmp_path: Path) -> None:
+    """``align: none`` covers Align's leaves on purpose (an Insert model evaluated as
+    Insert-v0 trained it): the check passes, the key maps to None, fault wrappers keep it."""
+    from bt_assembly.learn.faults import faulty_policies
+    from bt_assembly.learn.runtime import policies_from_file
+
+    manifest = tmp_path / "insert_only.yaml"
+    manifest.write_text(f"align: none\ninsert: {INSERT_NPZ}\n")
+    pols = policies_from_file(manifest)
+    assert pols["align"] is None and callable(pols["insert"]) and "shared" not in pols
+    check_policy_keys(load_tree(PER_SKILL_TREE).root, pols)
+    with pytest.raises(PolicyError, match="ask for 'shared'"):
+        check_policy_keys(load_tree(SHARED_TREE).root, pols)
+    wrapped = faulty_policies(pols, "nan", seed=1)
+    assert wrapped["align"] is None and wrapped["insert"] is not None

@@ -118,7 +118,7 @@ def test_malformed_suite_gives_one_line_error(tmp_path: Path, text: str, line: i
 
 def test_good_suite_loads_with_defaults(tmp_path: Path) -> None:
     suite = load_suite(write(tmp_path, GOOD))
-    assert suite.name == "tiny" and suite.controllers == ("nominal", "residual")
+    assert suite.name == "tiny" and [c.name for c in suite.controllers] == ["nominal", "residual"]
     (sc,) = suite.scenarios
     assert sc.episodes == 3 and sc.episodes_ci == 0
     assert sc.seed_list() == [7, 8, 9] and sc.seed_list(2) == [7, 8]
@@ -135,7 +135,7 @@ def test_unknown_controller_on_the_command_line() -> None:
     with pytest.raises(ConfigError, match=r"--controllers: unknown controller 'residul' "
                                           r"\(did you mean 'residual'\?\)"):
         parse_controllers("nominal,residul")
-    assert parse_controllers("residual, nominal") == ("residual", "nominal")
+    assert [c.name for c in parse_controllers("residual, nominal")] == ["residual", "nominal"]
 
 
 def test_cli_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -162,7 +162,7 @@ def test_shipped_suite_is_valid(name: str) -> None:
     suite = load_suite(SCENARIOS_DIR / f"{name}.yaml")
     assert suite.name == name and suite.scenarios
     for sc in suite.scenarios:
-        for ctrl in suite.controllers:
+        for ctrl in (c.name for c in suite.controllers):
             exp = sc.expect.get(ctrl)
             assert exp, f"{name}/{sc.name}: no expectations for {ctrl}"
             if name == "faults":

@@ -24,7 +24,7 @@ from bt_assembly.learn import faults as lf
 from bt_assembly.paths import resource
 from bt_assembly.sim.scenario import default_scenario
 from bt_assembly.suites import evaluate as ev
-from bt_assembly.suites.suite import load_suite
+from bt_assembly.suites.suite import PAIRED_EXPECTATIONS, load_suite, parse_controllers
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 SUITE_FILES = sorted(SCENARIOS_DIR.glob("*.yaml"))
@@ -43,16 +43,22 @@ def _cases(full: bool) -> list[Any]:
                 continue
             for ctrl in suite.controllers:
                 marks = [pytest.mark.suites, pytest.mark.slow] if full else []
-                out.append(pytest.param(str(path), sc.name, ctrl, marks=marks,
-                                        id=f"{suite.name}/{sc.name}/{ctrl}"))
+                out.append(pytest.param(str(path), sc.name, ctrl.name, marks=marks,
+                                        id=f"{suite.name}/{sc.name}/{ctrl.name}"))
     return out
 
 
 def _run_scenario(path: str, scenario: str, controller: str, ci: bool) -> None:
+    """One row of a shipped suite; a row with paired expectations runs with the nominal,
+    which they compare against."""
     suite = load_suite(path)
     workers = int(os.environ.get("BT_SUITE_WORKERS", "1"))
-    result = ev.evaluate(suite, controllers=[controller], scenarios=[scenario], ci=ci,
-                         workers=workers)
+    specs = {c.name: c for c in suite.controllers}
+    expect = suite.get(scenario).expect.get(controller) or {}
+    run = [specs[controller]]
+    if controller != "nominal" and any(expect.get(k) is not None for k in PAIRED_EXPECTATIONS):
+        run.insert(0, specs.get("nominal") or parse_controllers("nominal")[0])
+    result = ev.evaluate(suite, controllers=run, scenarios=[scenario], ci=ci, workers=workers)
     row = result.report["scenarios"][0]["results"][controller]
     if row["status"] == "skipped":
         pytest.skip(row["note"])

@@ -279,3 +279,50 @@ def test_curves_command_plots_several_runs(run, tmp_path, capsys):
     assert main(["curves", str(out), str(out), "-o", str(tmp_path / "x.png")]) == 2
     assert "given twice" in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_stop_on_an_eval_step_gets_that_eval_on_resume(tmp_path):
+    """Stopped on the very step an evaluation falls due (before it ran), the resumed run
+    evaluates that step first instead of skipping to the next multiple."""
+    import os
+    import signal
+
+    out = tmp_path / "run"
+
+    class StopAt(Reach):
+        calls = 0
+
+        def step(self, action):
+            StopAt.calls += 1
+            if StopAt.calls == 400:  # the training env's 400th step: eval 400 falls due
+                os.kill(os.getpid(), signal.SIGTERM)
+            return super().step(action)
+
+    made = []
+
+    def make():
+        env = StopAt() if not made else Reach()
+        made.append(env)
+        return env
+
+    res = train(small_config(), out, progress=False, make_env=make)
+    assert res.interrupted == "SIGTERM" and res.num_timesteps == 400
+    assert [r["step"] for r in read_eval_log(out / "eval.jsonl")] == [200]
+    again = train(small_config(), out, resume=True, progress=False, make_env=Reach)
+    assert [r["step"] for r in read_eval_log(out / "eval.jsonl")] == [200, 400, 600]
+    assert again.num_timesteps == 600 and again.interrupted is None
+
+
+def test_a_signal_ignored_at_start_stays_ignored():
+    import signal
+
+    from bt_assembly.learn.train import _StopOnSignal
+
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with _StopOnSignal({}):
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            assert signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -21,7 +21,8 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p = sub.add_parser("train", help="train a residual policy with sbx (SAC or CrossQ)")
     p.add_argument("--config", required=True,
                    help="preset name or YAML (policies/paper.yaml, policies/fast.yaml)")
-    p.add_argument("--steps", type=int, default=None, help="env steps (default: the config's)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="env steps (default: the config's; with --resume, the run's own)")
     p.add_argument("--out", default=None, help="output directory (default runs/train/<name>)")
     p.add_argument("--resume", action="store_true", help="continue from the newest checkpoint")
     p.add_argument("--env", default=None, help="override env_id (e.g. bt_assembly/Align-v0)")
@@ -32,12 +33,20 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
                        description="Success rate and mean return against env steps of each "
                        "run (a training directory or its eval.jsonl, optionally LABEL=PATH), "
                        "with the nominal controller's values on the same seeds (--nominal, "
-                       "else the first run directory's nominal.json). Compare only runs that "
-                       "evaluated the same seeds.")
+                       "else the nominal.json beside the first run's eval.jsonl). Compare "
+                       "only runs that evaluated the same seeds.")
     c.add_argument("runs", nargs="+", metavar="[LABEL=]RUN")
     c.add_argument("-o", "--out", required=True, help="output PNG")
     c.add_argument("--nominal", default=None, help="nominal.json of the eval seeds")
     c.set_defaults(func=cmd_curves)
+
+
+def _default_label(path: str) -> str:
+    """A run's directory name (also for ``<dir>/eval.jsonl``)."""
+    p = os.path.normpath(path)
+    if not os.path.isdir(p) and os.path.basename(p) == "eval.jsonl":
+        p = os.path.dirname(p) or p
+    return os.path.basename(p) or path
 
 
 def _eval_log(path: str) -> str:
@@ -53,8 +62,8 @@ def cmd_curves(args: argparse.Namespace) -> int:
     runs: dict[str, str] = {}
     for item in args.runs:
         label, eq, path = item.partition("=")
-        if not eq:
-            label, path = os.path.basename(os.path.normpath(item)) or item, item
+        if not eq or not label or os.path.exists(item):
+            label, path = _default_label(item), item
         log = _eval_log(path)
         if not os.path.isfile(log):
             raise ConfigError(f"{log}: no eval log (a training directory holds eval.jsonl)",
@@ -63,11 +72,13 @@ def cmd_curves(args: argparse.Namespace) -> int:
             raise ConfigError(f"{label!r} is given twice (name the runs: LABEL=PATH)",
                               field="runs")
         runs[label] = log
+    out_dir = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(out_dir):
+        raise ConfigError(f"{out_dir}: no such directory for the output", field="--out")
     nominal_file = args.nominal
     if nominal_file is None:
-        first = args.runs[0].partition("=")[2] or args.runs[0]
-        guess = os.path.join(first, "nominal.json")
-        nominal_file = guess if os.path.isdir(first) and os.path.isfile(guess) else None
+        guess = os.path.join(os.path.dirname(next(iter(runs.values()))), "nominal.json")
+        nominal_file = guess if os.path.isfile(guess) else None
     nominal = None
     if nominal_file is not None:
         try:
@@ -125,14 +136,26 @@ def cmd_train(args: argparse.Namespace) -> int:
                             nominal_success=None if base is None else base["success_rate"],
                             nominal_return=None if base is None else base["mean_return"])
 
-    result = train(cfg, out, steps=args.steps, resume=args.resume, on_eval=redraw)
+    steps = args.steps
+    saved = os.path.join(out, "config.yaml")
+    if args.resume and steps is None and os.path.exists(saved):
+        from bt_assembly.learn.train import TrainConfig
+
+        steps = TrainConfig.from_yaml(saved).total_steps  # the run's own target
+    result = train(cfg, out, steps=steps, resume=args.resume, on_eval=redraw)
     redraw()
     print(f"trained: {result}")
     if nominal is not None:
         print(f"nominal on the eval seeds: success {nominal['success_rate']}, "
               f"mean return {nominal['mean_return']:.1f}")
     if result.interrupted is not None:
-        print(f"interrupted by {result.interrupted} at step {result.num_timesteps}; continue "
-              f"with: bt-assembly train --config {args.config} --out {out} --resume")
+        again = [f"--config {args.config}", f"--out {out}", "--resume"]
+        if args.env:
+            again.insert(1, f"--env {args.env}")
+        if args.no_nominal:
+            again.append("--no-nominal")
+        print(f"interrupted by {result.interrupted} at step {result.num_timesteps} of "
+              f"{steps or cfg.total_steps}; continue with: bt-assembly train "
+              + " ".join(again))
         return 128 + int(signal.Signals[result.interrupted])
     return 0

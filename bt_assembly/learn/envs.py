@@ -142,7 +142,7 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         # already failed) offers nothing to learn and cannot be stepped: draw the next seed.
         for k in range(20):
             self._episode_seed = base + 7919 * k
-            policies = {key: self._policy for key in self.keys}
+            policies: dict[str, Any] = {key: self._policy for key in self.keys}
             # Only the trained skill's keys: the other skill's leaves run the nominal.
             self.runner = Runner(self.tree, self.scenario, self._episode_seed, self.gains_file,
                                  policies=policies, history_len=self.history_len,

@@ -75,11 +75,13 @@ def zero_residual_policies() -> dict[str, Any]:
 def faulty_policies(policies: dict[str, Any], mode: str, seed: int, action_mode: str =
                     "relative", ranges: Any = None) -> dict[str, Any]:
     """``policies`` with every entry wrapped in a :class:`FaultyPolicy` (one generator,
-    seeded from ``seed``, shared by all); unchanged for ``mode == "none"``."""
+    seeded from ``seed``, shared by all; a ``None`` entry, a key run nominal on purpose,
+    stays ``None``); unchanged for ``mode == "none"``."""
     if mode == "none":
         return dict(policies)
     rng = np.random.default_rng([int(seed), _FAULT_STREAM])
-    return {k: FaultyPolicy(p, mode, rng, action_mode, ranges) for k, p in policies.items()}
+    return {k: None if p is None else FaultyPolicy(p, mode, rng, action_mode, ranges)
+            for k, p in policies.items()}
 
 
 @functools.lru_cache(maxsize=8)

@@ -6,7 +6,9 @@ A policy file is either
   with ``residual: shared`` and, as the same model, to ``residual: skill`` leaves; or
 * a ``.yaml`` manifest of per-skill models, e.g. ``{align: align.npz, insert: insert.npz}``
   (paths relative to the manifest), served to ``residual: skill`` leaves by their key; a
-  ``shared`` entry may be given too.
+  ``shared`` entry may be given too. ``none`` instead of a path makes that key's leaves run
+  the nominal controller on purpose (``{align: none, insert: insert.npz}`` evaluates an
+  Insert model as Insert-v0 trained it); its value in the returned mapping is ``None``.
 
 The observation shape the artefact was built for must match the tree's history length
 (``18 * history_len``); a mismatch is a :class:`~bt_assembly.errors.PolicyError`.
@@ -47,7 +49,9 @@ def policies_from_file(path: str | os.PathLike[str],
                             where="", file=path)
         base = os.path.dirname(path)
         for key, rel in spec.items():
-            if rel:
+            if rel.strip().lower() == "none":
+                out[key] = None
+            elif rel:
                 pol, cp = _load_one(os.path.join(base, rel))
                 _check_shape(cp, want)
                 out[key] = pol

@@ -27,9 +27,13 @@ buffers are deleted (they are large: about 0.7 GB at 1e6 transitions of 72 + 24 
 count to the target; the model hyperparameters must equal the checkpoint's.
 
 Interruption: SIGINT (Ctrl-C) or SIGTERM during learning stops at the end of the current env
-step, writes a checkpoint at that step and the best model's ``policy.npz``, and returns with
-``TrainResult.interrupted`` set to the signal's name (no final evaluation), so
-``resume=True`` continues from exactly there. A second signal is not caught.
+step (or of an evaluation under way), writes a checkpoint at that step first, then the best
+model's ``policy.npz``, and returns with ``TrainResult.interrupted`` set to the signal's name
+(no final evaluation, unless none ran yet), so ``resume=True`` continues from there; an
+evaluation that was due is run after the resume. The transition of the interrupted step is
+not stored (sb3 stops before storing it). A second signal is not caught; a signal that was
+ignored when training started (``SIG_IGN``) stays ignored. A signal during the last step
+leaves a complete run.
 
 Progress: a progress bar on a terminal (sb3's, rich), and after every evaluation one line on
 stderr (flushed, so a log file shows it too): step, eval success and return, the best so far,
@@ -413,7 +417,10 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
 
         def _on_training_start(self) -> None:
             n = self.model.num_timesteps
-            self.next_eval = (n // config.eval_every + 1) * config.eval_every
+            # The next evaluation follows the last one logged, so a run stopped right at an
+            # evaluation step still gets that evaluation when it resumes.
+            logged = state.get("last_logged_step", 0)
+            self.next_eval = (logged // config.eval_every + 1) * config.eval_every
             self.next_ckpt = (n // config.checkpoint_every + 1) * config.checkpoint_every
 
         def _on_rollout_start(self) -> None:
@@ -456,8 +463,12 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
                 atomic_write(out_dir / "best.json", lambda fh: fh.write(text))
             self.last_eval_step = n
             _progress_line(row, state, config.total_steps)
-            if state.get("on_eval") is not None:
-                state["on_eval"](row)
+            hook = state.get("on_eval")
+            if hook is not None and state.get("stop") is None:
+                try:
+                    hook(row)
+                except Exception as exc:  # noqa: BLE001 - a plot must not end the training
+                    warnings.warn(f"on_eval hook failed at step {n}: {exc}", stacklevel=2)
 
         def save_checkpoint(self) -> None:
             n = self.model.num_timesteps
@@ -519,6 +530,8 @@ class _StopOnSignal:
     def __enter__(self) -> _StopOnSignal:
         if threading.current_thread() is threading.main_thread():
             for sig in self.SIGNALS:
+                if signal.getsignal(sig) is signal.SIG_IGN:
+                    continue  # e.g. SIGINT of a job started with '&': keep ignoring it
                 self.previous[sig] = signal.signal(sig, self._handler)
         return self
 
@@ -586,6 +599,9 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         raise
     state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg,
                              "on_eval": on_eval, "stop": None}
+    if (out / "eval.jsonl").exists():
+        logged = [int(r["step"]) for r in read_eval_log(out / "eval.jsonl")]
+        state["last_logged_step"] = max(logged, default=0)
     if (out / "best.json").exists():
         state["best"] = json.loads((out / "best.json").read_text())
     try:
@@ -616,9 +632,14 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
             model.set_logger(configure(str(tb_dir / "run_1"), ["tensorboard"]))
             cb.init_callback(model)
         n = int(model.num_timesteps)
-        stopped = state["stop"]
-        if (cb.last_eval_step != n and (remaining > 0 or "best" not in state)
-                and (stopped is None or "best" not in state)):
+        # A signal during the last step changes nothing: the run is complete.
+        stopped = state["stop"] if n < target else None
+        state["stop"] = stopped
+        newest = latest_checkpoint(out)
+        if stopped is not None and (newest is None or newest.step != n):
+            cb.save_checkpoint()  # first: a SIGKILL may follow a SIGTERM soon
+        if cb.last_eval_step != n and ((remaining > 0 and stopped is None)
+                                       or "best" not in state):
             cb.run_eval()
         newest = latest_checkpoint(out)
         if newest is None or newest.step != n:

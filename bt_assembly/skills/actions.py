@@ -396,5 +396,6 @@ def check_policy_keys(root: py_trees.behaviour.Behaviour, provided: Iterable[str
         asks = "; ".join(f"{', '.join(v)} ask for {k!r}" for k, v in sorted(missing.items()))
         raise PolicyError(f"{source} provides {', '.join(sorted(have)) or 'no model'}, but "
                           f"the tree's leaves {asks} (use a tree whose leaves match, e.g. "
-                          "trees/per_skill/assembly.yaml for a per-skill manifest)")
+                          "trees/per_skill/assembly.yaml for a per-skill manifest, or name "
+                          "the key as 'none' in the manifest to run those leaves nominal)")
 

@@ -44,13 +44,14 @@ class Violation:
 class SkillContext:
     """Shared state of one run. ``policies`` maps a residual key (``"shared"``, ``"align"``,
     ``"insert"``) to ``policy(observation (18*l,), nominal HybridGains) -> (u_rl, gains) or
-    None`` (see :mod:`bt_assembly.skills.actions`)."""
+    None`` (see :mod:`bt_assembly.skills.actions`), or to ``None``: that key's leaves run the
+    nominal controller on purpose."""
 
     episode: Episode
     loop: ControlLoop
     gains: GainTable
     history_len: int = 4
-    policies: dict[str, Callable[..., Any]] = field(default_factory=dict)
+    policies: dict[str, Callable[..., Any] | None] = field(default_factory=dict)
     action_ranges: Any = None
     residual_hook: Callable[[str, np.ndarray, np.ndarray], None] | None = None
     period_index: int = 0

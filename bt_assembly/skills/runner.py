@@ -58,7 +58,7 @@ class Runner:
     scenario: Scenario
     seed: int
     gains_file: str
-    policies: dict[str, Callable[..., Any]] = field(default_factory=dict)
+    policies: dict[str, Callable[..., Any] | None] = field(default_factory=dict)
     history_len: int = 4
     episode: Episode | None = None
     on_tick: Callable[[Runner], None] | None = None

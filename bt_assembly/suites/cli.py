@@ -49,7 +49,13 @@ def default_workers() -> int:
 def cmd_eval(args: argparse.Namespace) -> int:
     from bt_assembly.suites.evaluate import episode_count, evaluate
     from bt_assembly.suites.report import report_json, write_report
-    from bt_assembly.suites.suite import find_suite, load_suite, parse_controllers, seeds_text
+    from bt_assembly.suites.suite import (
+        find_suite,
+        given,
+        load_suite,
+        parse_controllers,
+        seeds_text,
+    )
 
     suite = load_suite(find_suite(args.suite))
     controllers = parse_controllers(args.controllers) if args.controllers else None
@@ -60,7 +66,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             n = episode_count(sc, args.episodes, args.ci)
             seeds = seeds_text(sc.seed_list(n)) if n else "-"
             exp = "; ".join(f"{c}: " + ", ".join(f"{k}={v}" for k, v in e.items()
-                                                 if v not in (None, False))
+                                                 if given(v))
                             for c, e in sc.expect.items()) or "none"
             print(f"{sc.name}: {n} episodes (seeds {seeds}); expectations {exp}")
         return EXIT_OK

@@ -34,15 +34,15 @@ import numpy as np
 
 from bt_assembly.errors import ConfigError, PolicyError
 from bt_assembly.paths import resource
-from bt_assembly.suites.paired import paired_comparison
+from bt_assembly.suites.paired import MIN_PAIRS, paired_comparison
 from bt_assembly.suites.suite import (
     CONTROLLERS,
     PAIRED_EXPECTATIONS,
+    ControllerSpec,
     Suite,
     SuiteScenario,
-    controller_name,
+    given,
     parse_controllers,
-    split_controller,
 )
 
 TRACES_KEPT = 3
@@ -61,14 +61,14 @@ def per_skill_tree_path() -> str:
     return os.fspath(resource("trees", "per_skill", "assembly.yaml"))
 
 
-def resolve_controller(spec: str, suite_tree: str) -> tuple[str | None, str, str | None]:
-    """``(policy, tree, note)`` of a parsed controller spec (see
-    :func:`bt_assembly.suites.suite.parse_controllers`): the policy spec for ``load_policies``
+def resolve_controller(spec: ControllerSpec,
+                       suite_tree: str) -> tuple[str | None, str, str | None]:
+    """``(policy, tree, note)`` of a parsed controller: the policy spec for ``load_policies``
     (``"none"`` for the nominal; ``None`` with a ``note`` when a shipped file is absent) and
     the tree it runs on."""
-    name, policy, tree = split_controller(spec)
-    if policy is not None:
-        return policy, tree or suite_tree, None
+    name = spec.name
+    if spec.policy is not None:
+        return spec.policy, spec.tree or suite_tree, None
     if name == "nominal":
         return "none", suite_tree, None
     if name in ("residual", "per_skill"):
@@ -300,12 +300,17 @@ def check_paired_expectations(row: dict[str, Any], expect: dict[str, Any],
                               paired: dict[str, Any] | None, base_eps: list[dict[str, Any]],
                               eps: list[dict[str, Any]]) -> str | None:
     """Adds the paired expectations (:data:`~bt_assembly.suites.suite.PAIRED_EXPECTATIONS`)
-    to ``row`` and updates its status; returns a note when they could not be checked
-    (the nominal did not run: they are left out, not passed)."""
-    wanted = [(k, expect[k]) for k in PAIRED_EXPECTATIONS if expect.get(k) is not None]
+    to ``row`` and updates its status. Each holds when the upper end of the 95 % interval
+    is strictly below the threshold over at least :data:`~bt_assembly.suites.paired.MIN_PAIRS`
+    pairs. Without the nominal in the run they cannot be checked: they are left out (a row
+    with nothing else checked gets the status ``not checked``, never ``pass``) and a note is
+    returned."""
+    wanted = [(k, expect[k]) for k in PAIRED_EXPECTATIONS if given(expect.get(k))]
     if not wanted:
         return None
     if paired is None:
+        if not row["expectations"] and row["status"] != "skipped":
+            row["status"] = "not checked"
         return (f"{', '.join(k for k, _ in wanted)} not checked: it needs the "
                 f"{BASELINE} controller in the same run")
     base = {e["seed"]: e for e in base_eps}
@@ -318,7 +323,9 @@ def check_paired_expectations(row: dict[str, Any], expect: dict[str, Any],
                  and (metric == "peak_force_n" or (e["success"] and base[e["seed"]]["success"]))
                  and e[metric] > base[e["seed"]][metric] + 1e-9]
         row["expectations"].append({"name": key, "threshold": thr, "measured": hi,
-                                    "ok": hi is not None and hi <= thr,
+                                    "pairs": delta["episodes"],
+                                    "ok": (hi is not None and delta["episodes"] >= MIN_PAIRS
+                                           and hi < thr),
                                     "failing_seeds": worse})
     if row["status"] != "skipped":
         row["status"] = "pass" if all(c["ok"] for c in row["expectations"]) else "fail"
@@ -392,9 +399,13 @@ def failure_lines(report: dict[str, Any]) -> list[str]:
                 elif c["name"] in PAIRED_EXPECTATIONS:
                     unit, what_ = (("N", "peak force") if "force" in c["name"]
                                    else ("s", "time to insert"))
-                    what = (f"no pairs to compare with {BASELINE}" if m is None else
-                            f"{what_} vs {BASELINE}: upper end of the 95 % interval of the "
-                            f"mean difference {m:+.3f} {unit} > {thr:+.3f} {unit}")
+                    if m is None or c["pairs"] < MIN_PAIRS:
+                        what = (f"{what_} vs {BASELINE}: {c['pairs']} pair(s), at least "
+                                f"{MIN_PAIRS} needed")
+                    else:
+                        what = (f"{what_} vs {BASELINE}: upper end of the 95 % interval of "
+                                f"the mean difference {m:+.3f} {unit} is not below "
+                                f"{thr:+.3f} {unit}")
                 else:
                     reasons = "; ".join(f"seed {s}: {', '.join(r)}"
                                         for s, r in list(c["reasons"].items())[:4])
@@ -436,8 +447,8 @@ def episode_count(sc: SuiteScenario, episodes: int | None, ci: bool) -> int:
 Resolved = dict[str, tuple[str | None, str, str | None]]
 
 
-def precheck(suite: Suite, controllers: Sequence[str]) -> Resolved:
-    """``{spec: (policy, tree, note)}`` for each controller, after loading every tree, the
+def precheck(suite: Suite, controllers: Sequence[ControllerSpec]) -> Resolved:
+    """``{name: (policy, tree, note)}`` for each controller, after loading every tree, the
     gains and every policy and checking that each policy covers its tree's residual leaves
     (so bad input fails before any episode runs)."""
     from bt_assembly.control.gains import load_gains
@@ -451,8 +462,8 @@ def precheck(suite: Suite, controllers: Sequence[str]) -> Resolved:
         policy, tree, note = resolve_controller(c, suite.tree)
         if policy is not None and policy != "none":
             check_policy_keys(load_tree(tree).root, _load_policies(policy, tree),
-                              f"controller {controller_name(c)} ({policy})")
-        out[c] = (policy, tree, note)
+                              f"controller {c.name} ({policy})")
+        out[c.name] = (policy, tree, note)
     return out
 
 
@@ -470,9 +481,8 @@ def build_tasks(suite: Suite, scenarios: Sequence[SuiteScenario], controllers: S
             raise ConfigError(exc.reason, file=suite.file, line=sc.line,
                               field=f"scenarios.{sc.name}.seeds") from None
         values = sc.scenario().values
-        for ctrl in controllers:
-            policy, tree, note = specs[ctrl]
-            name = controller_name(ctrl)
+        for name in controllers:
+            policy, tree, note = specs[name]
             if policy is None:
                 skipped[(sc.name, name)] = note or f"{name}: unavailable"
                 continue
@@ -513,7 +523,7 @@ def _run_indexed(item: tuple[int, EpisodeTask]) -> tuple[int, dict[str, Any]]:
     return item[0], run_episode(item[1])
 
 
-def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
+def evaluate(suite: Suite, *, controllers: Sequence[str | ControllerSpec] | None = None,
              scenarios: Sequence[str] | None = None, episodes: int | None = None,
              ci: bool = False, workers: int = 1, progress: bool = False) -> EvalResult:
     """Runs the selected scenarios (all; with ``ci`` those whose ``episodes_ci`` > 0) for
@@ -527,13 +537,15 @@ def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
              if episode_count(s, episodes, ci) == 0 and scenarios]
     chosen = [s for s in chosen if episode_count(s, episodes, ci) > 0]
     specs = precheck(suite, ctrls)
-    names = [controller_name(c) for c in ctrls]
-    default_tree = os.fspath(resource("trees", "assembly.yaml"))
-    if "per_skill" in names and os.path.realpath(suite.tree) != os.path.realpath(default_tree):
+    names = [c.name for c in ctrls]
+    same = {os.path.realpath(p) for p in (resource("trees", "assembly.yaml"),
+                                          per_skill_tree_path())}
+    if (specs.get("per_skill", (None,))[0] is not None
+            and os.path.realpath(suite.tree) not in same):
         notes.append(f"per_skill ran on {per_skill_tree_path()}, not on the suite's tree "
                      f"{suite.tree} (declare NAME=POLICY@TREE to run a manifest on another "
                      "tree)")
-    tasks, skipped = build_tasks(suite, chosen, ctrls, specs, episodes, ci)
+    tasks, skipped = build_tasks(suite, chosen, names, specs, episodes, ci)
     results = run_tasks(tasks, workers=workers, progress=progress, desc=f"eval {suite.name}")
     by_row: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in results:
@@ -577,7 +589,7 @@ def evaluate(suite: Suite, *, controllers: Sequence[str] | None = None,
     report: dict[str, Any] = {
         "suite": suite.name, "file": suite.file, "tree": suite.tree, "gains": suite.gains,
         "controllers": names,
-        "controller_specs": {controller_name(c): {"policy": specs[c][0], "tree": specs[c][1]}
+        "controller_specs": {c.name: {"policy": specs[c.name][0], "tree": specs[c.name][1]}
                              for c in ctrls},
         "selection": ("ci" if ci else "full") if episodes is None else f"episodes={episodes}",
         "scenarios": report_scenarios, "notes": sorted(set(notes)),

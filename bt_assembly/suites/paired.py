@@ -16,9 +16,9 @@ A seed where either episode crashed (``crash`` set: its peak force and time are 
 measurements) counts in the success table but not in the force and time differences
 (``excluded_crashed``).
 
-A difference is called measurable when its 95 % interval excludes zero (``p < 0.05`` for
-success). The resampling uses its own ``numpy.random.Generator`` seeded with ``seed``, so a
-report depends on the episodes only.
+A difference is called measurable when its 95 % interval excludes zero over at least
+:data:`MIN_PAIRS` pairs (``p < 0.05`` for success). The resampling uses its own
+``numpy.random.Generator`` seeded with ``seed``, so a report depends on the episodes only.
 """
 
 from __future__ import annotations
@@ -31,6 +31,9 @@ import numpy as np
 
 N_BOOT = 2000
 EQUAL_TOL = 1e-9
+MIN_PAIRS = 10
+"""Fewest pairs for a difference to count as measurable (the percentile bootstrap is too
+narrow on a handful of seeds)."""
 
 
 def sign_test_p(k: int, n: int) -> float:
@@ -69,7 +72,7 @@ def _delta(diffs: list[float], rng: np.random.Generator, n_boot: int) -> dict[st
             "lower": sum(1 for d in diffs if d < -EQUAL_TOL),
             "higher": sum(1 for d in diffs if d > EQUAL_TOL),
             "equal": sum(1 for d in diffs if abs(d) <= EQUAL_TOL),
-            "measurable": bool(lo > 0.0 or hi < 0.0)}
+            "measurable": bool(len(diffs) >= MIN_PAIRS and (lo > 0.0 or hi < 0.0))}
 
 
 def paired_comparison(baseline: Sequence[Mapping[str, Any]], other: Sequence[Mapping[str, Any]],

@@ -59,6 +59,8 @@ def _verdict(row: dict[str, Any]) -> str:
         return "skipped"
     if row["status"] == "no expectations":
         return "–"
+    if row["status"] == "not checked":
+        return "not checked (see the notes)"
     parts = []
     for c in row["expectations"]:
         parts.append(("✓ " if c["ok"] else "✗ ") + c["name"])

@@ -33,7 +33,8 @@ A suite file (``tests/scenarios/<name>.yaml``) is a mapping::
             min_success_rate: 0.95
             max_paired_force_delta_n: 0.0   # per seed against nominal (same run): the 95 %
                                             #   interval of the mean peak-force difference
-                                            #   lies below this (0: measurably lower force)
+                                            #   lies strictly below this, over >= 10 pairs
+                                            #   (0: measurably lower force)
             max_paired_time_delta_s: 0.5    # likewise for the time to insert
 
 Names (suite and scenarios) are letters, digits, ``_`` and ``-``. Conditions may not set
@@ -105,12 +106,12 @@ EXPECT_PARAMS: tuple[Param, ...] = (
     Param("min_safe_rate", "float", None, "lowest allowed fraction of episodes that end "
           "safely (for a known gap that stops_safely would hide)", lo=0.0, hi=1.0),
     Param("no_crash", "bool", False, "no episode raises an exception"),
-    Param("max_paired_force_delta_n", "float", None, "highest allowed upper end of the 95 % "
-          "interval of the mean per-seed peak force difference to the nominal [N] (0: "
-          "measurably lower); needs nominal in the same run", lo=-1000.0, hi=1000.0),
-    Param("max_paired_time_delta_s", "float", None, "highest allowed upper end of the 95 % "
-          "interval of the mean per-seed time-to-insert difference to the nominal [s], over "
-          "the seeds both insert; needs nominal in the same run", lo=-3600.0, hi=3600.0),
+    Param("max_paired_force_delta_n", "float", None, "the upper end of the 95 % interval of "
+          "the mean per-seed peak force difference to the nominal lies strictly below this "
+          "[N] (0: measurably lower), over >= 10 pairs; needs nominal in the same run",
+          lo=-1000.0, hi=1000.0),
+    Param("max_paired_time_delta_s", "float", None, "likewise for the time to insert [s], "
+          "over the seeds both insert", lo=-3600.0, hi=3600.0),
 )
 PAIRED_EXPECTATIONS = {"max_paired_force_delta_n": "peak_force_delta_n",
                        "max_paired_time_delta_s": "time_delta_s"}
@@ -186,7 +187,7 @@ class Suite:
     description: str
     tree: str
     gains: str
-    controllers: tuple[str, ...]
+    controllers: tuple[ControllerSpec, ...]
     scenarios: tuple[SuiteScenario, ...] = field(default_factory=tuple)
 
     def names(self) -> list[str]:
@@ -206,75 +207,96 @@ class Suite:
         return [self.get(n) for n in names]
 
 
-def controller_name(spec: str) -> str:
-    """The report name of a controller spec (``NAME`` of ``NAME=POLICY[@TREE]``)."""
-    return spec.split("=", 1)[0]
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One controller of a suite run: a built-in name (``policy`` None) or a declared
+    ``NAME=POLICY[@TREE]`` with absolute paths (``tree`` None: the suite's tree)."""
 
+    name: str
+    policy: str | None = None
+    tree: str | None = None
 
-def split_controller(spec: str) -> tuple[str, str | None, str | None]:
-    """``(name, policy, tree)`` of a parsed controller spec; ``policy`` and ``tree`` are
-    ``None`` for the built-in controllers (and ``tree`` when the spec names none)."""
-    name, eq, rest = spec.partition("=")
-    if not eq:
-        return name, None, None
-    policy, at, tree = rest.partition("@")
-    return name, policy, (tree if at else None)
+    def __str__(self) -> str:
+        if self.policy is None:
+            return self.name
+        return f"{self.name}={self.policy}" + (f"@{self.tree}" if self.tree else "")
 
 
 def _controller_path(value: str, what: str, base: str | os.PathLike[str] | None, where: str,
                      file: str | None, line: int | None) -> str:
     if not value:
         raise ConfigError(f"{what}: empty path", file=file, line=line, field=where)
-    path = Path(value).expanduser()
-    if not path.is_absolute():
-        path = Path(base if base is not None else os.getcwd()) / path
+    path = _under(value, base)
     if not path.is_file():
         raise ConfigError(f"{what}: file not found: {os.fspath(path)}", file=file, line=line,
                           field=where)
     return os.fspath(path.resolve())
 
 
-def parse_controllers(text: str | Sequence[str], where: str = "--controllers",
-                      file: str | None = None, line: int | None = None,
-                      base: str | os.PathLike[str] | None = None) -> tuple[str, ...]:
-    """Validates controllers (a comma-separated string or a list) and keeps the order.
+def _under(value: str, base: str | os.PathLike[str] | None) -> Path:
+    path = Path(value).expanduser()
+    if not path.is_absolute():
+        path = Path(base if base is not None else os.getcwd()) / path
+    return path
 
-    Each is a built-in name (:data:`BUILTIN_CONTROLLERS`) or ``NAME=POLICY[@TREE]``, whose
-    paths must exist and are returned absolute (relative ones are taken under ``base``, by
+
+def _declared(text: str, base: str | os.PathLike[str] | None, where: str, file: str | None,
+              line: int | None) -> ControllerSpec:
+    name, _, rest = text.partition("=")
+    name, rest = name.strip(), rest.strip()
+    if not NAME_RE.match(name):
+        raise ConfigError(f"{text!r}: a controller name holds letters, digits, '_' and '-' "
+                          "only", file=file, line=line, field=where)
+    if name in BUILTIN_CONTROLLERS:
+        raise ConfigError(f"{text!r}: {name!r} is a built-in controller; give the policy "
+                          "another name", file=file, line=line, field=where)
+    # POLICY@TREE splits at the last '@', unless the whole text names a file (a path may
+    # hold '@', e.g. a CI workspace 'proj@2').
+    policy, at, tree = rest, "", ""
+    if "@" in rest and not _under(rest, base).is_file():
+        policy, at, tree = rest.rpartition("@")
+    return ControllerSpec(name, _controller_path(policy.strip(), name, base, where, file, line),
+                          _controller_path(tree.strip(), f"{name} tree", base, where, file,
+                                           line) if at else None)
+
+
+def parse_controllers(text: str | Sequence[str | ControllerSpec], where: str = "--controllers",
+                      file: str | None = None, line: int | None = None,
+                      base: str | os.PathLike[str] | None = None) -> tuple[ControllerSpec, ...]:
+    """Validates controllers (a comma-separated string, or a list of strings or already
+    parsed specs) and keeps the order.
+
+    Each string is a built-in name (:data:`BUILTIN_CONTROLLERS`) or ``NAME=POLICY[@TREE]``,
+    whose paths must exist and are made absolute (relative ones are taken under ``base``, by
     default the working directory)."""
     items = [t.strip() for t in text.split(",")] if isinstance(text, str) else list(text)
-    if not items or any(not isinstance(t, str) or not t for t in items):
+    if not items or any(not isinstance(t, (str, ControllerSpec)) or not t for t in items):
         raise ConfigError(f"{text!r}: expected controller names "
                           f"({', '.join(BUILTIN_CONTROLLERS)} or NAME=POLICY[@TREE])",
                           file=file, line=line, field=where)
     out = []
     for t in items:
-        name, eq, rest = t.partition("=")
-        name = name.strip()
-        if not eq:
-            if t not in BUILTIN_CONTROLLERS:
-                raise ConfigError(f"unknown controller {t!r}{did_you_mean(t, BUILTIN_CONTROLLERS)}"
-                                  " (or declare one as NAME=POLICY[@TREE])", file=file,
-                                  line=line, field=where)
+        if isinstance(t, ControllerSpec):
             out.append(t)
-            continue
-        if not NAME_RE.match(name):
-            raise ConfigError(f"{t!r}: a controller name holds letters, digits, '_' and '-' "
-                              "only", file=file, line=line, field=where)
-        if name in BUILTIN_CONTROLLERS:
-            raise ConfigError(f"{t!r}: {name!r} is a built-in controller; give the policy "
-                              "another name", file=file, line=line, field=where)
-        policy, at, tree = rest.partition("@")
-        spec = f"{name}={_controller_path(policy.strip(), name, base, where, file, line)}"
-        if at:
-            spec += "@" + _controller_path(tree.strip(), f"{name} tree", base, where, file,
-                                           line)
-        out.append(spec)
-    names = [controller_name(c) for c in out]
+        elif "=" in t:
+            out.append(_declared(t, base, where, file, line))
+        elif t in BUILTIN_CONTROLLERS:
+            out.append(ControllerSpec(t))
+        else:
+            raise ConfigError(f"unknown controller {t!r}{did_you_mean(t, BUILTIN_CONTROLLERS)} "
+                              "(or declare one as NAME=POLICY[@TREE])", file=file, line=line,
+                              field=where)
+    names = [c.name for c in out]
     if len(set(names)) != len(names):
         raise ConfigError(f"{text!r}: a controller is named twice", file=file, line=line,
                           field=where)
     return tuple(out)
+
+
+def given(value: Any) -> bool:
+    """Whether an expectation value was set (``None`` and ``false`` are "not given"; a
+    threshold of ``0`` or ``0.0`` is given)."""
+    return value is not None and value is not False
 
 
 def _mapping(value: Any, where: str, file: str, line: int | None) -> Mapping[str, Any]:
@@ -353,12 +375,12 @@ def _expect(data: Any, where: str, file: str, line: int | None,
         sub = f"{where}.{ctrl}"
         values = _mapping(values, sub, file, cline)
         checked = check_params(values, EXPECT_PARAMS, where=sub, file=file)
-        paired = [k for k in PAIRED_EXPECTATIONS if checked[k] is not None]
+        paired = [k for k in PAIRED_EXPECTATIONS if given(checked[k])]
         if ctrl == "nominal" and paired:
             raise ConfigError(f"{paired[0]} compares a controller with the nominal; it cannot "
                               "be expected of the nominal itself", file=file, line=cline,
                               field=f"{sub}.{paired[0]}")
-        if not any(checked[p.name] not in (None, False) for p in EXPECT_PARAMS):
+        if not any(given(checked[p.name]) for p in EXPECT_PARAMS):
             raise ConfigError("no expectation given (use "
                               f"{', '.join(p.name for p in EXPECT_PARAMS)})", file=file,
                               line=cline, field=sub)
@@ -397,7 +419,7 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
     if "gains" in data:
         gains = _resource_file(_str(data, "gains", "gains", file), "gains", file,
                                line_of(data, "gains"))
-    controllers = CONTROLLERS
+    controllers = parse_controllers(CONTROLLERS)
     if "controllers" in data:
         value = data["controllers"]
         if not isinstance(value, (str, Sequence)) or isinstance(value, Mapping):
@@ -449,7 +471,7 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
         conds.update(_conditions(body.get("conditions"), f"{where}.conditions", file,
                                  line_of(body, "conditions")))
         expect = _expect(body.get("expect"), f"{where}.expect", file, line_of(body, "expect"),
-                         [controller_name(c) for c in controllers])
+                         [c.name for c in controllers])
         scenarios.append(SuiteScenario(
             name=sname, description=_str(body, "description", f"{where}.description", file),
             conditions=conds, episodes=n, episodes_ci=n_ci, seeds=sc_seeds, expect=expect,
