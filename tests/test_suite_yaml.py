@@ -157,7 +157,7 @@ def test_cli_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert "straight: 3 episodes (seeds 7-9)" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("name", ["sanity", "paper", "hard", "faults"])
+@pytest.mark.parametrize("name", ["sanity", "paper", "hard", "faults", "residual"])
 def test_shipped_suite_is_valid(name: str) -> None:
     suite = load_suite(SCENARIOS_DIR / f"{name}.yaml")
     assert suite.name == name and suite.scenarios
