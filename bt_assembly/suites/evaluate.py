@@ -199,6 +199,8 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             fault_action_corrupted=sum(getattr(p, "corrupted", 0)
                                        for p in ctx.policies.values()),
             grasp_loosened_at=rec["grasp_loosened_at"], warnings=len(caught), crash=None,
+            peak_force_leaf=rec["peak_force_leaf"],
+            leaf_times={k: round(v, 4) for k, v in runner.leaf_times().items()},
             unsafe=safety_reasons(crash=None, sim_error=ctx.sim_error, tree_status=tree_status,
                                   success=bool(rec["success"]), overlimit=run,
                                   overlimit_t=run_t, force_limit=force_limit),
@@ -209,7 +211,7 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
                    final_depth_m=0.0, failure=f"crash: {last}", violations={},
                    nan_actions=0, collisions=0, collision_periods=0, max_overlimit_periods=0,
                    fault_action_calls=0, fault_action_corrupted=0, grasp_loosened_at=None,
-                   warnings=0, crash=last,
+                   warnings=0, crash=last, peak_force_leaf=None, leaf_times={},
                    unsafe=safety_reasons(crash=last, sim_error=None, tree_status="CRASHED",
                                          success=False, overlimit=0, overlimit_t=None,
                                          force_limit=force_limit),
@@ -332,6 +334,15 @@ def check_paired_expectations(row: dict[str, Any], expect: dict[str, Any],
     return None
 
 
+def _median_leaf_times(eps: list[dict[str, Any]]) -> dict[str, float]:
+    """Median simulated time per leaf over the episodes that ran it, in first-run order."""
+    times: dict[str, list[float]] = {}
+    for e in eps:
+        for k, v in (e.get("leaf_times") or {}).items():
+            times.setdefault(k, []).append(v)
+    return {k: round(float(np.median(v)), 3) for k, v in times.items()}
+
+
 def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[str, Any]:
     """Statistics of one scenario and controller and the verdict of its expectations."""
     n = len(eps)
@@ -357,6 +368,9 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
         "crashes": sum(1 for e in eps if e["crash"]),
         "nan_actions": sum(e["nan_actions"] for e in eps),
         "failures": dict(sorted(fails.items(), key=lambda kv: (-kv[1], kv[0]))),
+        "peak_force_leaf": dict(Counter(e["peak_force_leaf"] for e in eps
+                                        if e.get("peak_force_leaf")).most_common()),
+        "median_leaf_time_s": _median_leaf_times(eps),
     }
     checks = check_expectations(expect or {}, eps, stats) if n else []
     if not n:
@@ -369,6 +383,7 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
         {"seed": e["seed"], "success": e["success"], "sim_time_s": _r(e["sim_time_s"]),
          "peak_force_n": _r(e["peak_force_n"], 3), "final_depth_m": _r(e["final_depth_m"], 6),
          "failure": e["failure"], "violations": e["violations"], "collisions": e["collisions"],
+         "peak_force_leaf": e.get("peak_force_leaf"),
          "nan_actions": e["nan_actions"], "grasp_loosened_at": e["grasp_loosened_at"],
          "fault_action_corrupted": e["fault_action_corrupted"], "safe": e["safe"],
          "unsafe": e["unsafe"]} for e in eps])

@@ -104,6 +104,7 @@ def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
     if rep["notes"]:
         lines += ["", "Notes:"]
         lines.extend(f"- {n}" for n in rep["notes"])
+    lines.extend(phases_markdown(rep))
     fail_rows = [(sc["name"], ctrl, row["failures"]) for sc in rep["scenarios"]
                  for ctrl, row in sc["results"].items() if row.get("failures")]
     if fail_rows:
@@ -120,6 +121,22 @@ def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
         lines.append(f"- **{sc['name']}**: {cond}; seeds {seeds_text(sc['seeds'])}"
                      + (f". {sc['description']}" if sc["description"] else ""))
     return "\n".join(lines) + "\n"
+
+
+def phases_markdown(rep: dict[str, Any]) -> list[str]:
+    """Where the time and the peak force go: the median simulated time of each leaf and the
+    leaf whose period held each episode's peak force (counts), per scenario and controller."""
+    rows = [(sc["name"], ctrl, row) for sc in rep["scenarios"]
+            for ctrl, row in sc["results"].items() if row.get("median_leaf_time_s")]
+    if not rows:
+        return []
+    lines = ["", "Where the time and the peak force go (median seconds per leaf; the leaf "
+             "running when each episode's peak force occurred, episode counts):", ""]
+    for name, ctrl, row in rows:
+        times = ", ".join(f"{k} {v:.2f}" for k, v in row["median_leaf_time_s"].items())
+        peaks = ", ".join(f"{k} {v}" for k, v in row.get("peak_force_leaf", {}).items())
+        lines.append(f"- {name} / {ctrl}: time {times}; peak force in {peaks or '–'}")
+    return lines
 
 
 def _ci(delta: dict[str, Any], fmt: str) -> str:
