@@ -409,6 +409,13 @@ def test_small_evaluation_reports_the_paired_comparison(tmp_path: Path) -> None:
     md = markdown(res)
     assert "Paired against `nominal`" in md
     assert "| straight | ins | 2 |" in md
+    assert f"- `ins`: policy `{Path(INSERT_NPZ).resolve()}`" in md
+    # Where the time and the peak force went, per row; the leaf times add up to the episode.
+    row = sc["results"]["nominal"]
+    assert sum(row["peak_force_leaf"].values()) == 2
+    assert set(row["peak_force_leaf"]) <= set(row["median_leaf_time_s"])
+    assert "ApproachProbeSite" in row["median_leaf_time_s"]
+    assert "Where the time and the peak force go" in md
 
 
 def test_crashed_pairs_are_left_out_of_force_and_time() -> None:

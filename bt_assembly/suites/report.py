@@ -67,11 +67,24 @@ def _verdict(row: dict[str, Any]) -> str:
     return "<br>".join(parts)
 
 
+def _spec_lines(rep: dict[str, Any]) -> list[str]:
+    """What each controller ran: its policy file and, when not the suite's, its tree."""
+    specs = rep.get("controller_specs") or {}
+    out = []
+    for name, sp in specs.items():
+        if sp["policy"] in (None, "none"):
+            continue
+        tree = "" if sp["tree"] == rep["tree"] else f" on `{sp['tree']}`"
+        out.append(f"- `{name}`: policy `{sp['policy']}`{tree}")
+    return [*out, ""] if out else []
+
+
 def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
     rep = result.report
     lines = [f"# Evaluation: suite `{rep['suite']}`", "",
              f"Suite file `{rep['file']}`; tree `{rep['tree']}`; controllers "
              f"{', '.join(rep['controllers'])}; selection {rep['selection']}.", "",
+             *_spec_lines(rep),
              "| scenario | controller | episodes | success (95 % CI) | median time to insert "
              "[s] | peak force median / p95 [N] | invariant violations | collisions | unsafe "
              "| expectations |",
