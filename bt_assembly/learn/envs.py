@@ -82,6 +82,13 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         tree_rel, self.keys, self.count_skill = TASKS[task]
         self.task = task
         self.tree = tree or str(resource(*tree_rel.split("/")))
+        from bt_assembly.skills.actions import residual_leaves
+        from bt_assembly.skills.loader import load_tree
+
+        # The tree's other residual keys run the nominal on purpose (None; no simulator is
+        # touched to read them).
+        self._nominal_keys = sorted(set(residual_leaves(load_tree(self.tree).root))
+                                    - set(self.keys))
         self.gains_file = str(resource("controllers", "nominal.yaml"))
         self.history_len = int(history_len)
         self.action_mode = action_mode
@@ -142,11 +149,10 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         # already failed) offers nothing to learn and cannot be stepped: draw the next seed.
         for k in range(20):
             self._episode_seed = base + 7919 * k
-            policies: dict[str, Any] = {key: self._policy for key in self.keys}
-            # Only the trained skill's keys: the other skill's leaves run the nominal.
+            policies: dict[str, Any] = dict.fromkeys(self._nominal_keys)
+            policies.update({key: self._policy for key in self.keys})
             self.runner = Runner(self.tree, self.scenario, self._episode_seed, self.gains_file,
-                                 policies=policies, history_len=self.history_len,
-                                 check_policies=False)
+                                 policies=policies, history_len=self.history_len)
             self._aligned_paid = False
             self._thread = threading.Thread(target=self._work, args=(self.runner,),
                                             daemon=True)

@@ -63,16 +63,13 @@ class Runner:
     episode: Episode | None = None
     on_tick: Callable[[Runner], None] | None = None
     resume_state: dict[str, Any] | None = None
-    check_policies: bool = True
-    """Reject ``policies`` that miss a key the tree's residual leaves ask for (they would run
-    the nominal unnoticed); off where that is the intent (an env training one skill)."""
 
     def __post_init__(self) -> None:
         from bt_assembly.skills.loader import load_tree
 
         self.rng = np.random.default_rng(self.seed)
         self.loaded = load_tree(self.tree_file)
-        if self.policies and self.check_policies:
+        if self.policies:  # a key the leaves ask for must be given (None: nominal on purpose)
             check_policy_keys(self.loaded.root, self.policies,
                               f"the policy set for {self.tree_file}")
         self.gains: GainTable = load_gains(self.gains_file)
