@@ -30,12 +30,13 @@ def main() -> int:
     os.environ.setdefault("MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..",
                                                          "shared", "menagerie"))
     from bt_assembly.suites.evaluate import build_tasks, precheck, run_tasks
-    from bt_assembly.suites.suite import find_suite, load_suite
+    from bt_assembly.suites.suite import find_suite, load_suite, parse_controllers
 
     suite = load_suite(find_suite(a.suite))
     sc = suite.get(a.scenario) if a.scenario else suite.scenarios[0]
-    specs = precheck(suite, [a.controller])
-    tasks, skipped = build_tasks(suite, [sc], [a.controller], specs, a.episodes, ci=False)
+    (ctrl,) = parse_controllers([a.controller])
+    specs = precheck(suite, [ctrl])
+    tasks, skipped = build_tasks(suite, [sc], [ctrl.name], specs, a.episodes, ci=False)
     if skipped:
         print(f"cannot run: {'; '.join(skipped.values())}", file=sys.stderr)
         return 2

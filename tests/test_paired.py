@@ -216,6 +216,11 @@ def test_an_at_sign_in_a_path_is_not_a_tree(tmp_path: Path) -> None:
     assert spec.policy == os.fspath(pol.resolve())
     assert spec.tree == os.fspath(Path(PER_SKILL_TREE).resolve())
     assert parse_controllers([str(spec)]) == (spec,)
+    tree = ws / "t.yaml"  # an '@' in both paths: the split with a file on each side wins
+    tree.write_text(Path(PER_SKILL_TREE).read_text())
+    (both,) = parse_controllers(f"mine={pol}@{tree}")
+    assert (both.policy, both.tree) == (os.fspath(pol.resolve()), os.fspath(tree.resolve()))
+    assert parse_controllers([str(both)]) == (both,)
 
 
 @pytest.mark.parametrize(("spec", "fragment"), [

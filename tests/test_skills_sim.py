@@ -48,22 +48,20 @@ def test_straight_insertion_succeeds_cli_json(capsys: pytest.CaptureFixture[str]
     assert rec["final_depth_m"] >= 0.019
     assert [s["name"] for s in rec["skills"]] == ["Align", "Insert"]
     assert rec["peak_force_n"] < 40.0
-    # The leaf timeline tiles the episode, in the tree's order, one period per tick.
+    # The leaf timeline tiles the episode in the tree's order, one 40 Hz period at a time.
     leaves = rec["leaves"]
     names = [g["name"] for g in leaves]
-    for a, b in zip(["ApproachProbeSite", "TouchFixture", "CenterOverEntrance",
-                     "EngageEntrance", "PushAlongBore"],
-                    ["TouchFixture", "CenterOverEntrance", "EngageEntrance", "PushAlongBore",
-                     "inserted"], strict=True):
-        assert names.index(a) < names.index(b), names
+    assert names == ["ApproachProbeSite", "TouchFixture", "ProbeTilt", "Lift",
+                     "CenterOverEntrance", "EngageEntrance", "PushAlongBore"]
     assert leaves[0]["t_start_s"] == 0.0
     assert leaves[-1]["t_end_s"] == pytest.approx(rec["sim_time_s"], abs=1e-3)
     for g, h in zip(leaves, leaves[1:], strict=False):
         assert g["t_end_s"] == pytest.approx(h["t_start_s"], abs=1e-3)
-    assert sum(g["ticks"] for g in leaves) == rec["policy_steps"]
-    # The peak force is booked to the leaf whose period raised it last.
-    seg = [g for g in leaves if g["name"] == rec["peak_force_leaf"]]
-    assert any(g["t_start_s"] < rec["peak_force_at_s"] <= g["t_end_s"] + 1e-6 for g in seg)
+    for g in leaves:
+        assert abs(g["periods"] - 40.0 * (g["t_end_s"] - g["t_start_s"])) <= 1.0, g
+    # The peak force is booked to the leaf whose period held it, at its 500 Hz tick.
+    seg = next(g for g in leaves if g["name"] == rec["peak_force_leaf"])
+    assert seg["t_start_s"] < rec["peak_force_at_s"] <= seg["t_end_s"] + 1e-6
 
 
 def test_align_skill_localises_bore_under_tilt() -> None:

@@ -133,6 +133,7 @@ class ControlLoop:
         self.last_obs: Observation | None = None
         self.last_u = np.zeros(6)
         self.peak_force = 0.0
+        self.peak_force_t = 0.0  # simulated time of the peak [s]
         self.bad_commands = 0
         self.tool_offset = np.zeros(3)  # correction of the nominal tip, tcp frame [m]
         self.tool_rot = np.eye(3)  # correction of the nominal tip orientation (tcp frame)
@@ -159,6 +160,7 @@ class ControlLoop:
         self.last_u[:] = 0.0
         self.ticks = 0
         self.peak_force = 0.0
+        self.peak_force_t = 0.0
         self.last_obs = None
 
     def reset_integral(self) -> None:
@@ -273,7 +275,7 @@ class ControlLoop:
                 self._raise_physics(int(w))
         f = float(np.linalg.norm(self.sensors.last_true[:3]))
         if f > self.peak_force:
-            self.peak_force = f
+            self.peak_force, self.peak_force_t = f, float(d.time)
 
     def _raise_physics(self, code: int) -> None:
         """Raises the SimulationError for ``code``: -1 NaN/Inf, else an mjtWarning."""
@@ -479,7 +481,7 @@ class ControlLoop:
         if f < 0.0:
             self._raise_physics(-1 if f == -1.0 else int(-2.0 - f))
         if f > self.peak_force:
-            self.peak_force = f
+            self.peak_force, self.peak_force_t = f, float(c.data.time)
 
 
 def _arm_chain(cell: Cell) -> tuple[np.ndarray, tuple[int, int]]:

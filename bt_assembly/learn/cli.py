@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
+import sys
 from typing import Any
 
 import numpy as np
@@ -130,8 +132,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             atomic_write_text(nominal_path, json.dumps(nominal))
         return nominal
 
-    def redraw(_row: dict[str, Any] | None = None) -> None:
-        base = nominal_baseline()
+    def redraw(_row: dict[str, Any] | None = None, with_nominal: bool = True) -> None:
+        base = nominal_baseline() if with_nominal else nominal
         plot_training_curve(os.path.join(out, "eval.jsonl"), os.path.join(out, "curve.png"),
                             nominal_success=None if base is None else base["success_rate"],
                             nominal_return=None if base is None else base["mean_return"])
@@ -143,19 +145,23 @@ def cmd_train(args: argparse.Namespace) -> int:
 
         steps = TrainConfig.from_yaml(saved).total_steps  # the run's own target
     result = train(cfg, out, steps=steps, resume=args.resume, on_eval=redraw)
-    redraw()
+    try:  # after a stop, no nominal evaluation: the process was asked to end
+        redraw(with_nominal=result.interrupted is None)
+    except Exception as exc:  # noqa: BLE001 - the run itself is saved; say so and go on
+        print(f"warning: could not draw {os.path.join(out, 'curve.png')}: {exc}",
+              file=sys.stderr)
     print(f"trained: {result}")
     if nominal is not None:
         print(f"nominal on the eval seeds: success {nominal['success_rate']}, "
               f"mean return {nominal['mean_return']:.1f}")
     if result.interrupted is not None:
-        again = [f"--config {args.config}", f"--out {out}", "--resume"]
+        again = ["--config", args.config, "--out", out, "--resume"]
         if args.env:
-            again.insert(1, f"--env {args.env}")
+            again[2:2] = ["--env", args.env]
         if args.no_nominal:
             again.append("--no-nominal")
         print(f"interrupted by {result.interrupted} at step {result.num_timesteps} of "
               f"{steps or cfg.total_steps}; continue with: bt-assembly train "
-              + " ".join(again))
+              + shlex.join(str(a) for a in again))
         return 128 + int(signal.Signals[result.interrupted])
     return 0

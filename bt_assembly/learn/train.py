@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from bt_assembly.atomic import atomic_write
+from bt_assembly.atomic import atomic_write, atomic_write_text
 from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
 from bt_assembly.errors import BtAssemblyError, ConfigError
 
@@ -417,9 +417,10 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
 
         def _on_training_start(self) -> None:
             n = self.model.num_timesteps
-            # The next evaluation follows the last one logged, so a run stopped right at an
-            # evaluation step still gets that evaluation when it resumes.
-            logged = state.get("last_logged_step", 0)
+            # The next evaluation follows the last one logged up to the checkpoint, so a run
+            # stopped right at an evaluation step still gets it when it resumes (rows past
+            # the checkpoint, from a run killed before it could write one, are redone).
+            logged = max((s for s in state.get("logged_steps", ()) if s <= n), default=0)
             self.next_eval = (logged // config.eval_every + 1) * config.eval_every
             self.next_ckpt = (n // config.checkpoint_every + 1) * config.checkpoint_every
 
@@ -485,6 +486,26 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             self.last_ckpt_step = n
 
     return _EvalCheckpoint()
+
+
+def _logged_steps(eval_jsonl: Path) -> list[int]:
+    """The steps of an existing ``eval.jsonl``; a torn last line (a crash while writing it)
+    is dropped with a warning, any other malformed line is an error."""
+    lines = eval_jsonl.read_text(encoding="utf-8").splitlines()
+    steps = []
+    for i, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            steps.append(int(json.loads(line)["step"]))
+        except (ValueError, KeyError, TypeError):
+            if i == len(lines):
+                warnings.warn(f"{eval_jsonl}:{i}: dropping a torn last line", stacklevel=2)
+                atomic_write_text(eval_jsonl, "".join(f"{x}\n" for x in lines[:-1]))
+                break
+            raise ConfigError(f"line {i} is not an evaluation row", file=str(eval_jsonl),
+                              line=i) from None
+    return steps
 
 
 def _progress_line(row: Mapping[str, Any], state: Mapping[str, Any], target: int) -> None:
@@ -588,6 +609,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     elif ckpt is not None or (out / "eval.jsonl").exists():
         raise FileExistsError(f"{out} already holds a training run; pass resume=True to "
                               "continue it or choose another directory")
+    logged_steps = (_logged_steps(out / "eval.jsonl")
+                    if resume and (out / "eval.jsonl").exists() else [])
     cfg.save_yaml(out / "config.yaml")
     tb_dir = out / cfg.log_dir if not os.path.isabs(cfg.log_dir) else Path(cfg.log_dir)
 
@@ -599,9 +622,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         raise
     state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg,
                              "on_eval": on_eval, "stop": None}
-    if (out / "eval.jsonl").exists():
-        logged = [int(r["step"]) for r in read_eval_log(out / "eval.jsonl")]
-        state["last_logged_step"] = max(logged, default=0)
+    state["logged_steps"] = logged_steps
     if (out / "best.json").exists():
         state["best"] = json.loads((out / "best.json").read_text())
     try:

@@ -134,7 +134,7 @@ class ControlAction(ActionBehaviour):
             return Status.FAILURE
         base = self.gains()
         gains, residual = self._residual(base)
-        obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual)
+        obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual, leaf=self.name)
         if obs is None:
             self.feedback_message = f"simulation failed: {ctx.sim_error}"
             return Status.FAILURE

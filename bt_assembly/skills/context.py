@@ -72,6 +72,14 @@ class SkillContext:
     policy_calls: int = 0
     history: deque = field(default_factory=deque)  # type: ignore[type-arg]
     depth_trace: list[tuple[float, float]] = field(default_factory=list)
+    leaves: list[dict[str, Any]] = field(default_factory=list)
+    """Which leaf drove each policy period, consecutive periods merged: ``name``,
+    ``t_start_s``, ``t_end_s`` (simulated) and ``periods``; a safe stop's hold period is
+    booked as ``safe hold``."""
+    peak_force_leaf: str | None = None
+    """The leaf (or ``safe hold``) whose period held the episode's peak true force."""
+    peak_force_at_s: float | None = None
+    """Simulated time of that peak [s] (the 500 Hz tick, ``ControlLoop.peak_force_t``)."""
 
     def __post_init__(self) -> None:
         self.history = deque(maxlen=self.history_len)
@@ -113,11 +121,42 @@ class SkillContext:
     # -- acting -----------------------------------------------------------------------------
     def run_period(self, goal_pos: np.ndarray, goal_rot: np.ndarray, gains: HybridGains,
                    residual: np.ndarray | None = None,
-                   stop: Callable[[Observation], bool] | None = None) -> Observation | None:
-        """Runs one policy period of control ticks; returns the last observation, or None
-        when the physics failed (``sim_error`` is then set and the robot is not driven)."""
+                   stop: Callable[[Observation], bool] | None = None,
+                   leaf: str = "?") -> Observation | None:
+        """Runs one policy period of control ticks for ``leaf`` (booked in :attr:`leaves`);
+        returns the last observation, or None when the physics failed (``sim_error`` is then
+        set and the robot is not driven)."""
         if self.sim_error is not None:
             return None
+        t0, peak0 = self.sim_time, self.loop.peak_force
+        try:
+            return self._drive(goal_pos, goal_rot, gains, residual, stop)
+        finally:
+            self._book(leaf, t0, peak0)
+
+    def _book(self, name: str, t0: float, peak0: float) -> None:
+        t1 = self.sim_time
+        if t1 <= t0:
+            return
+        last = self.leaves[-1] if self.leaves else None
+        if last is not None and last["name"] == name and abs(last["t_end_s"] - t0) < 1e-9:
+            last["t_end_s"] = t1
+            last["periods"] += 1
+        else:
+            self.leaves.append({"name": name, "t_start_s": t0, "t_end_s": t1, "periods": 1})
+        if self.loop.peak_force > peak0:
+            self.peak_force_leaf, self.peak_force_at_s = name, self.loop.peak_force_t
+
+    def leaf_times(self) -> dict[str, float]:
+        """Simulated seconds per leaf name (summed over its stretches), in first-run order."""
+        out: dict[str, float] = {}
+        for seg in self.leaves:
+            out[seg["name"]] = out.get(seg["name"], 0.0) + seg["t_end_s"] - seg["t_start_s"]
+        return out
+
+    def _drive(self, goal_pos: np.ndarray, goal_rot: np.ndarray, gains: HybridGains,
+               residual: np.ndarray | None,
+               stop: Callable[[Observation], bool] | None) -> Observation | None:
         n = ticks_for_period(self.period_index)
         self.period_index += 1
         obs = None
@@ -161,15 +200,18 @@ class SkillContext:
         self.in_collision = hit
 
     def safe_hold(self) -> None:
-        """Safe stop: servo to the measured joints for one policy period."""
+        """Safe stop: servo to the measured joints for one policy period (booked as
+        ``safe hold``)."""
         if self.sim_error is not None:
             return
+        t0, peak0 = self.sim_time, self.loop.peak_force
         try:
             for _ in range(ticks_for_period(self.period_index)):
                 self.loop.hold()
         except SimulationError as exc:
             self.sim_error = str(exc)
         self.period_index += 1
+        self._book("safe hold", t0, peak0)
         if self.sim_error is None:
             self._end_period()
 

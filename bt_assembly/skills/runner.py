@@ -96,12 +96,6 @@ class Runner:
         self.tree.setup(context=self.context)
         self.policy_steps = 0
         self.first_statuses: dict[str, tuple[Status, int]] = {}
-        self.leaves: list[dict[str, Any]] = []
-        """Which leaf each policy period ran, consecutive periods merged: ``name``,
-        ``t_start_s``, ``t_end_s`` (simulated), ``ticks``."""
-        self.peak_force_leaf: str | None = None
-        self.peak_force_at_s: float | None = None
-
     @property
     def root(self) -> py_trees.behaviour.Behaviour:
         return self.loaded.root
@@ -110,10 +104,8 @@ class Runner:
         # Only skills not yet seen in this activation need their action ticks counted.
         pending = [s for s in self.loaded.skills if s.name not in self.first_statuses]
         before = {s.name: action_ticks(s) for s in pending}
-        t0, peak0 = self.context.sim_time, self.loop.peak_force
         self.tree.tick()
         self.policy_steps += 1
-        self._note_leaf(t0, peak0)
         for s in pending:
             if s.status != Status.INVALID:
                 self.first_statuses[s.name] = (s.status, action_ticks(s) - before[s.name])
@@ -121,30 +113,9 @@ class Runner:
             self.on_tick(self)
         return self.root.status
 
-    def _note_leaf(self, t0: float, peak0: float) -> None:
-        """Books the period just ticked to the leaf that ran it (the tree's tip), and the peak
-        force to that leaf when the period raised it."""
-        t1 = self.context.sim_time
-        if t1 <= t0:
-            return  # nothing was simulated (e.g. a guard failed)
-        tip = self.root.tip()
-        name = tip.name if tip is not None else "?"
-        last = self.leaves[-1] if self.leaves else None
-        if last is not None and last["name"] == name and abs(last["t_end_s"] - t0) < 1e-9:
-            last["t_end_s"] = t1
-            last["ticks"] += 1
-        else:
-            self.leaves.append({"name": name, "t_start_s": t0, "t_end_s": t1, "ticks": 1})
-        if self.loop.peak_force > peak0:
-            self.peak_force_leaf, self.peak_force_at_s = name, t1
-
     def leaf_times(self) -> dict[str, float]:
-        """Simulated seconds per leaf name (summed over its activations), in first-run
-        order."""
-        out: dict[str, float] = {}
-        for seg in self.leaves:
-            out[seg["name"]] = out.get(seg["name"], 0.0) + seg["t_end_s"] - seg["t_start_s"]
-        return out
+        """Simulated seconds per leaf (:meth:`SkillContext.leaf_times`)."""
+        return self.context.leaf_times()
 
     def interrupt(self) -> None:
         """Halts the tree: every running node gets ``stop(INVALID)`` (running leaves
@@ -230,9 +201,9 @@ class Runner:
                                   else ep.grasp_fault.loosened_at),
             "tree": os.fspath(self.tree_file),
             "leaves": [{"name": g["name"], "t_start_s": round(g["t_start_s"], 4),
-                        "t_end_s": round(g["t_end_s"], 4), "ticks": g["ticks"]}
-                       for g in self.leaves],
-            "peak_force_leaf": self.peak_force_leaf,
-            "peak_force_at_s": (None if self.peak_force_at_s is None
-                                else round(self.peak_force_at_s, 4)),
+                        "t_end_s": round(g["t_end_s"], 4), "periods": g["periods"]}
+                       for g in ctx.leaves],
+            "peak_force_leaf": ctx.peak_force_leaf,
+            "peak_force_at_s": (None if ctx.peak_force_at_s is None
+                                else round(ctx.peak_force_at_s, 4)),
         }

@@ -82,6 +82,7 @@ from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_
 from bt_assembly.errors import ConfigError
 from bt_assembly.paths import resource, resource_root
 from bt_assembly.sim.scenario import SCENARIO_PARAMS, Scenario, default_scenario
+from bt_assembly.suites.paired import MIN_PAIRS
 
 CONTROLLERS: tuple[str, ...] = ("nominal", "residual")
 """The controllers a suite runs when it names none."""
@@ -108,7 +109,7 @@ EXPECT_PARAMS: tuple[Param, ...] = (
     Param("no_crash", "bool", False, "no episode raises an exception"),
     Param("max_paired_force_delta_n", "float", None, "the upper end of the 95 % interval of "
           "the mean per-seed peak force difference to the nominal lies strictly below this "
-          "[N] (0: measurably lower), over >= 10 pairs; needs nominal in the same run",
+          f"[N] (0: measurably lower), over >= {MIN_PAIRS} pairs; needs nominal in the same run",
           lo=-1000.0, hi=1000.0),
     Param("max_paired_time_delta_s", "float", None, "likewise for the time to insert [s], "
           "over the seeds both insert", lo=-3600.0, hi=3600.0),
@@ -250,11 +251,15 @@ def _declared(text: str, base: str | os.PathLike[str] | None, where: str, file: 
     if name in BUILTIN_CONTROLLERS:
         raise ConfigError(f"{text!r}: {name!r} is a built-in controller; give the policy "
                           "another name", file=file, line=line, field=where)
-    # POLICY@TREE splits at the last '@', unless the whole text names a file (a path may
-    # hold '@', e.g. a CI workspace 'proj@2').
+    # POLICY@TREE: the whole text when it names a file, else the split at the right-most '@'
+    # with a file on both sides (paths may hold '@', e.g. a CI workspace 'proj@2').
     policy, at, tree = rest, "", ""
     if "@" in rest and not _under(rest, base).is_file():
-        policy, at, tree = rest.rpartition("@")
+        cuts = [i for i, ch in enumerate(rest) if ch == "@"]
+        both = [i for i in reversed(cuts) if _under(rest[:i].strip(), base).is_file()
+                and _under(rest[i + 1:].strip(), base).is_file()]
+        i = both[0] if both else cuts[-1]  # none: the errors name the last split's files
+        policy, at, tree = rest[:i], "@", rest[i + 1:]
     return ControllerSpec(name, _controller_path(policy.strip(), name, base, where, file, line),
                           _controller_path(tree.strip(), f"{name} tree", base, where, file,
                                            line) if at else None)
