@@ -451,7 +451,7 @@ def test_paired_force_expectation_checks_the_interval_not_the_mean() -> None:
     lower = [_ep(s, peak=19.0) for s in range(20)]
     row = _row()
     note = ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
-                                        paired_comparison(base, lower), base, lower)
+                                        paired_comparison(base, lower))
     assert note is None and row["status"] == "pass"
     check = row["expectations"][-1]
     assert check["name"] == "max_paired_force_delta_n" and check["ok"]
@@ -460,7 +460,7 @@ def test_paired_force_expectation_checks_the_interval_not_the_mean() -> None:
     mixed = [_ep(s, peak=20.0 + (0.5 if s % 2 else -0.6)) for s in range(12)]
     row = _row()
     ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
-                                 paired_comparison(base, mixed), base, mixed)
+                                 paired_comparison(base, mixed))
     check = row["expectations"][-1]
     assert not check["ok"] and check["measured"] > 0.0 and row["status"] == "fail"
     assert check["failing_seeds"] == [1, 3, 5, 7, 9, 11]
@@ -471,13 +471,13 @@ def test_paired_force_expectation_checks_the_interval_not_the_mean() -> None:
     # Identical episodes (a policy never consulted) give [0, 0]: not below 0, so it fails.
     row = _row()
     ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
-                                 paired_comparison(base, base), base, base)
+                                 paired_comparison(base, base))
     assert row["expectations"][-1]["measured"] == 0.0 and row["status"] == "fail"
     # A clear drop on too few seeds is not enough.
     few = lower[:MIN_PAIRS - 1]
     row = _row()
     ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
-                                 paired_comparison(base, few), base, few)
+                                 paired_comparison(base, few))
     assert not row["expectations"][-1]["ok"]
     report = {"suite": "s", "scenarios": [{"name": "a", "results": {"x": row}}]}
     assert f"{MIN_PAIRS - 1} pair(s), at least {MIN_PAIRS} needed" in ev.failure_lines(report)[0]
@@ -488,19 +488,18 @@ def test_paired_time_expectation_and_missing_nominal() -> None:
     slower = [_ep(s, t=16.3) for s in range(10)]
     row = _row()
     ev.check_paired_expectations(row, {"max_paired_time_delta_s": 0.2},
-                                 paired_comparison(base, slower), base, slower)
+                                 paired_comparison(base, slower))
     assert not row["expectations"][-1]["ok"] and row["status"] == "fail"
     assert row["expectations"][-1]["failing_seeds"] == list(range(10))
     # Without the nominal in the run the expectation is left out with a note, not passed.
     row = _row()
-    note = ev.check_paired_expectations(row, {"max_paired_time_delta_s": 0.2}, None, [],
-                                        slower)
+    note = ev.check_paired_expectations(row, {"max_paired_time_delta_s": 0.2}, None)
     assert note is not None and "needs the nominal" in note
     assert [c["name"] for c in row["expectations"]] == ["min_success_rate"]
     assert row["status"] == "pass"  # what was checked holds
     # A row whose only expectation is paired is "not checked" then, never "pass".
     row = {"status": "pass", "expectations": []}
-    ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0}, None, [], slower)
+    ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0}, None)
     assert row["status"] == "not checked" and row["expectations"] == []
 
 

@@ -398,4 +398,3 @@ def check_policy_keys(root: py_trees.behaviour.Behaviour, provided: Iterable[str
                           f"the tree's leaves {asks} (use a tree whose leaves match, e.g. "
                           "trees/per_skill/assembly.yaml for a per-skill manifest, or name "
                           "the key as 'none' in the manifest to run those leaves nominal)")
-

@@ -96,6 +96,7 @@ class Runner:
         self.tree.setup(context=self.context)
         self.policy_steps = 0
         self.first_statuses: dict[str, tuple[Status, int]] = {}
+
     @property
     def root(self) -> py_trees.behaviour.Behaviour:
         return self.loaded.root
@@ -112,10 +113,6 @@ class Runner:
         if self.on_tick is not None:
             self.on_tick(self)
         return self.root.status
-
-    def leaf_times(self) -> dict[str, float]:
-        """Simulated seconds per leaf (:meth:`SkillContext.leaf_times`)."""
-        return self.context.leaf_times()
 
     def interrupt(self) -> None:
         """Halts the tree: every running node gets ``stop(INVALID)`` (running leaves

@@ -200,7 +200,7 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
                                        for p in ctx.policies.values()),
             grasp_loosened_at=rec["grasp_loosened_at"], warnings=len(caught), crash=None,
             peak_force_leaf=rec["peak_force_leaf"],
-            leaf_times={k: round(v, 4) for k, v in runner.leaf_times().items()},
+            leaf_times={k: round(v, 4) for k, v in ctx.leaf_times().items()},
             unsafe=safety_reasons(crash=None, sim_error=ctx.sim_error, tree_status=tree_status,
                                   success=bool(rec["success"]), overlimit=run,
                                   overlimit_t=run_t, force_limit=force_limit),
@@ -299,14 +299,13 @@ def check_expectations(expect: dict[str, Any], eps: list[dict[str, Any]],
 
 
 def check_paired_expectations(row: dict[str, Any], expect: dict[str, Any],
-                              paired: dict[str, Any] | None, base_eps: list[dict[str, Any]],
-                              eps: list[dict[str, Any]]) -> str | None:
+                              paired: dict[str, Any] | None) -> str | None:
     """Adds the paired expectations (:data:`~bt_assembly.suites.suite.PAIRED_EXPECTATIONS`)
     to ``row`` and updates its status. Each holds when the upper end of the 95 % interval
     is strictly below the threshold over at least :data:`~bt_assembly.suites.paired.MIN_PAIRS`
     pairs. Without the nominal in the run they cannot be checked: they are left out (a row
     with nothing else checked gets the status ``not checked``, never ``pass``) and a note is
-    returned."""
+    returned. The failing seeds are those where this controller's value was higher."""
     wanted = [(k, expect[k]) for k in PAIRED_EXPECTATIONS if given(expect.get(k))]
     if not wanted:
         return None
@@ -315,20 +314,14 @@ def check_paired_expectations(row: dict[str, Any], expect: dict[str, Any],
             row["status"] = "not checked"
         return (f"{', '.join(k for k, _ in wanted)} not checked: it needs the "
                 f"{BASELINE} controller in the same run")
-    base = {e["seed"]: e for e in base_eps}
     for key, thr in wanted:
-        field_name = PAIRED_EXPECTATIONS[key]
-        delta = paired[field_name]
+        delta = paired[PAIRED_EXPECTATIONS[key]]
         hi = None if delta["ci95"] is None else delta["ci95"][1]
-        metric = "peak_force_n" if field_name == "peak_force_delta_n" else "sim_time_s"
-        worse = [e["seed"] for e in eps if e["seed"] in base
-                 and (metric == "peak_force_n" or (e["success"] and base[e["seed"]]["success"]))
-                 and e[metric] > base[e["seed"]][metric] + 1e-9]
         row["expectations"].append({"name": key, "threshold": thr, "measured": hi,
                                     "pairs": delta["episodes"],
                                     "ok": (hi is not None and delta["episodes"] >= MIN_PAIRS
                                            and hi < thr),
-                                    "failing_seeds": worse})
+                                    "failing_seeds": list(delta["higher_seeds"])})
     if row["status"] != "skipped":
         row["status"] = "pass" if all(c["ok"] for c in row["expectations"]) else "fail"
     return None
@@ -592,9 +585,9 @@ def evaluate(suite: Suite, *, controllers: Sequence[str | ControllerSpec] | None
                                        if e.get("trace")]
         paired = ({c: paired_comparison(ran[BASELINE], e, against=BASELINE)
                    for c, e in ran.items() if c != BASELINE} if BASELINE in ran else {})
-        for ctrl, eps in ran.items():
+        for ctrl in ran:
             unchecked = check_paired_expectations(rows[ctrl], sc.expect.get(ctrl) or {},
-                                                  paired.get(ctrl), ran.get(BASELINE, []), eps)
+                                                  paired.get(ctrl))
             if unchecked:
                 notes.append(f"{sc.name} / {ctrl}: {unchecked}")
         report_scenarios.append({"name": sc.name, "description": sc.description,

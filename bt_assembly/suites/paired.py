@@ -8,8 +8,8 @@ numbers (a peak force of 12-25 N across seeds against a policy effect under 1 N)
 * success: the four counts (both succeed, only the baseline, only this controller, neither)
   and the exact two-sided sign test (McNemar's exact test) on the discordant pairs;
 * peak force [N]: mean of ``this - baseline`` per seed, its 95 % bootstrap interval
-  (percentile method, ``n_boot`` resamples of the seeds), and how many seeds are lower,
-  higher and equal;
+  (percentile method, ``n_boot`` resamples of the seeds), how many seeds are lower, higher
+  and equal, and which are higher (``higher_seeds``);
 * time to insert [s]: the same over the seeds where both succeeded.
 
 A seed where either episode crashed (``crash`` set: its peak force and time are not
@@ -62,16 +62,19 @@ def bootstrap_mean_ci(diffs: Sequence[float], rng: np.random.Generator, n_boot: 
     return float(np.quantile(means, a)), float(np.quantile(means, 1.0 - a))
 
 
-def _delta(diffs: list[float], rng: np.random.Generator, n_boot: int) -> dict[str, Any]:
-    if not diffs:
+def _delta(seed_diffs: list[tuple[int, float]], rng: np.random.Generator,
+           n_boot: int) -> dict[str, Any]:
+    if not seed_diffs:
         return {"episodes": 0, "mean": None, "ci95": None, "lower": 0, "higher": 0,
-                "equal": 0, "measurable": False}
+                "equal": 0, "higher_seeds": [], "measurable": False}
+    diffs = [d for _, d in seed_diffs]
     lo, hi = bootstrap_mean_ci(diffs, rng, n_boot)
     return {"episodes": len(diffs), "mean": round(float(np.mean(diffs)), 4),
             "ci95": [round(lo, 4), round(hi, 4)],
             "lower": sum(1 for d in diffs if d < -EQUAL_TOL),
             "higher": sum(1 for d in diffs if d > EQUAL_TOL),
             "equal": sum(1 for d in diffs if abs(d) <= EQUAL_TOL),
+            "higher_seeds": [s for s, d in seed_diffs if d > EQUAL_TOL],
             "measurable": bool(len(diffs) >= MIN_PAIRS and (lo > 0.0 or hi < 0.0))}
 
 
@@ -91,10 +94,10 @@ def paired_comparison(baseline: Sequence[Mapping[str, Any]], other: Sequence[Map
     only_this = sum(1 for b, o in pairs if o["success"] and not b["success"])
     p = sign_test_p(only_this, only_base + only_this)
     measured = [(b, o) for b, o in pairs if not b.get("crash") and not o.get("crash")]
-    force = _delta([float(o["peak_force_n"]) - float(b["peak_force_n"]) for b, o in measured],
-                   rng, n_boot)
-    time = _delta([float(o["sim_time_s"]) - float(b["sim_time_s"]) for b, o in measured
-                   if b["success"] and o["success"]], rng, n_boot)
+    force = _delta([(int(o["seed"]), float(o["peak_force_n"]) - float(b["peak_force_n"]))
+                    for b, o in measured], rng, n_boot)
+    time = _delta([(int(o["seed"]), float(o["sim_time_s"]) - float(b["sim_time_s"]))
+                   for b, o in measured if b["success"] and o["success"]], rng, n_boot)
     out: dict[str, Any] = {
         "against": against, "episodes": len(pairs),
         "excluded_crashed": len(pairs) - len(measured),
