@@ -328,14 +328,12 @@ def test_a_signal_ignored_at_start_stays_ignored():
         signal.signal(signal.SIGINT, old)
 
 
-def test_logged_steps_drop_a_torn_last_line_only(tmp_path):
-    from bt_assembly.learn.train import _logged_steps
-
+def test_eval_log_drops_a_torn_last_line_only(tmp_path):
     log = tmp_path / "eval.jsonl"
     log.write_text('{"step": 200, "mean_return": 1}\n{"step": 400, "mean_return": 2}\n{"st')
     with pytest.warns(UserWarning, match="torn last line"):
-        assert _logged_steps(log) == [200, 400]
+        assert [r["step"] for r in read_eval_log(log, drop_torn_tail=True)] == [200, 400]
     assert log.read_text() == '{"step": 200, "mean_return": 1}\n{"step": 400, "mean_return": 2}\n'
     log.write_text('{"step": 200, "mean_return": 1}\nnot json\n{"step": 600, "mean_return": 2}\n')
-    with pytest.raises(ConfigError, match=r"eval\.jsonl:2: line 2 is not an evaluation row"):
-        _logged_steps(log)
+    with pytest.raises(ConfigError, match=r"eval\.jsonl:2: not a JSON line"):
+        read_eval_log(log, drop_torn_tail=True)

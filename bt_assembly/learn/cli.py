@@ -93,6 +93,8 @@ def cmd_curves(args: argparse.Namespace) -> int:
         out = plot_training_curves(
             runs, args.out, None if nominal is None else nominal.get("success_rate"),
             None if nominal is None else nominal.get("mean_return"))
+    except ConfigError:
+        raise  # a malformed log: already names its file and line
     except ValueError as exc:
         raise ConfigError(str(exc), field="runs") from None
     print(f"wrote {out}")

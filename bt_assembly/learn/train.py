@@ -488,26 +488,6 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
     return _EvalCheckpoint()
 
 
-def _logged_steps(eval_jsonl: Path) -> list[int]:
-    """The steps of an existing ``eval.jsonl``; a torn last line (a crash while writing it)
-    is dropped with a warning, any other malformed line is an error."""
-    lines = eval_jsonl.read_text(encoding="utf-8").splitlines()
-    steps = []
-    for i, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        try:
-            steps.append(int(json.loads(line)["step"]))
-        except (ValueError, KeyError, TypeError):
-            if i == len(lines):
-                warnings.warn(f"{eval_jsonl}:{i}: dropping a torn last line", stacklevel=2)
-                atomic_write_text(eval_jsonl, "".join(f"{x}\n" for x in lines[:-1]))
-                break
-            raise ConfigError(f"line {i} is not an evaluation row", file=str(eval_jsonl),
-                              line=i) from None
-    return steps
-
-
 def _progress_line(row: Mapping[str, Any], state: Mapping[str, Any], target: int) -> None:
     """One flushed stderr line per evaluation (readable in a log file, unlike a bar)."""
     n = int(row["step"])
@@ -609,7 +589,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     elif ckpt is not None or (out / "eval.jsonl").exists():
         raise FileExistsError(f"{out} already holds a training run; pass resume=True to "
                               "continue it or choose another directory")
-    logged_steps = (_logged_steps(out / "eval.jsonl")
+    logged_steps = ([int(r["step"]) for r in read_eval_log(out / "eval.jsonl", True)]
                     if resume and (out / "eval.jsonl").exists() else [])
     cfg.save_yaml(out / "config.yaml")
     tb_dir = out / cfg.log_dir if not os.path.isabs(cfg.log_dir) else Path(cfg.log_dir)
@@ -621,8 +601,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         env.close()
         raise
     state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg,
-                             "on_eval": on_eval, "stop": None}
-    state["logged_steps"] = logged_steps
+                             "on_eval": on_eval, "stop": None, "logged_steps": logged_steps}
     if (out / "best.json").exists():
         state["best"] = json.loads((out / "best.json").read_text())
     try:
@@ -704,21 +683,32 @@ def _observation_scaling(env: Any) -> Any:
     return None
 
 
-def read_eval_log(eval_jsonl: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """The rows of an ``eval.jsonl``; a malformed line raises ``ValueError`` naming it."""
+def read_eval_log(eval_jsonl: str | os.PathLike[str],
+                  drop_torn_tail: bool = False) -> list[dict[str, Any]]:
+    """The rows of an ``eval.jsonl``; a malformed line raises :class:`ConfigError` (a
+    ``ValueError``) naming file and line. With ``drop_torn_tail`` a malformed *last* line (a
+    crash while it was written) is instead removed from the file, with a warning."""
     p = os.fspath(eval_jsonl)
-    rows = []
     with open(p, encoding="utf-8") as fh:
-        for i, line in enumerate(fh, 1):
-            if not line.strip():
-                continue
-            try:
-                row = json.loads(line)
-            except ValueError:
-                raise ValueError(f"{p}:{i}: not a JSON line") from None
-            if not isinstance(row, dict) or "step" not in row or "mean_return" not in row:
-                raise ValueError(f"{p}:{i}: expected an object with 'step' and 'mean_return'")
-            rows.append(row)
+        lines = fh.read().splitlines()
+    last = max((i for i, line in enumerate(lines, 1) if line.strip()), default=0)
+    rows = []
+    for i, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except ValueError:
+            row = None
+        if not isinstance(row, dict) or "step" not in row or "mean_return" not in row:
+            if drop_torn_tail and i == last:
+                warnings.warn(f"{p}:{i}: dropping a torn last line", stacklevel=2)
+                atomic_write_text(p, "".join(f"{x}\n" for x in lines[:i - 1]))
+                break
+            reason = ("not a JSON line" if row is None
+                      else "expected an object with 'step' and 'mean_return'")
+            raise ConfigError(reason, file=p, line=i)
+        rows.append(row)
     return rows
 
 
