@@ -24,7 +24,12 @@ from bt_assembly.learn import faults as lf
 from bt_assembly.paths import resource
 from bt_assembly.sim.scenario import default_scenario
 from bt_assembly.suites import evaluate as ev
-from bt_assembly.suites.suite import PAIRED_EXPECTATIONS, load_suite, parse_controllers
+from bt_assembly.suites.suite import (
+    PAIRED_EXPECTATIONS,
+    given,
+    load_suite,
+    parse_controllers,
+)
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 SUITE_FILES = sorted(SCENARIOS_DIR.glob("*.yaml"))
@@ -56,7 +61,7 @@ def _run_scenario(path: str, scenario: str, controller: str, ci: bool) -> None:
     specs = {c.name: c for c in suite.controllers}
     expect = suite.get(scenario).expect.get(controller) or {}
     run = [specs[controller]]
-    if controller != "nominal" and any(expect.get(k) is not None for k in PAIRED_EXPECTATIONS):
+    if controller != "nominal" and any(given(expect.get(k)) for k in PAIRED_EXPECTATIONS):
         run.insert(0, specs.get("nominal") or parse_controllers("nominal")[0])
     result = ev.evaluate(suite, controllers=run, scenarios=[scenario], ci=ci, workers=workers)
     row = result.report["scenarios"][0]["results"][controller]

@@ -394,9 +394,7 @@ def _expect(data: Any, where: str, file: str, line: int | None,
 
 
 def _resource_file(value: str, where: str, file: str, line: int | None) -> str:
-    path = Path(value)
-    if not path.is_absolute():
-        path = resource_root() / path
+    path = _under(value, resource_root())
     if not path.is_file():
         raise ConfigError(f"file not found: {os.fspath(path)}", file=file, line=line,
                           field=where)
