@@ -19,8 +19,8 @@ skills:
       params: {memory: true}
       children:
         - {type: Approach, name: ApproachProbeSite,
-           params: {height_m: 0.012, offset_m: [0.041, 0.0], timeout_s: 8.0}}
-        - {type: MakeContact, name: TouchFixture, params: {detect_n: 3.0, timeout_s: 5.0}}
+           params: {height_m: 0.0065, offset_m: [0.0, 0.041], timeout_s: 8.0}}
+        - {type: MakeContact, name: TouchFixture, params: {detect_n: 3.0, timeout_s: 5.0, speed_m_s: 0.005}}
         - type: Choose
           name: SearchUnlessEngaged
           params: {}
@@ -33,9 +33,10 @@ skills:
                 params: {memory: true}
                 children:
                   # no residual while probing: it is a measurement (settling of torque and rate)
-                  - {type: ProbeTilt, name: ProbeTilt, params: {timeout_s: 6.0}}
-                  - {type: Retract, name: Lift, params: {lift_m: 0.01}}
+                  - {type: ProbeTilt, name: ProbeTilt, params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
+                  - {type: Retract, name: Lift, params: {lift_m: 0.004}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
-                     params: {height_m: 0.0015, tol_m: 0.0005, timeout_s: 8.0, residual: shared}}
+                     params: {height_m: 0.0008, tol_m: 0.0005, timeout_s: 8.0, clearance_m: 0.0015,
+                             residual: shared}}
                   - {type: Engage, name: EngageEntrance,
                      params: {engage_depth_m: 0.004, residual: shared}}

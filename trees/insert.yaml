@@ -9,4 +9,5 @@ skills:
                  {ref: on_time}]
     action:
       {type: Push, name: PushAlongBore,
-       params: {blend_rate: 0.6, jam_force_n: 15.0, timeout_s: 12.0, residual: shared}}
+       params: {blend_rate: 3.0, jam_force_n: 15.0, timeout_s: 12.0, max_pose_lead_m: 0.008,
+               residual: shared}}

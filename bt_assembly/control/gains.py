@@ -18,11 +18,12 @@ from dataclasses import dataclass
 
 from bt_assembly.config import Param, check_params, line_of, load_yaml
 from bt_assembly.control.hybrid import CommandLimits, HybridGains
+from bt_assembly.control.trajectory import FreeSpaceLimits
 from bt_assembly.errors import ConfigError
 
 GAIN_PARAMS = (
     Param("kp_x", "vec", (20.0,) * 6, "motion stiffness [1/s]", lo=0.0, hi=500.0, size=6),
-    Param("kp_f", "vec", (0.0,) * 6, "force gain [m/(N s)], [rad/(N m s)]", lo=0.0, hi=1.0,
+    Param("kp_f", "vec", (0.0,) * 6, "force gain [m/(N s)], [rad/(N m s)]", lo=0.0, hi=10.0,
           size=6),
     Param("sigma", "vec", (0.0,) * 6, "selection: 1 force, 0 motion", lo=0.0, hi=1.0, size=6),
     Param("f_des", "vec", (0.0,) * 6, "desired wrench applied by the tool [N, N m]",
@@ -37,14 +38,41 @@ LIMIT_PARAMS = (
           hi=0.5),
 )
 
+FREE_SPACE_PARAMS = (
+    Param("v_max", "float", 0.25, "planned move speed [m/s]", lo=1e-3, hi=1.0),
+    Param("w_max", "float", 1.5, "planned move rotational speed [rad/s]", lo=1e-3, hi=5.0),
+    Param("a_max", "float", 2.0, "planned move acceleration [m/s^2]", lo=1e-3, hi=50.0),
+    Param("dw_max", "float", 10.0, "planned move rotational acceleration [rad/s^2]", lo=1e-3,
+          hi=500.0),
+    Param("max_pose_lead", "float", 0.08, "reference lead limit during a planned move [m]",
+          lo=1e-6, hi=0.1),
+    Param("max_rot_lead", "float", 0.4, "orientation lead limit during a planned move [rad]",
+          lo=1e-6, hi=0.5),
+    Param("servo_lag_s", "float", 0.2, "servo time constant kv/kp [s]", lo=0.0, hi=2.0),
+)
+
 
 @dataclass(frozen=True)
 class GainTable:
-    """Named gain sets plus the command limits, from one controller YAML."""
+    """Named gain sets plus the command limits, from one controller YAML.
+
+    ``limits`` hold wherever contact is possible (the small reference lead bounds the
+    servo force on a blocked axis); ``free_space`` holds during planned moves in free space
+    (:class:`~bt_assembly.control.trajectory.FreeSpaceLimits`)."""
 
     gains: dict[str, HybridGains]
     limits: CommandLimits
     file: str
+    free_space: FreeSpaceLimits = FreeSpaceLimits()
+
+    def planned_limits(self, free: FreeSpaceLimits | None = None) -> CommandLimits:
+        """The loop's command limits during a planned move under ``free`` (default
+        :attr:`free_space`): its leads, and twist limits with headroom above its speeds for
+        the feedback and feed-forward."""
+        f = free or self.free_space
+        return CommandLimits(v_max=min(1.0, 2.0 * f.v_max), w_max=min(5.0, 2.0 * f.w_max),
+                             int_limit=self.limits.int_limit, max_pose_lead=f.max_pose_lead,
+                             max_rot_lead=f.max_rot_lead)
 
     def get(self, name: str, where: str = "") -> HybridGains:
         if name not in self.gains:
@@ -57,11 +85,13 @@ class GainTable:
 def load_gains(path: str | os.PathLike[str]) -> GainTable:
     path = os.fspath(path)
     data = load_yaml(path)
-    top = check_params(data, (Param("limits", "any", None), Param("gains", "any", None,
-                                                                 required=True)),
+    top = check_params(data, (Param("limits", "any", None), Param("free_space", "any", None),
+                              Param("gains", "any", None, required=True)),
                        where="", file=path)
     limits = CommandLimits(**check_params(top["limits"], LIMIT_PARAMS, where="limits",
                                           file=path))
+    free = FreeSpaceLimits(**check_params(top["free_space"], FREE_SPACE_PARAMS,
+                                          where="free_space", file=path))
     raw = top["gains"]
     if not isinstance(raw, dict) or not raw:
         raise ConfigError("expected a non-empty mapping of gain sets", file=path,
@@ -70,4 +100,4 @@ def load_gains(path: str | os.PathLike[str]) -> GainTable:
     for name, entry in raw.items():
         vals = check_params(entry, GAIN_PARAMS, where=f"gains.{name}", file=path)
         table[str(name)] = HybridGains(vals["kp_x"], vals["kp_f"], vals["sigma"], vals["f_des"])
-    return GainTable(table, limits, path)
+    return GainTable(table, limits, path, free)

@@ -59,7 +59,7 @@ class HybridGains:
 
     Args:
         kp_x: motion stiffness per task axis [1/s], each in [0, 500].
-        kp_f: force gain per task axis [m/(N s)] or [rad/(N m s)], each in [0, 1].
+        kp_f: force gain per task axis [m/(N s)] or [rad/(N m s)], each in [0, 10].
         sigma: selection per axis in [0, 1]: 1 = force control, 0 = motion control.
         f_des: desired wrench applied by the tool [N, N m], each in [-100, 100].
     """
@@ -71,7 +71,7 @@ class HybridGains:
 
     def __init__(self, kp_x: object, kp_f: object, sigma: object, f_des: object = 0.0):
         object.__setattr__(self, "kp_x", _vec6("kp_x", kp_x, 0.0, 500.0))
-        object.__setattr__(self, "kp_f", _vec6("kp_f", kp_f, 0.0, 1.0))
+        object.__setattr__(self, "kp_f", _vec6("kp_f", kp_f, 0.0, 10.0))
         object.__setattr__(self, "sigma", _vec6("sigma", sigma, 0.0, 1.0))
         object.__setattr__(self, "f_des", _vec6("f_des", f_des, -100.0, 100.0))
 
@@ -95,7 +95,8 @@ class CommandLimits:
         w_max: rotational speed limit (norm of the angular twist) [rad/s], in (0, 5].
         int_limit: clamp of each component of the force-error integral [N s], > 0.
         max_pose_lead: how far the pose reference may lead the measured pose [m]; this bounds
-            the servo force in contact (force-limited motion), in (0, 0.05].
+            the servo force in contact (force-limited motion), in (0, 0.1] (planned
+            free-space moves need ``servo lag x speed``, e.g. 50 mm at 0.25 m/s).
         max_rot_lead: the same for orientation [rad], in (0, 0.5].
     """
 
@@ -107,7 +108,7 @@ class CommandLimits:
 
     def __post_init__(self) -> None:
         for name, lo, hi in (("v_max", 0.0, 1.0), ("w_max", 0.0, 5.0),
-                             ("int_limit", 0.0, 1e4), ("max_pose_lead", 0.0, 0.05),
+                             ("int_limit", 0.0, 1e4), ("max_pose_lead", 0.0, 0.1),
                              ("max_rot_lead", 0.0, 0.5)):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and lo < v <= hi):

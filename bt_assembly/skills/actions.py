@@ -20,6 +20,7 @@ some keys but not this leaf's is rejected when the episode starts (:func:`check_
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Iterable
@@ -29,7 +30,8 @@ import numpy as np
 import py_trees
 
 from bt_assembly.config import Param
-from bt_assembly.control.hybrid import HybridGains, rotation_error
+from bt_assembly.control.hybrid import CommandLimits, HybridGains, rotation_error
+from bt_assembly.control.trajectory import FreeSpaceLimits, LinearMove
 from bt_assembly.errors import PolicyError
 from bt_assembly.skills.base import ActionBehaviour
 from bt_assembly.skills.registry import register
@@ -43,7 +45,15 @@ COMMON = (
           choices=("none", "shared", "skill")),
     Param("policy_key", "str", "", "policy name for residual: skill (default: the leaf's "
           "skill phase)"),
+    Param("max_pose_lead_m", "float", 0.0, "reference lead limit for this leaf [m] (bounds "
+          "the servo force on a blocked motion axis; 0: the controller's limits)", lo=0.0,
+          hi=0.02),
+    Param("max_rot_lead_rad", "float", 0.0, "orientation lead limit for this leaf [rad] (0: "
+          "the controller's limits)", lo=0.0, hi=0.2),
 )
+PLANNED = Param("planned", "bool", True, "plan a fast move under the controller's free-space "
+                "limits (only where no contact is possible); false: crawl under the contact "
+                "lead limit")
 
 
 def rot_y(b: float) -> np.ndarray:
@@ -72,6 +82,33 @@ class ControlAction(ActionBehaviour):
         self.goal_pos = np.zeros(3)
         self.goal_rot = np.eye(3)
         self.t0 = 0.0
+        self.move: LinearMove | None = None  # a planned free-space move (plan_move)
+        self.move_t0 = 0.0
+
+    def plan_move(self, obs: Any, pos: np.ndarray, rot: np.ndarray,
+                  speed: float | None = None) -> None:
+        """Plans a fast move from the measured pose to ``(pos, rot)`` (task frame) under the
+        controller's free-space limits; :meth:`step` then drives the plan with servo-lag
+        feed-forward and the free-space lead limit until it ends, and the fixed goal
+        ``(pos, rot)`` with the contact limits after. Only for moves where no contact is
+        possible: the target must keep a clearance from every surface.
+
+        With ``speed`` [m/s] the move is one where contact is possible (a guarded descent,
+        the insertion): it runs at that speed under the leaf's contact lead limit plus the
+        lead the servo lag needs at that speed, so a blocked axis still meets a bounded
+        servo force."""
+        table = self.context.gains
+        free = table.free_space
+        if speed is not None:
+            lim = self.contact_limits(table.limits)
+            free = FreeSpaceLimits(
+                v_max=speed, w_max=free.w_max, a_max=free.a_max, dw_max=free.dw_max,
+                max_pose_lead=min(0.1, lim.max_pose_lead + 1.5 * free.servo_lag_s * speed),
+                max_rot_lead=lim.max_rot_lead, servo_lag_s=free.servo_lag_s)
+        self.goal_pos, self.goal_rot = np.asarray(pos, float).copy(), np.asarray(rot, float)
+        self.move = LinearMove(obs.pos, obs.rot, self.goal_pos, self.goal_rot, free)
+        self.move_limits = table.planned_limits(free)
+        self.move_t0 = self.context.sim_time
 
     def gains(self) -> HybridGains:
         return self.context.gains.get(self.params.get("gains") or self.DEFAULT_GAINS,
@@ -81,6 +118,7 @@ class ControlAction(ActionBehaviour):
         ctx = self.context
         ctx.phase = self.PHASE
         self.t0 = ctx.sim_time
+        self.move = None
         obs = ctx.loop.observe()
         self.start(obs)
 
@@ -100,6 +138,25 @@ class ControlAction(ActionBehaviour):
             if obs is not None:
                 loop.q_ref = obs.q.copy()
                 self.context.episode.cell.data.ctrl[:6] = loop.q_ref
+
+    def contact_limits(self, base: CommandLimits) -> CommandLimits:
+        """``base`` with this leaf's lead limits where it sets them (one object per leaf and
+        base, so the compiled loop keeps its parameters between periods)."""
+        p = self.params
+        lead, rot = p["max_pose_lead_m"], p["max_rot_lead_rad"]
+        if not lead and not rot:
+            return base
+        key = (id(base), lead, rot)
+        if getattr(self, "_limits_key", None) != key:
+            self._limits_key = key
+            self._limits = dataclasses.replace(base, max_pose_lead=lead or base.max_pose_lead,
+                                               max_rot_lead=rot or base.max_rot_lead)
+        return self._limits
+
+    def guard(self, obs: Any) -> bool:
+        """Checked after every control tick; true ends the period at once (a guarded move
+        reacts at 500 Hz). The base leaf never stops early."""
+        return False
 
     def policy_key(self) -> str | None:
         """The key of the residual policy this leaf asks the context for (``shared``, its
@@ -134,7 +191,30 @@ class ControlAction(ActionBehaviour):
             return Status.FAILURE
         base = self.gains()
         gains, residual = self._residual(base)
-        obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual, leaf=self.name)
+        move = self.move
+        loop = ctx.loop
+        contact_limits = loop.limits
+        if move is not None and ctx.sim_time - self.move_t0 < move.duration:
+            kd = gains.kd_x * (1.0 - gains.sigma)
+            t0 = self.move_t0
+
+            def plan(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                pos, rot, _, _ = move.sample(t - t0)
+                return pos, rot, move.feedforward(t - t0, kd)
+
+            loop.limits = self.move_limits
+            try:
+                obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual,
+                                     leaf=self.name, plan=plan, stop=self.guard)
+            finally:
+                loop.limits = contact_limits
+        else:
+            loop.limits = self.contact_limits(contact_limits)
+            try:
+                obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual,
+                                     leaf=self.name, stop=self.guard)
+            finally:
+                loop.limits = contact_limits
         if obs is None:
             self.feedback_message = f"simulation failed: {ctx.sim_error}"
             return Status.FAILURE
@@ -184,12 +264,15 @@ class Approach(ReachPose):
               "y) [m], e.g. a probing site on the fixture top", lo=-0.1, hi=0.1, size=2),
         Param("tol_m", "float", 0.0005, "position tolerance [m]", lo=1e-5, hi=0.01),
         Param("rot_tol_rad", "float", 0.005, "orientation tolerance [rad]", lo=1e-5, hi=0.1),
+        PLANNED,
     )
 
     def start(self, obs: Any) -> None:
         off = self.params["offset_m"]
         self.goal_pos = np.array([off[0], off[1], self.params["height_m"]])
         self.goal_rot = np.eye(3)
+        if self.params["planned"]:
+            self.plan_move(obs, self.goal_pos, self.goal_rot)
 
 
 @register("Retract")
@@ -199,11 +282,14 @@ class Retract(ControlAction):
     PARAMS = COMMON + (
         Param("lift_m", "float", 0.003, "lift [m]", lo=0.0, hi=0.1),
         Param("tol_m", "float", 0.0005, "position tolerance [m]", lo=1e-5, hi=0.01),
+        PLANNED,
     )
 
     def start(self, obs: Any) -> None:
         self.goal_pos = obs.pos + np.array([0.0, 0.0, self.params["lift_m"]])
         self.goal_rot = obs.rot.copy()
+        if self.params["planned"] and self.params["lift_m"] > 0:
+            self.plan_move(obs, self.goal_pos, self.goal_rot)
 
     def progress(self, obs: Any) -> Status:
         e = float(np.linalg.norm(self.goal_pos - obs.pos))
@@ -214,22 +300,71 @@ class Retract(ControlAction):
 
 @register("MakeContact")
 class MakeContact(ControlAction):
-    """Descend under force control on z (the gain set's ``f_des``) until the measured push
-    reaches ``detect_n`` or the tip drops ``drop_depth_m`` into the bore."""
+    """Guarded descent: move down along task z at ``speed_m_s`` (a planned move with servo-lag
+    feed-forward, under the contact lead limit plus the lag the speed needs) on top of the
+    gain set's force law, until the measured push reaches ``detect_n`` on ``confirm_ticks``
+    consecutive control ticks or the tip drops ``drop_depth_m`` into the bore. The test runs
+    at 500 Hz; on contact the joint reference is snapped to the measured joints, so the
+    servo lead that drove the descent does not turn into a force transient. With
+    ``speed_m_s: 0`` the descent is the force law's alone (``f_des * kp_f``)."""
 
     DEFAULT_GAINS = "contact"
     PARAMS = COMMON + (
         Param("detect_n", "float", 3.0, "contact detection threshold [N]", lo=0.1, hi=50.0),
         Param("drop_depth_m", "float", 0.003, "depth that counts as dropped in [m]", lo=0.0,
               hi=0.05),
+        Param("speed_m_s", "float", 0.0, "guarded descent speed [m/s]; 0: the force law's",
+              lo=0.0, hi=0.2),
+        Param("travel_m", "float", 0.03, "how far the guarded descent goes at most [m]",
+              lo=0.0, hi=0.1),
+        Param("confirm_ticks", "int", 2, "consecutive control ticks above detect_n that "
+              "count as contact", lo=1, hi=50),
     )
+
+    def start(self, obs: Any) -> None:
+        super().start(obs)
+        self.above = 0
+        self.touched = False
+        v = self.params["speed_m_s"]
+        if v > 0:
+            target = obs.pos - np.array([0.0, 0.0, self.params["travel_m"]])
+            self.plan_move(obs, target, obs.rot, speed=v)
+
+    def _contact(self, obs: Any) -> bool:
+        return (-float(obs.wrench[2]) >= self.params["detect_n"]
+                or -float(obs.pos[2]) >= self.params["drop_depth_m"])
+
+    def contact_limits(self, base: CommandLimits) -> CommandLimits:
+        """``base`` with this leaf's lead limits where it sets them (one object per leaf and
+        base, so the compiled loop keeps its parameters between periods)."""
+        p = self.params
+        lead, rot = p["max_pose_lead_m"], p["max_rot_lead_rad"]
+        if not lead and not rot:
+            return base
+        key = (id(base), lead, rot)
+        if getattr(self, "_limits_key", None) != key:
+            self._limits_key = key
+            self._limits = dataclasses.replace(base, max_pose_lead=lead or base.max_pose_lead,
+                                               max_rot_lead=rot or base.max_rot_lead)
+        return self._limits
+
+    def guard(self, obs: Any) -> bool:
+        self.above = self.above + 1 if self._contact(obs) else 0
+        if self.above >= self.params["confirm_ticks"] and not self.touched:
+            self.touched = True
+            loop = self.context.loop
+            loop.q_ref = obs.q.copy()  # no lead left to push with: no transient
+            self.context.episode.cell.data.ctrl[:6] = loop.q_ref
+            self.move = None
+            self.goal_pos = obs.pos.copy()
+        return self.touched
 
     def progress(self, obs: Any) -> Status:
         push = -float(obs.wrench[2])
         depth = -float(obs.pos[2])
         self.feedback_message = (f"push {push:.1f} N (contact at {self.params['detect_n']:.1f}), "
                                  f"depth {depth * 1e3:.2f} mm")
-        if push >= self.params["detect_n"] or depth >= self.params["drop_depth_m"]:
+        if self.touched or self._contact(obs):
             return Status.SUCCESS
         return Status.RUNNING
 
@@ -290,12 +425,19 @@ class CenterOverHole(ReachPose):
         Param("height_m", "float", 0.0015, "height above the entrance [m]", lo=0.0, hi=0.05),
         Param("tol_m", "float", 0.0003, "position tolerance [m]", lo=1e-5, hi=0.01),
         Param("rot_tol_rad", "float", 0.006, "orientation tolerance [rad]", lo=1e-5, hi=0.2),
+        PLANNED,
+        Param("clearance_m", "float", 0.003, "a planned move ends this far above the goal; "
+              "the rest is driven under the contact lead limit [m]", lo=0.0, hi=0.05),
     )
 
     def start(self, obs: Any) -> None:
         r = _bore_rot(self.context)
         self.goal_rot = r
         self.goal_pos = r @ np.array([0.0, 0.0, self.params["height_m"]])
+        if self.params["planned"]:
+            above = r @ np.array([0.0, 0.0, self.params["height_m"] + self.params["clearance_m"]])
+            self.plan_move(obs, above, r)
+            self.goal_pos = r @ np.array([0.0, 0.0, self.params["height_m"]])
 
 
 @register("Engage")
@@ -327,10 +469,11 @@ class Engage(ControlAction):
 @register("Push")
 class Push(ControlAction):
     """Insert: motion along the bore axis with lateral and tilt compliance. The goal blends
-    ``x_g(t) = (1 - a) x_g^align + a x_g^insert`` with ``a`` ramping from 0 to 1 at
-    ``blend_rate`` per second; ``a`` pauses while the measured axial force exceeds
-    ``jam_force_n`` (force-modulated insertion, against jamming). ``x_g^insert`` is the
-    detected entrance minus the depth goal along the detected axis."""
+    ``x_g(t) = (1 - a) x_g^align + a x_g^insert`` with ``a`` going from 0 to 1 at
+    ``blend_rate`` per second (a planned move with acceleration limits and servo-lag
+    feed-forward, under the leaf's contact lead limit); ``a`` pauses while the measured axial
+    force exceeds ``jam_force_n`` (force-modulated insertion, against jamming).
+    ``x_g^insert`` is the detected entrance minus the depth goal along the detected axis."""
 
     DEFAULT_GAINS = "insert"
     PHASE = "insert"
@@ -357,21 +500,39 @@ class Push(ControlAction):
         else:
             self.x_align, self.goal_rot = obs.pos.copy(), obs.rot.copy()
         self.x_insert = np.array([0.0, 0.0, -(self.depth_goal() + self.params["overshoot_m"])])
-        self.blend = 0.0
-        self.goal_pos = self.x_align.copy()
+        dist = float(np.linalg.norm(self.x_insert - self.x_align))
+        rot = self.goal_rot
+        self.plan_move(_Pose(self.x_align, rot), self.x_insert, rot,
+                       speed=max(1e-3, self.params["blend_rate"] * dist))
+        self.goal_pos = self.x_insert.copy()
+
+    @property
+    def blend(self) -> float:
+        """The blend ``a`` in [0, 1] reached by the plan."""
+        move = self.move
+        if move is None or move.dist == 0.0:
+            return 1.0
+        pos, _, _, _ = move.sample(self.context.sim_time - self.move_t0)
+        return float(np.linalg.norm(pos - move.p0) / move.dist)
 
     def progress(self, obs: Any) -> Status:
-        from bt_assembly.skills.context import POLICY_HZ
-
         axial = -float(obs.wrench[2])
-        if axial < self.params["jam_force_n"]:
-            self.blend = min(1.0, self.blend + self.params["blend_rate"] / POLICY_HZ)
-        self.goal_pos = (1.0 - self.blend) * self.x_align + self.blend * self.x_insert
+        if axial >= self.params["jam_force_n"] and self.move is not None:
+            from bt_assembly.skills.context import POLICY_HZ
+
+            self.move_t0 += 1.0 / POLICY_HZ  # hold the blend for the next period
         depth = self.context.tip_depth(obs)  # kinematic depth less the in-hand slip
         need = self.depth_goal() - self.params["tol_m"]
         self.feedback_message = (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}), blend "
                                  f"{self.blend:.2f}, axial force {axial:.1f} N")
         return Status.SUCCESS if depth >= need else Status.RUNNING
+
+
+class _Pose:
+    """A pose in the shape :meth:`ControlAction.plan_move` reads (``pos``, ``rot``)."""
+
+    def __init__(self, pos: np.ndarray, rot: np.ndarray) -> None:
+        self.pos, self.rot = pos, rot
 
 
 def residual_leaves(root: py_trees.behaviour.Behaviour) -> dict[str, list[str]]:

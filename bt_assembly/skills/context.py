@@ -122,15 +122,23 @@ class SkillContext:
     def run_period(self, goal_pos: np.ndarray, goal_rot: np.ndarray, gains: HybridGains,
                    residual: np.ndarray | None = None,
                    stop: Callable[[Observation], bool] | None = None,
-                   leaf: str = "?") -> Observation | None:
+                   leaf: str = "?",
+                   plan: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]] | None
+                   = None) -> Observation | None:
         """Runs one policy period of control ticks for ``leaf`` (booked in :attr:`leaves`);
         returns the last observation, or None when the physics failed (``sim_error`` is then
-        set and the robot is not driven)."""
+        set and the robot is not driven).
+
+        ``stop(obs)`` true ends the period after that control tick (a guarded move reacts at
+        500 Hz, not 40 Hz). ``plan(t)`` (``t`` = simulated time [s]) gives, per control tick,
+        the goal pose and a feed-forward twist added to the command (a planned move,
+        :class:`~bt_assembly.control.trajectory.LinearMove`); without it the goal is fixed
+        for the period."""
         if self.sim_error is not None:
             return None
         t0, peak0 = self.sim_time, self.loop.peak_force
         try:
-            return self._drive(goal_pos, goal_rot, gains, residual, stop)
+            return self._drive(goal_pos, goal_rot, gains, residual, stop, plan)
         finally:
             self._book(leaf, t0, peak0)
 
@@ -156,7 +164,9 @@ class SkillContext:
 
     def _drive(self, goal_pos: np.ndarray, goal_rot: np.ndarray, gains: HybridGains,
                residual: np.ndarray | None,
-               stop: Callable[[Observation], bool] | None) -> Observation | None:
+               stop: Callable[[Observation], bool] | None,
+               plan: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+               ) -> Observation | None:
         n = ticks_for_period(self.period_index)
         self.period_index += 1
         obs = None
@@ -165,7 +175,12 @@ class SkillContext:
         wrench_sum = np.zeros(6)
         try:
             for _ in range(n):
-                obs = self.loop.tick(goal_pos, goal_rot, gains, residual)
+                if plan is None:
+                    obs = self.loop.tick(goal_pos, goal_rot, gains, residual)
+                else:
+                    g_pos, g_rot, ff = plan(self.sim_time)
+                    obs = self.loop.tick(g_pos, g_rot, gains,
+                                         ff if residual is None else ff + residual)
                 forces.append(math.sqrt(obs.wrench[0] ** 2 + obs.wrench[1] ** 2
                                         + obs.wrench[2] ** 2))
                 twist_sum += obs.twist
