@@ -14,8 +14,10 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+from bt_assembly.argtypes import SEED_MAX, int_range
 from bt_assembly.errors import BtAssemblyError
 from bt_assembly.paths import resource
+from bt_assembly.reader import check_writable
 
 if TYPE_CHECKING:
     from bt_assembly.skills.runner import Runner
@@ -39,7 +41,8 @@ def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--policy", default="auto",
                    help="residual policy .npz, 'none' for the nominal controller, or 'auto' "
                         "(default): the shipped policy when present, else nominal")
-    p.add_argument("--seed", type=int, default=None, help="episode seed (default: scenario seed)")
+    p.add_argument("--seed", type=int_range(0, SEED_MAX), default=None,
+                   help="episode seed, 0 to 2**63-1 (default: scenario seed)")
     p.add_argument("--json", action="store_true", help="print one JSON record on stdout")
     p.add_argument("--log", metavar="RUN.jsonl", help="write a per-tick log")
     p.add_argument("--live", action="store_true", help="show the tree with statuses as it ticks")
@@ -64,6 +67,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from bt_assembly.sim.scenario import default_scenario, load_scenario
     from bt_assembly.skills.runner import Runner
 
+    if args.log:
+        check_writable(args.log, "--log")
+    if args.video:
+        check_writable(args.video, "--video", make_parents=False)
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     if args.set:
         scenario = scenario.with_overrides(args.set)

@@ -22,7 +22,9 @@ import shutil
 import sys
 from typing import Any
 
+from bt_assembly.argtypes import float_range
 from bt_assembly.errors import ConfigError
+from bt_assembly.reader import check_writable
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 RENDER_FORMATS = {".dot": "raw", ".svg": "svg", ".png": "png"}
@@ -80,6 +82,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     graph = py_trees.display.dot_tree(tree.root,
                                       collapse_decorators=args.collapse_decorators,
                                       with_qualified_names=args.qualified_names)
+    try:
+        check_writable(out, "-o")
+    except ConfigError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
     parent = os.path.dirname(out)
     if parent:
         os.makedirs(parent, exist_ok=True)
@@ -129,6 +136,6 @@ def add_tree_subcommands(subparsers: argparse._SubParsersAction) -> None:  # typ
                               description="Print a tick log (run --log) as trees with "
                                           "statuses, feedback and values.")
     p.add_argument("log", metavar="RUN.jsonl", help="tick log")
-    p.add_argument("--delay", type=float, default=0.0, metavar="S",
+    p.add_argument("--delay", type=float_range(0.0, 3600.0), default=0.0, metavar="S",
                    help="seconds to wait between ticks (default 0)")
     p.set_defaults(func=cmd_replay)

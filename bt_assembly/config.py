@@ -15,87 +15,17 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import yaml
-
 from bt_assembly.errors import ConfigError
+from bt_assembly.reader import LineDict, LineList, parse_yaml, read_yaml
+
+__all__ = ["LineDict", "LineList", "Param", "as_range", "check_params", "did_you_mean",
+           "line_of", "load_yaml", "parse_override", "parse_yaml"]
 
 
-class LineDict(dict):  # type: ignore[type-arg]
-    """A mapping from YAML that remembers the line (1-based) of itself and of each key."""
-
-    line: int | None = None
-    key_lines: dict[Any, int]
-
-    def line_of(self, key: Any) -> int | None:
-        return getattr(self, "key_lines", {}).get(key, self.line)
-
-
-class LineList(list):  # type: ignore[type-arg]
-    """A sequence from YAML that remembers its line and the line of each item."""
-
-    line: int | None = None
-    item_lines: list[int]
-
-    def line_of(self, index: int) -> int | None:
-        lines = getattr(self, "item_lines", [])
-        return lines[index] if 0 <= index < len(lines) else self.line
-
-
-class _Loader(yaml.SafeLoader):
-    pass
-
-
-def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LineDict:
-    loader.flatten_mapping(node)
-    out = LineDict()
-    out.line = node.start_mark.line + 1
-    out.key_lines = {}
-    for key_node, value_node in node.value:
-        key = loader.construct_object(key_node, deep=True)
-        if key in out:
-            raise ConfigError(f"duplicate key {key!r}", line=key_node.start_mark.line + 1)
-        out[key] = loader.construct_object(value_node, deep=True)
-        out.key_lines[key] = key_node.start_mark.line + 1
-    return out
-
-
-def _construct_sequence(loader: _Loader, node: yaml.SequenceNode) -> LineList:
-    out = LineList(loader.construct_object(child, deep=True) for child in node.value)
-    out.line = node.start_mark.line + 1
-    out.item_lines = [child.start_mark.line + 1 for child in node.value]
-    return out
-
-
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
-
-
-def parse_yaml(text: str, file: str = "<string>") -> Any:
-    """Parses YAML text; a syntax error becomes a :class:`ConfigError` with file and line."""
-    try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 - SafeLoader subclass
-    except ConfigError as exc:
-        raise ConfigError(exc.reason, file=file, line=exc.line) from None
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line = mark.line + 1 if mark is not None else None
-        problem = (exc.problem or exc.context or "invalid YAML").strip()
-        raise ConfigError(f"YAML syntax error: {problem}", file=file, line=line) from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"YAML error: {exc}", file=file) from None
-
-
-def load_yaml(path: str | os.PathLike[str]) -> Any:
-    """Reads and parses a YAML file; a missing file or bad syntax raises :class:`ConfigError`."""
-    path = os.fspath(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except FileNotFoundError:
-        raise ConfigError("file not found", file=path) from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read: {exc.strerror}", file=path) from None
-    return parse_yaml(text, file=path)
+def load_yaml(path: str | os.PathLike[str], what: str = "YAML file") -> Any:
+    """Reads and parses a YAML file through :mod:`bt_assembly.reader` (size, UTF-8,
+    nesting and alias limits, YAML 1.2 floats); any problem raises :class:`ConfigError`."""
+    return read_yaml(path, what)
 
 
 def did_you_mean(word: str, options: Iterable[str]) -> str:
@@ -253,7 +183,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not key:
         raise ConfigError(f"--set {text!r}: empty key")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError:
-        raise ConfigError(f"--set {key}: cannot parse value {raw!r}") from None
+        value = parse_yaml(raw, file="--set", lines=False) if raw.strip() else ""
+    except ConfigError as exc:
+        raise ConfigError(f"--set {key}: cannot parse value {raw!r} ({exc.reason})") from None
     return key, value

@@ -24,6 +24,7 @@ applies it).
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import zipfile
@@ -34,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from bt_assembly.atomic import atomic_write
-from bt_assembly.errors import PolicyError
+from bt_assembly.errors import ConfigError, PolicyError
+from bt_assembly.reader import json_loads, read_bytes
 
 SCHEMA = "bt_assembly.compact_policy"
 SCHEMA_VERSION = 1
@@ -230,7 +232,11 @@ class CompactPolicy:
         if not os.path.isfile(p):
             raise PolicyError(f"{p}: policy file not found")
         try:
-            npz = np.load(p, allow_pickle=False)
+            data_bytes = read_bytes(p, "policy")
+        except ConfigError as exc:  # too large, a folder, unreadable
+            raise PolicyError(str(exc)) from None
+        try:
+            npz = np.load(io.BytesIO(data_bytes), allow_pickle=False)
             if not isinstance(npz, np.lib.npyio.NpzFile):
                 raise PolicyError(f"{p}: not a compact policy (a .npy array, not an .npz)")
             with npz:
@@ -244,7 +250,7 @@ class CompactPolicy:
         if "header" not in data:
             raise PolicyError(f"{p}: not a compact policy (missing key 'header')")
         try:
-            header = json.loads(str(data["header"][()]))
+            header = json_loads(str(data["header"][()]), p)
         except (ValueError, TypeError, IndexError) as exc:
             raise PolicyError(f"{p}: corrupt header (not JSON: {exc})") from None
         if not isinstance(header, dict) or header.get("schema") != SCHEMA:

@@ -11,6 +11,12 @@ from typing import Any
 
 import numpy as np
 
+from bt_assembly.argtypes import int_range
+from bt_assembly.reader import check_writable
+
+MAX_STEPS = 10**10
+"""Most env steps ``--steps`` takes."""
+
 
 class ZeroPolicy:
     """The nominal controller as a 'model': the zero residual action (relative mode)."""
@@ -23,8 +29,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p = sub.add_parser("train", help="train a residual policy with sbx (SAC or CrossQ)")
     p.add_argument("--config", required=True,
                    help="preset name or YAML (policies/paper.yaml, policies/fast.yaml)")
-    p.add_argument("--steps", type=int, default=None,
-                   help="env steps (default: the config's; with --resume, the run's own)")
+    p.add_argument("--steps", type=int_range(1, MAX_STEPS), default=None,
+                   help="env steps, 1 to 10**10 (default: the config's; with --resume, the "
+                        "run's own)")
     p.add_argument("--out", default=None, help="output directory (default runs/train/<name>)")
     p.add_argument("--resume", action="store_true", help="continue from the newest checkpoint")
     p.add_argument("--env", default=None, help="override env_id (e.g. bt_assembly/Align-v0)")
@@ -55,6 +62,22 @@ def _eval_log(path: str) -> str:
     return os.path.join(path, "eval.jsonl") if os.path.isdir(path) else path
 
 
+def _read_nominal(path: str) -> dict[str, Any]:
+    """A ``nominal.json`` (through :func:`bt_assembly.reader.read_json`): an object whose
+    ``success_rate`` is a number or null and ``mean_return`` a number."""
+    from bt_assembly.errors import ConfigError
+    from bt_assembly.reader import read_json
+
+    data = read_json(path)
+    ok = isinstance(data, dict) and all(
+        isinstance(data.get(k), (int, float)) and not isinstance(data.get(k), bool)
+        or (k == "success_rate" and data.get(k) is None) for k in ("success_rate", "mean_return"))
+    if not ok:
+        raise ConfigError("not a nominal baseline (expected an object with the numbers "
+                          "'success_rate' and 'mean_return')", file=path)
+    return data
+
+
 def cmd_curves(args: argparse.Namespace) -> int:
     """``bt-assembly curves``: exit 0, or 2 (a one-line error) for a missing or malformed
     log."""
@@ -74,21 +97,14 @@ def cmd_curves(args: argparse.Namespace) -> int:
             raise ConfigError(f"{label!r} is given twice (name the runs: LABEL=PATH)",
                               field="runs")
         runs[label] = log
-    out_dir = os.path.dirname(os.path.abspath(args.out))
-    if not os.path.isdir(out_dir):
-        raise ConfigError(f"{out_dir}: no such directory for the output", field="--out")
+    check_writable(args.out, "-o", make_parents=False)
     nominal_file = args.nominal
     if nominal_file is None:
         guess = os.path.join(os.path.dirname(next(iter(runs.values()))), "nominal.json")
         nominal_file = guess if os.path.isfile(guess) else None
     nominal = None
     if nominal_file is not None:
-        try:
-            with open(nominal_file, encoding="utf-8") as fh:
-                nominal = json.load(fh)
-        except (OSError, ValueError) as exc:
-            raise ConfigError(f"{nominal_file}: cannot read the nominal baseline ({exc})",
-                              field="--nominal") from None
+        nominal = _read_nominal(nominal_file)
     try:
         out = plot_training_curves(
             runs, args.out, None if nominal is None else nominal.get("success_rate"),
@@ -117,11 +133,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = load_preset(args.config, overrides)
     name = os.path.splitext(os.path.basename(str(args.config)))[0]
     out = args.out or os.path.join("runs", "train", name)
+    check_writable(out, "--out", folder=True)
     nominal_path = os.path.join(out, "nominal.json")
     nominal: dict[str, Any] | None = None
     if args.resume and not args.no_nominal and os.path.exists(nominal_path):
-        with open(nominal_path, encoding="utf-8") as fh:
-            nominal = json.load(fh)
+        nominal = _read_nominal(nominal_path)
 
     def nominal_baseline() -> dict[str, Any] | None:
         nonlocal nominal

@@ -65,6 +65,7 @@ import yaml
 from bt_assembly.atomic import atomic_write, atomic_write_text
 from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
 from bt_assembly.errors import BtAssemblyError, ConfigError
+from bt_assembly.reader import json_loads, read_json, read_text
 
 OBS_PER_STEP = 18
 """Numbers per history entry ``S_t = [X_e, Xdot, F_e]``; observations are (18 * l,)."""
@@ -603,7 +604,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg,
                              "on_eval": on_eval, "stop": None, "logged_steps": logged_steps}
     if (out / "best.json").exists():
-        state["best"] = json.loads((out / "best.json").read_text())
+        state["best"] = read_json(out / "best.json")
     try:
         if resume:
             assert ckpt is not None
@@ -683,22 +684,25 @@ def _observation_scaling(env: Any) -> Any:
     return None
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def read_eval_log(eval_jsonl: str | os.PathLike[str],
                   drop_torn_tail: bool = False) -> list[dict[str, Any]]:
     """The rows of an ``eval.jsonl``; a malformed line raises :class:`ConfigError` (a
     ``ValueError``) naming file and line. With ``drop_torn_tail`` a malformed *last* line (a
     crash while it was written) is instead removed from the file, with a warning."""
     p = os.fspath(eval_jsonl)
-    with open(p, encoding="utf-8") as fh:
-        lines = fh.read().splitlines()
+    lines = read_text(p, "eval log").splitlines()
     last = max((i for i, line in enumerate(lines, 1) if line.strip()), default=0)
     rows = []
     for i, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
-            row = json.loads(line)
-        except ValueError:
+            row = json_loads(line, p, i)
+        except json.JSONDecodeError:
             row = None
         if not isinstance(row, dict) or "step" not in row or "mean_return" not in row:
             if drop_torn_tail and i == last:
@@ -708,6 +712,12 @@ def read_eval_log(eval_jsonl: str | os.PathLike[str],
             reason = ("not a JSON line" if row is None
                       else "expected an object with 'step' and 'mean_return'")
             raise ConfigError(reason, file=p, line=i)
+        succ = row.get("success_rate")
+        if isinstance(row["step"], bool) or not isinstance(row["step"], int) \
+                or not _is_number(row["mean_return"]) \
+                or not (succ is None or _is_number(succ)):
+            raise ConfigError("'step' must be an integer, 'mean_return' a number and "
+                              "'success_rate' a number or null", file=p, line=i)
         rows.append(row)
     return rows
 

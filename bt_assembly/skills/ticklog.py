@@ -42,6 +42,7 @@ from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
 from bt_assembly.errors import ConfigError
+from bt_assembly.reader import json_loads, read_lines
 
 FORMAT = 1
 STATUS_SYMBOLS = {"RUNNING": "*", "SUCCESS": "o", "FAILURE": "x", "INVALID": "-"}
@@ -199,21 +200,33 @@ class TickLogger:
         self.close(complete=exc_type is None)
 
 
+LOG_MAX_DEPTH = 256
+"""Deepest JSON nesting a tick log line may have (the header's tree nests two levels per tree
+level)."""
+
+
+def _check_header_tree(tree: Any, path: str, lineno: int) -> None:
+    """Every node of the header's tree is an object with a string ``name`` and ``path`` and a
+    list of ``children``, so :func:`render_tick` can walk it."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        if not isinstance(node, dict) or not isinstance(node.get("name"), str) \
+                or not isinstance(node.get("path"), str) \
+                or not isinstance(node.get("children", []), list):
+            raise ConfigError("header tree: every node needs a string 'name' and 'path' and "
+                              "a list of 'children'", file=path, line=lineno)
+        stack.extend(node.get("children", []))
+
+
 def _read_records(path: str) -> Iterator[tuple[int, dict[str, Any] | None, str]]:
     """``(line number, record or None if truncated, raw)``."""
-    try:
-        fh = open(path, encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("file not found", file=path) from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read: {exc.strerror}", file=path) from None
-    with fh:
-        lines = fh.readlines()
+    lines = read_lines(path, "tick log")
     for i, raw in enumerate(lines, start=1):
         if not raw.strip():
             continue
         try:
-            rec = json.loads(raw)
+            rec = json_loads(raw, path, i, max_depth=LOG_MAX_DEPTH)
         except json.JSONDecodeError as exc:
             if i == len(lines) and not raw.endswith("\n"):
                 yield i, None, raw  # the writer was cut off mid-line
@@ -271,10 +284,11 @@ def replay(path: str | os.PathLike[str], out: TextIO | None = None, delay: float
             header = rec["header"]
             if not isinstance(header, dict) or not isinstance(header.get("tree"), dict):
                 raise ConfigError("header has no tree structure", file=path, line=lineno)
+            _check_header_tree(header["tree"], path, lineno)
             tree = header["tree"]
             continue
         if "footer" in rec:
-            foot = rec["footer"]
+            foot = rec["footer"] if isinstance(rec["footer"], dict) else {}
             out.write(f"--- end: {foot.get('ticks')} ticks, root {foot.get('status')} ---\n")
             finished = True
             continue
@@ -282,6 +296,9 @@ def replay(path: str | os.PathLike[str], out: TextIO | None = None, delay: float
             raise ConfigError("expected a header, tick or footer line", file=path, line=lineno)
         if tree is None:
             raise ConfigError("tick before the header: not a tick log", file=path, line=lineno)
+        for key in ("statuses", "feedback", "values"):
+            if not isinstance(rec.get(key) or {}, dict):
+                raise ConfigError(f"{key!r} is not an object", file=path, line=lineno)
         if n and delay > 0:
             time.sleep(delay)
         out.write(render_tick(tree, rec))

@@ -27,19 +27,15 @@ import argparse
 import os
 import sys
 
+from bt_assembly.argtypes import int_range
 from bt_assembly.errors import BtAssemblyError
+from bt_assembly.reader import check_writable
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-
-
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{v} is not a positive integer")
-    return v
+MAX_EPISODES = 1_000_000
+"""Most episodes per scenario ``--episodes`` takes."""
+MAX_WORKERS = 256
+"""Most worker processes ``--workers`` starts."""
 
 
 def default_workers() -> int:
@@ -70,9 +66,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
                             for c, e in sc.expect.items()) or "none"
             print(f"{sc.name}: {n} episodes (seeds {seeds}); expectations {exp}")
         return EXIT_OK
+    out = args.out or os.path.join("runs", f"eval-{suite.name}")
+    check_writable(out, "--out", folder=True)
     result = evaluate(suite, controllers=controllers, scenarios=names, episodes=args.episodes,
                       ci=args.ci, workers=args.workers, progress=not args.quiet)
-    out = args.out or os.path.join("runs", f"eval-{suite.name}")
     paths = write_report(result, out, plots=not args.no_plots)
     rep = result.report
     if args.json:
@@ -109,12 +106,13 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
     p.add_argument("--controllers", metavar="LIST",
                    help="comma-separated controllers: nominal, residual, per_skill or "
                    "NAME=POLICY[@TREE] (default: the suite's; nominal,residual)")
-    p.add_argument("--episodes", type=_positive, metavar="N",
+    p.add_argument("--episodes", type=int_range(1, MAX_EPISODES), metavar="N",
                    help="episodes per scenario (default: the suite's)")
     p.add_argument("--ci", action="store_true",
                    help="the CI selection: each scenario's episodes_ci")
-    p.add_argument("--workers", type=_positive, default=default_workers(), metavar="K",
-                   help="worker processes (default: CPU count, at most 8)")
+    p.add_argument("--workers", type=int_range(1, MAX_WORKERS), default=default_workers(),
+                   metavar="K", help=f"worker processes, 1 to {MAX_WORKERS} (default: CPU "
+                   "count, at most 8)")
     p.add_argument("--json", action="store_true", help="print the JSON report on stdout")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/eval-<suite>)")
     p.add_argument("--scenario", nargs="+", action="extend", metavar="NAME",
