@@ -1,13 +1,16 @@
 """Tree subcommands of ``bt-assembly``: ``validate``, ``render`` and ``replay``.
 
 ``bt-assembly validate FILE...``
-    Checks tree and scenario files; prints ``ok: FILE (tree)`` / ``ok: FILE (scenario)`` per
-    valid file and the one-line error (``file:line: node path: reason``) on stderr per invalid
-    one. Exit 0 when all are valid, 2 otherwise.
+    Checks each file as the YAML kind it is (:mod:`bt_assembly.validate`: tree, scenario,
+    suite, gains, training config, policy manifest); prints ``ok: FILE (KIND)`` per valid file
+    and the one-line error (``file:line: field: reason``) on stderr per invalid one (a file of
+    no known kind lists the kinds). Exit 0 when all are valid, 2 otherwise.
 ``bt-assembly render TREE [-o OUT.dot|OUT.svg|OUT.png] [--ascii]``
     Writes the tree's graph (py_trees' ``dot_tree``, the graph ``render_dot_tree`` writes).
-    ``.dot`` needs only pydot; ``.svg``/``.png`` need Graphviz's ``dot`` program. ``--ascii``
-    (the default without ``-o``) prints the tree as text.
+    ``.dot`` needs only pydot. ``.svg``/``.png`` are laid out by Graphviz's ``dot`` program
+    when it is installed, else (or with ``--engine python``) by the pure-Python tree layout of
+    :mod:`bt_assembly.treelayout`, with the same labels, shapes and colours. ``--ascii`` (the
+    default without ``-o``) prints the tree as text.
 ``bt-assembly replay RUN.jsonl [--delay S]``
     Prints a tick log (``run --log``) tick by tick as trees with statuses and values.
 
@@ -23,6 +26,7 @@ import sys
 from typing import Any
 
 from bt_assembly.argtypes import float_range
+from bt_assembly.atomic import atomic_write_text
 from bt_assembly.errors import ConfigError
 from bt_assembly.reader import check_writable
 
@@ -31,12 +35,12 @@ RENDER_FORMATS = {".dot": "raw", ".svg": "svg", ".png": "png"}
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from bt_assembly.skills.loader import validate_file
+    from bt_assembly.validate import validate_any
 
     rc = EXIT_OK
     for path in args.files:
         try:
-            kind = validate_file(path)
+            kind = validate_any(path)
         except ConfigError as exc:
             print(str(exc), file=sys.stderr)
             rc = EXIT_BAD_INPUT
@@ -74,10 +78,12 @@ def cmd_render(args: argparse.Namespace) -> int:
         print(f"{out}: unsupported output format {ext or '(none)'!r} (use .dot, .svg or .png)",
               file=sys.stderr)
         return EXIT_BAD_INPUT
-    if fmt != "raw" and shutil.which("dot") is None:
-        print(f"{out}: writing {ext} needs Graphviz's 'dot' program, which is not installed: "
-              f"apt-get install graphviz (or write a .dot file: -o "
-              f"{os.path.splitext(out)[0]}.dot)", file=sys.stderr)
+    engine = getattr(args, "engine", "auto")
+    if engine == "auto":
+        engine = "graphviz" if fmt == "raw" or shutil.which("dot") is not None else "python"
+    if engine == "graphviz" and fmt != "raw" and shutil.which("dot") is None:
+        print(f"{out}: --engine graphviz needs Graphviz's 'dot' program, which is not "
+              f"installed: apt-get install graphviz (or use --engine python)", file=sys.stderr)
         return EXIT_BAD_INPUT
     graph = py_trees.display.dot_tree(tree.root,
                                       collapse_decorators=args.collapse_decorators,
@@ -91,7 +97,16 @@ def cmd_render(args: argparse.Namespace) -> int:
     if parent:
         os.makedirs(parent, exist_ok=True)
     try:
-        graph.write(out, format=fmt)
+        if engine == "python" and fmt != "raw":
+            from bt_assembly import treelayout
+
+            lay = treelayout.layout(treelayout.from_dot(graph))
+            if fmt == "svg":
+                atomic_write_text(out, treelayout.to_svg(lay))
+            else:
+                treelayout.write_png(lay, out)
+        else:
+            graph.write(out, format=fmt)
     except (OSError, AssertionError) as exc:  # pydot raises AssertionError for dot failures
         print(f"{out}: rendering failed: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -113,23 +128,29 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def add_tree_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Registers ``validate``, ``render`` and ``replay`` (each sets ``func``)."""
-    p = subparsers.add_parser("validate", help="check tree and scenario YAML files",
-                              description="Check tree and scenario YAML files; exit 0 if all "
-                                          "are valid, 2 if any is not.")
-    p.add_argument("files", nargs="+", metavar="FILE", help="tree or scenario YAML")
+    p = subparsers.add_parser("validate", help="check any of the project's YAML files",
+                              description="Check YAML files of every kind the project reads "
+                                          "(tree, scenario, suite, gains, training config, "
+                                          "policy manifest); exit 0 if all are valid, 2 if "
+                                          "any is not.")
+    p.add_argument("files", nargs="+", metavar="FILE",
+                   help="tree, scenario, suite, gains, training config or policy manifest")
     p.set_defaults(func=cmd_validate)
 
     p = subparsers.add_parser("render", help="draw a tree (.dot/.svg/.png or text)",
                               description="Draw a tree file as a graph or as text.")
     p.add_argument("tree", metavar="TREE", help="tree YAML")
     p.add_argument("-o", "--output", metavar="OUT",
-                   help="output file: .dot (no Graphviz needed), .svg or .png")
+                   help="output file: .dot, .svg or .png (no Graphviz needed)")
     p.add_argument("--ascii", action="store_true",
                    help="print the tree as text (the default without -o)")
     p.add_argument("--collapse-decorators", action="store_true",
                    help="draw decorators without their children")
     p.add_argument("--qualified-names", action="store_true",
                    help="add each node's Python class to its label")
+    p.add_argument("--engine", choices=("auto", "graphviz", "python"), default="auto",
+                   help="layout for .svg/.png: Graphviz's dot, the built-in pure-Python tree "
+                        "layout, or auto (default): dot when installed, else python")
     p.set_defaults(func=cmd_render)
 
     p = subparsers.add_parser("replay", help="print a tick log as trees, tick by tick",

@@ -600,8 +600,12 @@ def test_cli_render_dot_and_validate(tmp_path, capsys):
     args = parser.parse_args(["render", str(path), "-o", str(tmp_path / "x.pdf")])
     assert args.func(args) == 2
     assert "unsupported output format '.pdf'" in capsys.readouterr().err
-    if shutil.which("dot") is None:
+    if shutil.which("dot") is None:  # the pure-Python layout draws it; only graphviz needs dot
         args = parser.parse_args(["render", str(path), "-o", str(tmp_path / "x.svg")])
+        assert args.func(args) == 0
+        assert "Place.inv[ready]" in (tmp_path / "x.svg").read_text()
+        args = parser.parse_args(["render", str(path), "-o", str(tmp_path / "x.svg"),
+                                  "--engine", "graphviz"])
         assert args.func(args) == 2
         assert "apt-get install graphviz" in capsys.readouterr().err
     args = parser.parse_args(["validate", str(path)])
