@@ -2,15 +2,18 @@
 
     bt-assembly eval --suite FILE|NAME [--controllers nominal,residual,per_skill,NAME=POLICY[@TREE]]
                      [--episodes N]
-                     [--ci] [--workers K] [--json] [--out DIR] [--scenario NAME ...]
-                     [--no-plots] [--list]
+                     [--ci] [--workers K] [--ray [ADDRESS]] [--json] [--out DIR]
+                     [--scenario NAME ...] [--no-plots] [--list]
 
 Runs every selected scenario of the suite for each controller on the same seeds, in ``K``
-worker processes ('spawn'; default: the CPU count, at most 8) with a progress bar on stderr,
+worker processes (default: the CPU count, at most 8) with a progress bar on stderr,
 and writes ``report.md``, ``report.json`` and the plots into ``DIR`` (default
 ``runs/eval-<suite>``). ``--json`` prints the JSON report on stdout. ``--ci`` runs each
 scenario's ``episodes_ci`` (those with 0 are left out); ``--episodes`` overrides the counts.
 ``--list`` validates the suite and prints its scenarios without running anything.
+``--ray`` runs the episodes as Ray tasks instead, on a local Ray instance of ``K`` CPUs or,
+with an ADDRESS (``host:port`` of ``ray start --head``, or ``auto``), on that cluster; the
+report is the same (optional extra: ``pip install -e '.[ray]'``).
 Each controller is also compared with ``nominal`` seed by seed (success, peak force, time:
 mean difference with a 95 % bootstrap interval), in the report and one line per controller.
 ``--controllers`` takes the built-in ``nominal``, ``residual`` (the shipped shared policy)
@@ -68,8 +71,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
         return EXIT_OK
     out = args.out or os.path.join("runs", f"eval-{suite.name}")
     check_writable(out, "--out", folder=True)
+    if args.ray is not None:
+        from bt_assembly.suites.backends import import_ray
+
+        import_ray()  # a missing extra is a one-line error before anything runs
     result = evaluate(suite, controllers=controllers, scenarios=names, episodes=args.episodes,
-                      ci=args.ci, workers=args.workers, progress=not args.quiet)
+                      ci=args.ci, workers=args.workers, progress=not args.quiet, ray=args.ray)
     paths = write_report(result, out, plots=not args.no_plots)
     rep = result.report
     if args.json:
@@ -91,13 +98,25 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(f"note: {note}", file=sys.stderr)
     for line in rep["failed"]:
         print(f"FAILED {line}", file=sys.stderr)
-    print(f"{result.episodes_run} episodes in {result.wall_s:.1f} s "
-          f"({args.workers} worker(s))", file=sys.stderr)
+    where = f"{args.workers} worker(s)" if args.ray is None else f"Ray {args.ray}"
+    print(f"{result.episodes_run} episodes in {result.wall_s:.1f} s ({where})",
+          file=sys.stderr)
     return EXIT_OK if rep["ok"] else EXIT_FAILED
 
 
+def add_ray_option(p: argparse.ArgumentParser) -> None:
+    """``--ray [ADDRESS]`` (shared by ``eval`` and ``sweep``)."""
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="run the episodes as Ray tasks: on a local Ray instance of --workers "
+                   "CPUs, or on the cluster at ADDRESS (host:port of 'ray start --head', or "
+                   "auto); needs pip install -e '.[ray]'")
+
+
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Registers ``eval`` (sets ``func``)."""
+    """Registers ``eval`` and ``sweep`` (sets ``func``)."""
+    from bt_assembly.suites.sweep import add_sweep_subcommand
+
+    add_sweep_subcommand(subparsers)
     p = subparsers.add_parser(
         "eval", help="run a scenario suite for each controller and write a report",
         description=__doc__.split("\n\n")[2].replace("\n", " ").replace("``", ""))
@@ -113,6 +132,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
     p.add_argument("--workers", type=int_range(1, MAX_WORKERS), default=default_workers(),
                    metavar="K", help=f"worker processes, 1 to {MAX_WORKERS} (default: CPU "
                    "count, at most 8)")
+    add_ray_option(p)
     p.add_argument("--json", action="store_true", help="print the JSON report on stdout")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/eval-<suite>)")
     p.add_argument("--scenario", nargs="+", action="extend", metavar="NAME",

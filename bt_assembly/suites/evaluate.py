@@ -18,7 +18,6 @@ at the end of every policy period; ``collisions`` is the number of onsets.
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import os
 import re
 import sys
@@ -207,18 +206,25 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             trace=[[round(t, 4), round(f, 3)] for t, f in trace] if task.keep_trace else None)
     except Exception as exc:  # noqa: BLE001 - any exception is a crash the suite reports
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        out.update(success=False, tree_status="CRASHED", sim_time_s=0.0, peak_force_n=0.0,
-                   final_depth_m=0.0, failure=f"crash: {last}", violations={},
-                   nan_actions=0, collisions=0, collision_periods=0, max_overlimit_periods=0,
-                   fault_action_calls=0, fault_action_corrupted=0, grasp_loosened_at=None,
-                   warnings=0, crash=last, peak_force_leaf=None, leaf_times={},
-                   unsafe=safety_reasons(crash=last, sim_error=None, tree_status="CRASHED",
-                                         success=False, overlimit=0, overlimit_t=None,
-                                         force_limit=force_limit),
-                   trace=None)
+        out = crashed_record(task, last)
     out["safe"] = not out["unsafe"]
     out["wall_s"] = time.perf_counter() - t0
     return out
+
+
+def crashed_record(task: EpisodeTask, crash: str) -> dict[str, Any]:
+    """The record of an episode that did not complete (``crash`` says why, one line)."""
+    return {"scenario": task.scenario, "controller": task.controller, "index": task.index,
+            "seed": task.seed, "success": False, "tree_status": "CRASHED", "sim_time_s": 0.0,
+            "peak_force_n": 0.0, "final_depth_m": 0.0, "failure": f"crash: {crash}",
+            "violations": {}, "nan_actions": 0, "collisions": 0, "collision_periods": 0,
+            "max_overlimit_periods": 0, "fault_action_calls": 0, "fault_action_corrupted": 0,
+            "grasp_loosened_at": None, "warnings": 0, "crash": crash, "peak_force_leaf": None,
+            "leaf_times": {},
+            "unsafe": safety_reasons(crash=crash, sim_error=None, tree_status="CRASHED",
+                                     success=False, overlimit=0, overlimit_t=None,
+                                     force_limit=float(task.values["force_limit_n"])),
+            "trace": None, "safe": False, "wall_s": 0.0}
 
 
 # -- statistics -----------------------------------------------------------------------------
@@ -502,40 +508,42 @@ def build_tasks(suite: Suite, scenarios: Sequence[SuiteScenario], controllers: S
 
 
 def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 1, progress: bool = False,
-              desc: str = "episodes") -> list[dict[str, Any]]:
-    """Runs the tasks (in this process for one worker, else in a 'spawn' pool) and returns
-    the results in task order."""
+              desc: str = "episodes", ray: str | None = None) -> list[dict[str, Any]]:
+    """Runs the tasks and returns the results in task order: with ``ray`` (an address, or
+    ``local`` for a local instance of ``workers`` CPUs) as Ray tasks, else in this process
+    for one worker, else in a pool of ``workers`` processes
+    (:mod:`bt_assembly.suites.backends`). The records are the same either way."""
     from tqdm import tqdm
 
-    results: list[dict[str, Any] | None] = [None] * len(tasks)
-    bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress,
-               dynamic_ncols=True)
-    try:
-        if workers <= 1 or len(tasks) <= 1:
-            for i, t in enumerate(tasks):
-                results[i] = run_episode(t)
-                bar.update(1)
-        else:
-            ctx = mp.get_context("spawn")
-            with ctx.Pool(min(workers, len(tasks))) as pool:
-                indexed = pool.imap_unordered(_run_indexed, list(enumerate(tasks)), chunksize=1)
-                for i, res in indexed:
-                    results[i] = res
-                    bar.update(1)
-    finally:
-        bar.close()
-    return [r for r in results if r is not None]
+    from bt_assembly.suites import backends
 
+    def bar() -> Any:
+        return tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress,
+                    dynamic_ncols=True)
 
-def _run_indexed(item: tuple[int, EpisodeTask]) -> tuple[int, dict[str, Any]]:
-    return item[0], run_episode(item[1])
+    if ray is not None:
+        with backends.RaySession(ray, num_cpus=workers if ray == "local" else None), \
+                bar() as b:
+            return backends.run_ray(tasks, on_result=lambda i, r: b.update(1))
+    if workers <= 1 or len(tasks) <= 1:
+        out = []
+        with bar() as b:
+            for t in tasks:
+                out.append(run_episode(t))
+                b.update(1)
+        return out
+    # The pool first: its workers may be forked, which wants no thread (tqdm's) running.
+    with backends.LocalPool(min(workers, len(tasks)), warm_tasks=tasks) as pool, bar() as b:
+        return pool.run(tasks, on_result=lambda i, r: b.update(1))
 
 
 def evaluate(suite: Suite, *, controllers: Sequence[str | ControllerSpec] | None = None,
              scenarios: Sequence[str] | None = None, episodes: int | None = None,
-             ci: bool = False, workers: int = 1, progress: bool = False) -> EvalResult:
+             ci: bool = False, workers: int = 1, progress: bool = False,
+             ray: str | None = None) -> EvalResult:
     """Runs the selected scenarios (all; with ``ci`` those whose ``episodes_ci`` > 0) for
-    each controller and checks the expectations. ``episodes`` overrides the counts."""
+    each controller and checks the expectations. ``episodes`` overrides the counts; ``ray``
+    runs the episodes as Ray tasks (see :func:`run_tasks`)."""
     t0 = time.perf_counter()
     ctrls = parse_controllers(list(controllers)) if controllers else suite.controllers
     if episodes is not None and episodes < 1:
@@ -554,7 +562,8 @@ def evaluate(suite: Suite, *, controllers: Sequence[str | ControllerSpec] | None
                      f"{suite.tree} (declare NAME=POLICY@TREE to run a manifest on another "
                      "tree)")
     tasks, skipped = build_tasks(suite, chosen, names, specs, episodes, ci)
-    results = run_tasks(tasks, workers=workers, progress=progress, desc=f"eval {suite.name}")
+    results = run_tasks(tasks, workers=workers, progress=progress, desc=f"eval {suite.name}",
+                        ray=ray)
     by_row: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in results:
         by_row.setdefault((r["scenario"], r["controller"]), []).append(r)
@@ -608,6 +617,6 @@ def evaluate(suite: Suite, *, controllers: Sequence[str | ControllerSpec] | None
     return EvalResult(report, traces, time.perf_counter() - t0, len(tasks))
 
 
-__all__ = ["CONTROLLERS", "EpisodeTask", "EvalResult",
+__all__ = ["CONTROLLERS", "EpisodeTask", "EvalResult", "crashed_record",
            "evaluate", "failure_lines", "run_episode", "run_tasks",
            "safety_reasons", "summarize", "wilson_interval"]

@@ -1,0 +1,302 @@
+"""Where a batch of episodes runs: in this process, in a local pool of worker processes
+(:class:`LocalPool`, :mod:`concurrent.futures`), or as Ray tasks on a local Ray instance or a
+cluster (:func:`run_ray`).
+
+Every backend returns one record per task, in task order, each from
+:func:`bt_assembly.suites.evaluate.run_episode`, which depends on its task alone: the same
+tasks give the same records wherever they run (the tests hold the local pool and Ray to the
+in-process records).
+
+Start-up is paid once per worker process, not once per episode: a worker keeps its imports,
+the compiled control kernels (numba) and a model with a settled grasp per geometry
+(:func:`bt_assembly.sim.cell.make_cell`) for every later episode. :func:`warm` builds them
+ahead of the first episode. On Linux, when this process runs a single thread, the local pool
+warms this process once and forks its workers from it, so they start with everything loaded
+(about 2.5 s per spawned worker otherwise); else it spawns them and each warms itself.
+
+A worker process that dies (killed, out of memory) loses no episode and counts none twice:
+the local pool starts new workers and resubmits the episodes that had not returned; Ray
+retries the task (``max_retries``) on another worker. Each task's record is stored once, at
+its index. An episode whose worker dies on every try is recorded as a crash.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from bt_assembly.errors import BtAssemblyError
+from bt_assembly.suites.evaluate import EpisodeTask, crashed_record, run_episode
+
+RAY_INSTALL = "pip install -e '.[ray]' (or: pip install ray)"
+"""How to install the optional Ray extra (named in the error when it is missing)."""
+
+RAY_RETRIES = 3
+"""Ray retries of a task whose worker process died (Ray's ``max_retries``)."""
+
+POOL_RESTARTS = 3
+"""Times the local pool is restarted after a worker died before the run gives up."""
+
+Record = dict[str, Any]
+OnResult = Callable[[int, Record], None]
+
+
+class BackendError(BtAssemblyError):
+    """A backend cannot run (Ray missing or unreachable, workers dying over and over)."""
+
+
+# -- warm-up --------------------------------------------------------------------------------
+def warm(tasks: Sequence[EpisodeTask]) -> None:
+    """Loads, in this process, what the episodes of ``tasks`` reuse: the policies, the
+    compiled kernels and a cell with a settled grasp for each task's first geometry (one tree
+    tick of each). The records of later episodes do not change (every cache is keyed by what
+    it depends on and restored per episode)."""
+    from bt_assembly.sim.scenario import Scenario
+    from bt_assembly.skills.runner import Runner
+    from bt_assembly.suites.evaluate import _load_policies
+
+    seen: set[tuple[str, str, str]] = set()
+    for t in tasks:
+        key = (t.tree, t.policy, t.gains)
+        if key in seen:
+            continue
+        seen.add(key)
+        runner = Runner(t.tree, Scenario(t.values, t.source), t.seed, t.gains,
+                        policies=_load_policies(t.policy, t.tree))
+        runner.tick()
+
+
+def _warm_worker(tasks: Sequence[EpisodeTask]) -> None:
+    try:
+        warm(tasks)
+    except Exception:  # noqa: BLE001 - the episode itself reports the error as a crash
+        pass
+
+
+def _indexed(item: tuple[int, EpisodeTask]) -> tuple[int, int, Record]:
+    index, task = item
+    return index, os.getpid(), run_episode(task)
+
+
+# -- local pool -----------------------------------------------------------------------------
+def fork_safe() -> bool:
+    """Whether workers may be forked from this process: Linux, and no other thread running
+    (a fork copies locks that another thread may hold)."""
+    return (sys.platform.startswith("linux") and "fork" in mp.get_all_start_methods()
+            and threading.active_count() == 1)
+
+
+class LocalPool:
+    """``workers`` worker processes on this machine, started once and reused by every
+    :meth:`run` (a sweep runs all its cells through one pool)."""
+
+    def __init__(self, workers: int, warm_tasks: Sequence[EpisodeTask] = ()) -> None:
+        if workers < 1:
+            raise BackendError(f"{workers} is not a positive number of workers")
+        self.workers = workers
+        self.warm_tasks = list(warm_tasks[:1])
+        self.start_method = ""
+        self.restarts = 0
+        self.served_by: dict[int, int] = {}
+        """Task index -> pid of the worker whose record was kept (the last :meth:`run`)."""
+        self._executor: ProcessPoolExecutor | None = None
+        self._start()
+
+    def _start(self) -> None:
+        self.start_method = "fork" if fork_safe() else "spawn"
+        if self.start_method == "fork":
+            if self.warm_tasks:
+                warm(self.warm_tasks)  # the forked workers inherit it
+            initargs: tuple[Any, ...] = ((),)
+        else:
+            initargs = (self.warm_tasks,)
+        self._executor = ProcessPoolExecutor(
+            self.workers, mp_context=mp.get_context(self.start_method),
+            initializer=_warm_worker, initargs=initargs)
+        if self.start_method == "fork":
+            # A fork-context executor forks all its workers at the first submit: do it now,
+            # before the caller starts any thread (a progress bar's).
+            self._executor.submit(_noop, 0).result()
+
+    def pids(self) -> list[int]:
+        """The worker processes' ids (after the first :meth:`run` has started them)."""
+        ex = self._executor
+        procs = getattr(ex, "_processes", None) or {}
+        return [p.pid for p in procs.values() if p.pid is not None]
+
+    def run(self, tasks: Sequence[EpisodeTask],
+            on_result: OnResult | None = None) -> list[Record]:
+        """Runs ``tasks`` and returns their records in task order; ``on_result(i, record)``
+        is called as each arrives."""
+        results: list[Record | None] = [None] * len(tasks)
+        self.served_by = {}
+        todo = list(range(len(tasks)))
+        breaks = 0
+        while todo:
+            assert self._executor is not None
+            futures: dict[Future[tuple[int, int, Record]], int] = {}
+            broken = False
+            try:
+                for i in todo:
+                    futures[self._executor.submit(_indexed, (i, tasks[i]))] = i
+            except BrokenProcessPool:
+                broken = True
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    try:
+                        i, pid, rec = fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    if results[i] is None:
+                        results[i] = rec
+                        self.served_by[i] = pid
+                        if on_result is not None:
+                            on_result(i, rec)
+            todo = [i for i in range(len(tasks)) if results[i] is None]
+            if broken:
+                breaks += 1
+                self.restarts += 1
+                self._executor.shutdown(wait=True, cancel_futures=True)
+                if breaks > POOL_RESTARTS:
+                    seeds = ", ".join(str(tasks[i].seed) for i in todo[:8])
+                    raise BackendError(f"worker processes died {breaks} times; "
+                                       f"{len(todo)} episode(s) not run (seeds {seeds})")
+                self._start()
+        return [r for r in results if r is not None]
+
+    def close(self) -> None:
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+
+    def __enter__(self) -> LocalPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# -- Ray ------------------------------------------------------------------------------------
+def import_ray() -> Any:
+    """The ``ray`` module, or a one-line :class:`BackendError` saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise BackendError(f"--ray needs Ray, which is not installed: {RAY_INSTALL}") from None
+    return ray
+
+
+class RaySession:
+    """Ray for the duration of a run: joins ``address`` (a cluster's ``host:port``,
+    ``auto`` or ``ray://...``) or, for ``local``/None, starts a local instance with
+    ``num_cpus`` CPUs (None: the machine's). One already initialised in this process (a test,
+    a notebook) is used as it is and left running."""
+
+    def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
+        self.ray = import_ray()
+        self.owned = False
+        if not self.ray.is_initialized():
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                                      "configure_logging": False}
+            if address in (None, "", "local"):
+                kwargs["address"] = "local"
+                if num_cpus is not None:
+                    kwargs["num_cpus"] = num_cpus
+            else:
+                kwargs["address"] = address
+            try:
+                self.ray.init(**kwargs)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                raise BackendError(f"--ray {address or 'local'}: cannot start or join Ray: "
+                                   f"{first}") from None
+            self.owned = True
+
+    def cpus(self) -> int:
+        return int(self.ray.cluster_resources().get("CPU", 0))
+
+    def close(self) -> None:
+        if self.owned and self.ray.is_initialized():
+            self.ray.shutdown()
+            self.owned = False
+
+    def __enter__(self) -> RaySession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _ray_remote(ray: Any) -> Any:
+    return ray.remote(num_cpus=1, max_retries=RAY_RETRIES, retry_exceptions=False)(_indexed)
+
+
+def run_ray(tasks: Sequence[EpisodeTask], on_result: OnResult | None = None,
+            served_by: dict[int, int] | None = None) -> list[Record]:
+    """Runs ``tasks`` as Ray tasks (one CPU each) on the Ray this process is connected to
+    (see :class:`RaySession`) and returns their records in task order. A task whose worker
+    died is retried by Ray up to :data:`RAY_RETRIES` times; one that fails every try is
+    recorded as a crash. ``served_by`` (if given) gets task index -> worker pid."""
+    import ray
+
+    remote = _ray_remote(ray)
+    # Paths are resolved here, where the suite was read: a worker's working directory may differ.
+    refs = {remote.remote((i, _absolute(t))): i for i, t in enumerate(tasks)}
+    results: list[Record | None] = [None] * len(tasks)
+    pending = list(refs)
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            i = refs[ref]
+            try:
+                _, pid, rec = ray.get(ref)
+            except ray.exceptions.RayError as exc:
+                last = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                pid, rec = -1, crashed_record(tasks[i], f"Ray task failed after "
+                                                         f"{RAY_RETRIES} retries: {last}")
+            if results[i] is None:
+                results[i] = rec
+                if served_by is not None:
+                    served_by[i] = pid
+                if on_result is not None:
+                    on_result(i, rec)
+    return [r for r in results if r is not None]
+
+
+def _absolute(t: EpisodeTask) -> EpisodeTask:
+    from dataclasses import replace
+
+    def ab(p: str) -> str:
+        return p if p == "none" or not os.path.exists(p) else os.path.abspath(p)
+
+    return replace(t, tree=ab(t.tree), gains=ab(t.gains), policy=ab(t.policy))
+
+
+def ray_task_overhead(n: int = 200) -> float:
+    """Mean round-trip seconds of a no-op Ray task over ``n`` tasks submitted at once (the
+    scheduling and transfer cost a task pays on top of its episode)."""
+    import ray
+
+    noop = ray.remote(num_cpus=1)(_noop)
+    ray.get([noop.remote(0) for _ in range(4)])  # workers up
+    t0 = time.perf_counter()
+    ray.get([noop.remote(i) for i in range(n)])
+    return (time.perf_counter() - t0) / n
+
+
+def _noop(x: int) -> int:
+    return x
+
+
+__all__ = ["RAY_INSTALL", "BackendError", "LocalPool", "RaySession", "fork_safe",
+           "import_ray", "ray_task_overhead", "run_ray", "warm"]

@@ -1,0 +1,191 @@
+"""Scale-out: the local worker pool and Ray tasks give the in-process records, bit for bit,
+and a worker process killed mid-episode loses no episode and counts none twice.
+
+Ray runs on a local instance of 2 CPUs started once for this module and shut down after.
+Nothing here compares with fixed numbers: the records of one backend are checked against
+another's on the same seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from bt_assembly.suites import backends
+from bt_assembly.suites.evaluate import build_tasks, precheck, run_episode
+from bt_assembly.suites.suite import load_suite, parse_controllers
+
+SUITE = """\
+suite: scale
+episodes: 3
+seeds: {base: 700}
+conditions: {time_budget_s: 8.0}
+scenarios:
+  paper:
+    description: the paper's conditions, a short budget
+"""
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             object_store_memory=150 * 1024 * 1024)
+    yield ray
+    ray.shutdown()
+
+
+@pytest.fixture
+def suite_file(tmp_path: Path) -> Path:
+    path = tmp_path / "scale.yaml"
+    path.write_text(SUITE)
+    return path
+
+
+def _tasks(suite_file: Path, controllers: list[str], episodes: int) -> list[Any]:
+    suite = load_suite(suite_file)
+    ctrls = parse_controllers(controllers)
+    specs = precheck(suite, ctrls)
+    tasks, skipped = build_tasks(suite, list(suite.scenarios), [c.name for c in ctrls], specs,
+                                 episodes, ci=False)
+    assert not skipped
+    return tasks
+
+
+def _strip(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in records]
+
+
+def _descendants(root: int) -> dict[int, str]:
+    """pid -> command line of every live process below ``root`` (Linux /proc)."""
+    parents: dict[int, int] = {}
+    cmd: dict[int, str] = {}
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat") as fh:
+                stat = fh.read()
+            with open(f"/proc/{name}/cmdline", "rb") as fh:
+                line = fh.read().replace(b"\0", b" ").decode(errors="replace").strip()
+        except OSError:
+            continue
+        parents[int(name)] = int(stat.rsplit(")", 1)[1].split()[1])
+        cmd[int(name)] = line
+    out = {}
+    for pid in cmd:
+        p = pid
+        while p in parents and p != root and p > 1:
+            p = parents[p]
+        if p == root and pid != root:
+            out[pid] = cmd[pid]
+    return out
+
+
+def test_eval_ray_report_is_the_workers_2_report(ray_local, suite_file: Path,
+                                                  tmp_path: Path) -> None:
+    """`eval --ray` writes the same report.json as `eval --workers 2` (and one worker)."""
+    from bt_assembly.suites.cli import main
+
+    outs = {}
+    for name, flags in (("pool", ["--workers", "2"]), ("ray", ["--ray"]),
+                        ("one", ["--workers", "1"])):
+        out = tmp_path / name
+        rc = main(["--suite", str(suite_file), "--controllers", "nominal,residual",
+                   "--out", str(out), "--quiet", "--no-plots", *flags])
+        assert rc in (0, 1)  # no expectations: exit 0 unless the run itself failed
+        outs[name] = (out / "report.json").read_bytes()
+    rep = json.loads(outs["ray"])
+    eps = [e for sc in rep["scenarios"] for row in sc["results"].values()
+           for e in row["per_episode"]]
+    assert len(eps) == 6 and not any(e["failure"] and "crash" in e["failure"] for e in eps)
+    assert outs["ray"] == outs["pool"] == outs["one"]
+
+
+def test_ray_retries_an_episode_whose_worker_is_killed(ray_local, suite_file: Path) -> None:
+    tasks = _tasks(suite_file, ["nominal"], 3)
+    expected = _strip([run_episode(t) for t in tasks])
+    served: dict[int, int] = {}
+    got: list[dict[str, Any]] = []
+    seen: list[int] = []
+
+    def run() -> None:
+        got.extend(backends.run_ray(tasks, on_result=lambda i, r: seen.append(i),
+                                    served_by=served))
+
+    th = threading.Thread(target=run)
+    th.start()
+    killed = None
+    deadline = time.monotonic() + 60
+    while killed is None and time.monotonic() < deadline and th.is_alive():
+        for pid, cmd in _descendants(os.getpid()).items():
+            if cmd.startswith("ray::_indexed"):  # a worker running an episode right now
+                os.kill(pid, signal.SIGKILL)
+                killed = pid
+                break
+        time.sleep(0.02)
+    th.join(timeout=120)
+    assert killed is not None, "no Ray worker was seen running an episode"
+    assert not th.is_alive()
+    assert sorted(seen) == list(range(len(tasks)))  # each episode reported exactly once
+    assert killed not in served.values()  # the killed worker's episode came from a retry
+    assert _strip(got) == expected
+
+
+def test_sweep_on_ray_matches_the_local_pool(ray_local, suite_file: Path) -> None:
+    from bt_assembly.suites.sweep import parse_grid, sweep
+
+    suite = load_suite(suite_file)
+    axes = parse_grid(["tilt_alpha_rad=0.05:0.15:2"])
+    ctrls = parse_controllers(["nominal"])
+    local = sweep(suite, axes, controllers=ctrls, episodes=2, workers=2).report
+    on_ray = sweep(suite, axes, controllers=ctrls, episodes=2, ray="local").report
+    assert len(local["cells"]) == 2
+    assert on_ray == local
+
+
+def test_local_pool_resubmits_after_a_worker_dies(suite_file: Path) -> None:
+    tasks = _tasks(suite_file, ["nominal"], 3)
+    expected = _strip([run_episode(t) for t in tasks])
+    seen: list[int] = []
+    with backends.LocalPool(2, warm_tasks=tasks) as pool:
+        got: list[dict[str, Any]] = []
+        th = threading.Thread(target=lambda: got.extend(
+            pool.run(tasks, on_result=lambda i, r: seen.append(i))))
+        th.start()
+        killed = None
+        deadline = time.monotonic() + 60
+        while killed is None and time.monotonic() < deadline:
+            pids = pool.pids()
+            if pids:
+                time.sleep(0.2)
+                os.kill(pids[0], signal.SIGKILL)
+                killed = pids[0]
+            time.sleep(0.02)
+        th.join(timeout=120)
+        assert killed is not None and not th.is_alive()
+        assert sorted(seen) == list(range(len(tasks)))  # each episode reported exactly once
+        assert pool.restarts == 1
+        assert killed not in pool.served_by.values()
+    assert _strip(got) == expected
+
+
+def test_ray_missing_is_a_one_line_error(monkeypatch: pytest.MonkeyPatch, capsys,
+                                         suite_file: Path, tmp_path: Path) -> None:
+    from bt_assembly.suites.cli import main
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    rc = main(["--suite", str(suite_file), "--ray", "--out", str(tmp_path / "x"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1 and "pip install -e '.[ray]'" in err[0] and "--ray" in err[0]
+    assert not (tmp_path / "x" / "report.json").exists()
