@@ -51,6 +51,24 @@ COMMON = (
     Param("max_rot_lead_rad", "float", 0.0, "orientation lead limit for this leaf [rad] (0: "
           "the controller's limits)", lo=0.0, hi=0.2),
 )
+SETPOINT_FRACTION = 0.35
+"""A contact force set-point never exceeds this fraction of the scenario's
+``force_limit_n``; detection thresholds and the insertion's jam force scale with it."""
+
+
+def setpoint_for_limit(nominal_n: float, force_limit_n: float) -> float:
+    """The contact force set-point [N] a leaf uses: its gain set's ``nominal_n`` (the norm of
+    ``f_des``'s force part), capped at ``SETPOINT_FRACTION * force_limit_n``. At the default
+    40 N limit the cap is 14 N and no shipped set-point changes; at 10 N it is 3.5 N."""
+    return min(float(nominal_n), SETPOINT_FRACTION * float(force_limit_n))
+
+
+def threshold_for_limit(nominal_n: float, force_limit_n: float, share: float) -> float:
+    """A force threshold [N] (contact detection, jam) capped at ``share`` of the capped
+    set-point scale ``SETPOINT_FRACTION * force_limit_n``, so it stays below the set-point."""
+    return min(float(nominal_n), share * SETPOINT_FRACTION * float(force_limit_n))
+
+
 PLANNED = Param("planned", "bool", True, "plan a fast move under the controller's free-space "
                 "limits (only where no contact is possible); false: crawl under the contact "
                 "lead limit")
@@ -111,8 +129,20 @@ class ControlAction(ActionBehaviour):
         self.move_t0 = self.context.sim_time
 
     def gains(self) -> HybridGains:
-        return self.context.gains.get(self.params.get("gains") or self.DEFAULT_GAINS,
-                                      where=f"{self.name}.gains")
+        """The leaf's gain set, its contact force set-point capped by the part's force limit
+        (:func:`setpoint_for_limit`): a fragile part gets a gentler skill."""
+        g = self.context.gains.get(self.params.get("gains") or self.DEFAULT_GAINS,
+                                   where=f"{self.name}.gains")
+        limit = self.context.force_limit
+        key = (id(g), limit)
+        if getattr(self, "_gains_key", None) != key:
+            self._gains_key = key
+            f = float(np.linalg.norm(g.f_des[:3]))
+            cap = setpoint_for_limit(f, limit)
+            self._gains = g if cap >= f else HybridGains(
+                g.kp_x, g.kp_f, g.sigma,
+                np.concatenate([g.f_des[:3] * (cap / f), g.f_des[3:]]))
+        return self._gains
 
     def initialise(self) -> None:
         ctx = self.context
@@ -313,7 +343,8 @@ class MakeContact(ControlAction):
         Param("detect_n", "float", 3.0, "contact detection threshold [N]", lo=0.1, hi=50.0),
         Param("drop_depth_m", "float", 0.003, "depth that counts as dropped in [m]", lo=0.0,
               hi=0.05),
-        Param("speed_m_s", "float", 0.0, "guarded descent speed [m/s]; 0: the force law's",
+        Param("speed_m_s", "float", 0.0, "guarded descent speed [m/s] (scaled by force_limit_n / "
+          "16 N below 16 N); 0: the force law's",
               lo=0.0, hi=0.2),
         Param("travel_m", "float", 0.03, "how far the guarded descent goes at most [m]",
               lo=0.0, hi=0.1),
@@ -325,13 +356,19 @@ class MakeContact(ControlAction):
         super().start(obs)
         self.above = 0
         self.touched = False
-        v = self.params["speed_m_s"]
+        # The touch transient grows with the speed at contact (about 2.5 N per mm/s on this
+        # cell): below a 16 N force limit the descent slows in proportion.
+        v = self.params["speed_m_s"] * min(1.0, self.context.force_limit / 16.0)
         if v > 0:
             target = obs.pos - np.array([0.0, 0.0, self.params["travel_m"]])
             self.plan_move(obs, target, obs.rot, speed=v)
 
+    def detect_n(self) -> float:
+        """The detection threshold [N]: ``detect_n``, at most 0.6 of the set-point scale."""
+        return threshold_for_limit(self.params["detect_n"], self.context.force_limit, 0.6)
+
     def _contact(self, obs: Any) -> bool:
-        return (-float(obs.wrench[2]) >= self.params["detect_n"]
+        return (-float(obs.wrench[2]) >= self.detect_n()
                 or -float(obs.pos[2]) >= self.params["drop_depth_m"])
 
     def contact_limits(self, base: CommandLimits) -> CommandLimits:
@@ -362,7 +399,7 @@ class MakeContact(ControlAction):
     def progress(self, obs: Any) -> Status:
         push = -float(obs.wrench[2])
         depth = -float(obs.pos[2])
-        self.feedback_message = (f"push {push:.1f} N (contact at {self.params['detect_n']:.1f}), "
+        self.feedback_message = (f"push {push:.1f} N (contact at {self.detect_n():.1f}), "
                                  f"depth {depth * 1e3:.2f} mm")
         if self.touched or self._contact(obs):
             return Status.SUCCESS
@@ -402,7 +439,8 @@ class ProbeTilt(ControlAction):
         rate = float(np.hypot(tw[3], tw[4]))
         push = -float(w[2])
         p = self.params
-        ok = tau <= p["max_torque_nm"] and rate <= p["max_rate_rad_s"] and push >= p["min_push_n"]
+        min_push = threshold_for_limit(p["min_push_n"], self.context.force_limit, 0.4)
+        ok = tau <= p["max_torque_nm"] and rate <= p["max_rate_rad_s"] and push >= min_push
         self.settled = self.settled + 1 if ok else 0
         self.feedback_message = (f"tilting torque {tau:.3f} N m (max {p['max_torque_nm']:.3f}), "
                                  f"rate {rate:.4f} rad/s (max {p['max_rate_rad_s']:.4f}), push "
@@ -502,8 +540,9 @@ class Push(ControlAction):
         self.x_insert = np.array([0.0, 0.0, -(self.depth_goal() + self.params["overshoot_m"])])
         dist = float(np.linalg.norm(self.x_insert - self.x_align))
         rot = self.goal_rot
+        slow = min(1.0, ctx.force_limit / 16.0)  # gentler on a fragile part, as MakeContact
         self.plan_move(_Pose(self.x_align, rot), self.x_insert, rot,
-                       speed=max(1e-3, self.params["blend_rate"] * dist))
+                       speed=max(1e-3, self.params["blend_rate"] * dist * slow))
         self.goal_pos = self.x_insert.copy()
 
     @property
@@ -517,7 +556,8 @@ class Push(ControlAction):
 
     def progress(self, obs: Any) -> Status:
         axial = -float(obs.wrench[2])
-        if axial >= self.params["jam_force_n"] and self.move is not None:
+        jam = threshold_for_limit(self.params["jam_force_n"], self.context.force_limit, 1.5)
+        if axial >= jam and self.move is not None:
             from bt_assembly.skills.context import POLICY_HZ
 
             self.move_t0 += 1.0 / POLICY_HZ  # hold the blend for the next period
