@@ -38,5 +38,19 @@ skills:
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0008, tol_m: 0.0005, timeout_s: 8.0, clearance_m: 0.0015,
                              residual: shared}}
-                  - {type: Engage, name: EngageEntrance,
-                     params: {engage_depth_m: 0.004, residual: shared}}
+                  # engage where the detector says; when the peg sits on the fixture top
+                  # instead (detector error beyond the chamfer), spiral over the error region
+                  - type: Selector
+                    name: EngageOrSearch
+                    params: {memory: true}
+                    children:
+                      - {type: Engage, name: EngageEntrance,
+                         params: {engage_depth_m: 0.004, timeout_s: 1.0, residual: shared}}
+                      - type: Sequence
+                        name: SearchEntrance
+                        params: {memory: true}
+                        children:
+                          - {type: SpiralSearch, name: SpiralSearch,
+                             params: {pitch_m: 0.0008, max_radius_m: 0.004, drop_m: 0.0003, timeout_s: 8.0}}
+                          - {type: Engage, name: EngageFound,
+                             params: {engage_depth_m: 0.004, timeout_s: 3.0, residual: shared}}

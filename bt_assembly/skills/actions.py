@@ -504,6 +504,58 @@ class Engage(ControlAction):
         return Status.RUNNING
 
 
+@register("SpiralSearch")
+class SpiralSearch(ControlAction):
+    """Search for the entrance over the detector's error region: the tip follows an
+    Archimedean spiral ``r = pitch * theta / (2 pi)`` about the detected bore axis at
+    ``speed_m_s`` along the path, under motion control on x, y and force control on z (the
+    gain set's ``f_des`` presses the peg on the fixture top), until the tip drops
+    ``drop_m`` below the entrance (it found the chamfer: SUCCESS) or the spiral passes
+    ``max_radius_m`` (FAILURE). The pitch must stay below the capture width (chamfer plus
+    clearance), or the spiral can step over the entrance."""
+
+    DEFAULT_GAINS = "search"
+    PARAMS = COMMON + (
+        Param("pitch_m", "float", 0.0008, "distance between spiral turns [m]", lo=1e-4,
+              hi=0.01),
+        Param("max_radius_m", "float", 0.003, "search radius [m]", lo=1e-4, hi=0.02),
+        Param("speed_m_s", "float", 0.012, "speed along the spiral [m/s]", lo=1e-4, hi=0.1),
+        Param("drop_m", "float", 0.0006, "depth below the entrance that counts as found [m]",
+              lo=0.0, hi=0.01),
+    )
+
+    def start(self, obs: Any) -> None:
+        self.goal_rot = _bore_rot(self.context)
+        self.theta = 2 * math.pi  # one turn out: r = pitch
+        self.goal_pos = self._point(obs.pos[2])
+
+    def _point(self, z: float) -> np.ndarray:
+        r = self.params["pitch_m"] * self.theta / (2 * math.pi)
+        return self.goal_rot @ np.array([r * math.cos(self.theta), r * math.sin(self.theta),
+                                         0.0]) + np.array([0.0, 0.0, z])
+
+    def guard(self, obs: Any) -> bool:
+        return -float(obs.pos[2]) >= self.params["drop_m"]
+
+    def progress(self, obs: Any) -> Status:
+        from bt_assembly.skills.context import POLICY_HZ
+
+        p = self.params
+        r = p["pitch_m"] * self.theta / (2 * math.pi)
+        depth = -float(obs.pos[2])
+        self.feedback_message = (f"spiral radius {r * 1e3:.2f} mm (max "
+                                 f"{p['max_radius_m'] * 1e3:.2f}), depth {depth * 1e3:.2f} mm "
+                                 f"(found at {p['drop_m'] * 1e3:.2f})")
+        if depth >= p["drop_m"]:
+            return Status.SUCCESS
+        if r > p["max_radius_m"]:
+            self.feedback_message = "no entrance found: " + self.feedback_message
+            return Status.FAILURE
+        self.theta += p["speed_m_s"] / POLICY_HZ / max(r, 1e-4)
+        self.goal_pos = self._point(float(obs.pos[2]))
+        return Status.RUNNING
+
+
 @register("Push")
 class Push(ControlAction):
     """Insert: motion along the bore axis with lateral and tilt compliance. The goal blends
