@@ -97,11 +97,15 @@ class LocalPool:
     """``workers`` worker processes on this machine, started once and reused by every
     :meth:`run` (a sweep runs all its cells through one pool)."""
 
-    def __init__(self, workers: int, warm_tasks: Sequence[EpisodeTask] = ()) -> None:
+    def __init__(self, workers: int, warm_tasks: Sequence[EpisodeTask] = (),
+                 start_method: str | None = None) -> None:
         if workers < 1:
             raise BackendError(f"{workers} is not a positive number of workers")
         self.workers = workers
         self.warm_tasks = list(warm_tasks[:1])
+        self.requested_method = start_method
+        """``fork`` or ``spawn`` to force one (a benchmark's comparison); None: fork when
+        :func:`fork_safe`, else spawn."""
         self.start_method = ""
         self.restarts = 0
         self.served_by: dict[int, int] = {}
@@ -110,7 +114,7 @@ class LocalPool:
         self._start()
 
     def _start(self) -> None:
-        self.start_method = "fork" if fork_safe() else "spawn"
+        self.start_method = self.requested_method or ("fork" if fork_safe() else "spawn")
         if self.start_method == "fork":
             if self.warm_tasks:
                 warm(self.warm_tasks)  # the forked workers inherit it

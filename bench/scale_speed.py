@@ -1,0 +1,167 @@
+"""Scale-out speed: episodes per second in this process, in a local pool of K workers
+(forked from a warmed parent, and spawned), and as Ray tasks on a local Ray instance of the
+same K CPUs; Ray's overhead per task; and what those figures give a cluster.
+
+    python bench/scale_speed.py [--suite sanity] [--scenario NAME] [--episodes 16]
+                                [--workers 2] [--controller nominal] [--no-ray]
+
+Every backend runs the same episodes (the scenario's first N seeds) and must give the same
+records (checked). Each is timed twice:
+
+* ``cold``: in a fresh process, from the moment the suite is loaded (the modules imported,
+  nothing built): pool or Ray start-up, each worker's imports, compiled kernels and settled
+  grasp included, as one ``bt-assembly eval`` run pays them;
+* ``warm``: the same pool or Ray instance a second time (what a long run or a sweep's later
+  cells see).
+
+Efficiency = (K-worker episodes/s) / (K x one worker's), one worker timed the same way.
+Ray's overhead per task: the mean wall time per task of 400 no-op tasks on the K CPUs
+(scheduling, argument and result transfer), and the pickled size of an episode's arguments
+and record.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import pickle
+import subprocess
+import sys
+import time
+from typing import Any
+
+MODES = ("1", "spawn", "fork", "ray")
+
+
+def build(a: argparse.Namespace) -> list[Any]:
+    from bt_assembly.suites.evaluate import build_tasks, precheck
+    from bt_assembly.suites.suite import find_suite, load_suite, parse_controllers
+
+    suite = load_suite(find_suite(a.suite))
+    sc = suite.get(a.scenario) if a.scenario else suite.scenarios[0]
+    (ctrl,) = parse_controllers([a.controller])
+    tasks, skipped = build_tasks(suite, [sc], [ctrl.name], precheck(suite, [ctrl]),
+                                 a.episodes, ci=False)
+    if skipped:
+        raise SystemExit(f"cannot run: {'; '.join(skipped.values())}")
+    return tasks
+
+
+def digest(records: list[dict[str, Any]]) -> str:
+    body = [{k: v for k, v in r.items() if k != "wall_s"} for r in records]
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def run_mode(mode: str, tasks: list[Any], k: int, state: dict[str, Any]) -> list[Any]:
+    """Runs the tasks once with ``mode``; ``state`` keeps the pool or Ray between calls."""
+    from bt_assembly.suites import backends
+    from bt_assembly.suites.evaluate import run_episode
+
+    if mode == "1":
+        return [run_episode(t) for t in tasks]
+    if mode in ("spawn", "fork"):
+        if "pool" not in state:
+            t0 = time.perf_counter()
+            state["pool"] = backends.LocalPool(k, warm_tasks=tasks, start_method=mode)
+            state["start_s"] = time.perf_counter() - t0
+        return state["pool"].run(tasks)
+    if "ray" not in state:
+        t0 = time.perf_counter()
+        state["ray"] = backends.RaySession("local", num_cpus=k)
+        state["start_s"] = time.perf_counter() - t0
+    return backends.run_ray(tasks)
+
+
+def close(state: dict[str, Any]) -> None:
+    for key in ("pool", "ray"):
+        if key in state:
+            state.pop(key).close()
+
+
+def child(a: argparse.Namespace) -> int:
+    """One mode in this (fresh) process: cold, then warm; prints a JSON line."""
+    tasks = build(a)
+    state: dict[str, Any] = {}
+    out: dict[str, Any] = {"mode": a.child}
+    for phase in ("cold", "warm"):
+        t0 = time.perf_counter()
+        res = run_mode(a.child, tasks, a.workers, state)
+        out[phase] = len(tasks) / (time.perf_counter() - t0)
+        out[f"{phase}_digest"] = digest(res)
+    out["start_s"] = state.get("start_s")
+    out["episode_wall_s"] = sum(r["wall_s"] for r in res) / len(res)
+    if a.child == "ray":
+        from bt_assembly.suites import backends
+
+        out["task_overhead_s"] = backends.ray_task_overhead(400)
+        out["arg_bytes"] = len(pickle.dumps(tasks[0]))
+        out["result_bytes"] = sum(len(pickle.dumps(r)) for r in res) / len(res)
+    close(state)
+    print("RESULT " + json.dumps(out), flush=True)
+    return 0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--suite", default="sanity", help="suite file or shipped suite name")
+    ap.add_argument("--scenario", default=None, help="scenario (default: the suite's first)")
+    ap.add_argument("--episodes", type=int, default=16)
+    ap.add_argument("--workers", type=int, default=2, help="K, the parallel runs' workers/CPUs")
+    ap.add_argument("--controller", default="nominal")
+    ap.add_argument("--no-ray", action="store_true", help="local backends only")
+    ap.add_argument("--child", choices=MODES, help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.episodes < 1 or a.workers < 2:
+        ap.error("--episodes must be positive and --workers at least 2")
+    os.environ.setdefault("MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..",
+                                                         "shared", "menagerie"))
+    if a.child:
+        return child(a)
+    k = a.workers
+    print(f"{a.suite}/{a.scenario or '(first)'}, {a.controller}: {a.episodes} episodes, "
+          f"K = {k}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}", flush=True)
+    res: dict[str, dict[str, Any]] = {}
+    names = {"1": "1 worker", "spawn": f"{k} workers, spawn", "fork": f"{k} workers, fork",
+             "ray": f"Ray, {k} CPUs"}
+    for mode in MODES:
+        if mode == "ray" and a.no_ray:
+            continue
+        argv = [sys.executable, __file__, "--child", mode, "--suite", a.suite, "--episodes",
+                str(a.episodes), "--workers", str(k), "--controller", a.controller]
+        if a.scenario:
+            argv += ["--scenario", a.scenario]
+        proc = subprocess.run(argv, capture_output=True, text=True, check=False)
+        line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+        if proc.returncode or not line:
+            print(f"{mode} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
+            return 1
+        r = res[mode] = json.loads(line[-1][7:])
+        extra = f", start-up {r['start_s']:.2f} s" if r.get("start_s") is not None else ""
+        print(f"  {names[mode]:18s} cold {r['cold']:6.3f} episodes/s, warm {r['warm']:6.3f} "
+              f"episodes/s (episode {r['episode_wall_s']:.2f} s in a worker{extra})",
+              flush=True)
+    digests = {r[f"{p}_digest"] for r in res.values() for p in ("cold", "warm")}
+    print(f"records identical across backends and runs: {len(digests) == 1}")
+    for phase in ("cold", "warm"):
+        one = res["1"][phase]
+        for mode, r in res.items():
+            if mode != "1":
+                print(f"{phase}: {names[mode]:18s} {r[phase] / one:5.2f}x one worker "
+                      f"(efficiency {r[phase] / (k * one):.0%})")
+    if "ray" in res:
+        r, fork = res["ray"], res["fork"]
+        print(f"Ray / local pool (fork): cold {r['cold'] / fork['cold']:.2f}, warm "
+              f"{r['warm'] / fork['warm']:.2f}")
+        t_ep = k / r["warm"]
+        o = r["task_overhead_s"]
+        print(f"Ray no-op task: {o * 1e3:.2f} ms wall per task on {k} CPUs "
+              f"({o * k * 1e3:.1f} ms of a CPU, {o * k / t_ep:.1%} of an episode's "
+              f"{t_ep:.2f} s); arguments {r['arg_bytes']:.0f} B, record "
+              f"{r['result_bytes']:.0f} B pickled")
+    return 0 if len(digests) == 1 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
