@@ -48,6 +48,14 @@ def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--live", action="store_true", help="show the tree with statuses as it ticks")
     p.add_argument("--video", metavar="OUT.mp4", help="record the episode offscreen")
     p.add_argument("--viewer", action="store_true", help="open MuJoCo's passive viewer")
+    p.add_argument("--monitor", action="store_true",
+                   help="serve the browser monitor live on localhost while the episode runs "
+                        "(server-sent events; see bt_assembly.monitor)")
+    p.add_argument("--port", type=int, default=8765, metavar="N",
+                   help="--monitor's port on 127.0.0.1 (default 8765; 0 picks a free one)")
+    p.add_argument("--monitor-wait", type=float, default=0.0, metavar="S",
+                   help="with --monitor: wait up to S seconds for a browser to open the page "
+                        "before the first tick (default 0: start at once)")
     p.set_defaults(func=cmd_run)
 
 
@@ -89,6 +97,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         logger = TickLogger(args.log, runner.root, values=lambda: _tick_values(runner))
         hooks.append(lambda r: logger.log(r.context.sim_time))
+    monitor = None
+    if args.monitor:
+        monitor = _start_monitor(runner, args)
+        hooks.append(lambda r: monitor.publish(r.context.sim_time))
     if args.live:
         import py_trees
 
@@ -117,14 +129,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         runner.run()
+        rec = runner.record()
+        rec["policy"] = policy_name
+        rec["wall_time_s"] = round(time.perf_counter() - t0, 3)
+        if logger is not None:
+            logger.close(record=rec)
+        if monitor is not None:
+            monitor.finish(rec)
     finally:
         if logger is not None:
             logger.close()
         if recorder is not None:
             recorder.close()
-    rec = runner.record()
-    rec["policy"] = policy_name
-    rec["wall_time_s"] = round(time.perf_counter() - t0, 3)
+        if monitor is not None:
+            monitor.close()
     if args.json:
         print(json.dumps(rec))
     else:
@@ -144,14 +162,41 @@ def _tick_values(runner: Any) -> dict[str, Any]:
         out["tip_mm"] = [round(float(v) * 1e3, 3) for v in o.pos]
         out["wrench"] = [round(float(v), 3) for v in o.wrench]
     out["depth_true_mm"] = round(runner.episode.cell.insertion_depth() * 1e3, 3)
+    if ctx.history:  # the last action period's pose error X_e (task frame)
+        x_err = ctx.history[-1]
+        out["pose_err_mm"] = [round(float(v) * 1e3, 3) for v in x_err[:3]]
+        out["rot_err_mrad"] = [round(float(v) * 1e3, 3) for v in x_err[3:6]]
     return out
+
+
+def _start_monitor(runner: Any, args: argparse.Namespace) -> Any:
+    """The live browser monitor of ``run --monitor`` (started; waits for a browser when
+    ``--monitor-wait`` asks)."""
+    from bt_assembly.errors import ConfigError
+    from bt_assembly.monitor.server import LiveMonitor
+
+    try:
+        monitor = LiveMonitor(runner.root, port=args.port,
+                              values=lambda: _tick_values(runner),
+                              meta={"tree": args.tree, "seed": runner.seed}).start()
+    except OSError as exc:
+        raise ConfigError(f"cannot listen on 127.0.0.1:{args.port}: {exc.strerror or exc} "
+                          "(choose another with --port, or 0 for a free one)",
+                          field="--port") from None
+    print(f"monitor: {monitor.url}", file=sys.stderr, flush=True)
+    if args.monitor_wait > 0:
+        print(f"monitor: waiting up to {args.monitor_wait:g} s for a browser to open the page",
+              file=sys.stderr, flush=True)
+        monitor.wait_for_viewer(args.monitor_wait)
+    return monitor
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bt-assembly", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     _add_run(sub)
-    for extra in ("bt_assembly.cli_trees", "bt_assembly.learn.cli", "bt_assembly.suites.cli"):
+    for extra in ("bt_assembly.cli_trees", "bt_assembly.learn.cli", "bt_assembly.suites.cli",
+                  "bt_assembly.monitor.cli"):
         try:
             mod = __import__(extra, fromlist=["add_subcommands"])
         except ImportError:

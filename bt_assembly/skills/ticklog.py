@@ -10,7 +10,7 @@ Format (``.jsonl``, one JSON object per line)::
      "feedback": {"Assembly/Align/Align.post": "not yet: aligned: ..."},
      "values": {"phase": "approach", "wrench": [0.1, ...]}}
     ...
-    {"footer": {"ticks": 412, "status": "SUCCESS"}}
+    {"footer": {"ticks": 412, "status": "SUCCESS", "record": {...}}}
 
 * ``tick`` counts from 1; ``t`` is the simulated time passed to :meth:`TickLogger.log` (or
   returned by ``clock``), ``null`` if none; ``status`` is the root's status.
@@ -20,6 +20,7 @@ Format (``.jsonl``, one JSON object per line)::
 * ``values`` is what the ``values`` callback returned. Numpy arrays and scalars become lists
   and numbers, tuples lists, NaN and infinities ``null``, anything else its ``str``.
 * The tree's shape is recorded once in the header; it must not change while logging.
+* The footer's ``record``, where present, is the episode record (``run --json``).
 
 The log is written to ``<file>.part``, flushed after every line, and renamed to ``<file>``
 by :meth:`TickLogger.close`, so a log that exists under its final name is complete; a
@@ -116,6 +117,22 @@ def jsonable(value: Any) -> Any:
     return str(value)
 
 
+def tick_record(paths: list[tuple[Behaviour, str]], root: Behaviour, tick: int,
+                t: float | None, values: Mapping[str, Any] | None) -> dict[str, Any]:
+    """One tick line (see the module docstring) from the nodes' current statuses and
+    feedback; ``paths`` is :func:`node_paths` of ``root``."""
+    statuses: dict[str, str] = {}
+    feedback: dict[str, str] = {}
+    for node, path in paths:
+        if node.status != Status.INVALID:
+            statuses[path] = node.status.name
+        if node.feedback_message:
+            feedback[path] = str(node.feedback_message)
+    return {"tick": tick, "t": jsonable(None if t is None else float(t)),
+            "status": root.status.name, "statuses": statuses,
+            "feedback": feedback, "values": jsonable(dict(values or {}))}
+
+
 class TickLogger:
     """Writes one JSON line per tick of the tree under ``root`` to ``path``.
 
@@ -162,16 +179,7 @@ class TickLogger:
         if values is None and self.values is not None:
             values = self.values()
         self.ticks += 1
-        statuses: dict[str, str] = {}
-        feedback: dict[str, str] = {}
-        for node, path in self._paths:
-            if node.status != Status.INVALID:
-                statuses[path] = node.status.name
-            if node.feedback_message:
-                feedback[path] = str(node.feedback_message)
-        record = {"tick": self.ticks, "t": jsonable(None if t is None else float(t)),
-                  "status": self.root.status.name, "statuses": statuses,
-                  "feedback": feedback, "values": jsonable(dict(values or {}))}
+        record = tick_record(self._paths, self.root, self.ticks, t, values)
         self._write(record)
         return record
 
@@ -179,14 +187,18 @@ class TickLogger:
         """Post-tick handler form."""
         self.log()
 
-    def close(self, complete: bool = True) -> None:
+    def close(self, complete: bool = True, record: Mapping[str, Any] | None = None) -> None:
         """Writes the footer and renames ``<file>.part`` to ``<file>`` (``complete=False``:
-        only closes, leaving the ``.part`` file). Closing twice does nothing."""
+        only closes, leaving the ``.part`` file). ``record`` (the episode record, ``run
+        --json``) goes into the footer as ``record``. Closing twice does nothing."""
         if self._fh is None:
             return
         try:
             if complete:
-                self._write({"footer": {"ticks": self.ticks, "status": self.root.status.name}})
+                foot: dict[str, Any] = {"ticks": self.ticks, "status": self.root.status.name}
+                if record is not None:
+                    foot["record"] = jsonable(dict(record))
+                self._write({"footer": foot})
         finally:
             self._fh.close()
             self._fh = None
@@ -219,8 +231,10 @@ def _check_header_tree(tree: Any, path: str, lineno: int) -> None:
         stack.extend(node.get("children", []))
 
 
-def _read_records(path: str) -> Iterator[tuple[int, dict[str, Any] | None, str]]:
-    """``(line number, record or None if truncated, raw)``."""
+def read_records(path: str) -> Iterator[tuple[int, dict[str, Any] | None, str]]:
+    """``(line number, record or None if truncated, raw)`` for each non-blank line of a tick
+    log; a line that is not a JSON object raises :class:`ConfigError` (file and line), except
+    a last line cut off mid-write, which gives ``None``."""
     lines = read_lines(path, "tick log")
     for i, raw in enumerate(lines, start=1):
         if not raw.strip():
@@ -276,7 +290,7 @@ def replay(path: str | os.PathLike[str], out: TextIO | None = None, delay: float
     tree: Mapping[str, Any] | None = None
     n = 0
     finished = False
-    for lineno, rec, _ in _read_records(path):
+    for lineno, rec, _ in read_records(path):
         if rec is None:
             out.write(f"(log ends mid-line at line {lineno}: the run was cut off)\n")
             break
