@@ -360,10 +360,14 @@ def markdown(report: dict[str, Any], images: dict[str, str]) -> str:
         for metric, title, *_rest in METRICS:
             lines += [f"{title}:", "", *_table(report, ctrl, metric, "{:.2f}"), ""]
         rows = [r for r in report["cells"] if r["controller"] == ctrl]
-        worst = min(rows, key=lambda r: (r["success_rate"], r["cell"]))
-        best = max(rows, key=lambda r: (r["success_rate"], r["cell"]))
-        lines += [f"Lowest success: {worst['cell']} ({worst['successes']}/{worst['episodes']});"
-                  f" highest: {best['cell']} ({best['successes']}/{best['episodes']}).", ""]
+        worst = min(rows, key=lambda r: r["success_rate"])
+        best = max(rows, key=lambda r: r["success_rate"])
+        if worst["success_rate"] == best["success_rate"]:
+            lines += [f"Every cell: {best['successes']}/{best['episodes']} inserted.", ""]
+        else:
+            lines += [f"Lowest success: {worst['cell']} ({worst['successes']}/"
+                      f"{worst['episodes']}); highest: {best['cell']} ({best['successes']}/"
+                      f"{best['episodes']}).", ""]
     for note in report["notes"]:
         lines.append(f"note: {note}")
     return "\n".join(lines).rstrip() + "\n"
