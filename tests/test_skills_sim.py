@@ -108,7 +108,7 @@ def test_interrupted_insert_resumes_without_align(restart: bool) -> None:
     r = Runner(TREE, sc, 21, GAINS)
     ins = skill(r, "Insert")
     tick_until(r, lambda: action_ticks(ins) > 0)
-    for _ in range(int(rng.integers(1, 25))):  # a random tick during Insert
+    for _ in range(int(rng.integers(1, 8))):  # a random tick during Insert (about 14 long)
         r.tick()
     assert ins.status == Status.RUNNING
     r.interrupt()

@@ -1,11 +1,17 @@
-# Align: find the bore entrance under tilt and offset by compliant probing with F/T feedback.
-#  1. approach a probing site on the fixture top, next to the detected hole;
-#  2. make contact under force control;
-#  3. probe: press with torque nulling until the peg face lies flat -> the in-hand tilt and the
-#     fixture tilt (read from kinematics) correct the controller's tip model;
-#  4. retract, centre the corrected tip over the detected entrance along the estimated axis;
-#  5. engage: push with lateral compliance so the chamfer centres the peg -> x_g^align.
-# If the peg already dropped into the bore while making contact, the search is skipped.
+# Align: find the bore entrance under tilt and offset with force/torque feedback, choosing the
+# strategy from what the first contact shows.
+#  1. fast planned approach to a probing site on the fixture top, beside the detected hole on
+#     the side where the fixture's tilt does not change its height;
+#  2. guarded descent to contact (slow only where contact is possible, stopped at 500 Hz);
+#  3. choose:
+#     - the peg already dropped into the bore: done;
+#     - the contact is as low as a nearly untilted peg makes it (flat_contact): engage
+#       directly, without probing the tilt; if that fails, probe after all;
+#     - otherwise probe: press with torque nulling until the peg face lies flat (the rotation
+#       gives the in-hand and fixture tilts, which correct the controller's tip model);
+#  4. centre over the detected entrance along the estimated axis and engage with lateral and
+#     yaw compliance; when the peg sits on the fixture top instead (detector error beyond the
+#     chamfer), spiral over the error region until it drops in, then engage.
 include: [conditions.yaml]
 skills:
   Align:
@@ -20,24 +26,59 @@ skills:
       children:
         - {type: Approach, name: ApproachProbeSite,
            params: {height_m: 0.0065, offset_m: [0.0, 0.041], timeout_s: 8.0}}
-        - {type: MakeContact, name: TouchFixture, params: {detect_n: 3.0, timeout_s: 5.0, speed_m_s: 0.005}}
+        - {type: MakeContact, name: TouchFixture,
+           params: {detect_n: 3.0, speed_m_s: 0.005, timeout_s: 5.0}}
         - type: Choose
-          name: SearchUnlessEngaged
+          name: ChooseStrategy
           params: {}
           children:
             - when: {ref: aligned}
               do: {type: Retract, name: StayEngaged, params: {lift_m: 0.0}}
+            - when: {ref: flat_contact}
+              do:
+                type: Selector
+                name: DirectOrProbe
+                params: {memory: true}
+                children:
+                  - type: Sequence
+                    name: DirectEngage
+                    params: {memory: true}
+                    children:
+                      - {type: Retract, name: LiftDirect, params: {lift_m: 0.002}}
+                      - {type: CenterOverHole, name: CenterDirect,
+                         params: {height_m: 0.0008, tol_m: 0.0005, timeout_s: 4.0,
+                                  clearance_m: 0.0015, residual: shared}}
+                      - {type: Engage, name: EngageDirect,
+                         params: {engage_depth_m: 0.004, timeout_s: 1.5, residual: shared}}
+                  # fallback: re-estimate by probing at the site, then centre and engage
+                  - type: Sequence
+                    name: Reprobe
+                    params: {memory: true}
+                    children:
+                      - {type: Approach, name: ReturnToProbeSite,
+                         params: {height_m: 0.0065, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                      - {type: MakeContact, name: TouchAgain,
+                         params: {detect_n: 3.0, speed_m_s: 0.005, timeout_s: 5.0}}
+                      - {type: ProbeTilt, name: ProbeAgain,
+                         params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
+                      - {type: Retract, name: LiftAgain, params: {lift_m: 0.004}}
+                      - {type: CenterOverHole, name: CenterAgain,
+                         params: {height_m: 0.0008, tol_m: 0.0005, timeout_s: 4.0,
+                                  clearance_m: 0.0015, residual: shared}}
+                      - {type: Engage, name: EngageAgain,
+                         params: {engage_depth_m: 0.004, timeout_s: 3.0, residual: shared}}
             - else:
                 type: Sequence
                 name: Search
                 params: {memory: true}
                 children:
                   # no residual while probing: it is a measurement (settling of torque and rate)
-                  - {type: ProbeTilt, name: ProbeTilt, params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
+                  - {type: ProbeTilt, name: ProbeTilt,
+                     params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.004}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
-                     params: {height_m: 0.0008, tol_m: 0.0005, timeout_s: 8.0, clearance_m: 0.0015,
-                             residual: shared}}
+                     params: {height_m: 0.0008, tol_m: 0.0005, timeout_s: 8.0,
+                              clearance_m: 0.0015, residual: shared}}
                   # engage where the detector says; when the peg sits on the fixture top
                   # instead (detector error beyond the chamfer), spiral over the error region
                   - type: Selector
@@ -51,6 +92,7 @@ skills:
                         params: {memory: true}
                         children:
                           - {type: SpiralSearch, name: SpiralSearch,
-                             params: {pitch_m: 0.0008, max_radius_m: 0.004, drop_m: 0.0003, timeout_s: 8.0}}
+                             params: {pitch_m: 0.0008, max_radius_m: 0.004, drop_m: 0.0003,
+                                      timeout_s: 8.0}}
                           - {type: Engage, name: EngageFound,
                              params: {engage_depth_m: 0.004, timeout_s: 3.0, residual: shared}}

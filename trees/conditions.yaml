@@ -12,3 +12,4 @@ conditions:
   on_time: {type: WithinTimeBudget}
   healthy: {type: SimHealthy}
   progressing: {type: NotJammed, params: {window_s: 1.5, min_progress_m: 0.0005}}
+  flat_contact: {type: FlatContact, params: {max_tilt_rad: 0.02}}

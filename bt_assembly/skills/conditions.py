@@ -90,6 +90,34 @@ class Aligned(ConditionBehaviour):
                     f"{tau:.2f} N m (max {p['max_torque_nm']:.2f})")
 
 
+@register("FlatContact")
+class FlatContact(ConditionBehaviour):
+    """At first contact with the fixture top (task z = 0 plane, whose height the detector
+    reports exactly) the tip is within the height that a peg tilted by at most
+    ``max_tilt_rad`` in the grasp and against the fixture could hold it: the lowest edge of
+    a square face of side ``s`` tilted by ``a`` and ``b`` lies about ``s/2 (sin a + sin b)``
+    below its centre. A low contact means both tilts are small, so the skill may engage
+    without probing them. Reads the measured tip height (kinematics) and the declared peg
+    side."""
+
+    PARAMS = (
+        Param("max_tilt_rad", "float", 0.02, "largest in-hand and fixture tilt that counts as "
+              "small [rad]", lo=0.0, hi=0.3),
+        Param("margin_m", "float", 0.0003, "allowance for the contact's penetration and the "
+              "joint noise [m]", lo=0.0, hi=0.005),
+    )
+
+    def evaluate(self) -> tuple[bool, str]:
+        ctx = self.context
+        o = _obs(ctx)
+        side = float(ctx.episode.params.peg_side)
+        p = self.params
+        limit = side * float(np.sin(p["max_tilt_rad"])) + p["margin_m"]
+        h = float(o.pos[2])
+        return h <= limit, (f"contact height {h * 1e3:.2f} mm (max {limit * 1e3:.2f} for tilts "
+                            f"up to {p['max_tilt_rad']:.3f} rad)")
+
+
 @register("Inserted")
 class Inserted(ConditionBehaviour):
     """C_post(Insert): the tip is at the depth goal (within ``tol_m``).
