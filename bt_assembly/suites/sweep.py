@@ -307,8 +307,12 @@ def plot_heatmap(report: dict[str, Any], ctrl: str) -> bytes:
         ax.set_xlim(xe[0], xe[-1])
         ax.set_ylim(ye[0], ye[-1])
         ax.set_xlabel(xlabel)
+        if len(xc) <= 12:
+            ax.set_xticks(xc, [f"{v:.4g}" for v in xc])
         if two:
             ax.set_ylabel(ylabel)
+            if len(yc) <= 12:
+                ax.set_yticks(yc, [f"{v:.4g}" for v in yc])
         else:
             ax.set_yticks([])
         ax.set_title(title, fontsize=10)
