@@ -29,14 +29,13 @@ of simulation is never lost to an output folder that cannot be written.
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import re
 import stat
 import tempfile
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Any, BinaryIO
 
 import yaml
 from yaml.composer import Composer
@@ -50,10 +49,13 @@ from bt_assembly.errors import ConfigError
 KiB = 1024
 MiB = 1024 * KiB
 
-YAML_MAX_BYTES = 128 * KiB
+YAML_MAX_BYTES = 64 * KiB
 """Largest YAML input (the shipped files are at most 4.2 KiB)."""
-LOG_MAX_BYTES = 64 * MiB
-"""Largest tick log or eval log (a 16 s episode logs about 2 MiB)."""
+LOG_MAX_BYTES = 256 * MiB
+"""Largest tick log (read line by line; a 16 s episode logs 1.7 MiB, the longest time budget,
+600 s, about 65 MiB)."""
+EVAL_LOG_MAX_BYTES = 1 * MiB
+"""Largest training eval log (one line of about 250 bytes per evaluation: 4000 evaluations)."""
 JSON_MAX_BYTES = 1 * MiB
 """Largest single JSON file (``nominal.json``, ``best.json``)."""
 POLICY_MAX_BYTES = 64 * MiB
@@ -62,12 +64,12 @@ MAX_DEPTH = 64
 """Deepest nesting of YAML/JSON values (the shipped trees nest 13 levels)."""
 MAX_NODES = 100_000
 """Most values a YAML document may expand to through aliases."""
-PY_MESSAGE_MAX_BYTES = 32 * KiB
+PY_MESSAGE_MAX_BYTES = 16 * KiB
 """Syntax errors in YAML up to this size are reported with the pure-Python parser's message."""
 
 LIMITS: dict[str, int] = {
     "tick log": LOG_MAX_BYTES,
-    "eval log": LOG_MAX_BYTES,
+    "eval log": EVAL_LOG_MAX_BYTES,
     "JSON file": JSON_MAX_BYTES,
     "policy": POLICY_MAX_BYTES,
 }
@@ -87,30 +89,58 @@ def _size_text(n: int) -> str:
     return f"{n} bytes"
 
 
-def read_bytes(path: str | os.PathLike[str], what: str = "YAML file",
-               limit: int | None = None) -> bytes:
-    """The bytes of ``path`` (a file of kind ``what``), refused with a one-line
-    :class:`ConfigError` when missing, unreadable, a folder, or over the size limit."""
-    p = os.fspath(path)
-    limit = limit_for(what) if limit is None else limit
-    too_big = (f"too large for a {what}: {{size}} (the limit is {_size_text(limit)}; is this "
-               "the right file?)")
+def _a(what: str) -> str:
+    return f"{'an' if what[:1].lower() in 'aeiou' else 'a'} {what}"
+
+
+def _too_big(what: str, limit: int, size: int | None) -> str:
+    lim = _size_text(limit)
+    if size is None:
+        got = f"more than {lim}"
+    else:
+        got = _size_text(size)
+        if got == lim:  # just over: the rounded sizes read the same
+            got, lim = f"{size} bytes", f"{limit} bytes"
+    return f"too large for {_a(what)}: {got} (the limit is {lim}; is this the right file?)"
+
+
+def _open_checked(p: str, what: str, limit: int) -> BinaryIO:
+    """``p`` opened for binary reading, refused when missing, unreadable, a folder, or (a
+    regular file) over ``limit`` bytes."""
     try:
-        with open(p, "rb") as fh:
-            st = os.fstat(fh.fileno())
-            if stat.S_ISDIR(st.st_mode):
-                raise ConfigError(f"is a folder, not a {what}", file=p)
-            if stat.S_ISREG(st.st_mode) and st.st_size > limit:
-                raise ConfigError(too_big.format(size=_size_text(st.st_size)), file=p)
-            data = fh.read(limit + 1)
+        fh = open(p, "rb")  # closed by the caller
     except FileNotFoundError:
         raise ConfigError("file not found", file=p) from None
     except IsADirectoryError:
-        raise ConfigError(f"is a folder, not a {what}", file=p) from None
+        raise ConfigError(f"is a folder, not {_a(what)}", file=p) from None
     except OSError as exc:
         raise ConfigError(f"cannot read: {exc.strerror or exc}", file=p) from None
+    try:
+        st = os.fstat(fh.fileno())
+        if stat.S_ISDIR(st.st_mode):
+            raise ConfigError(f"is a folder, not {_a(what)}", file=p)
+        if stat.S_ISREG(st.st_mode) and st.st_size > limit:
+            raise ConfigError(_too_big(what, limit, st.st_size), file=p)
+    except BaseException:
+        fh.close()
+        raise
+    return fh
+
+
+def read_bytes(path: str | os.PathLike[str], what: str = "YAML file",
+               limit: int | None = None) -> bytes:
+    """The bytes of ``path`` (a file of kind ``what``), refused with a one-line
+    :class:`ConfigError` when missing, unreadable, a folder, or over the size limit (at most
+    ``limit + 1`` bytes are read, so a pipe or device cannot make it hang)."""
+    p = os.fspath(path)
+    limit = limit_for(what) if limit is None else limit
+    with _open_checked(p, what, limit) as fh:
+        try:
+            data = fh.read(limit + 1)
+        except OSError as exc:
+            raise ConfigError(f"cannot read: {exc.strerror or exc}", file=p) from None
     if len(data) > limit:
-        raise ConfigError(too_big.format(size=f"more than {_size_text(limit)}"), file=p)
+        raise ConfigError(_too_big(what, limit, None), file=p)
     return data
 
 
@@ -123,7 +153,7 @@ def decode_text(data: bytes, file: str, what: str = "YAML file") -> str:
         line = data.count(b"\n", 0, exc.start) + 1
         col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
         raise ConfigError(f"not UTF-8 text: byte 0x{data[exc.start]:02x} at column {col} "
-                          f"(a {what} must be saved as UTF-8)", file=file, line=line) from None
+                          f"(save the {what} as UTF-8)", file=file, line=line) from None
     return text[1:] if text.startswith("\ufeff") else text
 
 
@@ -134,11 +164,26 @@ def read_text(path: str | os.PathLike[str], what: str = "YAML file",
     return decode_text(read_bytes(p, what, limit), p, what)
 
 
-def read_lines(path: str | os.PathLike[str], what: str = "tick log",
-               limit: int | None = None) -> list[str]:
-    """The lines of the UTF-8 text file ``path``, as ``open(path).readlines()`` gives them
-    (universal newlines, each line with its ``\\n``), after the checks of :func:`read_text`."""
-    return io.StringIO(read_text(path, what, limit), newline=None).readlines()
+def iter_lines(path: str | os.PathLike[str], what: str = "tick log",
+               limit: int | None = None) -> Iterator[tuple[int, str]]:
+    """``(line number, line)`` for each line of the UTF-8 text file ``path``, read one at a
+    time (so a bad first line of a large log is refused at once); each line keeps its
+    ``\\n``, so only a last line cut off mid-write lacks it. The checks of :func:`read_bytes`
+    come first; a line that is not UTF-8 raises a :class:`ConfigError` naming it."""
+    p = os.fspath(path)
+    limit = limit_for(what) if limit is None else limit
+    with _open_checked(p, what, limit) as fh:
+        total = 0
+        for i, raw in enumerate(fh, start=1):
+            total += len(raw)
+            if total > limit:  # grew since the check, or not a regular file
+                raise ConfigError(_too_big(what, limit, None), file=p)
+            try:
+                yield i, raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise ConfigError(f"not UTF-8 text: byte 0x{raw[exc.start]:02x} at column "
+                                  f"{exc.start + 1} (save the {what} as UTF-8)", file=p,
+                                  line=i) from None
 
 
 # --- YAML ---------------------------------------------------------------------------------
@@ -211,9 +256,6 @@ class _LimitedComposer(Composer):
     def compose_node(self, parent: Node | None, index: Any) -> Node | None:
         event = self.peek_event()  # type: ignore[attr-defined]  # the parser's
         line = event.start_mark.line + 1 if event.start_mark is not None else None
-        if isinstance(event, AliasEvent) and event.anchor in self._bt_open:
-            raise ConfigError(f"alias *{event.anchor} refers to the value that contains it "
-                              "(a recursive structure)", line=line, field=self._bt_where())
         if isinstance(index, ScalarNode):
             label = str(index.value)
         elif isinstance(index, int):
@@ -221,6 +263,9 @@ class _LimitedComposer(Composer):
         else:  # the document, or a mapping key (its path is the mapping's)
             label = ""
         self._bt_path.append(label)
+        if isinstance(event, AliasEvent) and event.anchor in self._bt_open:
+            raise ConfigError(f"alias *{event.anchor} refers to the value that contains it "
+                              "(a recursive structure)", line=line, field=self._bt_where())
         if len(self._bt_path) > MAX_DEPTH:
             raise ConfigError(f"nested deeper than {MAX_DEPTH} levels", line=line,
                               field=self._bt_where())

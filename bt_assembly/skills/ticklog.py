@@ -43,7 +43,7 @@ from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
 from bt_assembly.errors import ConfigError
-from bt_assembly.reader import json_loads, read_lines
+from bt_assembly.reader import iter_lines, json_loads
 
 FORMAT = 1
 STATUS_SYMBOLS = {"RUNNING": "*", "SUCCESS": "o", "FAILURE": "x", "INVALID": "-"}
@@ -235,14 +235,13 @@ def read_records(path: str) -> Iterator[tuple[int, dict[str, Any] | None, str]]:
     """``(line number, record or None if truncated, raw)`` for each non-blank line of a tick
     log; a line that is not a JSON object raises :class:`ConfigError` (file and line), except
     a last line cut off mid-write, which gives ``None``."""
-    lines = read_lines(path, "tick log")
-    for i, raw in enumerate(lines, start=1):
+    for i, raw in iter_lines(path, "tick log"):
         if not raw.strip():
             continue
         try:
             rec = json_loads(raw, path, i, max_depth=LOG_MAX_DEPTH)
         except json.JSONDecodeError as exc:
-            if i == len(lines) and not raw.endswith("\n"):
+            if not raw.endswith("\n"):  # only the last line can lack its newline
                 yield i, None, raw  # the writer was cut off mid-line
                 return
             raise ConfigError(f"not a JSON line: {exc.msg}", file=path, line=i) from None
