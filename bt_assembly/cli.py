@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from bt_assembly.argtypes import SEED_MAX, int_range
+from bt_assembly.argtypes import SEED_MAX, float_range, int_range
 from bt_assembly.errors import BtAssemblyError
 from bt_assembly.paths import resource
 from bt_assembly.reader import check_writable
@@ -51,9 +51,9 @@ def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--monitor", action="store_true",
                    help="serve the browser monitor live on localhost while the episode runs "
                         "(server-sent events; see bt_assembly.monitor)")
-    p.add_argument("--port", type=int, default=8765, metavar="N",
+    p.add_argument("--port", type=int_range(0, 65535), default=8765, metavar="N",
                    help="--monitor's port on 127.0.0.1 (default 8765; 0 picks a free one)")
-    p.add_argument("--monitor-wait", type=float, default=0.0, metavar="S",
+    p.add_argument("--monitor-wait", type=float_range(0.0, 3600.0), default=0.0, metavar="S",
                    help="with --monitor: wait up to S seconds for a browser to open the page "
                         "before the first tick (default 0: start at once)")
     p.set_defaults(func=cmd_run)

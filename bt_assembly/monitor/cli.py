@@ -14,7 +14,9 @@ import os
 import sys
 import threading
 
+from bt_assembly.argtypes import int_range
 from bt_assembly.errors import ConfigError
+from bt_assembly.reader import check_writable
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
@@ -24,6 +26,12 @@ def cmd_view(args: argparse.Namespace) -> int:
     from bt_assembly.monitor.model import read_log
     from bt_assembly.monitor.page import build_page, error_page
 
+    if args.output:
+        try:
+            check_writable(args.output, "-o")
+        except ConfigError as exc:
+            print(str(exc), file=sys.stderr)
+            return EXIT_BAD_INPUT
     title = f"bt-assembly monitor: {os.path.basename(args.log)}"
     rc = EXIT_OK
     try:
@@ -70,7 +78,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
     p.add_argument("log", metavar="RUN.jsonl", help="tick log (or its .part)")
     p.add_argument("-o", "--output", metavar="PAGE.html",
                    help="write a self-contained page instead of serving it")
-    p.add_argument("--port", type=int, default=8765, metavar="N",
+    p.add_argument("--port", type=int_range(0, 65535), default=8765, metavar="N",
                    help="port to serve on (default 8765; 0 picks a free one)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--open", action="store_true", help="open the page in the web browser")
