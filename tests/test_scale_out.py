@@ -189,3 +189,20 @@ def test_ray_missing_is_a_one_line_error(monkeypatch: pytest.MonkeyPatch, capsys
     assert rc == 2
     assert len(err) == 1 and "pip install -e '.[ray]'" in err[0] and "--ray" in err[0]
     assert not (tmp_path / "x" / "report.json").exists()
+
+
+def test_ray_unreachable_address_is_a_one_line_error(capsys, suite_file: Path,
+                                                     tmp_path: Path) -> None:
+    import socket
+
+    from bt_assembly.suites.cli import main
+
+    with socket.socket() as s:  # a port nothing listens on once closed
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.monotonic()
+    rc = main(["--suite", str(suite_file), "--ray", f"127.0.0.1:{port}", "--out",
+               str(tmp_path / "x"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and time.monotonic() - t0 < 30
+    assert len(err) == 1 and f"--ray 127.0.0.1:{port}" in err[0] and "ray start --head" in err[0]

@@ -209,6 +209,8 @@ class RaySession:
     def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
         self.ray = import_ray()
         self.owned = False
+        if address not in (None, "", "local"):
+            check_reachable(address)
         if not self.ray.is_initialized():
             kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                       "configure_logging": False}
@@ -239,6 +241,24 @@ class RaySession:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """A ``host:port`` (or ``ray://host:port``) address must accept a TCP connection within
+    ``timeout_s``: Ray itself retries an unreachable head for minutes."""
+    import socket
+
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return  # 'auto' and other forms: Ray reports those itself
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise BackendError(f"--ray {address}: no Ray head reachable there ({why}); start one "
+                           f"with 'ray start --head --port={port}' or check the address"
+                           ) from None
 
 
 def _ray_remote(ray: Any) -> Any:
