@@ -38,7 +38,8 @@ scenarios:
 def ray_local():
     import ray
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+    # address="local": a new instance even when another process on this machine runs one
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
              object_store_memory=150 * 1024 * 1024)
     yield ray
     ray.shutdown()

@@ -283,8 +283,7 @@ def plot_heatmap(report: dict[str, Any], ctrl: str) -> bytes:
     fig, axs = plt.subplots(1, len(METRICS), figsize=(4.6 * len(METRICS), 3.9 if two else 2.2))
     for ax, (metric, title, cmap, lim, fmt) in zip(axs, METRICS, strict=True):
         m = _grid_matrix(report, ctrl, metric)
-        cm = plt.get_cmap(cmap).copy()
-        cm.set_bad("lightgrey")
+        cm = plt.get_cmap(cmap).with_extremes(bad="lightgrey")
         kw = {"vmin": lim[0], "vmax": lim[1]} if lim else {}
         mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(m), cmap=cm, shading="flat", **kw)
         fig.colorbar(mesh, ax=ax, shrink=0.85)
