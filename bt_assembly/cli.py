@@ -40,7 +40,8 @@ def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="controller gain YAML (default: controllers/nominal.yaml)")
     p.add_argument("--policy", default="auto",
                    help="residual policy .npz, 'none' for the nominal controller, or 'auto' "
-                        "(default): the shipped policy when present, else nominal")
+                        "(default): the shipped policy on the tree it was trained on "
+                        "(trees/probe/assembly.yaml), else nominal")
     p.add_argument("--seed", type=int_range(0, SEED_MAX), default=None,
                    help="episode seed, 0 to 2**63-1 (default: scenario seed)")
     p.add_argument("--json", action="store_true", help="print one JSON record on stdout")
@@ -59,6 +60,17 @@ def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=cmd_run)
 
 
+def _trained_on(tree_file: str) -> bool:
+    """Whether ``tree_file`` is the tree the shipped policy was trained on (the probing
+    strategy, trees/probe/assembly.yaml): 'auto' uses the shipped policy only there, since
+    a residual trained on one skill is not known to help another."""
+    trained = resource("trees", "probe", "assembly.yaml")
+    try:
+        return os.path.samefile(tree_file, trained)
+    except OSError:
+        return False
+
+
 def load_policies(spec: str, tree_file: str) -> tuple[dict[str, Any], str]:
     """Policies for the tree's residual leaves from ``spec`` ('none', 'auto' or a path)."""
     if spec == "none":
@@ -66,6 +78,8 @@ def load_policies(spec: str, tree_file: str) -> tuple[dict[str, Any], str]:
     path = _default_policy() if spec == "auto" else spec
     if spec == "auto" and not os.path.exists(path):
         return {}, "none (no shipped policy)"
+    if spec == "auto" and not _trained_on(tree_file):
+        return {}, "none (the shipped policy was trained on trees/probe/assembly.yaml)"
     from bt_assembly.learn.runtime import policies_from_file
 
     return policies_from_file(path), path

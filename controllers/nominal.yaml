@@ -32,3 +32,15 @@ gains:
     kp_f: [0, 0, 0.002, 0, 0, 2.0]
     sigma: [0, 0, 1, 0, 0, 1]
     f_des: [0, 0, -4, 0, 0, 0]
+  # the probing strategy's sets (trees/probe/, trees/per_skill/): slower torque nulling,
+  # no yaw compliance while engaging
+  probe_slow:
+    kp_x: 25
+    kp_f: [0.002, 0.002, 0.002, 1.0, 1.0, 0]
+    sigma: [1, 1, 1, 1, 1, 0]
+    f_des: [0, 0, -8, 0, 0, 0]
+  engage_lateral:
+    kp_x: 25
+    kp_f: [0.002, 0.002, 0.002, 0, 0, 0]
+    sigma: [1, 1, 1, 0, 0, 0]
+    f_des: [0, 0, -8, 0, 0, 0]

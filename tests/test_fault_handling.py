@@ -59,10 +59,10 @@ def test_force_limit_ignores_a_spike_but_not_a_sustained_force() -> None:
 
 def test_spiky_wrench_does_not_trip_force_ok() -> None:
     sc = default_scenario().with_overrides({**STRAIGHT, "fault_wrench_spike_n": 200.0,
-                                            "fault_wrench_spike_prob": 0.01})
+                                            "fault_wrench_spike_prob": 0.02})
     r = Runner(TREE, sc, 3000, GAINS)
     r.run(max_ticks=240)
-    assert r.context.loop.ticks > 2500  # ran long enough to see ~25 spikes
+    assert r.context.loop.ticks > 1200  # ran long enough to see ~25 spikes
     assert not any("force_ok" in v.message for v in r.context.violations), \
         [v.message for v in r.context.violations]
 
@@ -121,7 +121,7 @@ def test_cli_run_applies_the_scenario_action_fault(tmp_path, capsys) -> None:  #
 
     tree = tmp_path / "hover.yaml"
     tree.write_text("root: {type: Approach, name: Hover, params: {residual: shared, "
-                    "height_m: 0.012, timeout_s: 0.5}}\n")
+                    "height_m: 0.012, timeout_s: 0.5, planned: false}}\n")
     args = ["run", "--json", "--policy", "none", "--tree", str(tree), "--seed", "3"]
     with pytest.warns(RuntimeWarning, match="non-finite policy action"):
         main(args + ["--set", "fault_action=nan"])

@@ -64,7 +64,7 @@ def test_derived_gains_cannot_be_set():
 @pytest.mark.parametrize("field, value, shown, rng", [
     ("kp_x", 600.0, "600", "[0, 500]"),
     ("kp_x", -1.0, "-1", "[0, 500]"),
-    ("kp_f", 1.5, "1.5", "[0, 1]"),
+    ("kp_f", 12.0, "12", "[0, 10]"),
     ("sigma", 1.2, "1.2", "[0, 1]"),
     ("sigma", -0.5, "-0.5", "[0, 1]"),
     ("f_des", -150.0, "-150", "[-100, 100]"),
@@ -293,7 +293,7 @@ def test_command_limits_defaults_are_valid():
     ("v_max", 0.0), ("v_max", 1.5), ("v_max", -0.1),
     ("w_max", 0.0), ("w_max", 6.0),
     ("int_limit", 0.0), ("int_limit", -5.0), ("int_limit", 1e5),
-    ("max_pose_lead", 0.0), ("max_pose_lead", 0.1),
+    ("max_pose_lead", 0.0), ("max_pose_lead", 0.15),
     ("max_rot_lead", 0.0), ("max_rot_lead", 1.0),
     ("v_max", "fast"), ("w_max", None), ("int_limit", float("nan")),
 ])

@@ -51,8 +51,9 @@ def test_straight_insertion_succeeds_cli_json(capsys: pytest.CaptureFixture[str]
     # The leaf timeline tiles the episode in the tree's order, one 40 Hz period at a time.
     leaves = rec["leaves"]
     names = [g["name"] for g in leaves]
-    assert names == ["ApproachProbeSite", "TouchFixture", "ProbeTilt", "Lift",
-                     "CenterOverEntrance", "EngageEntrance", "PushAlongBore"]
+    # an untilted peg makes a low first contact: Align engages without probing the tilt
+    assert names == ["ApproachProbeSite", "TouchFixture", "LiftDirect", "CenterDirect",
+                     "EngageDirect", "PushAlongBore"]
     assert leaves[0]["t_start_s"] == 0.0
     assert leaves[-1]["t_end_s"] == pytest.approx(rec["sim_time_s"], abs=1e-3)
     for g, h in zip(leaves, leaves[1:], strict=False):

@@ -386,6 +386,8 @@ class MakeContact(ControlAction):
         return self._limits
 
     def guard(self, obs: Any) -> bool:
+        if not self.params["speed_m_s"]:
+            return False  # the force law's descent: contact is tested once per period
         self.above = self.above + 1 if self._contact(obs) else 0
         if self.above >= self.params["confirm_ticks"] and not self.touched:
             self.touched = True
@@ -577,6 +579,8 @@ class Push(ControlAction):
         Param("overshoot_m", "float", 0.002, "goal beyond the depth goal, so the motion "
               "servo still pushes at the goal [m]", lo=0.0, hi=0.02),
         Param("tol_m", "float", 0.001, "depth tolerance [m]", lo=0.0, hi=0.01),
+        Param("planned", "bool", True, "drive the blend as a planned move with servo-lag "
+              "feed-forward; false: step the goal each period and let the feedback follow"),
     )
 
     def depth_goal(self) -> float:
@@ -593,14 +597,20 @@ class Push(ControlAction):
         dist = float(np.linalg.norm(self.x_insert - self.x_align))
         rot = self.goal_rot
         slow = min(1.0, ctx.force_limit / 16.0)  # gentler on a fragile part, as MakeContact
-        self.plan_move(_Pose(self.x_align, rot), self.x_insert, rot,
-                       speed=max(1e-3, self.params["blend_rate"] * dist * slow))
-        self.goal_pos = self.x_insert.copy()
+        self.stepped = 0.0  # the blend when not planned
+        if self.params["planned"]:
+            self.plan_move(_Pose(self.x_align, rot), self.x_insert, rot,
+                           speed=max(1e-3, self.params["blend_rate"] * dist * slow))
+            self.goal_pos = self.x_insert.copy()
+        else:
+            self.goal_pos = self.x_align.copy()
 
     @property
     def blend(self) -> float:
         """The blend ``a`` in [0, 1] reached by the plan."""
         move = self.move
+        if not self.params["planned"]:
+            return self.stepped
         if move is None or move.dist == 0.0:
             return 1.0
         pos, _, _, _ = move.sample(self.context.sim_time - self.move_t0)
@@ -613,6 +623,12 @@ class Push(ControlAction):
             from bt_assembly.skills.context import POLICY_HZ
 
             self.move_t0 += 1.0 / POLICY_HZ  # hold the blend for the next period
+        if not self.params["planned"]:
+            from bt_assembly.skills.context import POLICY_HZ
+
+            if axial < jam:
+                self.stepped = min(1.0, self.stepped + self.params["blend_rate"] / POLICY_HZ)
+            self.goal_pos = (1.0 - self.stepped) * self.x_align + self.stepped * self.x_insert
         depth = self.context.tip_depth(obs)  # kinematic depth less the in-hand slip
         need = self.depth_goal() - self.params["tol_m"]
         self.feedback_message = (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}), blend "

@@ -21,7 +21,7 @@ skills:
       params: {memory: true}
       children:
         - {type: Approach, name: ApproachProbeSite,
-           params: {height_m: 0.012, offset_m: [0.041, 0.0], timeout_s: 8.0}}
+           params: {height_m: 0.012, offset_m: [0.041, 0.0], timeout_s: 8.0, planned: false}}
         - {type: MakeContact, name: TouchFixture, params: {detect_n: 3.0, timeout_s: 5.0}}
         - type: Choose
           name: SearchUnlessEngaged
@@ -35,9 +35,9 @@ skills:
                 params: {memory: true}
                 children:
                   # no residual while probing: it is a measurement (settling of torque and rate)
-                  - {type: ProbeTilt, name: ProbeTilt, params: {timeout_s: 6.0}}
-                  - {type: Retract, name: Lift, params: {lift_m: 0.01}}
+                  - {type: ProbeTilt, name: ProbeTilt, params: {timeout_s: 6.0, gains: probe_slow}}
+                  - {type: Retract, name: Lift, params: {lift_m: 0.01, planned: false}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
-                     params: {height_m: 0.0015, tol_m: 0.0005, timeout_s: 8.0, residual: skill}}
+                     params: {height_m: 0.0015, tol_m: 0.0005, timeout_s: 8.0, residual: skill, planned: false}}
                   - {type: Engage, name: EngageEntrance,
-                     params: {engage_depth_m: 0.004, residual: skill}}
+                     params: {engage_depth_m: 0.004, residual: skill, gains: engage_lateral}}

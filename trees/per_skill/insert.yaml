@@ -11,4 +11,4 @@ skills:
                  {ref: on_time}]
     action:
       {type: Push, name: PushAlongBore,
-       params: {blend_rate: 0.6, jam_force_n: 15.0, timeout_s: 12.0, residual: skill}}
+       params: {blend_rate: 0.6, jam_force_n: 15.0, timeout_s: 12.0, residual: skill, planned: false}}
