@@ -2,9 +2,9 @@
 
 ``bt-assembly render`` uses it when Graphviz's ``dot`` program is absent (or with
 ``--engine python``), and the browser monitor (:mod:`bt_assembly.monitor`) draws the same
-layout. A behaviour tree is a tree, so no general graph layout is needed: each subtree gets a
-slot as wide as the wider of its root and its children side by side, children sit left to
-right in their order, and a parent is centred over its first and last child.
+layout. A behaviour tree is a tree, so no general graph layout is needed: one row per depth,
+children left to right in their order, each subtree packed against its left sibling as close
+as their rows allow, and a parent centred over its first and last child.
 
 Nodes keep py_trees' ``dot_tree`` look: the shape and fill per node class (selector: cyan
 octagon, sequence: orange box, parallel: gold parallelogram, decorator: ghost-white ellipse,
@@ -139,45 +139,60 @@ def _size(node: LayoutNode) -> tuple[float, float]:
 
 
 def layout(root: LayoutNode) -> Layout:
-    """Sizes and places every node under ``root`` (in place) and returns the :class:`Layout`."""
+    """Sizes and places every node under ``root`` (in place) and returns the :class:`Layout`.
+
+    Subtrees are packed by their contours (Reingold-Tilford without threads): each row of a
+    subtree has a left and right extent, and a child is placed as close to its left sibling as
+    the rows they share allow (:data:`H_GAP` apart), so a narrow subtree next to a wide, deep
+    one does not get the deep one's width."""
     for n in root.walk():
         n.w, n.h = _size(n)
-
     depth_h: dict[int, float] = {}
+    rel: dict[int, float] = {}  # x of each node relative to its parent
 
-    def measure(n: LayoutNode, depth: int, widths: dict[int, float]) -> float:
+    def contour(n: LayoutNode, depth: int) -> dict[int, tuple[float, float]]:
+        """Per row, the extent of ``n``'s subtree relative to ``n``'s centre."""
         n.depth = depth
         depth_h[depth] = max(depth_h.get(depth, 0.0), n.h)
-        block = sum(measure(c, depth + 1, widths) for c in n.children)
-        block += H_GAP * max(len(n.children) - 1, 0)
-        widths[id(n)] = max(n.w, block)
-        return widths[id(n)]
+        own = {depth: (-n.w / 2.0, n.w / 2.0)}
+        if not n.children:
+            return own
+        acc: dict[int, tuple[float, float]] = {}
+        offsets: list[float] = []
+        for c in n.children:
+            cc = contour(c, depth + 1)
+            shift = 0.0
+            if acc:
+                shift = max(acc[d][1] + H_GAP - cc[d][0] for d in cc if d in acc)
+            offsets.append(shift)
+            for d, (lo, hi) in cc.items():
+                if d in acc:
+                    acc[d] = (min(acc[d][0], lo + shift), max(acc[d][1], hi + shift))
+                else:
+                    acc[d] = (lo + shift, hi + shift)
+        mid = (offsets[0] + offsets[-1]) / 2.0
+        for c, off in zip(n.children, offsets, strict=True):
+            rel[id(c)] = off - mid
+        own.update({d: (lo - mid, hi - mid) for d, (lo, hi) in acc.items()})
+        return own
 
-    widths: dict[int, float] = {}
-    total_w = measure(root, 0, widths)
+    extent = contour(root, 0)
+    left = min(lo for lo, _ in extent.values())
+    right = max(hi for _, hi in extent.values())
     tops = {}
     y = MARGIN
     for d in sorted(depth_h):
         tops[d] = y
         y += depth_h[d] + V_GAP
 
-    def place(n: LayoutNode, x0: float) -> None:
-        slot = widths[id(n)]
+    def place(n: LayoutNode, x: float) -> None:
+        n.x = x
         n.y = tops[n.depth] + depth_h[n.depth] / 2.0
-        if not n.children:
-            n.x = x0 + slot / 2.0
-            return
-        block = sum(widths[id(c)] for c in n.children) + H_GAP * (len(n.children) - 1)
-        cursor = x0 + (slot - block) / 2.0
         for c in n.children:
-            place(c, cursor)
-            cursor += widths[id(c)] + H_GAP
-        mid = (n.children[0].x + n.children[-1].x) / 2.0
-        half = n.w / 2.0
-        n.x = min(max(mid, x0 + half), x0 + slot - half)
+            place(c, x + rel[id(c)])
 
-    place(root, MARGIN)
-    return Layout(root, total_w + 2 * MARGIN, y - V_GAP + MARGIN)
+    place(root, MARGIN - left)
+    return Layout(root, right - left + 2 * MARGIN, y - V_GAP + MARGIN)
 
 
 # -- building the node tree --------------------------------------------------------------------

@@ -179,7 +179,8 @@ def scripted_tree(n: int = 50) -> py_trees.behaviour.Behaviour:
 
 
 class SSEClient:
-    """Reads ``/events`` on a thread; ``events`` collects (event, id, data)."""
+    """Reads ``/events`` on a thread; ``events`` collects (event, id, data) and ``ticks``
+    the ticks of the message events (each a JSON list), with the index each had."""
 
     def __init__(self, url: str, last_id: int | None = None) -> None:
         host, port = url.split("//")[1].strip("/").split(":")
@@ -190,6 +191,7 @@ class SSEClient:
         assert self.resp.status == 200
         assert self.resp.getheader("Content-Type").startswith("text/event-stream")
         self.events: list[tuple[str, int | None, str]] = []
+        self.ticks: list[tuple[int, dict[str, Any]]] = []
         self.thread = threading.Thread(target=self._read, daemon=True)
         self.thread.start()
 
@@ -201,6 +203,11 @@ class SSEClient:
                 if not line:
                     if data is not None:
                         self.events.append((ev, eid, data))
+                        if ev == "message":
+                            got = json.loads(data)
+                            assert isinstance(got, list) and got and eid is not None
+                            first = eid - len(got) + 1
+                            self.ticks.extend((first + j, t) for j, t in enumerate(got))
                     ev, eid, data = "message", None, None
                 elif line.startswith("id: "):
                     eid = int(line[4:])
@@ -212,10 +219,19 @@ class SSEClient:
             return
 
     def wait(self, n: int, timeout: float = 10.0) -> None:
+        """Until ``n`` ticks arrived."""
         t0 = time.monotonic()
-        while len(self.events) < n and time.monotonic() - t0 < timeout:
+        while len(self.ticks) < n and time.monotonic() - t0 < timeout:
             time.sleep(0.01)
-        assert len(self.events) >= n, self.events[-3:]
+        assert len(self.ticks) >= n, self.ticks[-3:]
+
+    def wait_end(self, timeout: float = 10.0) -> str:
+        t0 = time.monotonic()
+        while not (self.events and self.events[-1][0] == "end") \
+                and time.monotonic() - t0 < timeout:
+            time.sleep(0.01)
+        assert self.events and self.events[-1][0] == "end"
+        return self.events[-1][2]
 
     def close(self) -> None:
         self.conn.sock.close() if self.conn.sock else None
@@ -235,29 +251,46 @@ def test_live_stream_resumes_survives_closed_clients_and_ends_with_the_record() 
             root.tick_once()
             mon.publish(0.1)
         a.wait(5)
-        ticks = [json.loads(d) for _, _, d in a.events]
-        assert [t["k"] for t in ticks] == [1, 2, 3, 4, 5]
-        assert [e[1] for e in a.events] == [0, 1, 2, 3, 4]
-        assert ticks[-1]["s"] == "RSR" and ticks[-1]["f"] == {"2": "tick 5 of 50"}
+        assert [(i, t["k"]) for i, t in a.ticks] == [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)]
+        last = a.ticks[-1][1]
+        assert last["s"] == "RSR" and last["f"] == {"2": "tick 5 of 50"}
+        assert last["v"]["wrench"] == [1, 2, 3, 0, 0, 0] and last["t"] == 0.1
         a.close()  # the browser goes away mid-run: publishing goes on
         for _ in range(20):
             root.tick_once()
             mon.publish(0.2)
         assert not mon.failed
-        b = SSEClient(mon.url, last_id=2)  # a reconnect gets what it missed, from id 3
+        b = SSEClient(mon.url, last_id=2)  # a reconnect gets what it missed, from index 3
         b.wait(22)
-        assert [e[1] for e in b.events[:3]] == [3, 4, 5]
+        assert [i for i, _ in b.ticks] == list(range(3, 25))
         late = SSEClient(mon.url)  # a page opened late gets every tick
         late.wait(25)
         mon.finish({"success": True, "policy_steps": 25})
-        b.wait(23)
-        late.wait(26)
-        assert late.events[-1][0] == "end"
-        assert json.loads(late.events[-1][2]) == {"success": True, "policy_steps": 25}
-        assert [json.loads(d)["k"] for e, _, d in late.events[:-1]] == list(range(1, 26))
+        assert json.loads(late.wait_end()) == {"success": True, "policy_steps": 25}
+        assert json.loads(b.wait_end())["policy_steps"] == 25
+        assert [t["k"] for _, t in late.ticks] == list(range(1, 26))
     finally:
         mon.close()
     assert mon.server.viewers == 0
+
+
+def test_live_snapshot_equals_the_encoded_tick_log_record() -> None:
+    from bt_assembly.monitor.model import Encoder
+    from bt_assembly.skills.ticklog import node_paths, tick_record, tree_structure
+
+    root = scripted_tree(4)
+    mon = LiveMonitor(root, port=0, values=lambda: {"x": float("nan"), "n": 2})
+    enc = Encoder(tree_structure(root))
+    paths = node_paths(root)
+    try:
+        for k in range(1, 7):
+            root.tick_once()
+            if k == 5:
+                root.children[1].feedback_message = ""  # a cleared message
+            rec = tick_record(paths, root, k, 0.025 * k, {"x": float("nan"), "n": 2})
+            assert mon.snapshot(0.025 * k) == enc.encode(rec), f"tick {k}"
+    finally:
+        mon.close()
 
 
 def test_run_log_footer_has_the_record_and_replay_still_reads_it(short_log, capsys) -> None:

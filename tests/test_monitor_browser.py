@@ -238,6 +238,7 @@ def test_live_page_updates_while_an_episode_runs(warm_cell, browser) -> None:
         late.set_default_timeout(TIMEOUT_MS)
         late.goto(mon.url)
         late.wait_for_function("window.btMonitor.count() === 20")
+        late.wait_for_function("document.body.dataset.tick === '20'")
         assert node_statuses(late) == now()
         mon.finish({"success": False, "policy_steps": 20})
         late.wait_for_selector("body[data-live=ended]", state="attached")

@@ -2,14 +2,15 @@
 episode live (``bt-assembly run --monitor``).
 
 Routes: ``/`` the page; ``/events`` (live only) a ``text/event-stream`` of the compact ticks
-(:mod:`bt_assembly.monitor.model`), each with ``id:`` its index, so a reconnecting browser
+(:mod:`bt_assembly.monitor.model`), sent as JSON lists of the ticks that accumulated over
+:data:`BATCH_S`, each event's ``id:`` the index of its last tick, so a reconnecting browser
 (``Last-Event-ID``) and a page opened late both get every tick; after the last tick an
 ``end`` event carries the episode record.
 
 Live, :meth:`LiveMonitor.publish` runs on the episode's thread after every tree tick: it
-snapshots the statuses and feedback (the tick log's
-:func:`~bt_assembly.skills.ticklog.tick_record`), encodes and serialises them once, appends
-the line and wakes the streaming threads; it never blocks on a browser. Each browser is
+snapshots the statuses, feedback and values straight into the compact form and appends it;
+the streaming threads serialise each tick once, off the episode's thread, and it never
+blocks on a browser. Each browser is
 served on its own daemon thread, and a browser that closes only ends its thread (a broken
 pipe is expected there), so the run never notices.
 
@@ -20,15 +21,23 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 import warnings
 from collections.abc import Callable, Mapping
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
-from bt_assembly.monitor.model import Encoder
+from py_trees.common import Status
+
+from bt_assembly.monitor.model import STATUS_CODES, Encoder
 from bt_assembly.monitor.page import build_page
 
+_CODES = {Status[name]: code for name, code in STATUS_CODES.items()}
 HEARTBEAT_S = 10.0
+BATCH_S = 0.1
+"""A stream sends what accumulated in this long as one event (a JSON list of ticks): a 40 Hz
+tree ticking several times faster than real time would otherwise cost the browser one event
+and one parse per tick."""
 
 
 class _Server(ThreadingHTTPServer):
@@ -39,13 +48,14 @@ class _Server(ThreadingHTTPServer):
 
 class MonitorServer:
     """Serves one page on ``host:port`` (port 0: a free one, see :attr:`url`), and the
-    event stream of :meth:`append`-ed lines."""
+    event stream of :meth:`append`-ed ticks."""
 
     def __init__(self, page: str, *, host: str = "127.0.0.1", port: int = 0,
                  live: bool = False) -> None:
         self._page = page.encode("utf-8")
         self.live = live
-        self._lines: list[str] = []
+        self._lines: list[Any] = []  # ticks as appended (JSON texts or JSON-safe objects)
+        self._json: list[str] = []  # their serialisations, filled by the streams
         self._end: str | None = None
         self._closing = False
         self._cond = threading.Condition()
@@ -65,8 +75,9 @@ class MonitorServer:
         self._thread.start()
         return self
 
-    def append(self, line: str) -> None:
-        """Adds one serialised event (a JSON text) and wakes the streams."""
+    def append(self, line: Any) -> None:
+        """Adds one tick, a JSON text or a JSON-safe object (serialised later, by the first
+        stream that sends it), and wakes the streams."""
         with self._cond:
             self._lines.append(line)
             self._cond.notify_all()
@@ -120,14 +131,16 @@ class MonitorServer:
             while True:
                 with self._cond:
                     self._cond.wait_for(ready, timeout=HEARTBEAT_S)
-                    batch = self._lines[i:]
+                if self._end is None and not self._closing and i < len(self._lines):
+                    time.sleep(BATCH_S)  # let ticks accumulate into one event
+                batch = self._serialised(i)
+                with self._cond:
                     end = self._end if i + len(batch) >= len(self._lines) else None
                     closing = self._closing
                 if batch:
-                    text = "".join(f"id: {i + j}\ndata: {line}\n\n" for j, line in
-                                   enumerate(batch))
-                    handler.wfile.write(text.encode("utf-8"))
                     i += len(batch)
+                    text = f"id: {i - 1}\ndata: [{','.join(batch)}]\n\n"
+                    handler.wfile.write(text.encode("utf-8"))
                 elif end is None and not closing:
                     handler.wfile.write(b": keep-alive\n\n")
                 if end is not None:
@@ -143,6 +156,18 @@ class MonitorServer:
             with self._cond:
                 self.viewers -= 1
                 self._cond.notify_all()
+
+    def _serialised(self, i: int) -> list[str]:
+        """The JSON texts of ticks ``i...`` appended so far (serialising the new ones)."""
+        with self._cond:
+            done, n = len(self._json), len(self._lines)
+            todo = self._lines[done:n]
+        texts = [x if isinstance(x, str) else
+                 json.dumps(x, separators=(",", ":"), allow_nan=False) for x in todo]
+        with self._cond:
+            if len(self._json) == done:
+                self._json.extend(texts)
+            return self._json[i:n]
 
     def _handler(self) -> type[BaseHTTPRequestHandler]:
         server = self
@@ -190,7 +215,8 @@ class LiveMonitor:
 
         self.root = root
         self.values = values
-        self._paths = node_paths(root)
+        self._nodes = [n for n, _ in node_paths(root)]
+        self._feedback = [""] * len(self._nodes)
         self.encoder = Encoder(tree_structure(root))
         self.ticks = 0
         self.failed = False
@@ -210,20 +236,31 @@ class LiveMonitor:
         """Blocks until a page has opened the event stream (True) or ``timeout`` passed."""
         return self.server.viewer_connected.wait(timeout)
 
-    def publish(self, t: float | None = None) -> None:
-        """Sends the tree's current statuses, feedback and values as the next tick. A failure
-        here (a bug, never a browser's doing) warns once and turns the monitor off rather
-        than stopping the episode."""
-        from bt_assembly.skills.ticklog import tick_record
+    def snapshot(self, t: float | None = None) -> dict[str, Any]:
+        """The next compact tick from the tree's current statuses, feedback and values: the
+        form :meth:`Encoder.encode <bt_assembly.monitor.model.Encoder.encode>` gives for the
+        tick log's record of this tick, made directly from the nodes (it runs on the
+        episode's thread after every tick, so it is kept cheap)."""
+        from bt_assembly.skills.ticklog import jsonable
 
+        self.ticks += 1
+        codes = _CODES
+        s = "".join([codes[n.status] for n in self._nodes])
+        fb = [str(m) if m else "" for m in (n.feedback_message for n in self._nodes)]
+        prev = self._feedback
+        changes = {str(i): m for i, m in enumerate(fb) if m != prev[i]}
+        self._feedback = fb
+        values = jsonable(dict(self.values())) if self.values is not None else {}
+        return {"k": self.ticks, "t": None if t is None else jsonable(float(t)),
+                "r": codes[self.root.status], "s": s, "f": changes, "v": values}
+
+    def publish(self, t: float | None = None) -> None:
+        """Sends :meth:`snapshot` as the next tick. A failure here (a bug, never a browser's
+        doing) warns once and turns the monitor off rather than stopping the episode."""
         if self.failed:
             return
         try:
-            self.ticks += 1
-            values = self.values() if self.values is not None else None
-            rec = tick_record(self._paths, self.root, self.ticks, t, values)
-            compact = self.encoder.encode(rec)
-            self.server.append(json.dumps(compact, separators=(",", ":"), allow_nan=False))
+            self.server.append(self.snapshot(t))
         except Exception as exc:  # noqa: BLE001 - the run must go on without the monitor
             self.failed = True
             warnings.warn(f"monitor: stopped publishing ticks: {exc!r}", RuntimeWarning,

@@ -183,7 +183,10 @@
     var T = series.t || [];
     PLOTS.forEach(function (p) {
       var c = p.canvas, W = c.clientWidth || 300, H = c.clientHeight || 110, ctx = c.getContext("2d");
-      c.width = W * (window.devicePixelRatio || 1); c.height = H * (window.devicePixelRatio || 1);
+      var r = window.devicePixelRatio || 1;
+      if (c.width !== Math.round(W * r) || c.height !== Math.round(H * r)) {
+        c.width = Math.round(W * r); c.height = Math.round(H * r);
+      }
       ctx.setTransform(c.width / W, 0, 0, c.height / H, 0, 0);
       ctx.clearRect(0, 0, W, H);
       var lo = Infinity, hi = -Infinity;
@@ -263,9 +266,13 @@
       return;
     }
     Object.keys(rec).forEach(function (k) {
-      var tr = el("tr", { "data-key": k }, body), v = rec[k];
+      var tr = el("tr", { "data-key": k }, body), v = rec[k], td;
       el("td", {}, tr).textContent = k;
-      el("td", {}, tr).textContent = typeof v === "object" && v !== null ? JSON.stringify(v) : String(v);
+      td = el("td", {}, tr);
+      if (typeof v !== "object" || v === null) { td.textContent = String(v); return; }
+      var text = JSON.stringify(v), d = el("details", {}, td);  /* nested: folded, one line */
+      el("summary", {}, d).textContent = text.length > 70 ? text.slice(0, 67) + "..." : text;
+      el("pre", {}, d).textContent = JSON.stringify(v, null, 1);
     });
   }
 
@@ -323,9 +330,12 @@
     var conn = $("conn");
     source = new EventSource("events");
     source.onopen = function () { conn.textContent = "live: connected"; };
-    source.onmessage = function (e) {
-      try { addTick(JSON.parse(e.data)); } catch (err) { fail("live data could not be read: " + err.message); return; }
-      if (!dirty) { dirty = true; requestAnimationFrame(flush); }
+    source.onmessage = function (e) {  /* a list of the ticks since the last event */
+      try {
+        var got = JSON.parse(e.data);
+        (Array.isArray(got) ? got : [got]).forEach(addTick);
+      } catch (err) { fail("live data could not be read: " + err.message); return; }
+      if (!dirty) { dirty = true; setTimeout(flush, 250); }  /* redraw at most 4 times a second */
     };
     source.addEventListener("end", function (e) {
       source.close();
