@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
+from collections import deque
 from collections.abc import Iterable
 from typing import Any
 
@@ -419,8 +420,11 @@ class ProbeTilt(ControlAction):
     DEFAULT_GAINS = "probe"
     PARAMS = COMMON + (
         Param("max_torque_nm", "float", 0.15, "settled tilting torque [N m]", lo=0.0, hi=5.0),
+        Param("max_torque_frac", "float", 0.5, "settled tilting torque as a fraction of the "
+              "torque of an edge contact (push x peg side / 2): a face on an edge carries "
+              "that torque, a flat face almost none", lo=0.0, hi=1.0),
         Param("max_rate_rad_s", "float", 0.01, "settled tilting rate [rad/s]", lo=0.0, hi=1.0),
-        Param("settle_periods", "int", 6, "periods the settle test must hold", lo=1, hi=1000),
+        Param("settle_periods", "int", 6, "policy periods of the settle window", lo=1, hi=1000),
         Param("min_push_n", "float", 2.0, "minimum push that counts as contact [N]", lo=0.0,
               hi=50.0),
     )
@@ -428,26 +432,36 @@ class ProbeTilt(ControlAction):
     def initialise(self) -> None:
         self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
         self.context.tilt_estimate = None
-        self.settled = 0
+        self.window: deque[tuple[np.ndarray, float, float]] = deque(
+            maxlen=self.params["settle_periods"] + 1)
         super().initialise()
 
     def progress(self, obs: Any) -> Status:
-        # Means over the policy period (12-13 control ticks), not the last sample: the joint
-        # velocity noise on one sample (3x the paper's noise: ~0.01 rad/s at the tip) is as
-        # large as the settle threshold; the mean divides it by about 3.5.
+        # Settled = over the last ``settle_periods`` policy periods the mean tilting torque
+        # and the mean tilting rate (the rotation between the window's ends over its
+        # duration) are small. Means over a window, not one period: with 3x the paper's
+        # noise the torque noise through the nulling gain makes the tool jitter at a few
+        # hundredths of a rad/s within a period, which averages out over the window.
         w = self.context.period_wrench_mean
-        tw = self.context.period_twist_mean
-        tau = float(np.hypot(w[3], w[4]))
-        rate = float(np.hypot(tw[3], tw[4]))
+        tau_xy = float(np.hypot(w[3], w[4]))
         push = -float(w[2])
+        self.window.append((obs.rot.copy(), self.context.sim_time, tau_xy))
         p = self.params
         min_push = threshold_for_limit(p["min_push_n"], self.context.force_limit, 0.4)
-        ok = tau <= p["max_torque_nm"] and rate <= p["max_rate_rad_s"] and push >= min_push
-        self.settled = self.settled + 1 if ok else 0
-        self.feedback_message = (f"tilting torque {tau:.3f} N m (max {p['max_torque_nm']:.3f}), "
+        full = len(self.window) == self.window.maxlen
+        r0, t0, _ = self.window[0]
+        dt = max(self.context.sim_time - t0, 1e-9)
+        turn = rotation_error(obs.rot, r0)
+        rate = float(np.hypot(turn[0], turn[1])) / dt if len(self.window) > 1 else float("inf")
+        tau = float(np.mean([x[2] for x in list(self.window)[1:]])) if full else tau_xy
+        edge = max(push, 0.0) * float(self.context.episode.params.peg_side) / 2
+        tau_max = min(p["max_torque_nm"], p["max_torque_frac"] * edge)
+        ok = full and tau <= tau_max and rate <= p["max_rate_rad_s"] and push >= min_push
+        self.feedback_message = (f"tilting torque {tau:.3f} N m (max {tau_max:.3f}), "
                                  f"rate {rate:.4f} rad/s (max {p['max_rate_rad_s']:.4f}), push "
-                                 f"{push:.1f} N, settled {self.settled}/{p['settle_periods']}")
-        if self.settled >= p["settle_periods"]:
+                                 f"{push:.1f} N (min {min_push:.1f}), window "
+                                 f"{len(self.window) - 1}/{p['settle_periods']} periods")
+        if ok:
             alpha, beta = tilt_from_rotation(obs.rot)
             self.context.apply_tilt_estimate(alpha, beta)
             self.feedback_message += f"; tilt estimate alpha {alpha:.3f}, beta {beta:.3f} rad"
