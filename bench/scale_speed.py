@@ -2,8 +2,9 @@
 (forked from a warmed parent, and spawned), and as Ray tasks on a local Ray instance of the
 same K CPUs; Ray's overhead per task; and what those figures give a cluster.
 
-    python bench/scale_speed.py [--suite sanity] [--scenario NAME] [--episodes 16]
+    python bench/scale_speed.py [--suite paper] [--scenario NAME] [--episodes 40]
                                 [--workers 2] [--controller nominal] [--no-ray]
+                                [--repeat R]
 
 Every backend runs the same episodes (the scenario's first N seeds) and must give the same
 records (checked). Each is timed twice:
@@ -14,7 +15,11 @@ records (checked). Each is timed twice:
 * ``warm``: the same pool or Ray instance a second time (what a long run or a sweep's later
   cells see).
 
-Efficiency = (K-worker episodes/s) / (K x one worker's), one worker timed the same way.
+Wall efficiency = (K-worker episodes/s) / (K x one worker's), one worker timed the same way;
+on a machine other jobs share, it measures the cores left over as much as the code. CPU
+efficiency = one worker's CPU seconds per episode / the K-worker run's (every process of the
+run counted: workers, pool or Ray daemons, this process): the work parallelism adds, which
+bounds the speed-up on K idle cores to K x CPU efficiency.
 Ray's overhead per task: the mean wall time per task of 400 no-op tasks on the K CPUs
 (scheduling, argument and result transfer), and the pickled size of an episode's arguments
 and record.
@@ -80,15 +85,51 @@ def close(state: dict[str, Any]) -> None:
             state.pop(key).close()
 
 
+def tree_cpu_s() -> float:
+    """CPU seconds (user + system) of this process and every descendant: live ones from
+    /proc, ended ones through the rusage of reaped children (Linux)."""
+    import resource
+
+    total = 0.0
+    for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN):
+        ru = resource.getrusage(who)
+        total += ru.ru_utime + ru.ru_stime
+    tick = os.sysconf("SC_CLK_TCK")
+    parents, cpu = {}, {}
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parents[int(name)] = int(fields[1])
+        cpu[int(name)] = (int(fields[11]) + int(fields[12])) / tick
+    me = os.getpid()
+    for pid in cpu:
+        p = pid
+        while p in parents and p not in (me, 0, 1):
+            p = parents[p]
+        if p == me and pid != me:
+            total += cpu[pid]
+    return total
+
+
 def child(a: argparse.Namespace) -> int:
     """One mode in this (fresh) process: cold, then warm; prints a JSON line."""
     tasks = build(a)
+    if a.slice:
+        i, n = (int(x) for x in a.slice.split("/"))
+        tasks = tasks[i::n]
     state: dict[str, Any] = {}
     out: dict[str, Any] = {"mode": a.child}
     for phase in ("cold", "warm"):
+        c0 = tree_cpu_s()
         t0 = time.perf_counter()
         res = run_mode(a.child, tasks, a.workers, state)
         out[phase] = len(tasks) / (time.perf_counter() - t0)
+        out[f"{phase}_cpu"] = (tree_cpu_s() - c0) / len(tasks)
         out[f"{phase}_digest"] = digest(res)
     out["start_s"] = state.get("start_s")
     out["episode_wall_s"] = sum(r["wall_s"] for r in res) / len(res)
@@ -105,13 +146,16 @@ def child(a: argparse.Namespace) -> int:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--suite", default="sanity", help="suite file or shipped suite name")
+    ap.add_argument("--suite", default="paper", help="suite file or shipped suite name")
     ap.add_argument("--scenario", default=None, help="scenario (default: the suite's first)")
-    ap.add_argument("--episodes", type=int, default=16)
+    ap.add_argument("--episodes", type=int, default=40)
     ap.add_argument("--workers", type=int, default=2, help="K, the parallel runs' workers/CPUs")
     ap.add_argument("--controller", default="nominal")
     ap.add_argument("--no-ray", action="store_true", help="local backends only")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="repeat the whole set; the best run of each is reported")
     ap.add_argument("--child", choices=MODES, help=argparse.SUPPRESS)
+    ap.add_argument("--slice", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.episodes < 1 or a.workers < 2:
         ap.error("--episodes must be positive and --workers at least 2")
@@ -123,33 +167,66 @@ def main() -> int:
     print(f"{a.suite}/{a.scenario or '(first)'}, {a.controller}: {a.episodes} episodes, "
           f"K = {k}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}", flush=True)
     res: dict[str, dict[str, Any]] = {}
+    indep: dict[str, float] = {}
     names = {"1": "1 worker", "spawn": f"{k} workers, spawn", "fork": f"{k} workers, fork",
              "ray": f"Ray, {k} CPUs"}
-    for mode in MODES:
-        if mode == "ray" and a.no_ray:
-            continue
-        argv = [sys.executable, __file__, "--child", mode, "--suite", a.suite, "--episodes",
-                str(a.episodes), "--workers", str(k), "--controller", a.controller]
-        if a.scenario:
-            argv += ["--scenario", a.scenario]
-        proc = subprocess.run(argv, capture_output=True, text=True, check=False)
-        line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
-        if proc.returncode or not line:
-            print(f"{mode} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
-            return 1
-        r = res[mode] = json.loads(line[-1][7:])
-        extra = f", start-up {r['start_s']:.2f} s" if r.get("start_s") is not None else ""
-        print(f"  {names[mode]:18s} cold {r['cold']:6.3f} episodes/s, warm {r['warm']:6.3f} "
-              f"episodes/s (episode {r['episode_wall_s']:.2f} s in a worker{extra})",
-              flush=True)
-    digests = {r[f"{p}_digest"] for r in res.values() for p in ("cold", "warm")}
+    base = [sys.executable, __file__, "--suite", a.suite, "--episodes", str(a.episodes),
+            "--workers", str(k), "--controller", a.controller]
+    if a.scenario:
+        base += ["--scenario", a.scenario]
+    digests: set[str] = set()
+    for rep in range(a.repeat):
+        for mode in MODES:
+            if mode == "ray" and a.no_ray:
+                continue
+            proc = subprocess.run([*base, "--child", mode], capture_output=True, text=True,
+                                  check=False)
+            line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+            if proc.returncode or not line:
+                print(f"{mode} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
+                return 1
+            r = json.loads(line[-1][7:])
+            digests |= {r["cold_digest"], r["warm_digest"]}
+            extra = f", start-up {r['start_s']:.2f} s" if r.get("start_s") is not None else ""
+            print(f"  [{rep + 1}] {names[mode]:18s} cold {r['cold']:6.3f} episodes/s, warm "
+                  f"{r['warm']:6.3f} episodes/s (episode {r['episode_wall_s']:.2f} s in a "
+                  f"worker{extra}); CPU per episode, all processes: cold {r['cold_cpu']:.3f} "
+                  f"s, warm {r['warm_cpu']:.3f} s", flush=True)
+            best = res.setdefault(mode, r)
+            for key in ("cold", "warm"):  # best of the repeats: the least disturbed run
+                best[key] = max(best[key], r[key])
+                best[f"{key}_cpu"] = min(best[f"{key}_cpu"], r[f"{key}_cpu"])
+        # The ceiling: K independent one-worker processes at once, each on its share of the
+        # episodes (what the machine gives K simultaneous processes, with no pool at all).
+        procs = [subprocess.Popen([*base, "--child", "1", "--slice", f"{i}/{k}"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+                 for i in range(k)]
+        parts = [json.loads([x for x in p.communicate()[0].splitlines()
+                             if x.startswith("RESULT ")][-1][7:]) for p in procs]
+        shares = [len(range(i, a.episodes, k)) for i in range(k)]
+        for ph in ("cold", "warm"):
+            v = a.episodes / max(n / r[ph] for n, r in zip(shares, parts, strict=True))
+            indep[ph] = max(indep.get(ph, 0.0), v)
+            print(f"  [{rep + 1}] {k} independent processes together: {ph} {v:6.3f} "
+                  "episodes/s", flush=True)
+    print(f"best of {a.repeat} (load now {os.getloadavg()[0]:.2f}):")
+    for mode, r in res.items():
+        print(f"  {names[mode]:18s} cold {r['cold']:6.3f}, warm {r['warm']:6.3f} episodes/s")
+    print(f"  {k} independent procs  cold {indep['cold']:6.3f}, warm {indep['warm']:6.3f} "
+          "episodes/s")
+    for ph in ("cold", "warm"):
+        print(f"{ph}: {k} independent processes {indep[ph] / res['1'][ph]:5.2f}x one worker; "
+              + ", ".join(f"{names[m]} {res[m][ph] / indep[ph]:.0%} of them"
+                          for m in res if m != "1"))
     print(f"records identical across backends and runs: {len(digests) == 1}")
     for phase in ("cold", "warm"):
-        one = res["1"][phase]
+        one, one_cpu = res["1"][phase], res["1"][f"{phase}_cpu"]
         for mode, r in res.items():
             if mode != "1":
                 print(f"{phase}: {names[mode]:18s} {r[phase] / one:5.2f}x one worker "
-                      f"(efficiency {r[phase] / (k * one):.0%})")
+                      f"(wall efficiency {r[phase] / (k * one):.0%}; CPU per episode "
+                      f"{r[f'{phase}_cpu'] / one_cpu:.2f}x one worker's, i.e. CPU efficiency "
+                      f"{one_cpu / r[f'{phase}_cpu']:.0%})")
     if "ray" in res:
         r, fork = res["ray"], res["fork"]
         print(f"Ray / local pool (fork): cold {r['cold'] / fork['cold']:.2f}, warm "
