@@ -42,6 +42,14 @@ ARM_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist
               "wrist_2_joint", "wrist_3_joint")
 HOME_Q = np.array([-1.5708, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])
 ENTRANCE_HEIGHT = 0.05  # height of the bore entrance above the table [m]
+FLOOR_BELOW_BORE = 0.005  # fixture material under the deepest bore [m]
+
+
+def entrance_height(depth: float) -> float:
+    """Height [m] of the bore entrance above the table for a bore ``depth`` [m] deep: the
+    standard :data:`ENTRANCE_HEIGHT`, raised where a deeper bore needs a taller fixture."""
+    return max(ENTRANCE_HEIGHT, float(depth) + FLOOR_BELOW_BORE)
+
 GRIPPER_CLOSED_CTRL = 255.0
 PEG_SOLREF = (0.004, 1.0)
 PEG_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
@@ -73,7 +81,8 @@ def _quat_axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def _add_hole(spec: mujoco.MjSpec, g: Geometry) -> None:
-    body = spec.worldbody.add_body(name="hole", pos=[0.0, 0.0, ENTRANCE_HEIGHT])
+    top = entrance_height(g.depth)
+    body = spec.worldbody.add_body(name="hole", pos=[0.0, 0.0, top])
     b = g.peg_side / 2 + g.clearance  # bore half-width
     c = g.chamfer
     w = b + c + FIXTURE_WALL  # outer half-width
@@ -95,7 +104,7 @@ def _add_hole(spec: mujoco.MjSpec, g: Geometry) -> None:
         box(f"wall_nx_{tag}", -w, -inner, -w, w, zlo, zhi)
         box(f"wall_py_{tag}", -inner, inner, inner, w, zlo, zhi)
         box(f"wall_ny_{tag}", -inner, inner, -w, -inner, zlo, zhi)
-    box("floor", -w, w, -w, w, -ENTRANCE_HEIGHT + 0.001, -g.depth)
+    box("floor", -w, w, -w, w, -top + 0.001, -g.depth)
     if c > 0:
         # Chamfer: triangular prisms whose hypotenuse is the 45-degree entrance face.
         tri = [(b, -c), (b + c, -c), (b + c, 0.0)]
@@ -317,7 +326,7 @@ class Cell:
         q_tilt = _quat_axis_angle(np.array([0.0, 1.0, 0.0]), beta)
         q = np.zeros(4)
         mujoco.mju_mulQuat(q, q_yaw, q_tilt)
-        self.model.body_pos[self.hole_body] = [x, y, ENTRANCE_HEIGHT]
+        self.model.body_pos[self.hole_body] = [x, y, entrance_height(self.geometry.depth)]
         self.model.body_quat[self.hole_body] = q
 
     def set_arm(self, q: np.ndarray) -> None:

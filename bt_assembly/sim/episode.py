@@ -79,10 +79,10 @@ def setup_episode(scenario: Scenario, rng: np.random.Generator,
     cell.set_grip_force_loss(0.0)  # a cached cell may carry the last episode's grasp fault
     cell.set_materials(ep.friction_peg, ep.friction_hole)
     cell.set_hole_pose(ep.hole_xy[0], ep.hole_xy[1], ep.hole_yaw, ep.beta)
-    from bt_assembly.sim.cell import ENTRANCE_HEIGHT
+    from bt_assembly.sim.cell import entrance_height
 
     det_pos = np.array([ep.hole_xy[0] + ep.detector_xy_err[0],
-                        ep.hole_xy[1] + ep.detector_xy_err[1], ENTRANCE_HEIGHT])
+                        ep.hole_xy[1] + ep.detector_xy_err[1], entrance_height(ep.depth)])
     det_rot = _rot_z(ep.hole_yaw + ep.detector_yaw_err)
     start_task = np.array([ep.start_offset[0], ep.start_offset[1], ep.start_height])
     q = solve_ik(cell, det_pos + det_rot @ start_task, det_rot)

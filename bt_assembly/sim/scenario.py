@@ -30,20 +30,21 @@ from typing import Any
 
 import numpy as np
 
-from bt_assembly.config import Param, as_range, check_params, load_yaml, parse_override
+from bt_assembly.config import Param, as_range, check_params, line_of, load_yaml, parse_override
 from bt_assembly.errors import ConfigError
 
 R = "range"
 SCENARIO_PARAMS: tuple[Param, ...] = (
     Param("name", "str", "paper", "scenario name"),
-    Param("peg_side_m", R, (0.0295, 0.0295), "square peg side", lo=0.01, hi=0.05),
-    Param("peg_length_m", R, (0.08, 0.08), "peg length", lo=0.04, hi=0.15),
-    Param("peg_mass_kg", R, (0.12, 0.12), "peg mass", lo=0.01, hi=1.0),
+    Param("peg_side_m", R, (0.0295, 0.0295), "square peg side", lo=0.015, hi=0.045),
+    Param("peg_length_m", R, (0.08, 0.08), "peg length (the gripper holds its top "
+          "GRASPED_LENGTH_M)", lo=0.06, hi=0.12),
+    Param("peg_mass_kg", R, (0.12, 0.12), "peg mass", lo=0.01, hi=0.5),
     Param("hole_clearance_m", R, (0.00025, 0.00025), "radial clearance per side",
           lo=0.00005, hi=0.003),
     Param("hole_depth_m", R, (0.03, 0.03), "bore depth", lo=0.01, hi=0.08),
     Param("hole_chamfer_m", R, (0.001, 0.001), "45-degree chamfer width at the entrance",
-          lo=0.0, hi=0.005),
+          lo=0.0, hi=0.003),
     Param("hole_x_m", R, (-0.13, -0.13), "hole centre x in the world (UR5e base) frame",
           lo=-0.6, hi=0.6),
     Param("hole_y_m", R, (0.49, 0.49), "hole centre y in the world frame", lo=-0.7, hi=0.7),
@@ -74,8 +75,8 @@ SCENARIO_PARAMS: tuple[Param, ...] = (
           "(ablation)", choices=("friction", "weld")),
     Param("time_budget_s", "float", 30.0, "episode time budget (simulated seconds)", lo=0.1,
           hi=600.0),
-    Param("force_limit_n", "float", 40.0, "contact force limit (the grasp slips near 40 N)",
-          lo=1.0, hi=200.0),
+    Param("force_limit_n", "float", 40.0, "contact force limit (the grasp slips near 40 N); "
+          "the skill's set-points derive from it", lo=8.0, hi=200.0),
     Param("insert_depth_m", R, (0.02, 0.02), "depth goal of Insert below the entrance",
           lo=0.002, hi=0.08),
     # Faults (scenario suites): probabilities/magnitudes; all off in normal scenarios.
@@ -97,6 +98,48 @@ SCENARIO_PARAMS: tuple[Param, ...] = (
 )
 
 _PARAMS_BY_NAME = {p.name: p for p in SCENARIO_PARAMS}
+
+GRASPED_LENGTH_M = 0.042
+"""How much of the peg the 2F-85 holds, from the peg's top: the pads' length (37.6 mm) plus
+:data:`~bt_assembly.sim.cell.PEG_TOP_ABOVE_PADS`, rounded up (``tests/test_cell.py`` checks it
+against the model)."""
+FINGER_CLEARANCE_M = 0.018  # the free peg length beyond the goal depth (fingertips clear)
+FLOOR_CLEARANCE_M = 0.002  # the depth goal stays this far above the bore's floor
+
+
+def check_consistency(values: dict[str, Any], file: str | None = None,
+                      where: str = "", lines: Any = None) -> None:
+    """Cross-field checks of a scenario's ranges, so that every value inside them builds a
+    cell the skill can work in. Raises :class:`ConfigError` naming the field:
+
+    * ``insert_depth_m`` at most ``hole_depth_m`` less :data:`FLOOR_CLEARANCE_M`;
+    * the peg's free length (``peg_length_m`` less :data:`GRASPED_LENGTH_M`) at least
+      ``insert_depth_m`` plus :data:`FINGER_CLEARANCE_M`, or the fingers reach the fixture.
+
+    Ranges are compared at their worst ends (the deepest goal against the shallowest bore).
+    ``lines`` is the mapping as read from the file (for the line numbers), if any.
+    """
+    def lo(key: str) -> float:
+        return float(as_range(values[key])[0])
+
+    def hi(key: str) -> float:
+        return float(as_range(values[key])[1])
+
+    pre = f"{where}." if where else ""
+    if hi("insert_depth_m") > lo("hole_depth_m") - FLOOR_CLEARANCE_M + 1e-12:
+        raise ConfigError(f"depth goal up to {hi('insert_depth_m') * 1e3:.1f} mm, but the bore "
+                          f"may be only {lo('hole_depth_m') * 1e3:.1f} mm deep (the goal must "
+                          f"stay {FLOOR_CLEARANCE_M * 1e3:.0f} mm above its floor)",
+                          file=file, line=line_of(lines, "insert_depth_m"),
+                          field=pre + "insert_depth_m")
+    free = lo("peg_length_m") - GRASPED_LENGTH_M
+    if hi("insert_depth_m") + FINGER_CLEARANCE_M > free + 1e-12:
+        raise ConfigError(f"a {lo('peg_length_m') * 1e3:.0f} mm peg leaves {free * 1e3:.0f} mm "
+                          f"below the gripper, short of the depth goal "
+                          f"{hi('insert_depth_m') * 1e3:.1f} mm plus "
+                          f"{FINGER_CLEARANCE_M * 1e3:.0f} mm for the fingers",
+                          file=file, line=line_of(lines, "peg_length_m"),
+                          field=pre + "peg_length_m")
 
 
 @dataclass(frozen=True)
@@ -122,6 +165,7 @@ class Scenario:
                 raise ConfigError(f"unknown scenario field {key!r}"
                                   f"{did_you_mean(key, _PARAMS_BY_NAME)}", field=where)
             merged[key] = _PARAMS_BY_NAME[key].check(value, f"{where} {key}")
+        check_consistency(merged, where=where)
         return Scenario(merged, self.source)
 
     def sample(self, rng: np.random.Generator) -> EpisodeParams:
@@ -210,6 +254,7 @@ def default_scenario() -> Scenario:
 
 def scenario_from_mapping(data: Any, file: str | None = None, where: str = "") -> Scenario:
     values = check_params(data, SCENARIO_PARAMS, where=where, file=file)
+    check_consistency(values, file=file, where=where, lines=data)
     return Scenario(values, file or "<mapping>")
 
 

@@ -173,13 +173,19 @@ class InWorkspace(ConditionBehaviour):
 
     PARAMS = (
         Param("lateral_m", "float", 0.06, "half-width [m]", lo=0.0, hi=1.0),
-        Param("below_m", "float", 0.045, "lowest point below the entrance [m]", lo=0.0, hi=1.0),
+        Param("below_m", "float", 0.0, "lowest point below the entrance [m]; 0: the "
+              "scenario's deepest depth goal plus 25 mm", lo=0.0, hi=1.0),
         Param("above_m", "float", 0.1, "highest point above the entrance [m]", lo=0.0, hi=1.0),
     )
 
     def evaluate(self) -> tuple[bool, str]:
         o = _obs(self.context)
-        p = self.params
+        p = dict(self.params)
+        if not p["below_m"]:
+            from bt_assembly.config import as_range
+
+            deepest = as_range(self.context.episode.scenario["insert_depth_m"])[1]
+            p["below_m"] = float(deepest) + 0.025
         lat = float(max(abs(o.pos[0]), abs(o.pos[1])))
         ok = lat <= p["lateral_m"] and -p["below_m"] <= o.pos[2] <= p["above_m"]
         return ok, (f"tip at ({o.pos[0] * 1e3:.1f}, {o.pos[1] * 1e3:.1f}, {o.pos[2] * 1e3:.1f}) mm"
