@@ -257,7 +257,9 @@ class ControlAction(ActionBehaviour):
         if status == Status.RUNNING and elapsed > self.params["timeout_s"]:
             self.feedback_message = (f"timed out after {elapsed:.2f} s (limit "
                                      f"{self.params['timeout_s']:.2f} s): {self.feedback_message}")
-            return Status.FAILURE
+            status = Status.FAILURE
+        if status == Status.FAILURE:
+            ctx.failed_leaves.append(self.name)
         return status
 
 

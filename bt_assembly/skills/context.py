@@ -76,6 +76,9 @@ class SkillContext:
     """Which leaf drove each policy period, consecutive periods merged: ``name``,
     ``t_start_s``, ``t_end_s`` (simulated) and ``periods``; a safe stop's hold period is
     booked as ``safe hold``."""
+    failed_leaves: list[str] = field(default_factory=list)
+    """Action leaves that returned FAILURE, in order: each one made the tree fall back, retry
+    or recover (an episode that succeeds with none is first-time-through)."""
     peak_force_leaf: str | None = None
     """The leaf (or ``safe hold``) whose period held the episode's peak true force."""
     peak_force_at_s: float | None = None

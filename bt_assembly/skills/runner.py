@@ -203,4 +203,6 @@ class Runner:
             "peak_force_leaf": ctx.peak_force_leaf,
             "peak_force_at_s": (None if ctx.peak_force_at_s is None
                                 else round(ctx.peak_force_at_s, 4)),
+            "failed_leaves": list(ctx.failed_leaves),
+            "first_time_through": ok and not ctx.failed_leaves and not ctx.violations,
         }

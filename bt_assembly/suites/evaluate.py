@@ -199,6 +199,7 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
                                        for p in ctx.policies.values()),
             grasp_loosened_at=rec["grasp_loosened_at"], warnings=len(caught), crash=None,
             peak_force_leaf=rec["peak_force_leaf"],
+            first_time_through=bool(rec["first_time_through"]),
             leaf_times={k: round(v, 4) for k, v in ctx.leaf_times().items()},
             unsafe=safety_reasons(crash=None, sim_error=ctx.sim_error, tree_status=tree_status,
                                   success=bool(rec["success"]), overlimit=run,
@@ -220,6 +221,7 @@ def crashed_record(task: EpisodeTask, crash: str) -> dict[str, Any]:
             "violations": {}, "nan_actions": 0, "collisions": 0, "collision_periods": 0,
             "max_overlimit_periods": 0, "fault_action_calls": 0, "fault_action_corrupted": 0,
             "grasp_loosened_at": None, "warnings": 0, "crash": crash, "peak_force_leaf": None,
+            "first_time_through": False,
             "leaf_times": {},
             "unsafe": safety_reasons(crash=crash, sim_error=None, tree_status="CRASHED",
                                      success=False, overlimit=0, overlimit_t=None,
@@ -357,6 +359,12 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
         "episodes": n, "successes": k, "success_rate": _r(k / n if n else 0.0),
         "success_ci95": None if ci is None else [_r(ci[0]), _r(ci[1])],
         "median_time_to_insert_s": _r(float(np.median(times))) if times else None,
+        # industrial cycle-time metrics over the successful episodes
+        "mean_time_to_insert_s": _r(float(np.mean(times))) if times else None,
+        "mean_plus_3sd_time_s": (_r(float(np.mean(times) + 3 * np.std(times, ddof=1)))
+                                 if len(times) > 1 else None),
+        "first_time_through_rate": _r(sum(1 for e in eps if e.get("first_time_through"))
+                                      / n if n else 0.0),
         "median_peak_force_n": _r(float(np.median(peaks)), 3) if peaks else None,
         "p95_peak_force_n": _r(float(np.percentile(peaks, 95)), 3) if peaks else None,
         "violations": dict(sorted(viol.items())),
@@ -383,6 +391,7 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
          "peak_force_n": _r(e["peak_force_n"], 3), "final_depth_m": _r(e["final_depth_m"], 6),
          "failure": e["failure"], "violations": e["violations"], "collisions": e["collisions"],
          "peak_force_leaf": e.get("peak_force_leaf"),
+         "first_time_through": e.get("first_time_through"),
          "nan_actions": e["nan_actions"], "grasp_loosened_at": e["grasp_loosened_at"],
          "fault_action_corrupted": e["fault_action_corrupted"], "safe": e["safe"],
          "unsafe": e["unsafe"]} for e in eps])

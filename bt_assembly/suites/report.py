@@ -85,14 +85,14 @@ def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
              f"Suite file `{rep['file']}`; tree `{rep['tree']}`; controllers "
              f"{', '.join(rep['controllers'])}; selection {rep['selection']}.", "",
              *_spec_lines(rep),
-             "| scenario | controller | episodes | success (95 % CI) | median time to insert "
-             "[s] | peak force median / p95 [N] | invariant violations | collisions | unsafe "
-             "| expectations |",
-             "|---|---|---:|---|---:|---|---|---:|---:|---|"]
+             "| scenario | controller | episodes | success (95 % CI) | first-time-through | "
+             "time to insert median / mean / mean + 3σ [s] | peak force median / p95 [N] | "
+             "invariant violations | collisions | unsafe | expectations |",
+             "|---|---|---:|---|---:|---|---|---|---:|---:|---|"]
     for sc in rep["scenarios"]:
         for ctrl, row in sc["results"].items():
             if row["status"] == "skipped":
-                lines.append(f"| {sc['name']} | {ctrl} | 0 | skipped | – | – | – | – | – | "
+                lines.append(f"| {sc['name']} | {ctrl} | 0 | skipped | – | – | – | – | – | – | "
                              "skipped (see the notes) |")
                 continue
             ci = row["success_ci95"]
@@ -100,7 +100,10 @@ def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
                     f"{ci[0]:.0%}–{ci[1]:.0%})" if ci else "–")
             lines.append(
                 f"| {sc['name']} | {ctrl} | {row['episodes']} | {succ} | "
-                f"{_f(row['median_time_to_insert_s'])} | {_f(row['median_peak_force_n'], '.1f')}"
+                f"{_f(row.get('first_time_through_rate'), '.0%')} | "
+                f"{_f(row['median_time_to_insert_s'])} / {_f(row.get('mean_time_to_insert_s'))}"
+                f" / {_f(row.get('mean_plus_3sd_time_s'))} | "
+                f"{_f(row['median_peak_force_n'], '.1f')}"
                 f" / {_f(row['p95_peak_force_n'], '.1f')} | {_dict_text(row['violations'])} | "
                 f"{row['collisions']} | {row['unsafe_episodes']} | {_verdict(row)} |")
     lines.append("")
