@@ -125,7 +125,7 @@ def check_consistency(values: dict[str, Any], file: str | None = None,
     def hi(key: str) -> float:
         return float(as_range(values[key])[1])
 
-    pre = f"{where}." if where else ""
+    pre = (f"{where} " if where.startswith("--") else f"{where}.") if where else ""
     if hi("insert_depth_m") > lo("hole_depth_m") - FLOOR_CLEARANCE_M + 1e-12:
         raise ConfigError(f"depth goal up to {hi('insert_depth_m') * 1e3:.1f} mm, but the bore "
                           f"may be only {lo('hole_depth_m') * 1e3:.1f} mm deep (the goal must "

@@ -60,6 +60,11 @@ def per_skill_tree_path() -> str:
     return os.fspath(resource("trees", "per_skill", "assembly.yaml"))
 
 
+def probe_tree_path() -> str:
+    """The tree the shipped shared residual was trained on (the probing strategy)."""
+    return os.fspath(resource("trees", "probe", "assembly.yaml"))
+
+
 def resolve_controller(spec: ControllerSpec,
                        suite_tree: str) -> tuple[str | None, str, str | None]:
     """``(policy, tree, note)`` of a parsed controller: the policy spec for ``load_policies``
@@ -75,7 +80,8 @@ def resolve_controller(spec: ControllerSpec,
         if not os.path.exists(path):
             return None, suite_tree, (f"{name}: {path} not found; {name} rows skipped (not "
                                       "counted as passes)")
-        return path, per_skill_tree_path() if name == "per_skill" else suite_tree, None
+        # each shipped policy runs on the tree it was trained on
+        return path, per_skill_tree_path() if name == "per_skill" else probe_tree_path(), None
     raise ConfigError(f"unknown controller {name!r}", field="controllers")
 
 

@@ -46,13 +46,15 @@ when ``n`` episodes run (``--episodes``, the CI selection). ``episodes_ci`` may 
 Controllers (every controller runs the same seeds):
 
 * ``nominal``: the hybrid controller alone (policy ``none``);
-* ``residual``: the shipped shared policy ``policies/shipped/policy.npz`` on the suite's tree;
+* ``residual``: the shipped shared policy ``policies/shipped/policy.npz`` on the tree it was
+  trained on, ``trees/probe/assembly.yaml``;
 * ``per_skill``: the shipped per-skill manifest ``policies/shipped/per_skill.yaml`` on
   ``trees/per_skill/assembly.yaml`` (whose leaves say ``residual: skill``);
 * ``NAME=POLICY[@TREE]``: any policy file (a compact ``.npz`` or a per-skill ``.yaml``
   manifest), on ``TREE`` if given, else on the suite's tree, reported as ``NAME``. In a suite
   file relative paths are under the resource root; on the command line, under the working
-  directory. Expectations may then name ``NAME``.
+  directory. Expectations may then name ``NAME``. ``NAME=none@TREE`` is the nominal controller
+  on another tree (a strategy variant, e.g. ``probe=none@trees/probe/assembly.yaml``).
 
 A shipped policy that is absent makes its rows skipped with a note (not counted as passes); a
 declared ``POLICY`` or ``TREE`` that does not exist is an error. A policy whose models do not
@@ -254,6 +256,10 @@ def _declared(text: str, base: str | os.PathLike[str] | None, where: str, file: 
     # POLICY@TREE: the whole text when it names a file, else the split at the right-most '@'
     # with a file on both sides (paths may hold '@', e.g. a CI workspace 'proj@2').
     policy, at, tree = rest, "", ""
+    if rest == "none" or rest.startswith("none@"):  # the nominal controller on another tree
+        tree = rest[5:].strip()
+        return ControllerSpec(name, "none", _controller_path(
+            tree, f"{name} tree", base, where, file, line) if tree else None)
     if "@" in rest and not _under(rest, base).is_file():
         cuts = [i for i, ch in enumerate(rest) if ch == "@"]
         both = [i for i in reversed(cuts) if _under(rest[:i].strip(), base).is_file()

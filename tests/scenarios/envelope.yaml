@@ -1,0 +1,37 @@
+# The envelope the skill is declared to hold (issue: parts, clearances, depths and force limits
+# a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
+# noise and detector error. Not in the CI selection (240 episodes: about 3 minutes on two
+# workers). Every value inside these ranges must build a valid cell (no crash).
+suite: envelope
+description: >-
+  Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
+  force limits down to 8 N, under the paper's other conditions.
+controllers: [nominal]
+episodes: 40
+seeds: {base: 9000}
+scenarios:
+  peg_side:
+    description: square peg side 15-45 mm
+    conditions: {peg_side_m: [0.015, 0.045]}
+  clearance:
+    description: radial clearance 0.05-1 mm per side
+    conditions: {hole_clearance_m: [0.00005, 0.001]}
+  chamfer:
+    description: entrance chamfer 0-3 mm
+    conditions: {hole_chamfer_m: [0.0, 0.003]}
+  deep_bore:
+    description: an 80 mm bore, depth goal 20-60 mm, 120 mm peg
+    conditions: {hole_depth_m: 0.08, insert_depth_m: [0.02, 0.06], peg_length_m: 0.12}
+  force_limit:
+    description: a fragile part, force limit 8 N
+    conditions: {force_limit_n: 8.0}
+  all:
+    description: every range above at once (bores 30-80 mm, depth goal 20-28 mm)
+    episodes: 40
+    conditions:
+      peg_side_m: [0.015, 0.045]
+      hole_clearance_m: [0.00005, 0.001]
+      hole_chamfer_m: [0.0, 0.003]
+      hole_depth_m: [0.03, 0.08]
+      insert_depth_m: [0.02, 0.028]
+      peg_length_m: [0.09, 0.12]

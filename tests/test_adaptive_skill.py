@@ -1,0 +1,130 @@
+"""The adaptive Align and the fast Insert in the simulated cell: the strategy the tree takes
+for given conditions, the guarded touch, the spiral search, force set-points from the part's
+force limit, and the scenario envelope."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bt_assembly.errors import ConfigError
+from bt_assembly.paths import resource
+from bt_assembly.sim.scenario import (
+    GRASPED_LENGTH_M,
+    default_scenario,
+)
+from bt_assembly.skills.actions import SETPOINT_FRACTION, setpoint_for_limit
+from bt_assembly.skills.runner import Runner
+
+TREE = str(resource("trees", "assembly.yaml"))
+GAINS = str(resource("controllers", "nominal.yaml"))
+STRAIGHT = {"tilt_alpha_rad": 0.0, "tilt_beta_rad": 0.0, "start_offset_m": 0.0,
+            "detector_pos_err_m": 0.0, "detector_yaw_err_rad": 0.0}
+
+
+SPIRAL_SEED = 1  # this seed's error points off the chamfer (others land on it and slide in)
+
+
+def _run(overrides: dict, seed: int) -> Runner:
+    r = Runner(TREE, default_scenario().with_overrides(overrides), seed, GAINS)
+    r.run()
+    return r
+
+
+def _leaves(r: Runner) -> list[str]:
+    return [g["name"] for g in r.context.leaves]
+
+
+def test_a_tilted_peg_is_probed_and_a_straight_one_engaged_directly() -> None:
+    tilted = _run({"tilt_alpha_rad": 0.12, "tilt_beta_rad": 0.12}, 11)
+    straight = _run(STRAIGHT, 11)
+    assert tilted.success() and straight.success()
+    assert "ProbeTilt" in _leaves(tilted) and "EngageDirect" not in _leaves(tilted)
+    assert "ProbeTilt" not in _leaves(straight) and "EngageDirect" in _leaves(straight)
+    # the easier task is the faster one, and both are fast
+    assert straight.context.sim_time < tilted.context.sim_time < 6.0
+    rec = straight.record()
+    assert rec["first_time_through"] is True and rec["failed_leaves"] == []
+
+
+def test_a_detector_error_beyond_the_chamfer_is_found_by_the_spiral_search() -> None:
+    # 1.8 mm off: the peg lands on the fixture top, beside the 1 mm chamfer
+    r = _run({"detector_pos_err_m": 0.0018}, SPIRAL_SEED)
+    assert r.success(), r.failure_reason()
+    names = _leaves(r)
+    assert "SpiralSearch" in names and names.index("SpiralSearch") > names.index(
+        "EngageEntrance")
+    rec = r.record()
+    assert rec["failed_leaves"] == ["EngageEntrance"]  # the fallback ran: not first-time
+    assert rec["first_time_through"] is False
+
+
+def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
+    r = Runner(TREE, default_scenario().with_overrides(STRAIGHT), 4, GAINS)
+    touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")
+    seen: list[tuple[float, float]] = []
+    progress = touch.progress
+
+    def spy(obs):  # type: ignore[no-untyped-def]
+        status = progress(obs)
+        if status.name == "SUCCESS":
+            loop = r.context.loop
+            lead = obs.jac @ (loop.q_ref - obs.q)
+            seen.append((float(np.linalg.norm(lead[:3])), loop.peak_force))
+        return status
+
+    touch.progress = spy  # type: ignore[method-assign]
+    r.run()
+    assert r.success() and seen
+    lead, peak = seen[0]
+    assert lead < 2e-4  # the reference was snapped to the measured joints at contact
+    assert peak < 1.5 * 14.0  # the touch transient at 5 mm/s
+
+
+def test_force_setpoints_follow_the_parts_force_limit() -> None:
+    assert setpoint_for_limit(10.0, 40.0) == 10.0  # 0.35 * 40 = 14 N: unchanged
+    assert setpoint_for_limit(10.0, 10.0) == pytest.approx(SETPOINT_FRACTION * 10.0)
+    r = Runner(TREE, default_scenario().with_overrides({"force_limit_n": 10.0}), 1, GAINS)
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    assert probe.gains().f_des[2] == pytest.approx(-3.5)
+    np.testing.assert_array_equal(probe.gains().kp_f, r.context.gains.get("probe").kp_f)
+
+
+def test_a_fragile_part_is_inserted_without_exceeding_its_limit() -> None:
+    r = _run({"force_limit_n": 8.0}, 2001)
+    assert r.success(), r.failure_reason()
+    assert not r.context.violations
+    assert max(f for _, f in r.context.force_trace) < 8.0
+
+
+@pytest.mark.parametrize("overrides, field", [
+    ({"hole_depth_m": 0.015}, "insert_depth_m"),
+    ({"hole_depth_m": [0.01, 0.05], "insert_depth_m": 0.02}, "insert_depth_m"),
+    ({"peg_length_m": 0.07}, "peg_length_m"),
+    ({"insert_depth_m": 0.04, "hole_depth_m": 0.06}, "peg_length_m"),
+])
+def test_scenarios_the_cell_cannot_hold_are_refused_naming_the_field(overrides, field) -> None:
+    with pytest.raises(ConfigError) as info:
+        default_scenario().with_overrides(overrides)
+    assert info.value.field == f"--set {field}"
+
+
+def test_the_grasped_length_matches_the_gripper_model() -> None:
+    r = Runner(TREE, default_scenario(), 0, GAINS)
+    g = r.episode.cell.grasp_dims
+    pad_bottom = 2 * g["pad_mid"] - (g["peg_top"] + 0.002)  # the pads' far end
+    held = pad_bottom - g["peg_top"]
+    assert held <= GRASPED_LENGTH_M < held + 0.005
+
+
+@pytest.mark.parametrize("overrides", [
+    {"peg_side_m": 0.015, "hole_clearance_m": 0.00005, "hole_chamfer_m": 0.0},
+    {"peg_side_m": 0.045, "hole_clearance_m": 0.003, "hole_chamfer_m": 0.003},
+    {"hole_depth_m": 0.08, "insert_depth_m": 0.06, "peg_length_m": 0.12},
+])
+def test_the_envelopes_corners_build_a_cell_and_run(overrides) -> None:
+    r = Runner(TREE, default_scenario().with_overrides(overrides), 3, GAINS)
+    for _ in range(20):
+        r.tick()
+    assert r.context.sim_error is None
+    assert r.context.loop.last_obs is not None and np.isfinite(r.context.loop.last_obs.pos).all()
