@@ -9,10 +9,11 @@ in-process records).
 
 Start-up is paid once per worker process, not once per episode: a worker keeps its imports,
 the compiled control kernels (numba) and a model with a settled grasp per geometry
-(:func:`bt_assembly.sim.cell.make_cell`) for every later episode. :func:`warm` builds them
-ahead of the first episode. On Linux, when this process runs a single thread, the local pool
-warms this process once and forks its workers from it, so they start with everything loaded
-(about 2.5 s per spawned worker otherwise); else it spawns them and each warms itself.
+(:func:`bt_assembly.sim.cell.make_cell`) for every later episode. The local pool spawns its
+workers and each warms itself (:func:`warm`, in parallel, about 2.5 s) before its first
+episode. ``start_method="fork"`` instead warms this process once and forks the workers from
+it (Linux, single-threaded processes only); ``bench/scale_speed.py`` compares the two and
+did not measure fork faster on the 2 shared cores it ran on, so spawn is the default.
 
 A worker process that dies (killed, out of memory) loses no episode and counts none twice:
 the local pool starts new workers and resubmits the episodes that had not returned; Ray
@@ -104,8 +105,7 @@ class LocalPool:
         self.workers = workers
         self.warm_tasks = list(warm_tasks[:1])
         self.requested_method = start_method
-        """``fork`` or ``spawn`` to force one (a benchmark's comparison); None: fork when
-        :func:`fork_safe`, else spawn."""
+        """``spawn`` (None: the default) or ``fork`` (used only where :func:`fork_safe`)."""
         self.start_method = ""
         self.restarts = 0
         self.served_by: dict[int, int] = {}
@@ -114,7 +114,8 @@ class LocalPool:
         self._start()
 
     def _start(self) -> None:
-        self.start_method = self.requested_method or ("fork" if fork_safe() else "spawn")
+        self.start_method = ("fork" if self.requested_method == "fork" and fork_safe()
+                             else "spawn")
         if self.start_method == "fork":
             if self.warm_tasks:
                 warm(self.warm_tasks)  # the forked workers inherit it

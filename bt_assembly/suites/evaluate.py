@@ -547,7 +547,7 @@ def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 1, progress: bool = F
                 out.append(run_episode(t))
                 b.update(1)
         return out
-    # The pool first: its workers may be forked, which wants no thread (tqdm's) running.
+    # The pool first: forked workers (LocalPool(start_method="fork")) want no thread running.
     with backends.LocalPool(min(workers, len(tasks)), warm_tasks=tasks) as pool, bar() as b:
         return pool.run(tasks, on_result=lambda i, r: b.update(1))
 
