@@ -46,7 +46,8 @@ def test_straight_insertion_succeeds_cli_json(capsys: pytest.CaptureFixture[str]
         assert key in rec
     assert rec["failure"] is None and rec["seed"] == 5
     assert rec["final_depth_m"] >= 0.019
-    assert [s["name"] for s in rec["skills"]] == ["Align", "Insert"]
+    assert [s["name"] for s in rec["skills"]] == ["Retreat", "Align", "Insert"]
+    assert rec["skills"][0]["action_ticks"] == 0 and rec["resumed"] is False
     assert rec["peak_force_n"] < 40.0
     # The leaf timeline tiles the episode in the tree's order, one 40 Hz period at a time.
     leaves = rec["leaves"]
@@ -90,9 +91,26 @@ def test_insert_skill_reaches_depth_goal_under_tilt() -> None:
     assert r.episode.cell.insertion_depth() >= 0.019  # type: ignore[union-attr]
 
 
-def test_invariant_violation_stops_safely() -> None:
-    sc = default_scenario().with_overrides({**STRAIGHT, "force_limit_n": 2.0})
-    r = Runner(TREE, sc, 3, GAINS)
+def test_invariant_violation_stops_safely(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # A skill that presses on the fixture top with the engage set-point (8 N) while its
+    # invariant allows 2 N: the invariant must trip and stop the robot safely.
+    tree = tmp_path / "press.yaml"
+    tree.write_text(
+        "conditions:\n"
+        "  force_ok: {type: ForceBelowLimit, params: {limit_n: 2.0}}\n"
+        "skills:\n"
+        "  Press:\n"
+        "    invariants: [{ref: force_ok}]\n"
+        "    action:\n"
+        "      type: Sequence\n"
+        "      name: PressSteps\n"
+        "      children:\n"
+        "        - {type: Approach, name: OverTop, params: {height_m: 0.005, planned: false,\n"
+        "                                                    offset_m: [0.0, 0.041]}}\n"
+        "        - {type: Engage, name: Press, params: {timeout_s: 3.0}}\n"
+        "root: {skill: Press}\n")
+    sc = default_scenario().with_overrides(STRAIGHT)
+    r = Runner(str(tree), sc, 3, GAINS)
     status = r.run()
     assert status == Status.FAILURE
     assert r.context.violations and "force_ok violated" in r.context.violations[0].message
@@ -122,3 +140,32 @@ def test_interrupted_insert_resumes_without_align(restart: bool) -> None:
     assert r.success()
     rec = r.record()
     assert rec["resumed"] is True
+
+
+@pytest.mark.parametrize("seed", [31, 32, 33, 34, 35, 36])
+def test_an_interrupt_anywhere_resumes_without_redoing_finished_skills(seed: int) -> None:
+    """Interrupted at a random tick of the whole episode and held for a random time, the run
+    goes on: a retreat brings the tip back where Align may start when Align was cut short,
+    and no finished skill's action leaves tick again."""
+    from bt_assembly.skills.interrupts import interrupted_episode, random_interrupt
+
+    rng = np.random.default_rng(seed)
+    tick, hold = random_interrupt(rng, max_tick=160)  # the paper's episode: ~160 ticks
+    r = Runner(TREE, default_scenario(), seed, GAINS)
+    res = interrupted_episode(r, tick, hold)
+    assert res.success, (res, r.record()["leaves"])
+    assert res.redone == ()
+
+
+def test_an_interrupt_on_the_probing_site_retreats_then_aligns_again() -> None:
+    from bt_assembly.skills.interrupts import interrupted_episode
+
+    r = Runner(TREE, default_scenario(), 40, GAINS)
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    tick_until(r, lambda: probe.status == Status.RUNNING)
+    res = interrupted_episode(r, 3, 10)  # three more ticks into the probe, then a pause
+    assert res.running == "Align" and res.success, res
+    names = [g["name"] for g in r.context.leaves]
+    assert names.count("ApproachProbeSite") == 2
+    i = names.index("LiftClear")
+    assert names[i:i + 3] == ["LiftClear", "ReturnAboveHole", "ApproachProbeSite"]

@@ -5,7 +5,7 @@ conditions:
   above_hole: {type: AboveHole, params: {radius_m: 0.008, min_height_m: 0.002}}
   aligned:
     type: Aligned
-    params: {engage_depth_m: 0.003, max_lateral_force_n: 12.0, max_torque_nm: 0.6}
+    params: {engage_depth_m: 0.003, max_lateral_force_n: 12.0, max_torque_nm: 1.0}
   inserted: {type: Inserted, params: {tol_m: 0.001}}
   force_ok: {type: ForceBelowLimit}
   in_workspace: {type: InWorkspace}
@@ -13,3 +13,4 @@ conditions:
   healthy: {type: SimHealthy}
   progressing: {type: NotJammed, params: {window_s: 1.5, min_progress_m: 0.0005}}
   flat_contact: {type: FlatContact, params: {max_tilt_rad: 0.02}}
+  clear_to_align: {type: ClearToAlign, params: {radius_m: 0.008, min_height_m: 0.002}}

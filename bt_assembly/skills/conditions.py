@@ -58,6 +58,35 @@ class AboveHole(ConditionBehaviour):
                     f"height {o.pos[2] * 1e3:.2f} mm (min {self.params['min_height_m'] * 1e3:.2f})")
 
 
+@register("ClearToAlign")
+class ClearToAlign(ConditionBehaviour):
+    """Nothing to retreat from: the tip is where Align may start (above the detected
+    entrance, within ``radius_m`` of its axis and at least ``min_height_m`` high, as
+    :class:`AboveHole`), or the peg is already ``in_bore_m`` deep in the bore (Align has done
+    its work; its own post-condition decides whether it runs again). False after an
+    interrupt left the tip elsewhere, e.g. on the probing site: the post-condition of a
+    retreat skill."""
+
+    PARAMS = (
+        Param("radius_m", "float", 0.008, "lateral radius [m]", lo=0.0, hi=0.1),
+        Param("min_height_m", "float", 0.002, "minimum tip height above the entrance [m]",
+              lo=-0.01, hi=0.2),
+        Param("in_bore_m", "float", 0.003, "depth that counts as in the bore [m]", lo=0.0,
+              hi=0.05),
+    )
+
+    def evaluate(self) -> tuple[bool, str]:
+        o = _obs(self.context)
+        p = self.params
+        r = float(np.hypot(o.pos[0], o.pos[1]))
+        above = r <= p["radius_m"] and o.pos[2] >= p["min_height_m"]
+        in_bore = -float(o.pos[2]) >= p["in_bore_m"] and r <= p["radius_m"]
+        return above or in_bore, (
+            f"tip {r * 1e3:.2f} mm off axis (max {p['radius_m'] * 1e3:.2f}), height "
+            f"{o.pos[2] * 1e3:.2f} mm (above {p['min_height_m'] * 1e3:.2f}, or in the bore "
+            f"below {-p['in_bore_m'] * 1e3:.2f})")
+
+
 @register("Aligned")
 class Aligned(ConditionBehaviour):
     """C_post(Align) = C_pre(Insert): the peg has entered the bore (position goal: tip at

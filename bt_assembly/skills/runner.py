@@ -96,6 +96,10 @@ class Runner:
         self.tree.setup(context=self.context)
         self.policy_steps = 0
         self.first_statuses: dict[str, tuple[Status, int]] = {}
+        # whether this run continues an interrupted one (here, or from a checkpoint): only
+        # then does a skill skipped by its post-condition count as resumed (a retreat skill
+        # whose post-condition holds at the start of every run is no resume)
+        self.continued = bool(self.resume_state)
 
     @property
     def root(self) -> py_trees.behaviour.Behaviour:
@@ -120,6 +124,7 @@ class Runner:
         self.tree.interrupt()
         self.root.stop(Status.INVALID)
         self.first_statuses.clear()  # the next activation decides whether it resumed
+        self.continued = True
 
     def checkpoint(self) -> dict[str, Any]:
         """What the skills learned about the cell (tilt estimate, align goal), so a new
@@ -175,8 +180,8 @@ class Runner:
                                "action_ticks": action_ticks(s)})
         order = list(self.counter.ticks)
         skills.sort(key=lambda r: order.index(r["name"]) if r["name"] in order else 1e9)
-        resumed = any(st == Status.SUCCESS and n == 0
-                      for st, n in self.first_statuses.values())
+        resumed = self.continued and any(st == Status.SUCCESS and n == 0
+                                         for st, n in self.first_statuses.values())
         ok = self.success()
         return {
             "success": ok,
