@@ -11,7 +11,8 @@ and writes ``report.md``, ``report.json`` and the plots into ``DIR`` (default
 ``runs/eval-<suite>``). ``--json`` prints the JSON report on stdout. ``--ci`` runs each
 scenario's ``episodes_ci`` (those with 0 are left out); ``--episodes`` overrides the counts.
 ``--list`` validates the suite and prints its scenarios without running anything.
-``--ray`` runs the episodes as Ray tasks instead, on a local Ray instance of ``K`` CPUs or,
+``--ray`` runs the episodes as Ray tasks instead, on a local Ray instance of ``K`` CPUs
+(default: all of the machine's) or,
 with an ADDRESS (``host:port`` of ``ray start --head``, or ``auto``), on that cluster; the
 report is the same (optional extra: ``pip install -e '.[ray]'``).
 Each controller is also compared with ``nominal`` seed by seed (success, peak force, time:
@@ -45,6 +46,16 @@ def default_workers() -> int:
     return max(1, min(8, os.cpu_count() or 1))
 
 
+def resolve_workers(args: argparse.Namespace) -> int:
+    """``--workers`` as given, else the default: the CPU count (at most 8) for the local
+    pool, every CPU of the machine for a local Ray instance (``--ray`` without address)."""
+    if args.workers is not None:
+        return int(args.workers)
+    if args.ray == "local":
+        return max(1, os.cpu_count() or 1)
+    return default_workers()
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
     from bt_assembly.suites.evaluate import episode_count, evaluate
     from bt_assembly.suites.report import report_json, write_report
@@ -75,8 +86,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
         from bt_assembly.suites.backends import import_ray
 
         import_ray()  # a missing extra is a one-line error before anything runs
+    workers = resolve_workers(args)
     result = evaluate(suite, controllers=controllers, scenarios=names, episodes=args.episodes,
-                      ci=args.ci, workers=args.workers, progress=not args.quiet, ray=args.ray)
+                      ci=args.ci, workers=workers, progress=not args.quiet, ray=args.ray)
     paths = write_report(result, out, plots=not args.no_plots)
     rep = result.report
     if args.json:
@@ -98,7 +110,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(f"note: {note}", file=sys.stderr)
     for line in rep["failed"]:
         print(f"FAILED {line}", file=sys.stderr)
-    where = f"{args.workers} worker(s)" if args.ray is None else f"Ray {args.ray}"
+    where = (f"{workers} worker(s)" if args.ray is None
+             else f"Ray {args.ray}" + (f", {workers} CPUs" if args.ray == "local" else ""))
     print(f"{result.episodes_run} episodes in {result.wall_s:.1f} s ({where})",
           file=sys.stderr)
     return EXIT_OK if rep["ok"] else EXIT_FAILED
@@ -129,9 +142,10 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
                    help="episodes per scenario (default: the suite's)")
     p.add_argument("--ci", action="store_true",
                    help="the CI selection: each scenario's episodes_ci")
-    p.add_argument("--workers", type=int_range(1, MAX_WORKERS), default=default_workers(),
+    p.add_argument("--workers", type=int_range(1, MAX_WORKERS), default=None,
                    metavar="K", help=f"worker processes, 1 to {MAX_WORKERS} (default: CPU "
-                   "count, at most 8)")
+                   "count, at most 8); with --ray and no address, the local Ray instance's "
+                   "CPUs (default: all of the machine's)")
     add_ray_option(p)
     p.add_argument("--json", action="store_true", help="print the JSON report on stdout")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/eval-<suite>)")

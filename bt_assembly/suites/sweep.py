@@ -403,6 +403,7 @@ def write_sweep(result: SweepResult, out_dir: str | os.PathLike[str],
 # -- command line ---------------------------------------------------------------------------
 def cmd_sweep(args: argparse.Namespace) -> int:
     from bt_assembly.reader import check_writable
+    from bt_assembly.suites.cli import resolve_workers
     from bt_assembly.suites.suite import find_suite, load_suite, parse_controllers
 
     suite = load_suite(find_suite(args.suite))
@@ -414,7 +415,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from bt_assembly.suites.backends import import_ray
 
         import_ray()
-    workers = args.workers
+    workers = resolve_workers(args)
     out = args.out or os.path.join("runs", f"sweep-{suite.name}")
     check_writable(out, "--out", folder=True)
     result = sweep(suite, axes, scenario=args.scenario, controllers=controllers,
@@ -436,7 +437,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"wrote {', '.join(paths)}")
     for note in rep["notes"]:
         print(f"note: {note}", file=sys.stderr)
-    where = f"{workers} worker(s)" if args.ray is None else f"Ray {args.ray}"
+    where = (f"{workers} worker(s)" if args.ray is None
+             else f"Ray {args.ray}" + (f", {workers} CPUs" if args.ray == "local" else ""))
     print(f"{result.episodes_run} episodes in {result.wall_s:.1f} s ({where})", file=sys.stderr)
     return 0
 
@@ -444,7 +446,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def add_sweep_subcommand(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Registers ``sweep`` (sets ``func``)."""
     from bt_assembly.argtypes import int_range
-    from bt_assembly.suites.cli import MAX_EPISODES, MAX_WORKERS, add_ray_option, default_workers
+    from bt_assembly.suites.cli import MAX_EPISODES, MAX_WORKERS, add_ray_option
 
     doc = __doc__ or ""
     p = subparsers.add_parser(
@@ -460,9 +462,10 @@ def add_sweep_subcommand(subparsers: argparse._SubParsersAction) -> None:  # typ
                    help="comma-separated controllers (default: the suite's)")
     p.add_argument("--episodes", type=int_range(1, MAX_EPISODES), metavar="N",
                    help="episodes per cell (default: the scenario's)")
-    p.add_argument("--workers", type=int_range(1, MAX_WORKERS), default=default_workers(),
+    p.add_argument("--workers", type=int_range(1, MAX_WORKERS), default=None,
                    metavar="K", help=f"worker processes, 1 to {MAX_WORKERS} (default: CPU "
-                   "count, at most 8)")
+                   "count, at most 8); with --ray and no address, the local Ray instance's "
+                   "CPUs (default: all of the machine's)")
     add_ray_option(p)
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<suite>)")
     p.add_argument("--json", action="store_true", help="print the JSON report on stdout")
