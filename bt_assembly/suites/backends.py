@@ -168,6 +168,8 @@ class LocalPool:
                         if on_result is not None:
                             on_result(i, rec)
             todo = [i for i in range(len(tasks)) if results[i] is None]
+            if todo and not broken:
+                raise BackendError(f"{len(todo)} episode(s) returned no record")
             if broken:
                 breaks += 1
                 self.restarts += 1
