@@ -14,13 +14,15 @@ them) alternately
 
 and prints, per configuration, the median wall time, the median CPU time of this process
 (all its threads: the episode's and the server's) and of the episode's thread alone, each as
-a ratio to ``plain``. The target is
-< 1.10. On a shared machine the wall times follow the other processes' load, so the pass/fail
-verdict uses the CPU-time ratio of the server-side configuration (``monitor+sse``); the
-Chromium run's wall ratio is printed for what it is (the browser's own CPU competes with the
-episode when the machine has no free core). Every configuration must end the same way
-(steps, success), which is checked. The CPU the browser's processes used during each run
-is printed too (from /proc).
+a ratio to ``plain`` (target: < 1.10), and the CPU the browser's processes used (from
+/proc). The Chromium run's wall ratio is printed for what it is: the browser's own CPU
+competes with the episode when the machine has no free core. Every configuration must end
+the same way (steps, success), which is checked.
+
+On a shared machine those ratios wander with the other processes' load, so the verdict uses
+the direct account of the monitor's cost: the wall time the episode's thread spent inside
+the monitor's hook plus the CPU time of the process's other threads (the server's streams
+and the benchmark's client), as a share of the plain episodes' own CPU time.
 """
 
 from __future__ import annotations
@@ -93,7 +95,7 @@ def main() -> int:
                                                          "shared", "menagerie"))
     import numpy as np
 
-    from bt_assembly.cli import _tick_values
+    from bt_assembly.cli import _format_values, _tick_raw
     from bt_assembly.monitor import browser as chromium
     from bt_assembly.monitor.server import LiveMonitor
     from bt_assembly.paths import resource
@@ -134,7 +136,8 @@ def main() -> int:
         runner = Runner(tree, sc, seed, gains, episode=ep)
         mon = stop = page = None
         if config != "plain":
-            mon = LiveMonitor(runner.root, port=0, values=lambda: _tick_values(runner)).start()
+            mon = LiveMonitor(runner.root, port=0, values=lambda: _tick_raw(runner),
+                              format_values=_format_values).start()
             stop = threading.Event()
             if config == "monitor+sse":
                 _reader(mon.url, stop)
@@ -145,7 +148,13 @@ def main() -> int:
                 page.wait_for_selector("body[data-state=ready]", state="attached")
                 page.wait_for_timeout(1000)  # the new tab's start-up is not the monitor's cost
             mon.wait_for_viewer(30)
-            runner.on_tick = lambda r: mon.publish(r.context.sim_time)
+
+            def hook(r: Any) -> None:
+                h0 = time.perf_counter()
+                mon.publish(r.context.sim_time)
+                in_hook[config] += time.perf_counter() - h0
+
+            runner.on_tick = hook
         t0, c0, b0 = time.perf_counter(), time.process_time(), _descendants_cpu_s()
         r0 = time.thread_time()
         runner.run()
@@ -154,6 +163,7 @@ def main() -> int:
             mon.finish(rec)
         run_cpu[config].append(time.thread_time() - r0)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        other_cpu[config] += cpu - run_cpu[config][-1]
         browser_cpu[config].append(_descendants_cpu_s() - b0)
         if mon is not None:
             assert stop is not None
@@ -168,7 +178,11 @@ def main() -> int:
 
     browser_cpu: dict[str, list[float]] = {c: [] for c in configs}
     run_cpu: dict[str, list[float]] = {c: [] for c in configs}
+    in_hook: dict[str, float] = dict.fromkeys(configs, 0.0)  # wall s inside the hook
+    other_cpu: dict[str, float] = dict.fromkeys(configs, 0.0)  # CPU s of other threads
     episode("plain", seeds[0])  # warm-up: compiled kernels, caches
+    in_hook.update(dict.fromkeys(configs, 0.0))
+    other_cpu.update(dict.fromkeys(configs, 0.0))
     walls: dict[str, list[float]] = {c: [] for c in configs}
     cpus: dict[str, list[float]] = {c: [] for c in configs}
     outcome: dict[str, dict[str, Any]] = {}
@@ -198,9 +212,21 @@ def main() -> int:
     if browser is not None and pw is not None:
         browser.close()
         pw.stop()
+    # The direct account, less exposed to the machine's load: the time the episode's thread
+    # spent inside the monitor's hook (wall, so preemption counts against the monitor) plus
+    # the CPU of the process's other threads (the server's streams and, here, the client
+    # reading them), over the plain episodes' own CPU time.
+    total_plain = sum(run_cpu["plain"][1:])  # [0] is the warm-up
+    for c in configs[1:]:
+        share = (in_hook[c] + other_cpu[c]) / total_plain
+        print(f"  {c:17s} in the hook {1e6 * in_hook[c] / (steps * a.repeats):5.1f} us/tick, "
+              f"other threads {1e6 * other_cpu[c] / (steps * a.repeats):5.1f} us/tick: "
+              f"{share:.1%} of the plain episodes' CPU time")
     ratio = statistics.median(cpus["monitor+sse"]) / base_c
-    print(f"monitor cpu ratio {ratio:.3f} (target < 1.10): {'ok' if ratio < 1.10 else 'OVER'}")
-    return 0 if ratio < 1.10 else 1
+    added = (in_hook["monitor+sse"] + other_cpu["monitor+sse"]) / total_plain
+    print(f"monitor+sse: process cpu ratio {ratio:.3f}, direct account +{added:.1%} "
+          f"(target < 10 %): {'ok' if added < 0.10 else 'OVER'}")
+    return 0 if added < 0.10 else 1
 
 
 if __name__ == "__main__":

@@ -169,15 +169,28 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _tick_values(runner: Any) -> dict[str, Any]:
+    """The ``values`` of a tick-log line (``run --log``, ``run --monitor``)."""
+    return _format_values(_tick_raw(runner))
+
+
+def _tick_raw(runner: Any) -> tuple[Any, ...]:
+    """What :func:`_tick_values` reads from the episode, copied and not yet formatted (the
+    live monitor formats it off the episode's thread)."""
     ctx = runner.context
     o = runner.loop.last_obs
-    out: dict[str, Any] = {"phase": ctx.phase, "t": round(ctx.sim_time, 4)}
-    if o is not None:
-        out["tip_mm"] = [round(float(v) * 1e3, 3) for v in o.pos]
-        out["wrench"] = [round(float(v), 3) for v in o.wrench]
-    out["depth_true_mm"] = round(runner.episode.cell.insertion_depth() * 1e3, 3)
-    if ctx.history:  # the last action period's pose error X_e (task frame)
-        x_err = ctx.history[-1]
+    return (ctx.phase, ctx.sim_time, None if o is None else o.pos.copy(),
+            None if o is None else o.wrench.copy(), runner.episode.cell.insertion_depth(),
+            ctx.history[-1].copy() if ctx.history else None)
+
+
+def _format_values(raw: tuple[Any, ...]) -> dict[str, Any]:
+    phase, t, pos, wrench, depth, x_err = raw
+    out: dict[str, Any] = {"phase": phase, "t": round(t, 4)}
+    if pos is not None:
+        out["tip_mm"] = [round(float(v) * 1e3, 3) for v in pos]
+        out["wrench"] = [round(float(v), 3) for v in wrench]
+    out["depth_true_mm"] = round(depth * 1e3, 3)
+    if x_err is not None:  # the last action period's pose error X_e (task frame)
         out["pose_err_mm"] = [round(float(v) * 1e3, 3) for v in x_err[:3]]
         out["rot_err_mrad"] = [round(float(v) * 1e3, 3) for v in x_err[3:6]]
     return out
@@ -191,7 +204,7 @@ def _start_monitor(runner: Any, args: argparse.Namespace) -> Any:
 
     try:
         monitor = LiveMonitor(runner.root, port=args.port,
-                              values=lambda: _tick_values(runner),
+                              values=lambda: _tick_raw(runner), format_values=_format_values,
                               meta={"tree": args.tree, "seed": runner.seed}).start()
     except OSError as exc:
         raise ConfigError(f"cannot listen on 127.0.0.1:{args.port}: {exc.strerror or exc} "

@@ -78,9 +78,16 @@ def test_log_becomes_compact_ticks_that_decode_to_the_log(short_log) -> None:
     assert rec is not None
     for key in ("success", "sim_time_s", "policy_steps", "skills", "failure", "leaves"):
         assert rec[key] == record[key]
-    names = {n["key"]: n for n in model["layout"]["nodes"]}
-    skills = [model["layout"]["nodes"][i]["key"] for i in model["skills"]]
-    assert skills == [p for p in names if p.endswith(("/Align", "/Insert"))]
+    # the skills (for the page's skill table): every node of type Skill, the record's among them
+    nodes = model["layout"]["nodes"]
+    header = lines[0]["header"]["tree"]
+
+    def typed(n: dict[str, Any]) -> list[str]:
+        own = [n["path"]] if n["type"] == "Skill" else []
+        return own + [p for c in n["children"] for p in typed(c)]
+
+    assert [nodes[i]["key"] for i in model["skills"]] == typed(header)
+    assert {s["name"] for s in record["skills"]} <= {nodes[i]["label"] for i in model["skills"]}
     # sending only feedback changes keeps the page well below the log
     assert len(json.dumps(model)) < 0.6 * path.stat().st_size
 
@@ -239,7 +246,9 @@ class SSEClient:
 
 def test_live_stream_resumes_survives_closed_clients_and_ends_with_the_record() -> None:
     root = scripted_tree()
-    mon = LiveMonitor(root, port=0, values=lambda: {"wrench": [1, 2, 3, 0, 0, 0]}).start()
+    # raw values on the episode's thread, formatted by the stream (as run --monitor does)
+    mon = LiveMonitor(root, port=0, values=lambda: (1, 2, 3),
+                      format_values=lambda raw: {"wrench": [*raw, 0, 0, 0]}).start()
     try:
         conn = http.client.HTTPConnection("127.0.0.1", int(mon.url.rsplit(":", 1)[1].strip("/")))
         conn.request("GET", "/")
@@ -276,7 +285,7 @@ def test_live_stream_resumes_survives_closed_clients_and_ends_with_the_record() 
 
 def test_live_snapshot_equals_the_encoded_tick_log_record() -> None:
     from bt_assembly.monitor.model import Encoder
-    from bt_assembly.skills.ticklog import node_paths, tick_record, tree_structure
+    from bt_assembly.skills.ticklog import jsonable, node_paths, tick_record, tree_structure
 
     root = scripted_tree(4)
     mon = LiveMonitor(root, port=0, values=lambda: {"x": float("nan"), "n": 2})
@@ -288,7 +297,7 @@ def test_live_snapshot_equals_the_encoded_tick_log_record() -> None:
             if k == 5:
                 root.children[1].feedback_message = ""  # a cleared message
             rec = tick_record(paths, root, k, 0.025 * k, {"x": float("nan"), "n": 2})
-            assert mon.snapshot(0.025 * k) == enc.encode(rec), f"tick {k}"
+            assert jsonable(mon.snapshot(0.025 * k)) == enc.encode(rec), f"tick {k}"
     finally:
         mon.close()
 
@@ -309,3 +318,39 @@ def test_ticklogger_close_without_record_keeps_the_old_footer(tmp_path) -> None:
         root.tick_once()
         log.log(0.0)
     assert lines_of(tmp_path / "x.jsonl")[-1] == {"footer": {"ticks": 1, "status": "RUNNING"}}
+
+
+def test_view_serves_the_page_and_a_dropped_connection_prints_no_traceback(short_log) -> None:
+    import socket
+    import struct
+    import subprocess
+    import sys
+
+    path, _ = short_log
+    proc = subprocess.Popen([sys.executable, "-m", "bt_assembly.cli", "view", str(path),
+                             "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith(f"serving {path} at http://127.0.0.1:"), line
+        url = line.split(" at ", 1)[1].split()[0]
+        host, port = url.split("//")[1].strip("/").split(":")
+        conn = http.client.HTTPConnection(host, int(port), timeout=10)
+        conn.request("GET", "/")
+        resp = conn.getresponse()
+        body = resp.read().decode()
+        assert resp.status == 200 and "bt-data" in body and '"live":false' in body
+        conn.request("GET", "/events")  # no event stream for a finished log
+        resp = conn.getresponse()
+        resp.read()
+        assert resp.status == 404
+        s = socket.create_connection((host, int(port)))  # a client that resets mid-request
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+        s.send(b"GET / HTTP/1.1\r\n")
+        s.close()
+        conn.request("GET", "/")
+        assert conn.getresponse().status == 200  # still serving
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=10)
+    assert "Traceback" not in err, err

@@ -198,7 +198,7 @@ def test_malformed_log_shows_a_readable_message(tmp_path, recorded, page, capsys
 
 
 def test_live_page_updates_while_an_episode_runs(warm_cell, browser) -> None:
-    from bt_assembly.cli import _tick_values
+    from bt_assembly.cli import _format_values, _tick_raw
     from bt_assembly.monitor.server import LiveMonitor
     from bt_assembly.sim.episode import setup_episode
     from bt_assembly.sim.scenario import default_scenario
@@ -210,7 +210,8 @@ def test_live_page_updates_while_an_episode_runs(warm_cell, browser) -> None:
     ep = setup_episode(sc, np.random.default_rng(4), cell=warm_cell)
     runner = Runner(str(resource("trees", "assembly.yaml")), sc, 4,
                     str(resource("controllers", "nominal.yaml")), episode=ep)
-    mon = LiveMonitor(runner.root, port=0, values=lambda: _tick_values(runner)).start()
+    mon = LiveMonitor(runner.root, port=0, values=lambda: _tick_raw(runner),
+                      format_values=_format_values).start()
     runner.on_tick = lambda r: mon.publish(r.context.sim_time)
     paths = node_paths(runner.root)
 
@@ -243,6 +244,8 @@ def test_live_page_updates_while_an_episode_runs(warm_cell, browser) -> None:
         mon.finish({"success": False, "policy_steps": 20})
         late.wait_for_selector("body[data-live=ended]", state="attached")
         assert late.text_content("#record tr[data-key=policy_steps] td:last-child") == "20"
+        for plot in ("force", "pose", "depth"):  # the formatted values reached the plots
+            assert late.is_visible(f"#plot-{plot} .cursor"), plot
         assert "episode ended" in late.text_content("#conn")
     finally:
         mon.close()

@@ -20,6 +20,7 @@ The server binds to ``127.0.0.1`` unless told otherwise.
 from __future__ import annotations
 
 import json
+import sys
 import threading
 import time
 import warnings
@@ -31,6 +32,7 @@ from py_trees.common import Status
 
 from bt_assembly.monitor.model import STATUS_CODES, Encoder
 from bt_assembly.monitor.page import build_page
+from bt_assembly.skills.ticklog import jsonable
 
 _CODES = {Status[name]: code for name, code in STATUS_CODES.items()}
 HEARTBEAT_S = 10.0
@@ -45,14 +47,24 @@ class _Server(ThreadingHTTPServer):
     allow_reuse_address = True
     block_on_close = False
 
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        """A browser that drops its connection is normal here: no traceback for it; any other
+        error is one line on stderr, and the server goes on."""
+        exc = sys.exc_info()[1]
+        if isinstance(exc, (ConnectionError, TimeoutError)):
+            return
+        print(f"monitor: request from {client_address[0]} failed: {exc!r}", file=sys.stderr)
+
 
 class MonitorServer:
     """Serves one page on ``host:port`` (port 0: a free one, see :attr:`url`), and the
     event stream of :meth:`append`-ed ticks."""
 
     def __init__(self, page: str, *, host: str = "127.0.0.1", port: int = 0,
-                 live: bool = False) -> None:
+                 live: bool = False,
+                 prepare: Callable[[Any], Any] | None = None) -> None:
         self._page = page.encode("utf-8")
+        self._prepare = prepare
         self.live = live
         self._lines: list[Any] = []  # ticks as appended (JSON texts or JSON-safe objects)
         self._json: list[str] = []  # their serialisations, filled by the streams
@@ -76,8 +88,9 @@ class MonitorServer:
         return self
 
     def append(self, line: Any) -> None:
-        """Adds one tick, a JSON text or a JSON-safe object (serialised later, by the first
-        stream that sends it), and wakes the streams."""
+        """Adds one tick, a JSON text or an object (passed through ``prepare``, made JSON-safe
+        by :func:`~bt_assembly.skills.ticklog.jsonable` and serialised later, by the first
+        stream that sends it; it must not change after this call), and wakes the streams."""
         with self._cond:
             self._lines.append(line)
             self._cond.notify_all()
@@ -162,8 +175,9 @@ class MonitorServer:
         with self._cond:
             done, n = len(self._json), len(self._lines)
             todo = self._lines[done:n]
-        texts = [x if isinstance(x, str) else
-                 json.dumps(x, separators=(",", ":"), allow_nan=False) for x in todo]
+        prep = self._prepare or (lambda x: x)
+        texts = [x if isinstance(x, str) else json.dumps(jsonable(prep(x)), separators=(",", ":"),
+                                                         allow_nan=False) for x in todo]
         with self._cond:
             if len(self._json) == done:
                 self._json.extend(texts)
@@ -209,12 +223,14 @@ class LiveMonitor:
     seconds, ``values`` as the tick log's) and :meth:`finish` with the episode record."""
 
     def __init__(self, root: Any, *, host: str = "127.0.0.1", port: int = 0,
-                 values: Callable[[], Mapping[str, Any]] | None = None,
+                 values: Callable[[], Any] | None = None,
+                 format_values: Callable[[Any], Mapping[str, Any]] | None = None,
                  meta: Mapping[str, Any] | None = None) -> None:
-        from bt_assembly.skills.ticklog import jsonable, node_paths, tree_structure
+        from bt_assembly.skills.ticklog import node_paths, tree_structure
 
         self.root = root
         self.values = values
+        self.format_values = format_values
         self._nodes = [n for n, _ in node_paths(root)]
         self._feedback = [""] * len(self._nodes)
         self.encoder = Encoder(tree_structure(root))
@@ -222,7 +238,7 @@ class LiveMonitor:
         self.failed = False
         data = self.encoder.model([], source="live", live=True, meta=jsonable(dict(meta or {})))
         self.server = MonitorServer(build_page(data, "bt-assembly monitor (live)"), host=host,
-                                    port=port, live=True)
+                                    port=port, live=True, prepare=self._prepare)
 
     @property
     def url(self) -> str:
@@ -236,13 +252,19 @@ class LiveMonitor:
         """Blocks until a page has opened the event stream (True) or ``timeout`` passed."""
         return self.server.viewer_connected.wait(timeout)
 
+    def _prepare(self, tick: dict[str, Any]) -> dict[str, Any]:
+        """A snapshot made ready to serialise (on a stream's thread): values formatted."""
+        if self.format_values is not None:
+            tick = dict(tick, v=self.format_values(tick["v"]))
+        return tick
+
     def snapshot(self, t: float | None = None) -> dict[str, Any]:
         """The next compact tick from the tree's current statuses, feedback and values: the
         form :meth:`Encoder.encode <bt_assembly.monitor.model.Encoder.encode>` gives for the
         tick log's record of this tick, made directly from the nodes (it runs on the
-        episode's thread after every tick, so it is kept cheap)."""
-        from bt_assembly.skills.ticklog import jsonable
-
+        episode's thread after every tick, so it is kept cheap: ``v`` is what ``values()``
+        returns; ``format_values``, when given, turns it into the values mapping later, on a
+        stream's thread, before it is made JSON-safe and serialised)."""
         self.ticks += 1
         codes = _CODES
         s = "".join([codes[n.status] for n in self._nodes])
@@ -250,8 +272,8 @@ class LiveMonitor:
         prev = self._feedback
         changes = {str(i): m for i, m in enumerate(fb) if m != prev[i]}
         self._feedback = fb
-        values = jsonable(dict(self.values())) if self.values is not None else {}
-        return {"k": self.ticks, "t": None if t is None else jsonable(float(t)),
+        values = self.values() if self.values is not None else {}
+        return {"k": self.ticks, "t": None if t is None else float(t),
                 "r": codes[self.root.status], "s": s, "f": changes, "v": values}
 
     def publish(self, t: float | None = None) -> None:
@@ -267,8 +289,6 @@ class LiveMonitor:
                           stacklevel=2)
 
     def finish(self, record: Mapping[str, Any] | None) -> None:
-        from bt_assembly.skills.ticklog import jsonable
-
         self.server.end(jsonable(dict(record)) if record is not None else None)
 
     def close(self) -> None:
