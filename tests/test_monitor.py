@@ -354,3 +354,17 @@ def test_view_serves_the_page_and_a_dropped_connection_prints_no_traceback(short
         proc.terminate()
         _, err = proc.communicate(timeout=10)
     assert "Traceback" not in err, err
+
+
+def test_run_monitor_on_a_taken_port_is_a_one_line_error(capsys) -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        assert main(["run", "--policy", "none", "--monitor", "--port", str(port),
+                     "--set", "time_budget_s=0.5"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert f"--port: cannot listen on 127.0.0.1:{port}" in err and "--port, or 0" in err
