@@ -46,8 +46,8 @@ skills:
                     children:
                       - {type: Retract, name: LiftDirect, params: {lift_m: 0.002}}
                       - {type: CenterOverHole, name: CenterDirect,
-                         params: {height_m: 0.0008, tol_m: 0.0005, timeout_s: 4.0,
-                                  clearance_m: 0.0015, residual: shared}}
+                         params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
+                                  clearance_m: 0.0008, residual: shared}}
                       - {type: Engage, name: EngageDirect,
                          params: {engage_depth_m: 0.004, timeout_s: 1.5, residual: shared}}
                   # fallback: re-estimate by probing at the site, then centre and engage
@@ -63,8 +63,8 @@ skills:
                          params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.004}}
                       - {type: CenterOverHole, name: CenterAgain,
-                         params: {height_m: 0.0008, tol_m: 0.0005, timeout_s: 4.0,
-                                  clearance_m: 0.0015, residual: shared}}
+                         params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
+                                  clearance_m: 0.0008, residual: shared}}
                       - {type: Engage, name: EngageAgain,
                          params: {engage_depth_m: 0.004, timeout_s: 3.0, residual: shared}}
             - else:
@@ -77,8 +77,8 @@ skills:
                      params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.004}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
-                     params: {height_m: 0.0008, tol_m: 0.0005, timeout_s: 8.0,
-                              clearance_m: 0.0015, residual: shared}}
+                     params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,
+                              clearance_m: 0.0008, residual: shared}}
                   # engage where the detector says; when the peg sits on the fixture top
                   # instead (detector error beyond the chamfer), spiral over the error region
                   - type: Selector
@@ -86,7 +86,8 @@ skills:
                     params: {memory: true}
                     children:
                       - {type: Engage, name: EngageEntrance,
-                         params: {engage_depth_m: 0.004, timeout_s: 1.0, residual: shared}}
+                         params: {engage_depth_m: 0.004, timeout_s: 1.0, max_pose_lead_m: 0.001, touch_n: 3.0,
+                                  residual: shared}}
                       - type: Sequence
                         name: SearchEntrance
                         params: {memory: true}

@@ -506,13 +506,25 @@ class Engage(ControlAction):
     PARAMS = COMMON + (
         Param("engage_depth_m", "float", 0.004, "depth that counts as engaged [m]", lo=0.0,
               hi=0.05),
+        Param("touch_n", "float", 0.0, "push that counts as touching the chamfer [N]: until "
+              "then the leaf's own lead limit holds (a slow, gentle first contact), after "
+              "it the controller's (0: the leaf's limit throughout)", lo=0.0, hi=50.0),
     )
 
     def start(self, obs: Any) -> None:
         self.goal_rot = _bore_rot(self.context)
         self.goal_pos = obs.pos.copy()
+        self.touched = False
+
+    def contact_limits(self, base: CommandLimits) -> CommandLimits:
+        if self.touched:
+            return base
+        return super().contact_limits(base)
 
     def progress(self, obs: Any) -> Status:
+        if self.params["touch_n"] and -float(obs.wrench[2]) >= threshold_for_limit(
+                self.params["touch_n"], self.context.force_limit, 0.6):
+            self.touched = True
         depth = -float(obs.pos[2])
         self.feedback_message = (f"depth {depth * 1e3:.2f} mm (engaged at "
                                  f"{self.params['engage_depth_m'] * 1e3:.2f})")
