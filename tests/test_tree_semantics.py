@@ -659,4 +659,4 @@ def test_shipped_trees_load_and_render_without_mujoco():
     proc = subprocess.run([sys.executable, "-c", script, *map(str, trees)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    assert "assembly.yaml ['Align', 'Insert']" in proc.stdout
+    assert "assembly.yaml ['Retreat', 'Align', 'Insert']" in proc.stdout
