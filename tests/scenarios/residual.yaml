@@ -6,6 +6,9 @@
 # policies/shipped/per_skill.yaml on trees/per_skill/assembly.yaml); the paired force
 # expectations state the claim that each residual lowers the peak force measurably.
 suite: residual
+# The shipped residuals were trained on the probing strategy, so this suite runs there: the
+# nominal row is that tree's nominal (the adaptive skill against it: suite `skill`).
+tree: trees/probe/assembly.yaml
 description: >-
   The paper's training conditions (every scenario field at its default), 200 seeds, the
   nominal controller and both shipped residual modes (shared model, one model per skill).
