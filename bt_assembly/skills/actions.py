@@ -374,20 +374,6 @@ class MakeContact(ControlAction):
         return (-float(obs.wrench[2]) >= self.detect_n()
                 or -float(obs.pos[2]) >= self.params["drop_depth_m"])
 
-    def contact_limits(self, base: CommandLimits) -> CommandLimits:
-        """``base`` with this leaf's lead limits where it sets them (one object per leaf and
-        base, so the compiled loop keeps its parameters between periods)."""
-        p = self.params
-        lead, rot = p["max_pose_lead_m"], p["max_rot_lead_rad"]
-        if not lead and not rot:
-            return base
-        key = (id(base), lead, rot)
-        if getattr(self, "_limits_key", None) != key:
-            self._limits_key = key
-            self._limits = dataclasses.replace(base, max_pose_lead=lead or base.max_pose_lead,
-                                               max_rot_lead=rot or base.max_rot_lead)
-        return self._limits
-
     def guard(self, obs: Any) -> bool:
         if not self.params["speed_m_s"]:
             return False  # the force law's descent: contact is tested once per period
