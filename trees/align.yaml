@@ -27,7 +27,7 @@ skills:
         - {type: Approach, name: ApproachProbeSite,
            params: {height_m: 0.0065, offset_m: [0.0, 0.041], timeout_s: 8.0}}
         - {type: MakeContact, name: TouchFixture,
-           params: {detect_n: 3.0, speed_m_s: 0.005, timeout_s: 5.0}}
+           params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
         - type: Choose
           name: ChooseStrategy
           params: {}
@@ -58,7 +58,7 @@ skills:
                       - {type: Approach, name: ReturnToProbeSite,
                          params: {height_m: 0.0065, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
-                         params: {detect_n: 3.0, speed_m_s: 0.005, timeout_s: 5.0}}
+                         params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
                       - {type: ProbeTilt, name: ProbeAgain,
                          params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.004}}
@@ -66,7 +66,8 @@ skills:
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
                                   clearance_m: 0.0008, residual: shared}}
                       - {type: Engage, name: EngageAgain,
-                         params: {engage_depth_m: 0.004, timeout_s: 3.0, residual: shared}}
+                         params: {engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
+                                  touch_n: 3.0, residual: shared}}
             - else:
                 type: Sequence
                 name: Search
@@ -96,4 +97,5 @@ skills:
                              params: {pitch_m: 0.0008, max_radius_m: 0.004, drop_m: 0.0003,
                                       timeout_s: 8.0}}
                           - {type: Engage, name: EngageFound,
-                             params: {engage_depth_m: 0.004, timeout_s: 3.0, residual: shared}}
+                             params: {engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
+                                  touch_n: 3.0, residual: shared}}

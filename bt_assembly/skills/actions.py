@@ -347,7 +347,7 @@ class MakeContact(ControlAction):
         Param("drop_depth_m", "float", 0.003, "depth that counts as dropped in [m]", lo=0.0,
               hi=0.05),
         Param("speed_m_s", "float", 0.0, "guarded descent speed [m/s] (scaled by force_limit_n / "
-          "16 N below 16 N); 0: the force law's",
+          "20 N below 20 N); 0: the force law's",
               lo=0.0, hi=0.2),
         Param("travel_m", "float", 0.03, "how far the guarded descent goes at most [m]",
               lo=0.0, hi=0.1),
@@ -360,8 +360,9 @@ class MakeContact(ControlAction):
         self.above = 0
         self.touched = False
         # The touch transient grows with the speed at contact (about 2.5 N per mm/s on this
-        # cell): below a 16 N force limit the descent slows in proportion.
-        v = self.params["speed_m_s"] * min(1.0, self.context.force_limit / 16.0)
+        # cell, 15-20 N at the shipped 6.5 mm/s): below a 20 N force limit the descent slows
+        # in proportion, so a fragile part is touched more gently.
+        v = self.params["speed_m_s"] * min(1.0, self.context.force_limit / 20.0)
         if v > 0:
             target = obs.pos - np.array([0.0, 0.0, self.params["travel_m"]])
             self.plan_move(obs, target, obs.rot, speed=v)
@@ -535,7 +536,8 @@ class SpiralSearch(ControlAction):
         Param("pitch_m", "float", 0.0008, "distance between spiral turns [m]", lo=1e-4,
               hi=0.01),
         Param("max_radius_m", "float", 0.003, "search radius [m]", lo=1e-4, hi=0.02),
-        Param("speed_m_s", "float", 0.012, "speed along the spiral [m/s]", lo=1e-4, hi=0.1),
+        Param("speed_m_s", "float", 0.012, "speed along the spiral [m/s] (scaled by "
+              "force_limit_n / 20 N below 20 N)", lo=1e-4, hi=0.1),
         Param("drop_m", "float", 0.0006, "depth below the entrance that counts as found [m]",
               lo=0.0, hi=0.01),
     )
@@ -567,7 +569,10 @@ class SpiralSearch(ControlAction):
         if r > p["max_radius_m"]:
             self.feedback_message = "no entrance found: " + self.feedback_message
             return Status.FAILURE
-        self.theta += p["speed_m_s"] / POLICY_HZ / max(r, 1e-4)
+        # slower on a fragile part, as the guarded descent: the peg meets the chamfer's edge
+        # sideways when it drops
+        speed = p["speed_m_s"] * min(1.0, self.context.force_limit / 20.0)
+        self.theta += speed / POLICY_HZ / max(r, 1e-4)
         self.goal_pos = self._point(float(obs.pos[2]))
         return Status.RUNNING
 
