@@ -369,3 +369,19 @@ def test_failed_expectation_exits_1_and_names_the_seeds(
     assert "stops_safely" not in err
     md = (tmp_path / "out" / "report.md").read_text()
     assert "**Failed expectations:**" in md and "on_time" in md
+
+
+def test_cycle_time_metrics_and_first_time_through() -> None:
+    """Mean and mean + 3 sigma (sample sigma) of the successes' times; first-time-through
+    counts successes without a failed leaf over all episodes."""
+    eps = [dict(_episode(1, True, 10.0, 3.0), first_time_through=True),
+           dict(_episode(2, True, 10.0, 4.0), first_time_through=False),  # took a fallback
+           dict(_episode(3, True, 10.0, 5.0), first_time_through=True),
+           dict(_episode(4, False, 10.0, 30.0), first_time_through=False)]
+    row = ev.summarize(eps, None)  # type: ignore[arg-type]
+    assert row["mean_time_to_insert_s"] == pytest.approx(4.0)
+    assert row["mean_plus_3sd_time_s"] == pytest.approx(4.0 + 3 * 1.0)
+    assert row["first_time_through_rate"] == pytest.approx(0.5)
+    assert [e["first_time_through"] for e in row["per_episode"]] == [True, False, True, False]
+    one = ev.summarize([eps[0]], None)  # type: ignore[arg-type]
+    assert one["mean_plus_3sd_time_s"] is None  # no spread from one episode
