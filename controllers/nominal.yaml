@@ -4,6 +4,9 @@
 # f_des = wrench the tool applies [N, N m] (pressing down is negative z).
 # Kd^X = 2 sqrt(Kp^X) and Ki^F = 0.01 Kp^F are derived by the controller.
 limits: {v_max: 0.05, w_max: 0.5, int_limit: 20.0, max_pose_lead: 0.002, max_rot_lead: 0.02}
+# Planned moves where no contact is expected (bt_assembly/control/trajectory.py).
+free_space: {v_max: 0.25, w_max: 1.5, a_max: 2.0, dw_max: 10.0, max_pose_lead: 0.08,
+             max_rot_lead: 0.4, servo_lag_s: 0.2}
 gains:
   approach: {kp_x: 100, kp_f: 0, sigma: 0, f_des: 0}
   contact:

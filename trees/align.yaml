@@ -44,7 +44,7 @@ skills:
                     name: DirectEngage
                     params: {memory: true}
                     children:
-                      - {type: Retract, name: LiftDirect, params: {lift_m: 0.002}}
+                      - {type: Retract, name: LiftDirect, params: {lift_m: 0.006}}
                       - {type: CenterOverHole, name: CenterDirect,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
                                   clearance_m: 0.0008, residual: shared}}
@@ -61,7 +61,7 @@ skills:
                          params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
                       - {type: ProbeTilt, name: ProbeAgain,
                          params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
-                      - {type: Retract, name: LiftAgain, params: {lift_m: 0.004}}
+                      - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
                       - {type: CenterOverHole, name: CenterAgain,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
                                   clearance_m: 0.0008, residual: shared}}
@@ -76,7 +76,7 @@ skills:
                   # no residual while probing: it is a measurement (settling of torque and rate)
                   - {type: ProbeTilt, name: ProbeTilt,
                      params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
-                  - {type: Retract, name: Lift, params: {lift_m: 0.004}}
+                  - {type: Retract, name: Lift, params: {lift_m: 0.006}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,
                               clearance_m: 0.0008, residual: shared}}

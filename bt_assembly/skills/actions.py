@@ -70,6 +70,11 @@ def threshold_for_limit(nominal_n: float, force_limit_n: float, share: float) ->
     return min(float(nominal_n), share * SETPOINT_FRACTION * float(force_limit_n))
 
 
+BLOCKED_M = 0.0015
+BLOCKED_TICKS = 2
+BLOCKED_MIN_N = 10.0  # above the F/T's reading of the tool's inertia at 2 m/s^2 (~5 N)
+
+
 PLANNED = Param("planned", "bool", True, "plan a fast move under the controller's free-space "
                 "limits (only where no contact is possible); false: crawl under the contact "
                 "lead limit")
@@ -128,6 +133,28 @@ class ControlAction(ActionBehaviour):
         self.move = LinearMove(obs.pos, obs.rot, self.goal_pos, self.goal_rot, free)
         self.move_limits = table.planned_limits(free)
         self.move_t0 = self.context.sim_time
+        self.move_free = speed is None  # a free-space move: a blocked tip is a collision
+        self.blocked: float | None = None
+        self.off_path = 0
+
+    def _blocked(self, obs: Any, planned: np.ndarray) -> bool:
+        """Guard of a free-space move: with servo-lag feed-forward the tip tracks its plan
+        within about a millimetre, so a tip more than :data:`BLOCKED_M` off the plan, or a
+        contact force above half the part's force limit (at least :data:`BLOCKED_MIN_N`), on
+        :data:`BLOCKED_TICKS` consecutive ticks means it hit something the task model did
+        not expect. The move stops at once with the joint reference snapped to the
+        measured joints: the free-space lead limit must never press on an obstacle."""
+        err = float(np.linalg.norm(planned - obs.pos))
+        push = math.sqrt(float(obs.wrench[0] ** 2 + obs.wrench[1] ** 2 + obs.wrench[2] ** 2))
+        hit = err > BLOCKED_M or push > max(BLOCKED_MIN_N, 0.5 * self.context.force_limit)
+        self.off_path = self.off_path + 1 if hit else 0
+        if self.off_path < BLOCKED_TICKS:
+            return False
+        loop = self.context.loop
+        loop.q_ref = obs.q.copy()
+        self.context.episode.cell.data.ctrl[:6] = loop.q_ref
+        self.blocked = err
+        return True
 
     def gains(self) -> HybridGains:
         """The leaf's gain set, its contact force set-point capped by the part's force limit
@@ -229,16 +256,32 @@ class ControlAction(ActionBehaviour):
             kd = gains.kd_x * (1.0 - gains.sigma)
             t0 = self.move_t0
 
+            planned = [np.zeros(3)]
+
             def plan(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                 pos, rot, _, _ = move.sample(t - t0)
+                planned[0] = pos
                 return pos, rot, move.feedforward(t - t0, kd)
+
+            guard = self.guard
+            if self.move_free:
+                def guard(obs: Any) -> bool:
+                    return self._blocked(obs, planned[0]) or self.guard(obs)
 
             loop.limits = self.move_limits
             try:
                 obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual,
-                                     leaf=self.name, plan=plan, stop=self.guard)
+                                     leaf=self.name, plan=plan, stop=guard)
             finally:
                 loop.limits = contact_limits
+            if self.blocked is not None and obs is not None:
+                self.move = None
+                self.goal_pos, self.goal_rot = obs.pos.copy(), obs.rot.copy()
+                self.feedback_message = (
+                    f"blocked during a free-space move: tip {self.blocked * 1e3:.1f} mm off "
+                    f"its planned path (max {BLOCKED_M * 1e3:.1f}) or in contact; stopped")
+                ctx.failed_leaves.append(self.name)
+                return Status.FAILURE
         else:
             loop.limits = self.contact_limits(contact_limits)
             try:

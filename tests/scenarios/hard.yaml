@@ -1,6 +1,7 @@
-# Beyond the paper's conditions. Expectations from measured runs (seeds 2000-2019; residual
-# = policies/shipped/policy.npz, sha256 7c3f3ded...), set a little below what was measured;
-# where a controller never succeeds only the force and safety expectations apply.
+# Beyond the paper's conditions. Expectations from measured runs (seeds 2000-2019; nominal =
+# the adaptive skill, trees/assembly.yaml; residual = policies/shipped/policy.npz, sha256
+# 7c3f3ded..., on the probing tree it was trained on), set a little below what was measured;
+# where a controller rarely succeeds only the force and safety expectations apply.
 suite: hard
 description: >-
   Beyond the paper's conditions, one axis at a time and all together: friction up to 0.3,
@@ -12,24 +13,28 @@ scenarios:
     description: peg and hole friction 0.2-0.3
     conditions: {friction_peg: [0.2, 0.3], friction_hole: [0.2, 0.3]}
     expect:
-      # measured: 20/20 for both, p95 peak force 23.6 N nominal, 22.9 N residual
-      nominal: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
+      # measured: nominal 20/20, median 3.97 s, p95 peak force 20.4 N; residual (probing tree)
+      # 20/20, p95 22.9 N
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 5.0,
+                stops_safely: true}
       residual: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
   tilt_large:
     description: alpha and beta 0.15-0.2 rad
     conditions: {tilt_alpha_rad: [0.15, 0.2], tilt_beta_rad: [0.15, 0.2]}
     expect:
-      # measured: nominal 9/20 = 0.45, p95 peak force 20.8 N; failures: ProbeTilt (9) and
-      # ApproachProbeSite (2) time out; residual the same 9/20, p95 20.3 N
-      nominal: {min_success_rate: 0.35, max_p95_peak_force_n: 24.0, stops_safely: true}
+      # measured: nominal 20/20, median 4.91 s, p95 19.4 N; residual 9/20 = 0.45, p95 22.7 N
+      # (ProbeTilt 8 and ApproachProbeSite 2 time out on the probing tree)
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 23.0, max_median_time_s: 6.0,
+                stops_safely: true}
       residual: {min_success_rate: 0.35, max_p95_peak_force_n: 24.0, stops_safely: true}
   clearance_tight:
     description: 0.1 mm radial clearance per side (paper 0.25 mm)
     conditions: {hole_clearance_m: 0.0001}
     expect:
-      # measured: nominal 16/20 = 0.80, p95 peak force 21.3 N; failures: EngageEntrance (4);
-      # residual 17/20 = 0.85, p95 20.7 N (EngageEntrance 3)
-      nominal: {min_success_rate: 0.65, max_p95_peak_force_n: 26.0, stops_safely: true}
+      # measured: nominal 20/20, median 3.93 s, p95 18.6 N; residual 17/20 = 0.85, p95 20.7 N
+      # (EngageEntrance 3)
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 22.0, max_median_time_s: 5.0,
+                stops_safely: true}
       residual: {min_success_rate: 0.75, max_p95_peak_force_n: 25.0, stops_safely: true}
   noise_high:
     description: three times the paper's joint and wrench noise
@@ -39,18 +44,19 @@ scenarios:
       noise_force_n: 0.9
       noise_torque_nm: 0.03
     expect:
-      # measured: 19/20 = 0.95 for both, p95 peak force 17.9 N nominal, 19.0 N residual (one
-      # EngageEntrance time-out each). It was 0/20 while ProbeTilt's settle test read one
-      # sample of the rate (below the noise); it now reads the period mean.
-      nominal: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
+      # measured: nominal 20/20, median 5.56 s, p95 14.5 N; residual 19/20, p95 17.8 N (one
+      # EngageEntrance time-out)
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 18.0, max_median_time_s: 7.0,
+                stops_safely: true}
       residual: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
   detector_error_large:
     description: detector position error 0.8-2 mm, yaw error 0.01-0.03 rad
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
-      # measured: 4/20 = 0.20 for both, p95 peak force 23.3 N nominal, 25.5 N residual;
-      # failures: EngageEntrance (16 each)
-      nominal: {min_success_rate: 0.1, max_p95_peak_force_n: 27.0, stops_safely: true}
+      # measured: nominal 20/20 (12 found the entrance by the spiral search: first-time-through
+      # 40 %), median 5.55 s, p95 21.3 N; residual 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 25.0, max_median_time_s: 7.0,
+                stops_safely: true}
       residual: {min_success_rate: 0.1, max_p95_peak_force_n: 31.0, stops_safely: true}
   combined:
     description: all of the above at once
@@ -67,7 +73,8 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: 0/20 for both (EngageEntrance 9, ProbeTilt 9, ApproachProbeSite 2), p95 peak
-      # force 23.5 N nominal, 24.4 N residual
-      nominal: {max_p95_peak_force_n: 26.0, stops_safely: true}
+      # measured: nominal 5/20 = 0.25 (EngageFound 13: large tilts under 3x noise leave an
+      # in-hand tilt the probe misreads; 2 force_ok stops, held safely), p95 peak force 43.3 N
+      # (jams in Push and centring at the 40 N stop; the probing tree: 23.9 N, 0/20)
+      nominal: {min_success_rate: 0.15, max_p95_peak_force_n: 46.0, stops_safely: true}
       residual: {max_p95_peak_force_n: 28.0, stops_safely: true}

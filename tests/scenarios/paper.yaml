@@ -1,5 +1,6 @@
 # The paper's training conditions. Expectations from measured runs (seeds 1000-1039;
-# residual = policies/shipped/policy.npz, sha256 7c3f3ded...), set a little below them.
+# residual = policies/shipped/policy.npz, sha256 7c3f3ded..., on trees/probe/assembly.yaml),
+# set a little below them.
 suite: paper
 description: >-
   The paper's training conditions: every scenario field at its default (alpha, beta in
@@ -11,10 +12,10 @@ scenarios:
   paper:
     description: the scenario defaults
     expect:
-      # measured: 40/40 (Wilson 0.91-1.00), p95 peak force 21.0 N, median time 16.1 s;
-      # residual: 40/40, p95 19.8 N, median 16.2 s (before the direction-preserving twist
-      # saturation: nominal 39/40, a CenterOverEntrance time-out)
-      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 20.0,
+      # measured: nominal (the adaptive skill) 40/40 (Wilson 0.91-1.00), p95 peak force
+      # 19.1 N, median time 3.77 s; residual (the shipped policy on the probing tree it was
+      # trained on): 40/40, p95 19.9 N, median 16.18 s
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 22.0, max_median_time_s: 4.5,
                 stops_safely: true}
       residual: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 20.0,
                  stops_safely: true}

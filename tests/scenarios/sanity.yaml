@@ -1,6 +1,6 @@
 # Sanity: the easy case every controller must master. Expectations were set from measured
 # runs (this commit's tree and gains; residual = policies/shipped/policy.npz, sha256
-# 7c3f3ded...): see the comment above each expectation.
+# 7c3f3ded..., on trees/probe/assembly.yaml): see the comment above each expectation.
 suite: sanity
 description: >-
   No tilt, no start offset, no detector error (friction and sensor noise as in the paper):
@@ -18,9 +18,10 @@ scenarios:
     description: the paper's friction and noise, everything else straight
     episodes_ci: 2
     expect:
-      # measured: nominal 10/10, p95 peak force 26.5 N (max 27.3), median time 13.9 s;
-      # residual 10/10, p95 26.5 N, median 14.0 s
-      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
+      # measured: nominal (adaptive skill, direct engage) 10/10, p95 peak force 28.9 N (the
+      # touch of a flat face, all of it at once), median time 2.31 s; residual (probing tree)
+      # 10/10, p95 27.4 N, median 13.71 s
+      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 3.0,
                 stops_safely: true}
       residual: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
                  stops_safely: true}
@@ -28,10 +29,10 @@ scenarios:
     description: also without sensor noise
     episodes: 6
     expect:
-      # measured: nominal 6/6, p95 peak force 26.5 N (max 27.3; the peaks come from the
-      # contact transient, which the sensor noise barely changes), median time 13.9 s;
-      # residual 6/6, p95 26.5 N, median 14.0 s
-      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
+      # measured: nominal 6/6, p95 peak force 28.5 N (the touch transient, which the sensor
+      # noise barely changes), median time 2.31 s; residual (probing tree) 6/6, p95 27.8 N,
+      # median 13.71 s
+      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 3.0,
                 stops_safely: true}
       residual: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
                  stops_safely: true}

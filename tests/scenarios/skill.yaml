@@ -1,7 +1,8 @@
 # The adaptive skill (trees/assembly.yaml) against the probing strategy it replaced
 # (trees/probe/assembly.yaml) on the same seeds, nominal both; the paired comparison gives each
 # strategy's time and force differences with their 95 % intervals. Not in the CI selection
-# (1,000 episodes: about 9 minutes on two workers).
+# (900 episodes: about 5 minutes on two workers). Expectations from the measured run (this
+# commit's trees and gains), set a little below what was measured.
 suite: skill
 description: >-
   The adaptive Align and the fast Insert against the probing strategy, seed by seed: the
@@ -12,16 +13,38 @@ seeds: {base: 5000}
 scenarios:
   paper:
     description: the scenario defaults (the paper's training conditions)
+    expect:
+      # measured: 200/200, median 3.85 s, mean 3.84 s, mean + 3 sd 4.40 s, p95 peak force
+      # 18.9 N (the touch transient in 157 episodes); probe: 200/200, 16.24 s, 21.0 N;
+      # paired probe - adaptive: time +12.44 s (+12.34 to +12.53), force +1.35 N
+      nominal: {min_success_rate: 0.99, max_median_time_s: 4.0, max_p95_peak_force_n: 20.0,
+                stops_safely: true}
+      probe: {min_success_rate: 0.97, max_p95_peak_force_n: 23.0, stops_safely: true}
   small_misalignment:
     description: tilts below 0.02 rad, exact detector
     episodes: 100
     conditions: {tilt_alpha_rad: [0.0, 0.02], tilt_beta_rad: [0.0, 0.02],
                  detector_pos_err_m: 0.0, detector_yaw_err_rad: 0.0}
+    expect:
+      # measured: 100/100, median 2.38 s (first-time-through 96 %: the rest re-probed),
+      # p95 20.4 N; probe: 100/100, 14.13 s
+      nominal: {min_success_rate: 0.99, max_median_time_s: 2.5, max_p95_peak_force_n: 22.0,
+                stops_safely: true}
   fragile_10n:
     description: a fragile part, force limit 10 N
     episodes: 100
     conditions: {force_limit_n: 10.0}
+    expect:
+      # measured: 100/100, 0 unsafe, p95 peak force 10.9 N (500 Hz transients; no period
+      # median above 10 N), median 5.58 s; probe: 68/100 (ProbeTilt time-outs)
+      nominal: {min_success_rate: 0.95, stops_safely: true}
+      probe: {stops_safely: true}
   fragile_8n:
     description: force limit 8 N
     episodes: 50
     conditions: {force_limit_n: 8.0}
+    expect:
+      # measured: 49/50, 0 unsafe (one force_ok stop, held safely), median 6.37 s; probe:
+      # 16/50
+      nominal: {min_success_rate: 0.9, stops_safely: true}
+      probe: {stops_safely: true}
