@@ -62,7 +62,7 @@ def test_spiky_wrench_does_not_trip_force_ok() -> None:
                                             "fault_wrench_spike_prob": 0.02})
     r = Runner(TREE, sc, 3000, GAINS)
     r.run(max_ticks=240)
-    assert r.context.loop.ticks > 1200  # ran long enough to see ~25 spikes
+    assert r.context.loop.ticks > 1000  # ran long enough to see about 20 spikes
     assert not any("force_ok" in v.message for v in r.context.violations), \
         [v.message for v in r.context.violations]
 

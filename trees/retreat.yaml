@@ -17,4 +17,5 @@ skills:
       children:
         - {type: Retract, name: LiftClear, params: {lift_m: 0.012, timeout_s: 3.0}}
         - {type: Approach, name: ReturnAboveHole,
-           params: {height_m: 0.015, offset_m: [0.0, 0.0], timeout_s: 4.0}}
+           params: {height_m: 0.015, offset_m: [0.0, 0.0], timeout_s: 4.0,
+                    reset_tip_model: true}}

@@ -70,9 +70,11 @@ def threshold_for_limit(nominal_n: float, force_limit_n: float, share: float) ->
     return min(float(nominal_n), share * SETPOINT_FRACTION * float(force_limit_n))
 
 
-BLOCKED_M = 0.0015
+BLOCKED_M = 0.006
 BLOCKED_TICKS = 2
 BLOCKED_MIN_N = 10.0  # above the F/T's reading of the tool's inertia at 2 m/s^2 (~5 N)
+BLOCKED_FORCE_TICKS = 2  # a force above the limit on 2 ticks: one F/T spike is not a collision
+BLOCKED_CLEAR_M = 0.002
 
 
 PLANNED = Param("planned", "bool", True, "plan a fast move under the controller's free-space "
@@ -136,19 +138,27 @@ class ControlAction(ActionBehaviour):
         self.move_free = speed is None  # a free-space move: a blocked tip is a collision
         self.blocked: float | None = None
         self.off_path = 0
+        self.pressed = 0
 
     def _blocked(self, obs: Any, planned: np.ndarray) -> bool:
         """Guard of a free-space move: with servo-lag feed-forward the tip tracks its plan
-        within about a millimetre, so a tip more than :data:`BLOCKED_M` off the plan, or a
-        contact force above half the part's force limit (at least :data:`BLOCKED_MIN_N`), on
-        :data:`BLOCKED_TICKS` consecutive ticks means it hit something the task model did
-        not expect. The move stops at once with the joint reference snapped to the
+        within about 3 mm at 0.25 m/s (measured), so once the plan is :data:`BLOCKED_CLEAR_M` from its start,
+        a tip more than :data:`BLOCKED_M` off the plan on :data:`BLOCKED_TICKS` consecutive
+        ticks, or a contact force above half the part's force limit (at least
+        :data:`BLOCKED_MIN_N`) on :data:`BLOCKED_FORCE_TICKS`, means it hit something the task
+        model did not expect. The move stops at once with the joint reference snapped to the
         measured joints: the free-space lead limit must never press on an obstacle."""
         err = float(np.linalg.norm(planned - obs.pos))
         push = math.sqrt(float(obs.wrench[0] ** 2 + obs.wrench[1] ** 2 + obs.wrench[2] ** 2))
-        hit = err > BLOCKED_M or push > max(BLOCKED_MIN_N, 0.5 * self.context.force_limit)
-        self.off_path = self.off_path + 1 if hit else 0
-        if self.off_path < BLOCKED_TICKS:
+        limit = max(BLOCKED_MIN_N, 0.5 * self.context.force_limit)
+        # the tests start once the plan is clear of where the move began: a lift off the
+        # fixture starts in contact, and a move begun right after another carries that one's
+        # motion and transient for a few ticks
+        clear = self.move is not None and float(
+            np.linalg.norm(planned - self.move.p0)) > BLOCKED_CLEAR_M
+        self.off_path = self.off_path + 1 if clear and err > BLOCKED_M else 0
+        self.pressed = self.pressed + 1 if clear and push > limit else 0
+        if self.off_path < BLOCKED_TICKS and self.pressed < BLOCKED_FORCE_TICKS:
             return False
         loop = self.context.loop
         loop.q_ref = obs.q.copy()
@@ -341,7 +351,15 @@ class Approach(ReachPose):
         Param("tol_m", "float", 0.0005, "position tolerance [m]", lo=1e-5, hi=0.01),
         Param("rot_tol_rad", "float", 0.005, "orientation tolerance [rad]", lo=1e-5, hi=0.1),
         PLANNED,
+        Param("reset_tip_model", "bool", False, "forget the tip model's tilt correction first, "
+              "so what follows starts as an uninterrupted run does (a retreat)"),
     )
+
+    def initialise(self) -> None:
+        if self.params["reset_tip_model"] and self.context is not None:
+            self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
+            self.context.tilt_estimate = None
+        super().initialise()
 
     def start(self, obs: Any) -> None:
         off = self.params["offset_m"]
