@@ -144,10 +144,11 @@ class ControlAction(ActionBehaviour):
         """Guard of a free-space move: with servo-lag feed-forward the tip tracks its plan
         within about 3 mm at 0.25 m/s (measured), so once the plan is
         :data:`BLOCKED_CLEAR_M` from its start, a tip more than :data:`BLOCKED_M` off the plan
-        on :data:`BLOCKED_TICKS` consecutive ticks, or a contact force above half the part's force limit (at least
-        :data:`BLOCKED_MIN_N`) on :data:`BLOCKED_FORCE_TICKS`, means it hit something the task
-        model did not expect. The move stops at once with the joint reference snapped to the
-        measured joints: the free-space lead limit must never press on an obstacle."""
+        on :data:`BLOCKED_TICKS` consecutive ticks, or a contact force above half the part's
+        force limit (at least :data:`BLOCKED_MIN_N`) on :data:`BLOCKED_FORCE_TICKS`, means it
+        hit something the task model did not expect. The move stops at once with the joint
+        reference snapped to the measured joints: the free-space lead limit must never press
+        on an obstacle."""
         err = float(np.linalg.norm(planned - obs.pos))
         push = math.sqrt(float(obs.wrench[0] ** 2 + obs.wrench[1] ** 2 + obs.wrench[2] ** 2))
         limit = max(BLOCKED_MIN_N, 0.5 * self.context.force_limit)
