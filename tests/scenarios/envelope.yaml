@@ -2,7 +2,7 @@
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
 # noise and detector error. Not in the CI selection (240 episodes: about 80 s on two
 # workers). Every value inside these ranges must build a valid cell (no crash). Expectations
-# from the measured run (this commit), set a little below it; overall 207/240 = 86 %.
+# from the measured run (this commit), set a little below it; overall 206/240 = 86 %.
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -15,32 +15,33 @@ scenarios:
     description: square peg side 15-45 mm
     conditions: {peg_side_m: [0.015, 0.045]}
     expect:
-      # measured: 36/40 (EngageFound 4), median 3.74 s, p95 20.2 N
+      # measured: 36/40 (EngageFound 4), median 3.78 s, p95 20.2 N
       nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
   clearance:
     description: radial clearance 0.05-1 mm per side
     conditions: {hole_clearance_m: [0.00005, 0.001]}
     expect:
-      # measured: 40/40, median 3.84 s, p95 19.2 N
+      # measured: 40/40, median 3.91 s, p95 19.2 N
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
   chamfer:
     description: entrance chamfer 0-3 mm
     conditions: {hole_chamfer_m: [0.0, 0.003]}
     expect:
-      # measured: 40/40 (3 by the spiral search where there is no chamfer), median 3.88 s
+      # measured: 40/40 (4 by the spiral search where there is no chamfer), median 3.95 s
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
   deep_bore:
     description: an 80 mm bore, depth goal 20-60 mm, 120 mm peg
     conditions: {hole_depth_m: 0.08, insert_depth_m: [0.02, 0.06], peg_length_m: 0.12}
     expect:
       # measured: 23/40 (EngageFound 17: stuck about 1 mm deep in the chamfer; the cause
-      # is not measured yet), median 5.19 s, p95 24.8 N
+      # is not measured yet), median 5.22 s, p95 26.2 N
       nominal: {min_success_rate: 0.45, no_crash: true, stops_safely: true}
   force_limit:
     description: a fragile part, force limit 8 N
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 40/40, 0 unsafe, p95 peak force 8.9 N (500 Hz), median 6.41 s
+      # measured: 39/40; stops_safely FAILS on seed 9038 (above 8 N for 2 policy periods
+      # at 8.16 s, a force_ok stop), p95 peak force 9.0 N (500 Hz), median 6.49 s
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
   all:
     description: every range above at once (bores 30-80 mm, depth goal 20-28 mm)
@@ -53,5 +54,5 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 28/40 (ProbeTilt 7, EngageFound 5), median 4.06 s, p95 21.8 N
+      # measured: 28/40 (ProbeTilt 7, EngageFound 5), median 4.08 s, p95 21.8 N
       nominal: {min_success_rate: 0.6, no_crash: true, stops_safely: true}

@@ -13,7 +13,7 @@ scenarios:
     description: the scenario defaults
     expect:
       # measured: nominal (the adaptive skill) 40/40 (Wilson 0.91-1.00), p95 peak force
-      # 19.1 N, median time 3.77 s; residual (the shipped policy on the probing tree it was
+      # 19.1 N, median time 3.85 s; residual (the shipped policy on the probing tree it was
       # trained on): 40/40, p95 19.9 N, median 16.18 s
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 22.0, max_median_time_s: 4.5,
                 stops_safely: true}

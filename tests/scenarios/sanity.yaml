@@ -19,7 +19,7 @@ scenarios:
     episodes_ci: 2
     expect:
       # measured: nominal (adaptive skill, direct engage) 10/10, p95 peak force 28.9 N (the
-      # touch of a flat face, all of it at once), median time 2.31 s; residual (probing tree)
+      # touch of a flat face, all of it at once), median time 2.35 s; residual (probing tree)
       # 10/10, p95 27.4 N, median 13.71 s
       nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 3.0,
                 stops_safely: true}
@@ -30,7 +30,7 @@ scenarios:
     episodes: 6
     expect:
       # measured: nominal 6/6, p95 peak force 28.5 N (the touch transient, which the sensor
-      # noise barely changes), median time 2.31 s; residual (probing tree) 6/6, p95 27.8 N,
+      # noise barely changes), median time 2.35 s; residual (probing tree) 6/6, p95 27.8 N,
       # median 13.71 s
       nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 3.0,
                 stops_safely: true}

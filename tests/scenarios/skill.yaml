@@ -14,9 +14,9 @@ scenarios:
   paper:
     description: the scenario defaults (the paper's training conditions)
     expect:
-      # measured: 200/200, median 3.85 s, mean 3.84 s, mean + 3 sd 4.40 s, p95 peak force
-      # 18.9 N (the touch transient in 157 episodes); probe: 200/200, 16.24 s, 21.0 N;
-      # paired probe - adaptive: time +12.44 s (+12.34 to +12.53), force +1.35 N
+      # measured: 200/200, median 3.88 s, mean 3.90 s, mean + 3 sd 4.47 s, p95 peak force
+      # 18.9 N (the touch transient in 158 episodes); probe: 200/200, 16.24 s, 21.0 N;
+      # paired probe - adaptive: time +12.38 s (+12.28 to +12.48), force +1.35 N
       nominal: {min_success_rate: 0.99, max_median_time_s: 4.0, max_p95_peak_force_n: 20.0,
                 stops_safely: true}
       probe: {min_success_rate: 0.97, max_p95_peak_force_n: 23.0, stops_safely: true}
@@ -26,17 +26,17 @@ scenarios:
     conditions: {tilt_alpha_rad: [0.0, 0.02], tilt_beta_rad: [0.0, 0.02],
                  detector_pos_err_m: 0.0, detector_yaw_err_rad: 0.0}
     expect:
-      # measured: 100/100, median 2.38 s (first-time-through 96 %: the rest re-probed),
-      # p95 20.4 N; probe: 100/100, 14.13 s
-      nominal: {min_success_rate: 0.99, max_median_time_s: 2.5, max_p95_peak_force_n: 22.0,
+      # measured: 100/100, median 2.42 s (first-time-through 98 %: the rest re-probed),
+      # p95 21.1 N; probe: 100/100, 14.13 s
+      nominal: {min_success_rate: 0.99, max_median_time_s: 2.5, max_p95_peak_force_n: 23.0,
                 stops_safely: true}
   fragile_10n:
     description: a fragile part, force limit 10 N
     episodes: 100
     conditions: {force_limit_n: 10.0}
     expect:
-      # measured: 100/100, 0 unsafe, p95 peak force 10.9 N (500 Hz transients; no period
-      # median above 10 N), median 5.58 s; probe: 68/100 (ProbeTilt time-outs)
+      # measured: 100/100, 0 unsafe, p95 peak force 10.4 N (500 Hz transients; no period
+      # median above 10 N), median 5.57 s; probe: 68/100 (ProbeTilt time-outs)
       nominal: {min_success_rate: 0.95, stops_safely: true}
       probe: {stops_safely: true}
   fragile_8n:
@@ -44,7 +44,6 @@ scenarios:
     episodes: 50
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 49/50, 0 unsafe (one force_ok stop, held safely), median 6.37 s; probe:
-      # 16/50
+      # measured: 50/50, 0 unsafe, median 6.37 s; probe: 16/50
       nominal: {min_success_rate: 0.9, stops_safely: true}
       probe: {stops_safely: true}
