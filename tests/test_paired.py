@@ -300,7 +300,7 @@ def test_residual_leaves_of_the_shared_and_per_skill_trees() -> None:
     assert set(shared) == {"shared"}
     assert shared["shared"] == ["CenterDirect", "EngageDirect", "CenterAgain", "EngageAgain",
                                 "CenterOverEntrance", "EngageEntrance", "EngageFound",
-                                "PushAlongBore"]
+                                "CenterOnceMore", "EngageOnceMore", "PushAlongBore"]
     per_skill = residual_leaves(load_tree(PER_SKILL_TREE).root)
     assert per_skill == {"align": ["CenterOverEntrance", "EngageEntrance"],
                          "insert": ["PushAlongBore"]}
@@ -320,7 +320,8 @@ def test_check_policy_keys() -> None:
     msg = str(info.value)
     assert msg.startswith("the manifest provides align, insert, but ")
     assert ("CenterDirect, EngageDirect, CenterAgain, EngageAgain, CenterOverEntrance, "
-            "EngageEntrance, EngageFound, PushAlongBore ask for 'shared'") in msg
+            "EngageEntrance, EngageFound, CenterOnceMore, EngageOnceMore, PushAlongBore ask "
+            "for 'shared'") in msg
     npz_keys = set(policies_from_file(INSERT_NPZ))
     assert npz_keys == {"shared", "align", "insert"}
     check_policy_keys(shared_root, npz_keys)

@@ -82,20 +82,44 @@ skills:
                               clearance_m: 0.0008, residual: shared}}
                   # engage where the detector says; when the peg sits on the fixture top
                   # instead (detector error beyond the chamfer), spiral over the error region
+                  # ... and if even that fails (a tilt estimate that settled while the peg
+                  # rocked), re-estimate: probe once more and engage
                   - type: Selector
-                    name: EngageOrSearch
+                    name: EngageOrReprobe
                     params: {memory: true}
                     children:
-                      - {type: Engage, name: EngageEntrance,
-                         params: {engage_depth_m: 0.004, timeout_s: 1.0, max_pose_lead_m: 0.001, touch_n: 3.0,
-                                  residual: shared}}
-                      - type: Sequence
-                        name: SearchEntrance
+                      - type: Selector
+                        name: EngageOrSearch
                         params: {memory: true}
                         children:
-                          - {type: SpiralSearch, name: SpiralSearch,
-                             params: {pitch_m: 0.0008, max_radius_m: 0.004, drop_m: 0.0003,
-                                      timeout_s: 8.0}}
-                          - {type: Engage, name: EngageFound,
+                          - {type: Engage, name: EngageEntrance,
+                             params: {engage_depth_m: 0.004, timeout_s: 1.0, max_pose_lead_m: 0.001, touch_n: 3.0,
+                                      residual: shared}}
+                          - type: Sequence
+                            name: SearchEntrance
+                            params: {memory: true}
+                            children:
+                              - {type: SpiralSearch, name: SpiralSearch,
+                                 params: {pitch_m: 0.0008, max_radius_m: 0.004, drop_m: 0.0003,
+                                          timeout_s: 8.0}}
+                              - {type: Engage, name: EngageFound,
+                                 params: {engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
+                                      touch_n: 3.0, residual: shared}}
+                      - type: Sequence
+                        name: ReprobeAfterSearch
+                        params: {memory: true}
+                        children:
+                          - {type: Retract, name: LiftFromEntrance, params: {lift_m: 0.006}}
+                          - {type: Approach, name: BackToProbeSite,
+                             params: {height_m: 0.0065, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                          - {type: MakeContact, name: TouchOnceMore,
+                             params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
+                          - {type: ProbeTilt, name: ProbeOnceMore,
+                             params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
+                          - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}
+                          - {type: CenterOverHole, name: CenterOnceMore,
+                             params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
+                                      clearance_m: 0.0008, residual: shared}}
+                          - {type: Engage, name: EngageOnceMore,
                              params: {engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
-                                  touch_n: 3.0, residual: shared}}
+                                      touch_n: 3.0, residual: shared}}

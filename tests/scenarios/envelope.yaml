@@ -2,7 +2,7 @@
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
 # noise and detector error. Not in the CI selection (240 episodes: about 80 s on two
 # workers). Every value inside these ranges must build a valid cell (no crash). Expectations
-# from the measured run (this commit), set a little below it; overall 206/240 = 86 %.
+# from the measured run (this commit), set a little below it; overall 207/240 = 86 %.
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -15,7 +15,7 @@ scenarios:
     description: square peg side 15-45 mm
     conditions: {peg_side_m: [0.015, 0.045]}
     expect:
-      # measured: 36/40 (EngageFound 4), median 3.78 s, p95 20.2 N
+      # measured: 36/40 (EngageOnceMore 4, after the re-probe), median 3.78 s, p95 20.2 N
       nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
   clearance:
     description: radial clearance 0.05-1 mm per side
@@ -33,8 +33,8 @@ scenarios:
     description: an 80 mm bore, depth goal 20-60 mm, 120 mm peg
     conditions: {hole_depth_m: 0.08, insert_depth_m: [0.02, 0.06], peg_length_m: 0.12}
     expect:
-      # measured: 23/40 (EngageFound 17: stuck about 1 mm deep in the chamfer; the cause
-      # is not measured yet), median 5.22 s, p95 26.2 N
+      # measured: 23/40 (EngageOnceMore 11, ProbeOnceMore 5, one grasp slip: stuck about
+      # 1 mm deep in the chamfer; the cause is not measured yet), median 5.22 s, p95 26.3 N
       nominal: {min_success_rate: 0.45, no_crash: true, stops_safely: true}
   force_limit:
     description: a fragile part, force limit 8 N
@@ -54,5 +54,6 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 28/40 (ProbeTilt 7, EngageFound 5), median 4.08 s, p95 21.8 N
+      # measured: 29/40 (ProbeTilt 7, EngageOnceMore 3, ProbeOnceMore 1), median 4.10 s,
+      # p95 21.8 N
       nominal: {min_success_rate: 0.6, no_crash: true, stops_safely: true}
