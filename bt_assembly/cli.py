@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from bt_assembly.argtypes import SEED_MAX, float_range, int_range
 from bt_assembly.errors import BtAssemblyError
-from bt_assembly.paths import resource
+from bt_assembly.paths import resource, shipped_policy_tree
 from bt_assembly.reader import check_writable
 
 if TYPE_CHECKING:
@@ -64,9 +64,8 @@ def _trained_on(tree_file: str) -> bool:
     """Whether ``tree_file`` is the tree the shipped policy was trained on (the probing
     strategy, trees/probe/assembly.yaml): 'auto' uses the shipped policy only there, since
     a residual trained on one skill is not known to help another."""
-    trained = resource("trees", "probe", "assembly.yaml")
     try:
-        return os.path.samefile(tree_file, trained)
+        return os.path.samefile(tree_file, shipped_policy_tree())
     except OSError:
         return False
 

@@ -26,3 +26,9 @@ def resource_root() -> Path:
 def resource(*parts: str) -> Path:
     """A path under the resource root, e.g. ``resource("trees", "assembly.yaml")``."""
     return resource_root().joinpath(*parts)
+
+
+def shipped_policy_tree() -> Path:
+    """The tree the shipped residual policy (``policies/shipped/policy.npz``) was trained on:
+    the probing strategy, ``trees/probe/assembly.yaml``."""
+    return resource("trees", "probe", "assembly.yaml")

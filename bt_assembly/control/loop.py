@@ -186,6 +186,12 @@ class ControlLoop:
         self._step()
         return obs
 
+    def freeze_reference(self, q: np.ndarray) -> None:
+        """Sets the joint reference (and the servos' command) to ``q`` (6,) [rad] now, before
+        the next tick: a stop that leaves no lead for the servos to press with."""
+        self.q_ref = np.array(q, dtype=float)
+        self.cell.data.ctrl[:6] = self.q_ref
+
     def hold(self) -> None:
         """Safe stop for one step: servo to the measured joints, clear the integral."""
         obs = self.observe()

@@ -70,6 +70,19 @@ def threshold_for_limit(nominal_n: float, force_limit_n: float, share: float) ->
     return min(float(nominal_n), share * SETPOINT_FRACTION * float(force_limit_n))
 
 
+CONTACT_FULL_SPEED_N = 20.0
+"""Below this force limit [N] the guarded touch and the spiral search slow in proportion (the
+touch transient is about 2.5 N per mm/s on this cell, 15-20 N at the shipped 6.5 mm/s)."""
+PUSH_FULL_SPEED_N = 16.0
+"""Likewise for the insertion's blend."""
+
+
+def speed_for_limit(speed: float, force_limit_n: float, full_speed_n: float) -> float:
+    """``speed`` [m/s] scaled by ``force_limit_n / full_speed_n`` below ``full_speed_n``: a
+    fragile part is touched, searched and pushed more gently."""
+    return float(speed) * min(1.0, float(force_limit_n) / full_speed_n)
+
+
 BLOCKED_M = 0.006
 BLOCKED_TICKS = 2
 BLOCKED_MIN_N = 10.0  # above the F/T's reading of the tool's inertia at 2 m/s^2 (~5 N)
@@ -111,9 +124,10 @@ class ControlAction(ActionBehaviour):
         self.move: LinearMove | None = None  # a planned free-space move (plan_move)
         self.move_t0 = 0.0
 
-    def plan_move(self, obs: Any, pos: np.ndarray, rot: np.ndarray,
-                  speed: float | None = None) -> None:
-        """Plans a fast move from the measured pose to ``(pos, rot)`` (task frame) under the
+    def plan_move(self, start_pos: np.ndarray, start_rot: np.ndarray, pos: np.ndarray,
+                  rot: np.ndarray, speed: float | None = None) -> None:
+        """Plans a fast move from ``(start_pos, start_rot)`` (the measured pose, or where a
+        blend starts) to ``(pos, rot)`` (task frame) under the
         controller's free-space limits; :meth:`step` then drives the plan with servo-lag
         feed-forward and the free-space lead limit until it ends, and the fixed goal
         ``(pos, rot)`` with the contact limits after. Only for moves where no contact is
@@ -132,7 +146,7 @@ class ControlAction(ActionBehaviour):
                 max_pose_lead=min(0.1, lim.max_pose_lead + 1.5 * free.servo_lag_s * speed),
                 max_rot_lead=lim.max_rot_lead, servo_lag_s=free.servo_lag_s)
         self.goal_pos, self.goal_rot = np.asarray(pos, float).copy(), np.asarray(rot, float)
-        self.move = LinearMove(obs.pos, obs.rot, self.goal_pos, self.goal_rot, free)
+        self.move = LinearMove(start_pos, start_rot, self.goal_pos, self.goal_rot, free)
         self.move_limits = table.planned_limits(free)
         self.move_t0 = self.context.sim_time
         self.move_free = speed is None  # a free-space move: a blocked tip is a collision
@@ -161,9 +175,7 @@ class ControlAction(ActionBehaviour):
         self.pressed = self.pressed + 1 if clear and push > limit else 0
         if self.off_path < BLOCKED_TICKS and self.pressed < BLOCKED_FORCE_TICKS:
             return False
-        loop = self.context.loop
-        loop.q_ref = obs.q.copy()
-        self.context.episode.cell.data.ctrl[:6] = loop.q_ref
+        self.context.loop.freeze_reference(obs.q)
         self.blocked = err
         return True
 
@@ -202,11 +214,9 @@ class ControlAction(ActionBehaviour):
         # Halted while moving (py_trees also calls terminate(INVALID) on finished leaves).
         if (new_status == Status.INVALID and self.status == Status.RUNNING
                 and self.context is not None):
-            loop = self.context.loop
-            obs = loop.last_obs
+            obs = self.context.loop.last_obs
             if obs is not None:
-                loop.q_ref = obs.q.copy()
-                self.context.episode.cell.data.ctrl[:6] = loop.q_ref
+                self.context.loop.freeze_reference(obs.q)
 
     def contact_limits(self, base: CommandLimits) -> CommandLimits:
         """``base`` with this leaf's lead limits where it sets them (one object per leaf and
@@ -263,10 +273,14 @@ class ControlAction(ActionBehaviour):
         move = self.move
         loop = ctx.loop
         contact_limits = loop.limits
-        if move is not None and ctx.sim_time - self.move_t0 < move.duration:
+        limits = self.contact_limits(contact_limits)
+        guard = self.guard
+        plan = None
+        planning = move is not None and ctx.sim_time - self.move_t0 < move.duration
+        if planning:
+            assert move is not None
             kd = gains.kd_x * (1.0 - gains.sigma)
             t0 = self.move_t0
-
             planned = [np.zeros(3)]
 
             def plan(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -274,32 +288,25 @@ class ControlAction(ActionBehaviour):
                 planned[0] = pos
                 return pos, rot, move.feedforward(t - t0, kd)
 
-            guard = self.guard
             if self.move_free:
                 def guard(obs: Any) -> bool:
                     return self._blocked(obs, planned[0]) or self.guard(obs)
 
-            loop.limits = self.move_limits
-            try:
-                obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual,
-                                     leaf=self.name, plan=plan, stop=guard)
-            finally:
-                loop.limits = contact_limits
-            if self.blocked is not None and obs is not None:
-                self.move = None
-                self.goal_pos, self.goal_rot = obs.pos.copy(), obs.rot.copy()
-                self.feedback_message = (
-                    f"blocked during a free-space move: tip {self.blocked * 1e3:.1f} mm off "
-                    f"its planned path (max {BLOCKED_M * 1e3:.1f}) or in contact; stopped")
-                ctx.failed_leaves.append(self.name)
-                return Status.FAILURE
-        else:
-            loop.limits = self.contact_limits(contact_limits)
-            try:
-                obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual,
-                                     leaf=self.name, stop=self.guard)
-            finally:
-                loop.limits = contact_limits
+            limits = self.move_limits
+        loop.limits = limits
+        try:
+            obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual, leaf=self.name,
+                                 plan=plan, stop=guard)
+        finally:
+            loop.limits = contact_limits
+        if planning and self.blocked is not None and obs is not None:
+            self.move = None
+            self.goal_pos, self.goal_rot = obs.pos.copy(), obs.rot.copy()
+            self.feedback_message = (
+                f"blocked during a free-space move: tip {self.blocked * 1e3:.1f} mm off its "
+                f"planned path (max {BLOCKED_M * 1e3:.1f}) or in contact; stopped")
+            ctx.failed_leaves.append(self.name)
+            return Status.FAILURE
         if obs is None:
             self.feedback_message = f"simulation failed: {ctx.sim_error}"
             return Status.FAILURE
@@ -367,7 +374,7 @@ class Approach(ReachPose):
         self.goal_pos = np.array([off[0], off[1], self.params["height_m"]])
         self.goal_rot = np.eye(3)
         if self.params["planned"]:
-            self.plan_move(obs, self.goal_pos, self.goal_rot)
+            self.plan_move(obs.pos, obs.rot, self.goal_pos, self.goal_rot)
 
 
 @register("Retract")
@@ -384,7 +391,7 @@ class Retract(ControlAction):
         self.goal_pos = obs.pos + np.array([0.0, 0.0, self.params["lift_m"]])
         self.goal_rot = obs.rot.copy()
         if self.params["planned"] and self.params["lift_m"] > 0:
-            self.plan_move(obs, self.goal_pos, self.goal_rot)
+            self.plan_move(obs.pos, obs.rot, self.goal_pos, self.goal_rot)
 
     def progress(self, obs: Any) -> Status:
         e = float(np.linalg.norm(self.goal_pos - obs.pos))
@@ -421,13 +428,11 @@ class MakeContact(ControlAction):
         super().start(obs)
         self.above = 0
         self.touched = False
-        # The touch transient grows with the speed at contact (about 2.5 N per mm/s on this
-        # cell, 15-20 N at the shipped 6.5 mm/s): below a 20 N force limit the descent slows
-        # in proportion, so a fragile part is touched more gently.
-        v = self.params["speed_m_s"] * min(1.0, self.context.force_limit / 20.0)
+        v = speed_for_limit(self.params["speed_m_s"], self.context.force_limit,
+                            CONTACT_FULL_SPEED_N)
         if v > 0:
             target = obs.pos - np.array([0.0, 0.0, self.params["travel_m"]])
-            self.plan_move(obs, target, obs.rot, speed=v)
+            self.plan_move(obs.pos, obs.rot, target, obs.rot, speed=v)
 
     def detect_n(self) -> float:
         """The detection threshold [N]: ``detect_n``, at most 0.6 of the set-point scale."""
@@ -443,9 +448,7 @@ class MakeContact(ControlAction):
         self.above = self.above + 1 if self._contact(obs) else 0
         if self.above >= self.params["confirm_ticks"] and not self.touched:
             self.touched = True
-            loop = self.context.loop
-            loop.q_ref = obs.q.copy()  # no lead left to push with: no transient
-            self.context.episode.cell.data.ctrl[:6] = loop.q_ref
+            self.context.loop.freeze_reference(obs.q)  # no lead left to push: no transient
             self.move = None
             self.goal_pos = obs.pos.copy()
         return self.touched
@@ -537,12 +540,11 @@ class CenterOverHole(ReachPose):
 
     def start(self, obs: Any) -> None:
         r = _bore_rot(self.context)
-        self.goal_rot = r
-        self.goal_pos = r @ np.array([0.0, 0.0, self.params["height_m"]])
+        goal = r @ np.array([0.0, 0.0, self.params["height_m"]])
         if self.params["planned"]:
             above = r @ np.array([0.0, 0.0, self.params["height_m"] + self.params["clearance_m"]])
-            self.plan_move(obs, above, r)
-            self.goal_pos = r @ np.array([0.0, 0.0, self.params["height_m"]])
+            self.plan_move(obs.pos, obs.rot, above, r)  # sets the goal to the plan's end
+        self.goal_pos, self.goal_rot = goal, r
 
 
 @register("Engage")
@@ -618,7 +620,7 @@ class SpiralSearch(ControlAction):
         return -float(obs.pos[2]) >= self.params["drop_m"]
 
     def progress(self, obs: Any) -> Status:
-        from bt_assembly.skills.context import POLICY_HZ
+        from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
 
         p = self.params
         r = p["pitch_m"] * self.theta / (2 * math.pi)
@@ -631,9 +633,8 @@ class SpiralSearch(ControlAction):
         if r > p["max_radius_m"]:
             self.feedback_message = "no entrance found: " + self.feedback_message
             return Status.FAILURE
-        # slower on a fragile part, as the guarded descent: the peg meets the chamfer's edge
-        # sideways when it drops
-        speed = p["speed_m_s"] * min(1.0, self.context.force_limit / 20.0)
+        # the peg meets the chamfer's edge sideways when it drops
+        speed = speed_for_limit(p["speed_m_s"], self.context.force_limit, CONTACT_FULL_SPEED_N)
         self.theta += speed / POLICY_HZ / max(r, 1e-4)
         self.goal_pos = self._point(float(obs.pos[2]))
         return Status.RUNNING
@@ -677,11 +678,11 @@ class Push(ControlAction):
         self.x_insert = np.array([0.0, 0.0, -(self.depth_goal() + self.params["overshoot_m"])])
         dist = float(np.linalg.norm(self.x_insert - self.x_align))
         rot = self.goal_rot
-        slow = min(1.0, ctx.force_limit / 16.0)  # gentler on a fragile part, as MakeContact
         self.stepped = 0.0  # the blend when not planned
         if self.params["planned"]:
-            self.plan_move(_Pose(self.x_align, rot), self.x_insert, rot,
-                           speed=max(1e-3, self.params["blend_rate"] * dist * slow))
+            speed = speed_for_limit(self.params["blend_rate"] * dist, ctx.force_limit,
+                                    PUSH_FULL_SPEED_N)
+            self.plan_move(self.x_align, rot, self.x_insert, rot, speed=max(1e-3, speed))
             self.goal_pos = self.x_insert.copy()
         else:
             self.goal_pos = self.x_align.copy()
@@ -698,15 +699,13 @@ class Push(ControlAction):
         return float(np.linalg.norm(pos - move.p0) / move.dist)
 
     def progress(self, obs: Any) -> Status:
+        from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
+
         axial = -float(obs.wrench[2])
         jam = threshold_for_limit(self.params["jam_force_n"], self.context.force_limit, 1.5)
         if axial >= jam and self.move is not None:
-            from bt_assembly.skills.context import POLICY_HZ
-
             self.move_t0 += 1.0 / POLICY_HZ  # hold the blend for the next period
         if not self.params["planned"]:
-            from bt_assembly.skills.context import POLICY_HZ
-
             if axial < jam:
                 self.stepped = min(1.0, self.stepped + self.params["blend_rate"] / POLICY_HZ)
             self.goal_pos = (1.0 - self.stepped) * self.x_align + self.stepped * self.x_insert
@@ -715,13 +714,6 @@ class Push(ControlAction):
         self.feedback_message = (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}), blend "
                                  f"{self.blend:.2f}, axial force {axial:.1f} N")
         return Status.SUCCESS if depth >= need else Status.RUNNING
-
-
-class _Pose:
-    """A pose in the shape :meth:`ControlAction.plan_move` reads (``pos``, ``rot``)."""
-
-    def __init__(self, pos: np.ndarray, rot: np.ndarray) -> None:
-        self.pos, self.rot = pos, rot
 
 
 def residual_leaves(root: py_trees.behaviour.Behaviour) -> dict[str, list[str]]:

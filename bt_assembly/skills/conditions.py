@@ -8,6 +8,8 @@ simulated in-hand slip sensor would, and :class:`SimHealthy`, which reads the si
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from bt_assembly.config import Param
@@ -17,6 +19,13 @@ from bt_assembly.skills.registry import register
 
 def _obs(ctx):  # type: ignore[no-untyped-def]
     return ctx.loop.last_obs if ctx.loop.last_obs is not None else ctx.loop.observe()
+
+
+def _above_entrance(o: Any, radius: float, min_height: float) -> tuple[bool, float]:
+    """Whether the tip is within ``radius`` [m] of the detected axis and at least
+    ``min_height`` [m] above the entrance, and its distance from the axis [m]."""
+    r = float(np.hypot(o.pos[0], o.pos[1]))
+    return r <= radius and o.pos[2] >= min_height, r
 
 
 @register("PegGrasped")
@@ -52,8 +61,7 @@ class AboveHole(ConditionBehaviour):
 
     def evaluate(self) -> tuple[bool, str]:
         o = _obs(self.context)
-        r = float(np.hypot(o.pos[0], o.pos[1]))
-        ok = r <= self.params["radius_m"] and o.pos[2] >= self.params["min_height_m"]
+        ok, r = _above_entrance(o, self.params["radius_m"], self.params["min_height_m"])
         return ok, (f"tip {r * 1e3:.2f} mm off axis (max {self.params['radius_m'] * 1e3:.2f}), "
                     f"height {o.pos[2] * 1e3:.2f} mm (min {self.params['min_height_m'] * 1e3:.2f})")
 
@@ -78,8 +86,7 @@ class ClearToAlign(ConditionBehaviour):
     def evaluate(self) -> tuple[bool, str]:
         o = _obs(self.context)
         p = self.params
-        r = float(np.hypot(o.pos[0], o.pos[1]))
-        above = r <= p["radius_m"] and o.pos[2] >= p["min_height_m"]
+        above, r = _above_entrance(o, p["radius_m"], p["min_height_m"])
         in_bore = -float(o.pos[2]) >= p["in_bore_m"] and r <= p["radius_m"]
         return above or in_bore, (
             f"tip {r * 1e3:.2f} mm off axis (max {p['radius_m'] * 1e3:.2f}), height "

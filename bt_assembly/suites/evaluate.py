@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from bt_assembly.errors import ConfigError, PolicyError
-from bt_assembly.paths import resource
+from bt_assembly.paths import resource, shipped_policy_tree
 from bt_assembly.suites.paired import MIN_PAIRS, paired_comparison
 from bt_assembly.suites.suite import (
     CONTROLLERS,
@@ -60,9 +60,6 @@ def per_skill_tree_path() -> str:
     return os.fspath(resource("trees", "per_skill", "assembly.yaml"))
 
 
-def probe_tree_path() -> str:
-    """The tree the shipped shared residual was trained on (the probing strategy)."""
-    return os.fspath(resource("trees", "probe", "assembly.yaml"))
 
 
 def resolve_controller(spec: ControllerSpec,
@@ -81,7 +78,8 @@ def resolve_controller(spec: ControllerSpec,
             return None, suite_tree, (f"{name}: {path} not found; {name} rows skipped (not "
                                       "counted as passes)")
         # each shipped policy runs on the tree it was trained on
-        return path, per_skill_tree_path() if name == "per_skill" else probe_tree_path(), None
+        tree = per_skill_tree_path() if name == "per_skill" else os.fspath(shipped_policy_tree())
+        return path, tree, None
     raise ConfigError(f"unknown controller {name!r}", field="controllers")
 
 
