@@ -337,3 +337,119 @@ def test_eval_log_drops_a_torn_last_line_only(tmp_path):
     log.write_text('{"step": 200, "mean_return": 1}\nnot json\n{"step": 600, "mean_return": 2}\n')
     with pytest.raises(ConfigError, match=r"eval\.jsonl:2: not a JSON line"):
         read_eval_log(log, drop_torn_tail=True)
+
+
+# -- n_envs > 1: experience from several env processes (SubprocVecEnv, spawn) ------------------
+def _evals(out):
+    return [(r["step"], r["success_rate"], r["mean_return"])
+            for r in read_eval_log(out / "eval.jsonl")]
+
+
+@pytest.fixture(scope="module")
+def run2(tmp_path_factory):
+    out = tmp_path_factory.mktemp("train2") / "run"
+    result = train(small_config(n_envs=2), out, progress=False, make_env=Reach)
+    return out, result
+
+
+def test_n_envs_2_writes_its_artefacts_in_env_steps(run2):
+    out, res = run2
+    assert res.num_timesteps == 600 and res.interrupted is None
+    for name in ("config.yaml", "eval.jsonl", "best_model.zip", "best.json", "policy.npz"):
+        assert (out / name).is_file(), name
+    assert [s for s, _, _ in _evals(out)] == [200, 400, 600]  # env steps of both envs
+    assert [c.step for c in list_checkpoints(out)] == [300, 600]
+    assert TrainConfig.from_yaml(out / "config.yaml").n_envs == 2
+    model = sbx.SAC.load(out / "checkpoints" / "step_000000600.zip")
+    assert model.n_envs == 2 and model.num_timesteps == 600
+    # the replay buffer holds 600 transitions, 300 rows of 2 envs
+    model.load_replay_buffer(list_checkpoints(out)[-1].replay_path)
+    assert model.replay_buffer.n_envs == 2 and model.replay_buffer.pos == 300
+    pol = CompactPolicy.load(out / "policy.npz")
+    assert pol.meta["train_config"]["n_envs"] == 2
+
+
+def test_n_envs_2_same_seed_same_run(run2, tmp_path):
+    """The envs' seeds follow the config seed (env i: seed + i): the same config gives the
+    same evaluations; another seed another run."""
+    out, _ = run2
+    again = tmp_path / "again"
+    train(small_config(n_envs=2), again, progress=False, make_env=Reach)
+    assert _evals(again) == _evals(out)
+    other = tmp_path / "other"
+    train(small_config(n_envs=2, seed=1, total_steps=200), other, progress=False,
+          make_env=Reach)
+    assert _evals(other)[0] != _evals(out)[0]
+
+
+def test_n_envs_2_resume_continues_and_repeats(run2, tmp_path):
+    """A resume continues the step count with both envs; resuming the same checkpoint twice
+    gives the same run (the RNGs are reseeded from the seed and the step)."""
+    src, _ = run2
+    runs = []
+    for name in ("r1", "r2"):
+        out = tmp_path / name
+        shutil.copytree(src, out)
+        res = train(small_config(n_envs=2), out, steps=900, resume=True, progress=False,
+                    make_env=Reach)
+        assert res.resumed_from == 600 and res.num_timesteps == 900
+        assert [c.step for c in list_checkpoints(out)] == [300, 600, 900]
+        runs.append(_evals(out))
+    assert [s for s, _, _ in runs[0]] == [200, 400, 600, 800, 900]
+    assert runs[0] == runs[1]
+    with pytest.raises(ConfigError, match=r"n_envs: 2 -> 1"):
+        train(small_config(), tmp_path / "r1", steps=1200, resume=True, make_env=Reach)
+
+
+def test_n_envs_2_sigterm_and_a_group_sigint_leave_a_checkpoint(tmp_path):
+    """SIGINT reaching the env worker processes too (a Ctrl-C goes to the whole process
+    group) and SIGTERM to this one: the workers keep going, the run stops at that step with a
+    checkpoint, and a resume finishes it."""
+    import multiprocessing as mp
+    import os
+    import signal
+
+    out = tmp_path / "run"
+    seen = []
+
+    def hook(row):
+        seen.append(row["step"])
+        if len(seen) == 1:
+            workers = mp.active_children()
+            assert len(workers) == 2
+            for p in workers:
+                os.kill(p.pid, signal.SIGINT)
+                os.kill(p.pid, signal.SIGTERM)
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    res = train(small_config(n_envs=2), out, progress=False, make_env=Reach, on_eval=hook)
+    assert res.interrupted == "SIGTERM" and seen == [200]
+    assert 200 <= res.num_timesteps < 600 and res.num_timesteps % 2 == 0
+    ckpt = latest_checkpoint(out)
+    assert ckpt.step == res.num_timesteps and ckpt.replay_path is not None
+    assert not mp.active_children()  # the workers ended with the run
+    again = train(small_config(n_envs=2), out, resume=True, progress=False, make_env=Reach)
+    assert again.resumed_from == res.num_timesteps and again.num_timesteps == 600
+    assert [s for s, _, _ in _evals(out)] == [200, 400, 600]
+
+
+def test_n_envs_config_and_cli_errors(tmp_path, capsys):
+    from bt_assembly.cli import main
+    from bt_assembly.learn import cli as train_cli
+    from bt_assembly.learn import train as train_mod
+
+    assert train_cli.MAX_ENVS == train_mod.MAX_ENVS
+    p = tmp_path / "c.yaml"
+    p.write_text("algo: sac\nn_envs: 0\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml:2: n_envs: 0 is out of range"):
+        TrainConfig.from_yaml(p)
+    p.write_text("n_envs: two\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml:1: n_envs: "):
+        TrainConfig.from_yaml(p)
+    assert TrainConfig().n_envs == 1 and load_preset("fast").n_envs == 1
+    for bad in ("0", "x", "257"):
+        with pytest.raises(SystemExit) as exc:
+            main(["train", "--config", "fast", "--n-envs", bad, "--out", str(tmp_path / "o")])
+        assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--n-envs" in err and not (tmp_path / "o").exists()

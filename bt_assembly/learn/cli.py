@@ -17,6 +17,9 @@ from bt_assembly.reader import check_writable
 MAX_STEPS = 10**10
 """Most env steps ``--steps`` takes."""
 
+MAX_ENVS = 256
+"""Most env processes ``--n-envs`` takes (``bt_assembly.learn.train.MAX_ENVS``)."""
+
 
 class ZeroPolicy:
     """The nominal controller as a 'model': the zero residual action (relative mode)."""
@@ -35,6 +38,10 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--out", default=None, help="output directory (default runs/train/<name>)")
     p.add_argument("--resume", action="store_true", help="continue from the newest checkpoint")
     p.add_argument("--env", default=None, help="override env_id (e.g. bt_assembly/Align-v0)")
+    p.add_argument("--n-envs", type=int_range(1, MAX_ENVS), default=None, metavar="N",
+                   help="envs collecting experience, each in its own process when N > 1 "
+                        f"(1 to {MAX_ENVS}; default: the config's n_envs, with --resume the "
+                        "run's own)")
     p.add_argument("--no-nominal", action="store_true",
                    help="skip evaluating the nominal controller on the eval seeds")
     p.set_defaults(func=cmd_train)
@@ -129,10 +136,21 @@ def cmd_train(args: argparse.Namespace) -> int:
     from bt_assembly.learn.presets import load_preset
     from bt_assembly.learn.train import build_env, evaluate, plot_training_curve, train
 
-    overrides = {"env_id": args.env} if args.env else None
-    cfg = load_preset(args.config, overrides)
+    overrides: dict[str, Any] = {"env_id": args.env} if args.env else {}
     name = os.path.splitext(os.path.basename(str(args.config)))[0]
     out = args.out or os.path.join("runs", "train", name)
+    saved = os.path.join(out, "config.yaml")
+    saved_cfg = None
+    if args.resume and os.path.exists(saved):
+        from bt_assembly.learn.train import TrainConfig
+
+        saved_cfg = TrainConfig.from_yaml(saved)
+    n_envs = args.n_envs
+    if n_envs is None and saved_cfg is not None:
+        n_envs = saved_cfg.n_envs  # the run's own, as for the step target
+    if n_envs is not None:
+        overrides["n_envs"] = n_envs
+    cfg = load_preset(args.config, overrides or None)
     check_writable(out, "--out", folder=True)
     nominal_path = os.path.join(out, "nominal.json")
     nominal: dict[str, Any] | None = None
@@ -157,11 +175,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                             nominal_return=None if base is None else base["mean_return"])
 
     steps = args.steps
-    saved = os.path.join(out, "config.yaml")
-    if args.resume and steps is None and os.path.exists(saved):
-        from bt_assembly.learn.train import TrainConfig
-
-        steps = TrainConfig.from_yaml(saved).total_steps  # the run's own target
+    if steps is None and saved_cfg is not None:
+        steps = saved_cfg.total_steps  # the run's own target
     result = train(cfg, out, steps=steps, resume=args.resume, on_eval=redraw)
     try:  # after a stop, no nominal evaluation: the process was asked to end
         redraw(with_nominal=result.interrupted is None)
@@ -176,6 +191,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         again = ["--config", args.config, "--out", out, "--resume"]
         if args.env:
             again[2:2] = ["--env", args.env]
+        if cfg.n_envs != 1:
+            again += ["--n-envs", str(cfg.n_envs)]
         if args.no_nominal:
             again.append("--no-nominal")
         print(f"interrupted by {result.interrupted} at step {result.num_timesteps} of "

@@ -13,6 +13,17 @@ mean"). :func:`train` runs one training into an output directory::
       checkpoints/          step_<N>.zip (model), step_<N>.yaml (config), step_<N>.replay.pkl
       tb/                   TensorBoard logs (``log_dir``)
 
+Experience collection: ``n_envs`` envs. With 1 (the default, and the presets') the env runs
+in this process, as it always did, so existing runs give the same results. With more, each
+runs in its own spawned process (SB3's ``SubprocVecEnv``, :func:`build_vec_env`) and sbx's
+SAC/CrossQ steps them together: one vec step stores ``n_envs`` transitions. Env ``i`` is
+seeded ``seed + i``. Every count is in env steps of all envs together (``total_steps``,
+``eval_every``, ``checkpoint_every``, the step numbers in files and lines), which advance by
+``n_envs`` at a time, so a target that is not a multiple of ``n_envs`` is passed by up to
+``n_envs - 1``. ``train_freq`` counts vec steps and ``gradient_steps`` updates per phase, as in
+SB3: ``gradient_steps: 1`` with ``n_envs: 2`` does one update per two env steps; ``-1`` keeps
+one update per env step.
+
 Evaluation: every ``eval_every`` env steps (and once at the end) ``eval_episodes`` episodes run
 with the deterministic policy on a separate env instance, episode ``i`` reset with seed
 ``eval_seeds_base + i`` (the same set every time). Success is ``info["is_success"]`` of the
@@ -24,7 +35,9 @@ Checkpoints: every ``checkpoint_every`` env steps and at the end. Each file is w
 complete. Only the newest checkpoint keeps its replay buffer (``save_replay_buffer``); older
 buffers are deleted (they are large: about 0.7 GB at 1e6 transitions of 72 + 24 numbers).
 ``resume=True`` loads the newest checkpoint's model and replay buffer and continues its step
-count to the target; the model hyperparameters must equal the checkpoint's.
+count to the target; the model hyperparameters (``n_envs`` among them: the replay buffer is
+laid out per env) must equal the checkpoint's. A resume reseeds the RNGs with
+:func:`resume_seed` of the seed and the checkpoint's step, so it is repeatable.
 
 Interruption: SIGINT (Ctrl-C) or SIGTERM during learning stops at the end of the current env
 step (or of an evaluation under way), writes a checkpoint at that step first, then the best
@@ -33,7 +46,9 @@ model's ``policy.npz``, and returns with ``TrainResult.interrupted`` set to the 
 evaluation that was due is run after the resume. The transition of the interrupted step is
 not stored (sb3 stops before storing it). A second signal is not caught; a signal that was
 ignored when training started (``SIG_IGN``) stays ignored. A signal during the last step
-leaves a complete run.
+leaves a complete run. With ``n_envs > 1`` the env worker processes ignore both signals (a
+Ctrl-C reaches the whole process group), so the stop is the same: at the end of the current
+vec step, with the checkpoint; the workers end with the run.
 
 Progress: a progress bar on a terminal (sb3's, rich), and after every evaluation one line on
 stderr (flushed, so a log file shows it too): step, eval success and return, the best so far,
@@ -73,6 +88,9 @@ ACT_DIM = 24
 
 ALGOS = ("sac", "crossq")
 
+MAX_ENVS = 256
+"""Most training env processes ``n_envs`` takes."""
+
 TRAIN_PARAMS: tuple[Param, ...] = (
     Param("algo", "str", "sac", "learning algorithm (sbx)", choices=ALGOS),
     Param("env_id", "str", "bt_assembly/Assembly-v0", "gymnasium id of the training env"),
@@ -86,13 +104,17 @@ TRAIN_PARAMS: tuple[Param, ...] = (
     Param("gamma", "float", 0.99, "discount factor", lo=0.0, hi=1.0),
     Param("tau", "float", 0.005, "target network soft-update rate (SAC only)", lo=0.0, hi=1.0),
     Param("train_freq", "int", 1, "env steps between update phases", lo=1),
-    Param("gradient_steps", "int", 1, "updates per phase (-1: one per env step)", lo=-1),
+    Param("gradient_steps", "int", 1, "updates per phase (-1: one per env step collected in "
+          "the phase, all envs counted)", lo=-1),
     Param("policy_delay", "int", 1, "critic updates per actor update", lo=1),
     Param("learning_starts", "int", 1000, "env steps of random actions before learning",
           lo=0),
     Param("ent_coef", "any", "auto", "entropy coefficient: 'auto', 'auto_<initial>' or a "
           "number > 0"),
-    Param("seed", "int", 0, "seed of the networks, the replay sampling and the env", lo=0),
+    Param("seed", "int", 0, "seed of the networks, the replay sampling and the env (env i "
+          "of n_envs: seed + i)", lo=0),
+    Param("n_envs", "int", 1, "envs collecting experience: 1 in this process, more each in "
+          "its own process (SubprocVecEnv, spawn)", lo=1, hi=MAX_ENVS),
     Param("eval_every", "int", 5000, "env steps between evaluations", lo=1),
     Param("eval_episodes", "int", 20, "episodes per evaluation", lo=1),
     Param("eval_seeds_base", "int", 1_000_000, "evaluation episode i uses seed base + i",
@@ -107,7 +129,8 @@ TRAIN_PARAMS: tuple[Param, ...] = (
 # Fields that define the model; a resume must not change them.
 _MODEL_FIELDS = ("algo", "env_id", "env_kwargs", "learning_rate", "batch_size", "buffer_size",
                  "net_arch", "gamma", "tau", "train_freq", "gradient_steps", "policy_delay",
-                 "learning_starts", "ent_coef", "seed", "history_len")
+                 "learning_starts", "ent_coef", "seed", "history_len", "n_envs")
+# n_envs is one: the replay buffer is laid out per env (buffer_size // n_envs rows of n_envs).
 
 
 def _plain(value: Any) -> Any:
@@ -186,6 +209,7 @@ class TrainConfig:
     learning_starts: int = 1000
     ent_coef: str | float = "auto"
     seed: int = 0
+    n_envs: int = 1
     eval_every: int = 5000
     eval_episodes: int = 20
     eval_seeds_base: int = 1_000_000
@@ -340,6 +364,43 @@ def build_env(config: TrainConfig, make_env: Callable[[], Any] | None = None) ->
 
 
 _build_env = build_env  # the name bt_assembly.learn.cli imports
+
+
+class _EnvFactory:
+    """Builds one training env in a :class:`SubprocVecEnv` worker process (picklable: the
+    config and ``make_env``, which must then be a module-level function or class).
+
+    The worker ignores SIGINT and SIGTERM: a Ctrl-C reaches the whole process group, and the
+    main process must be able to finish its step and write its checkpoint; a worker ends
+    when the main process closes the VecEnv or its pipe (the main process died)."""
+
+    def __init__(self, config: TrainConfig, make_env: Callable[[], Any] | None) -> None:
+        self.config = config
+        self.make_env = make_env
+
+    def __call__(self) -> Any:
+        from stable_baselines3.common.monitor import Monitor
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        return Monitor(build_env(self.config, self.make_env))
+
+
+def build_vec_env(config: TrainConfig, make_env: Callable[[], Any] | None = None) -> Any:
+    """``config.n_envs`` training envs (:func:`build_env` each), every one in its own
+    spawned process (stable-baselines3's ``SubprocVecEnv``). One vec step is one env step of
+    each env; the model seeds env ``i`` with ``seed + i`` (sb3's ``VecEnv.seed``)."""
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    return SubprocVecEnv([_EnvFactory(config, make_env) for _ in range(config.n_envs)],
+                         start_method="spawn")
+
+
+def resume_seed(seed: int, step: int) -> int:
+    """The seed a resumed run reseeds its RNGs with (the networks' noise, the replay sampling,
+    env ``i`` with this + i): derived from the config seed and the checkpoint's step count
+    (numpy ``SeedSequence``), so resuming the same checkpoint twice gives the same run."""
+    return int(np.random.SeedSequence([seed, step]).generate_state(1)[0] % 2**31)
 
 
 def _new_model(config: TrainConfig, env: Any, tb_dir: Path) -> Any:
@@ -568,7 +629,9 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         progress: show a progress bar (tqdm/rich, through sb3).
         make_env: a factory ``() -> gymnasium.Env`` used instead of
             ``gymnasium.make(config.env_id, history_len=config.history_len,
-            **config.env_kwargs)``; called twice (training and evaluation env).
+            **config.env_kwargs)``; called for the evaluation env and each training env
+            (with ``n_envs > 1`` in the worker processes: it must then be picklable, a
+            module-level function or class).
         on_eval: called with each evaluation's row (as written to ``eval.jsonl``).
 
     Returns a :class:`TrainResult`; ``out_dir/policy.npz`` is the best model's compact
@@ -595,12 +658,20 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     cfg.save_yaml(out / "config.yaml")
     tb_dir = out / cfg.log_dir if not os.path.isabs(cfg.log_dir) else Path(cfg.log_dir)
 
-    env = build_env(cfg, make_env)
-    try:
+    if cfg.n_envs == 1:
+        env = build_env(cfg, make_env)
+        try:
+            eval_env = build_env(cfg, make_env)
+        except BaseException:
+            env.close()
+            raise
+    else:  # the in-process eval env first: a bad env id or shape fails before any spawn
         eval_env = build_env(cfg, make_env)
-    except BaseException:
-        env.close()
-        raise
+        try:
+            env = build_vec_env(cfg, make_env)
+        except BaseException:
+            eval_env.close()
+            raise
     state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg,
                              "on_eval": on_eval, "stop": None, "logged_steps": logged_steps}
     if (out / "best.json").exists():
@@ -616,6 +687,9 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
                 warnings.warn(f"{ckpt.model_path}: no replay buffer saved; resuming with an "
                               "empty buffer", stacklevel=2)
             resumed_from: int | None = int(model.num_timesteps)
+            # Reseeded (networks' noise, replay sampling, each env at its next reset): the
+            # same checkpoint resumes the same way. A fresh run is seeded by the model.
+            model.set_random_seed(resume_seed(cfg.seed, int(model.num_timesteps)))
         else:
             model = _new_model(cfg, env, tb_dir)
             resumed_from = None
@@ -649,8 +723,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         best_model = _algo_class(cfg.algo).load(out / "best_model.zip")
         meta = {"train_config": cfg.to_dict(), "best": best, "env_id": cfg.env_id,
                 "history_len": cfg.history_len,
-                "observation_scaling": _observation_scaling(env)}
-        action_mode = getattr(getattr(env, "unwrapped", env), "action_mode", None)
+                "observation_scaling": _observation_scaling(eval_env)}
+        action_mode = getattr(getattr(eval_env, "unwrapped", eval_env), "action_mode", None)
         if action_mode is not None:  # read by bt_assembly.learn.runtime
             meta["action_mode"] = action_mode
         policy_path = export_actor(best_model, out / "policy.npz", meta)
