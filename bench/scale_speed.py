@@ -71,12 +71,14 @@ def run_mode(mode: str, tasks: list[Any], k: int, state: dict[str, Any]) -> list
             t0 = time.perf_counter()
             state["pool"] = backends.LocalPool(k, warm_tasks=tasks, start_method=mode)
             state["start_s"] = time.perf_counter() - t0
-        return state["pool"].run(tasks)
+        res = state["pool"].run(tasks)
+        state.setdefault("compiled", {}).update(state["pool"].compiled_by)
+        return res
     if "ray" not in state:
         t0 = time.perf_counter()
         state["ray"] = backends.RaySession("local", num_cpus=k)
         state["start_s"] = time.perf_counter() - t0
-    return backends.run_ray(tasks)
+    return backends.run_ray(tasks, compiled_by=state.setdefault("compiled", {}))
 
 
 def close(state: dict[str, Any]) -> None:
@@ -132,6 +134,7 @@ def child(a: argparse.Namespace) -> int:
         out[f"{phase}_cpu"] = (tree_cpu_s() - c0) / len(tasks)
         out[f"{phase}_digest"] = digest(res)
     out["start_s"] = state.get("start_s")
+    out["compiled"] = sorted(state.get("compiled", {}).values())  # models per worker
     out["episode_wall_s"] = sum(r["wall_s"] for r in res) / len(res)
     if a.child == "ray":
         from bt_assembly.suites import backends
@@ -154,6 +157,8 @@ def main() -> int:
     ap.add_argument("--no-ray", action="store_true", help="local backends only")
     ap.add_argument("--repeat", type=int, default=1,
                     help="repeat the whole set; the best run of each is reported")
+    ap.add_argument("--nodes", type=int, default=100, help="cluster of the extrapolation")
+    ap.add_argument("--node-cpus", type=int, default=16, help="CPUs per node there")
     ap.add_argument("--child", choices=MODES, help=argparse.SUPPRESS)
     ap.add_argument("--slice", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
@@ -188,6 +193,9 @@ def main() -> int:
             r = json.loads(line[-1][7:])
             digests |= {r["cold_digest"], r["warm_digest"]}
             extra = f", start-up {r['start_s']:.2f} s" if r.get("start_s") is not None else ""
+            if r.get("compiled"):
+                extra += (f", {len(r['compiled'])} workers, models compiled per worker "
+                          f"{r['compiled']}")
             print(f"  [{rep + 1}] {names[mode]:18s} cold {r['cold']:6.3f} episodes/s, warm "
                   f"{r['warm']:6.3f} episodes/s (episode {r['episode_wall_s']:.2f} s in a "
                   f"worker{extra}); CPU per episode, all processes: cold {r['cold_cpu']:.3f} "
@@ -237,7 +245,33 @@ def main() -> int:
               f"({o * k * 1e3:.1f} ms of a CPU, {o * k / t_ep:.1%} of an episode's "
               f"{t_ep:.2f} s); arguments {r['arg_bytes']:.0f} B, record "
               f"{r['result_bytes']:.0f} B pickled")
+        cluster_note(a, res, r)
     return 0 if len(digests) == 1 else 1
+
+
+def cluster_note(a: argparse.Namespace, res: dict[str, dict[str, Any]],
+                 ray_r: dict[str, Any]) -> None:
+    """What the measured figures give ``--nodes`` x ``--node-cpus`` CPUs (an extrapolation:
+    one driver, one episode per task, the cluster's CPUs as fast as these)."""
+    one = res["1"]
+    cpu_ep = one["warm_cpu"]  # one episode's CPU seconds, warm
+    startup = a.episodes / one["cold"] - a.episodes / one["warm"]  # a worker's start-up
+    cpus = a.nodes * a.node_cpus
+    ideal = cpus / cpu_ep
+    per_task = ray_r["task_overhead_s"]  # the driver's turn-around per task, measured here
+    driver = 1.0 / per_task
+    limit_cpus = cpu_ep / per_task
+    batch = max(1, -(-int(ideal * per_task * 1e6) // 10**6))  # ceil(ideal / driver)
+    rate = min(ideal, driver)
+    kb = (ray_r["arg_bytes"] + ray_r["result_bytes"]) / 1e3
+    print(f"{a.nodes} nodes x {a.node_cpus} CPUs (extrapolated): an episode is {cpu_ep:.2f} "
+          f"CPU s, so {cpus} CPUs could run {ideal:.0f} episodes/s; one driver turns "
+          f"around {driver:.0f} tasks/s ({per_task * 1e3:.2f} ms each), the limit beyond "
+          f"{limit_cpus:.0f} CPUs: at one episode per task {rate:.0f} episodes/s, "
+          f"{batch} episodes per task for all {ideal:.0f}; results {kb:.1f} kB per episode "
+          f"({ideal * kb / 1e3:.1f} MB/s at {ideal:.0f} episodes/s); a worker's start-up "
+          f"{startup:.1f} s = {startup / cpu_ep:.0f} episodes, under 10 % of a run only "
+          f"from {9 * startup / cpu_ep * cpus:.0f} episodes on the cluster")
 
 
 if __name__ == "__main__":

@@ -207,3 +207,20 @@ def test_ray_unreachable_address_is_a_one_line_error(capsys, suite_file: Path,
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and time.monotonic() - t0 < 30
     assert len(err) == 1 and f"--ray 127.0.0.1:{port}" in err[0] and "ray start --head" in err[0]
+
+
+def test_each_worker_compiles_once_and_serves_several_episodes(ray_local,
+                                                              suite_file: Path) -> None:
+    """Start-up once per worker, on Ray as in the local pool: fewer worker processes than
+    episodes, and each compiled the one geometry of the suite exactly once."""
+    tasks = _tasks(suite_file, ["nominal"], 6)
+    expected = _strip([run_episode(t) for t in tasks])
+    served: dict[int, int] = {}
+    compiled: dict[int, int] = {}
+    assert _strip(backends.run_ray(tasks, served_by=served, compiled_by=compiled)) == expected
+    assert set(compiled) == set(served.values()) and len(compiled) < len(tasks)
+    assert set(compiled.values()) == {1}
+    with backends.LocalPool(2, warm_tasks=tasks) as pool:
+        assert _strip(pool.run(tasks)) == expected
+        assert len(pool.compiled_by) == 2 and set(pool.compiled_by.values()) == {1}
+        assert set(pool.served_by.values()) == set(pool.compiled_by)

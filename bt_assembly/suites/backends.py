@@ -81,9 +81,20 @@ def _warm_worker(tasks: Sequence[EpisodeTask]) -> None:
         pass
 
 
-def _indexed(item: tuple[int, EpisodeTask]) -> tuple[int, int, Record]:
+def models_compiled() -> int:
+    """MuJoCo models this process has compiled so far (one per geometry it met: the cache of
+    :func:`bt_assembly.sim.cell.make_cell`)."""
+    from bt_assembly.sim import cell
+
+    return len(cell._CACHE)
+
+
+def _indexed(item: tuple[int, EpisodeTask]) -> tuple[int, int, int, Record]:
+    """Runs one task; returns its index, this worker's pid, the models this worker has
+    compiled so far (:func:`models_compiled`) and the record."""
     index, task = item
-    return index, os.getpid(), run_episode(task)
+    rec = run_episode(task)
+    return index, os.getpid(), models_compiled(), rec
 
 
 # -- local pool -----------------------------------------------------------------------------
@@ -110,6 +121,8 @@ class LocalPool:
         self.restarts = 0
         self.served_by: dict[int, int] = {}
         """Task index -> pid of the worker whose record was kept (the last :meth:`run`)."""
+        self.compiled_by: dict[int, int] = {}
+        """Worker pid -> models it had compiled by its last episode (every :meth:`run`)."""
         self._executor: ProcessPoolExecutor | None = None
         self._start()
 
@@ -146,7 +159,7 @@ class LocalPool:
         breaks = 0
         while todo:
             assert self._executor is not None
-            futures: dict[Future[tuple[int, int, Record]], int] = {}
+            futures: dict[Future[tuple[int, int, int, Record]], int] = {}
             broken = False
             try:
                 for i in todo:
@@ -158,10 +171,11 @@ class LocalPool:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     try:
-                        i, pid, rec = fut.result()
+                        i, pid, built, rec = fut.result()
                     except BrokenProcessPool:
                         broken = True
                         continue
+                    self.compiled_by[pid] = built
                     if results[i] is None:
                         results[i] = rec
                         self.served_by[i] = pid
@@ -269,11 +283,18 @@ def _ray_remote(ray: Any) -> Any:
 
 
 def run_ray(tasks: Sequence[EpisodeTask], on_result: OnResult | None = None,
-            served_by: dict[int, int] | None = None) -> list[Record]:
+            served_by: dict[int, int] | None = None,
+            compiled_by: dict[int, int] | None = None) -> list[Record]:
     """Runs ``tasks`` as Ray tasks (one CPU each) on the Ray this process is connected to
     (see :class:`RaySession`) and returns their records in task order. A task whose worker
     died is retried by Ray up to :data:`RAY_RETRIES` times; one that fails every try is
-    recorded as a crash. ``served_by`` (if given) gets task index -> worker pid."""
+    recorded as a crash. ``served_by`` (if given) gets task index -> worker pid,
+    ``compiled_by`` worker pid -> the models it had compiled by its last episode.
+
+    Tasks, not actors: Ray keeps its worker processes (here as many as CPUs) and runs task
+    after task in each, so a worker's imports, kernels and compiled cells serve all its later
+    episodes, as in the local pool (``tests/test_scale_out.py`` checks one compile per worker
+    and geometry), and a killed worker's task is simply retried elsewhere."""
     import ray
 
     remote = _ray_remote(ray)
@@ -286,11 +307,14 @@ def run_ray(tasks: Sequence[EpisodeTask], on_result: OnResult | None = None,
         for ref in done:
             i = refs[ref]
             try:
-                _, pid, rec = ray.get(ref)
+                _, pid, built, rec = ray.get(ref)
             except ray.exceptions.RayError as exc:
                 last = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
                 pid, rec = -1, crashed_record(tasks[i], f"Ray task failed after "
                                                          f"{RAY_RETRIES} retries: {last}")
+            else:
+                if compiled_by is not None:
+                    compiled_by[pid] = built
             if results[i] is None:
                 results[i] = rec
                 if served_by is not None:
@@ -326,4 +350,4 @@ def _noop(x: int) -> int:
 
 
 __all__ = ["RAY_INSTALL", "BackendError", "LocalPool", "RaySession", "fork_safe",
-           "import_ray", "ray_task_overhead", "run_ray", "warm"]
+           "import_ray", "models_compiled", "ray_task_overhead", "run_ray", "warm"]
