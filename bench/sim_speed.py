@@ -93,7 +93,7 @@ class Bench:
         self.state = np.empty(mujoco.mj_stateSize(m, STATE))
         mujoco.mj_getState(m, d, self.state, STATE)
         self.loop_state = (loop.q_ref.copy(), loop.f_int.copy(), loop.last_u.copy(),
-                           loop.peak_force)
+                           ep.plant.peak_force)
         self.rng_state = ep.sensors.rng.bit_generator.state
         self.last_true = ep.sensors.last_true.copy()
 
@@ -101,9 +101,9 @@ class Bench:
         """A loop on the bench's episode; ``None``: the default backend."""
         ep = self.episode
         if backend is None:
-            loop = ControlLoop(ep.cell, ep.sensors, self.limits)
+            loop = ControlLoop(ep.plant, self.limits)
         else:
-            loop = ControlLoop(ep.cell, ep.sensors, self.limits, backend=backend)
+            loop = ControlLoop(ep.plant, self.limits, backend=backend)
         loop.set_task_frame(ep.detected_pos, ep.detected_rot)
         loop.reset()
         return loop
@@ -117,7 +117,7 @@ class Bench:
         if loop is not None:
             q_ref, f_int, last_u, peak = self.loop_state
             loop.q_ref, loop.f_int, loop.last_u = q_ref.copy(), f_int.copy(), last_u.copy()
-            loop.peak_force = peak
+            self.episode.plant.peak_force = peak
             loop.ticks = 0
 
     # -- timed runs (each from the saved state) ---------------------------------------------

@@ -84,7 +84,7 @@ def start_episode(warm_cell):
 
     def _start(scenario, seed: int = 0, limits=None):
         ep = setup_episode(scenario, np.random.default_rng(seed), cell=warm_cell)
-        loop = ControlLoop(ep.cell, ep.sensors, limits)
+        loop = ControlLoop(ep.plant, limits)
         loop.set_task_frame(ep.detected_pos, ep.detected_rot)
         loop.reset()
         return ep, loop

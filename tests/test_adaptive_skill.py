@@ -70,7 +70,7 @@ def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
         if status.name == "SUCCESS":
             loop = r.context.loop
             lead = obs.jac @ (loop.q_ref - obs.q)
-            seen.append((float(np.linalg.norm(lead[:3])), loop.peak_force))
+            seen.append((float(np.linalg.norm(lead[:3])), r.episode.plant.peak_force))
         return status
 
     touch.progress = spy  # type: ignore[method-assign]

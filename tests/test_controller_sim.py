@@ -34,7 +34,7 @@ def test_free_space_motion_reaches_target(start_episode, quiet_scenario, true_tc
     assert pos_err < 0.5e-3, f"{pos_err * 1e3:.3f} mm from the goal"
     assert rot_err < 0.005, f"{rot_err:.4f} rad from the goal"
     assert np.linalg.norm(obs.twist[:3]) < 0.005  # it has come to rest
-    assert loop.peak_force < 2.0  # free space: nothing touched
+    assert ep.plant.peak_force < 2.0  # free space: nothing touched
     # Noise-free, the controller's view equals the truth (one step behind).
     np.testing.assert_allclose(obs.pos, pos, atol=1e-4)
 
@@ -151,7 +151,7 @@ def test_nan_residual_never_reaches_the_servos(quiet_scenario) -> None:  # type:
     from bt_assembly.sim.episode import setup_episode
 
     e = setup_episode(quiet_scenario, np.random.default_rng(0))
-    loop = ControlLoop(e.cell, e.sensors)
+    loop = ControlLoop(e.plant)
     loop.set_task_frame(e.detected_pos, e.detected_rot)
     loop.reset()
     q0 = e.cell.data.qpos[e.cell.arm_qpos_adr].copy()

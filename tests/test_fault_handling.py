@@ -32,26 +32,23 @@ def test_force_limit_ignores_a_spike_but_not_a_sustained_force() -> None:
     goal = ctx.loop.observe()
     node = _condition(ForceBelowLimit, r, limit_n=40.0)
     sensors = r.episode.sensors  # type: ignore[union-attr]
-    real = sensors.wrench
 
-    def one_spike() -> np.ndarray:  # one huge sample in the period, as a glitch
-        w = real()
+    def one_spike(w: np.ndarray) -> np.ndarray:  # one huge sample in the period, as a glitch
         if ctx.loop.ticks % 12 == 5:
             w[:3] += 500.0
         return w
 
-    sensors.wrench = one_spike  # type: ignore[method-assign]
+    sensors.set_glitch(wrench=one_spike)
     ctx.run_period(goal.pos, goal.rot, ctx.gains.get("approach"))
     assert ctx.period_force_max > 400.0
     ok, msg = node.evaluate()
     assert ok, msg
 
-    def sustained() -> np.ndarray:  # over the limit for the whole period
-        w = real()
+    def sustained(w: np.ndarray) -> np.ndarray:  # over the limit for the whole period
         w[2] -= 60.0
         return w
 
-    sensors.wrench = sustained  # type: ignore[method-assign]
+    sensors.set_glitch(wrench=sustained)
     ctx.run_period(goal.pos, goal.rot, ctx.gains.get("approach"))
     ok, msg = node.evaluate()
     assert not ok and "limit 40.0" in msg and "median" in msg

@@ -1,5 +1,7 @@
 """The compiled control loop (``backend="numba"``, bt_assembly.control.kernel) against the
-numpy reference (``backend="numpy"``).
+numpy reference (``backend="numpy"``), both driving the simulated plant (the reference reads
+``Sensors.joints``/``wrench`` and ``SimPlant.tool_kinematics``, the compiled loop the compiled
+``Sensors.measure`` and the plant's kinematic model).
 
 Lockstep comparisons: both loops drive the same cell and sensors. Every tick starts from the
 same state (physics copied with ``mj_copyData``, the noise generator's state restored, the
@@ -24,6 +26,7 @@ from bt_assembly.control.hybrid import CommandLimits, HybridGains
 from bt_assembly.control.loop import BACKENDS, ControlLoop
 from bt_assembly.errors import SimulationError
 from bt_assembly.sim.episode import setup_episode
+from bt_assembly.sim.plant import SimPlant
 from bt_assembly.sim.sensors import Sensors
 
 NOMINAL = Path(__file__).resolve().parent.parent / "controllers" / "nominal.yaml"
@@ -43,7 +46,7 @@ def _record(ep, loop: ControlLoop, obs) -> dict[str, object]:
         "qpos": d.qpos.copy(), "qvel": d.qvel.copy(), "ctrl": d.ctrl[:6].copy(),
         "q_ref": np.array(loop.q_ref), "f_int": np.array(loop.f_int),
         "last_u": np.array(loop.last_u), "last_true": np.array(ep.sensors.last_true),
-        "peak_force": np.array(loop.peak_force), "bad_commands": loop.bad_commands,
+        "peak_force": np.array(ep.plant.peak_force), "bad_commands": loop.bad_commands,
         "ticks": loop.ticks, "rng": ep.sensors.rng.bit_generator.state}
     for name in ("pos", "rot", "twist", "wrench", "q", "qd", "jac"):
         out[name] = np.array(getattr(obs, name))
@@ -67,7 +70,7 @@ def _compare(a: dict[str, object], b: dict[str, object], tick: int,
 
 def _loop(ep, backend: str, limits: CommandLimits | None = None) -> ControlLoop:
     """A reset loop of ``backend`` on the episode, its task frame the detected hole."""
-    loop = ControlLoop(ep.cell, ep.sensors, limits, backend=backend)
+    loop = ControlLoop(ep.plant, limits, backend=backend)
     loop.set_task_frame(ep.detected_pos, ep.detected_rot)
     loop.reset()
     return loop
@@ -82,7 +85,6 @@ def _sync(src: ControlLoop, dst: ControlLoop) -> None:
     dst.q_ref = src.q_ref.copy()
     dst.f_int = src.f_int.copy()
     dst.last_u = src.last_u.copy()
-    dst.peak_force = src.peak_force
     dst.bad_commands = src.bad_commands
     dst.ticks = src.ticks
     dst.task_pos, dst.task_rot = src.task_pos.copy(), src.task_rot.copy()
@@ -95,14 +97,17 @@ def _lockstep(ep, ref: ControlLoop, fast: ControlLoop, n: int, step) -> dict[str
     m, d = ep.cell.model, ep.cell.data
     snap = mujoco.MjData(m)
     rng = ep.sensors.rng
+    plant = ep.plant
     worst: dict[str, float] = {}
     for i in range(n):
         mujoco.mj_copyData(snap, m, d)
         state = rng.bit_generator.state
+        peak = plant.peak_force, plant.peak_force_t
         _sync(ref, fast)
         rec_fast = _record(ep, fast, step(fast, i))
         mujoco.mj_copyData(d, m, snap)
         rng.bit_generator.state = state
+        plant.peak_force, plant.peak_force_t = peak
         rec_ref = _record(ep, ref, step(ref, i))
         _compare(rec_ref, rec_fast, i, worst)
     return worst
@@ -115,13 +120,13 @@ def contact_gains() -> HybridGains:
 
 def test_backend_argument_is_validated(warm_cell, quiet_scenario):
     ep = setup_episode(quiet_scenario, np.random.default_rng(0), cell=warm_cell)
-    assert ControlLoop(ep.cell, ep.sensors).backend == "numba"
+    assert ControlLoop(ep.plant).backend == "numba"
     assert BACKENDS == ("numba", "numpy")
     for bad in ("cuda", "Numba", "", None):
         with pytest.raises(ValueError, match=r"backend must be one of 'numba', 'numpy'"):
-            ControlLoop(ep.cell, ep.sensors, backend=bad)  # type: ignore[arg-type]
+            ControlLoop(ep.plant, backend=bad)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="damping"):
-        ControlLoop(ep.cell, ep.sensors, damping=-1.0)
+        ControlLoop(ep.plant, damping=-1.0)
 
 
 def test_kinematics_match_mujoco(warm_cell):
@@ -131,7 +136,8 @@ def test_kinematics_match_mujoco(warm_cell):
 
     c = warm_cell
     m = c.model
-    loop = ControlLoop(c, Sensors(c, np.random.default_rng(0)), backend="numba")
+    plant = SimPlant(c, Sensors(c, np.random.default_rng(0)))
+    km = plant.kinematic_model()
     k = mujoco.MjData(m)
     jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
     rng = np.random.default_rng(1)
@@ -142,14 +148,19 @@ def test_kinematics_match_mujoco(warm_cell):
         mujoco.mj_comPos(m, k)
         mujoco.mj_jacSite(m, k, jacp, jacr, c.tcp_site)
         tcp_pos, tcp_rot, ft_pos, ft_rot, jac = kernel.kinematics(
-            q, loop._idx, loop._chain, m.body_pos, m.body_quat, m.jnt_pos, m.jnt_axis,
-            m.qpos0, m.site_pos, m.site_quat)
+            q, km.idx, km.chain, km.body_pos, km.body_quat, km.jnt_pos, km.jnt_axis,
+            km.qpos0, km.site_pos, km.site_quat)
         np.testing.assert_allclose(tcp_pos, k.site_xpos[c.tcp_site], rtol=0, atol=1e-14)
         np.testing.assert_allclose(tcp_rot.ravel(), k.site_xmat[c.tcp_site], rtol=0, atol=1e-14)
         np.testing.assert_allclose(ft_pos, k.site_xpos[c.ft_site], rtol=0, atol=1e-14)
         np.testing.assert_allclose(ft_rot.ravel(), k.site_xmat[c.ft_site], rtol=0, atol=1e-14)
         ref = np.vstack([jacp[:, c.arm_dof_adr], jacr[:, c.arm_dof_adr]])
         np.testing.assert_allclose(jac, ref, rtol=0, atol=1e-14)
+        # the plant's own (reference) kinematics is MuJoCo's
+        kin = plant.tool_kinematics(q)
+        np.testing.assert_array_equal(kin.tcp_pos, k.site_xpos[c.tcp_site])
+        np.testing.assert_array_equal(kin.ft_rot.ravel(), k.site_xmat[c.ft_site])
+        np.testing.assert_array_equal(kin.jac, ref)
 
 
 @pytest.mark.parametrize("residual", ["none", "constant", "varying"])
@@ -213,11 +224,11 @@ def test_saturated_integral_and_lead_limit_same_as_reference(warm_cell, zero_til
 
 
 def test_sensor_faults_same_as_reference(warm_cell, top_scenario, contact_gains):
-    """Dropout, spikes and a frozen joint: the compiled path hands the sensing to Sensors."""
+    """Dropout, spikes and a frozen joint: the sensors measure with their numpy code."""
     sc = top_scenario.with_overrides({"fault_wrench_dropout": 0.2, "fault_wrench_spike_n": 15.0,
                                       "fault_wrench_spike_prob": 0.1, "fault_frozen_joint": 4})
     ep, ref, fast = _pair(warm_cell, sc, seed=6)
-    assert not fast._plain_sensing()
+    assert not ep.sensors._compiled
     _lockstep(ep, ref, fast, 300,
               lambda loop, i: loop.tick(np.zeros(3), np.eye(3), contact_gains))
     # the fault really acted: joint 4 reads its frozen value
@@ -225,34 +236,49 @@ def test_sensor_faults_same_as_reference(warm_cell, top_scenario, contact_gains)
     assert ref.last_obs.qd[4] == 0.0 and fast.last_obs.qd[4] == 0.0
 
 
-def test_replaced_sensor_methods_are_honoured(warm_cell, top_scenario, contact_gains,
-                                              monkeypatch):
-    """A sensing method replaced on the instance (as tests inject glitches) or on the class
-    is what both backends call."""
+def test_injected_glitches_are_honoured(warm_cell, top_scenario, contact_gains):
+    """A glitch injected into the readings (Sensors.set_glitch, as tests inject them) is
+    what both backends see; removing it brings back the compiled measurement."""
     ep, ref, fast = _pair(warm_cell, top_scenario, seed=7)
-    real = ep.sensors.wrench
+    assert ep.sensors._compiled
 
-    def biased() -> np.ndarray:
-        w = real()
+    def biased(w: np.ndarray) -> np.ndarray:
         w[2] -= 3.0
         return w
 
-    ep.sensors.wrench = biased  # type: ignore[method-assign]
-    assert not fast._plain_sensing()
+    ep.sensors.set_glitch(wrench=biased)
+    assert not ep.sensors._compiled
+    w = ep.sensors.wrench()
+    assert w[2] - ep.sensors.last_true[2] < -2.0  # the glitch is in the reading
     _lockstep(ep, ref, fast, 60, lambda loop, i: loop.tick(np.zeros(3), np.eye(3),
                                                            contact_gains))
-    del ep.sensors.wrench
-    assert fast._plain_sensing()
-    joints = Sensors.joints
-
-    def offset_joints(self):  # type: ignore[no-untyped-def]
-        q, qd = joints(self)
-        return q + 0.001, qd
-
-    monkeypatch.setattr(Sensors, "joints", offset_joints)
-    assert not fast._plain_sensing()
+    ep.sensors.set_glitch()
+    assert ep.sensors._compiled
+    ep.sensors.set_glitch(joints=lambda q, qd: (q + 0.001, qd))
+    assert not ep.sensors._compiled
     _lockstep(ep, ref, fast, 60, lambda loop, i: loop.tick(np.zeros(3), np.eye(3),
                                                            contact_gains))
+    ep.sensors.set_glitch()
+
+
+def test_compiled_measurement_equals_the_numpy_readings(warm_cell, top_scenario):
+    """Sensors.measure (compiled) gives exactly joints() then wrench(): the same draws, the
+    same values and the same true wrench."""
+    ep = setup_episode(top_scenario, np.random.default_rng(9), cell=warm_cell)
+    s = ep.sensors
+    assert s._compiled
+    for _ in range(20):
+        state = s.rng.bit_generator.state
+        out = np.empty(18)
+        s.measure(out)
+        true_c, state_c = s.last_true.copy(), s.rng.bit_generator.state
+        s.rng.bit_generator.state = state
+        q, qd = s.joints()
+        w = s.wrench()
+        np.testing.assert_array_equal(out, np.concatenate([q, qd, w]))
+        np.testing.assert_array_equal(true_c, s.last_true)
+        assert s.rng.bit_generator.state == state_c
+        ep.plant.step()
 
 
 def test_nan_residual_holds_like_the_reference(warm_cell, quiet_scenario):
@@ -315,7 +341,7 @@ def test_observe_hold_reset_and_external_q_ref(warm_cell, zero_tilt_scenario, co
     _lockstep(ep, ref, fast, 100, step)
     for loop in (ref, fast):
         loop.reset()
-        assert loop.ticks == 0 and loop.peak_force == 0.0 and loop.last_obs is None
+        assert loop.ticks == 0 and loop.last_obs is None
         assert not loop.f_int.any() and not loop.last_u.any()
     np.testing.assert_array_equal(ref.q_ref, fast.q_ref)
 
@@ -365,3 +391,19 @@ def test_wrong_shapes_raise_in_both(warm_cell, quiet_scenario):
             loop.tick(np.zeros(3), np.eye(3), g, residual=np.zeros(3))
     # a scalar residual broadcasts in both, as numpy does
     _lockstep(ep, ref, fast, 5, lambda loop, i: loop.tick(np.zeros(3), np.eye(3), g, 0.001))
+
+
+def test_control_does_not_import_sim():
+    """The plant interface is the only way the control layer reaches a robot: no module of
+    bt_assembly.control imports bt_assembly.sim (or mujoco's data structures)."""
+    import ast
+
+    root = Path(__file__).resolve().parent.parent / "bt_assembly" / "control"
+    bad = []
+    for path in sorted(root.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            bad += [f"{path.name}: {n}" for n in names
+                    if n.startswith(("bt_assembly.sim", "mujoco"))]
+    assert not bad, bad

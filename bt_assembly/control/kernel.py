@@ -1,43 +1,38 @@
 """The compiled per-tick math of :class:`~bt_assembly.control.loop.ControlLoop` (numba).
 
 The loop's default backend (``backend="numba"``) runs the arithmetic of one 2 ms tick in one
-call of :func:`tick` (:func:`observe` for an observation alone); the noise draw and
-``mj_step`` stay in Python. The functions mirror the numpy reference path
+call of :func:`tick` (:func:`observe` for an observation alone); the measurement and the step
+are the plant's (:mod:`bt_assembly.control.plant`: ``Plant.measure`` fills the buffer's
+measurement block, ``Plant.step`` advances it). The functions mirror the numpy reference path
 (``backend="numpy"``: :mod:`bt_assembly.control.loop`, :mod:`bt_assembly.control.hybrid`,
-:mod:`bt_assembly.control.ik`, :mod:`bt_assembly.sim.sensors`) operation by operation in IEEE
+:mod:`bt_assembly.control.ik`, the plant's ``tool_kinematics``) operation by operation in IEEE
 double precision, without ``fastmath``, so the two backends agree to rounding:
 
-* :func:`_sense`: ``Sensors.joints()`` and ``Sensors.wrench()`` without faults: measured
-  joints from the noise draws ``z`` (the 18 standard normals, in the same order, that the four
-  ``rng.normal`` calls of :class:`~bt_assembly.sim.sensors.Sensors` draw), the payload-
-  compensated, tared true wrench (``Sensors.last_true``) and the measured wrench;
-* :func:`_kinematics`: forward kinematics and tcp site Jacobian of the *measured* joints. The
-  reference runs ``mj_kinematics``, ``mj_comPos`` and ``mj_jacSite`` on a private ``MjData``
-  (all 72 geoms and 20 dofs of the cell); here only the hinge chain from the world to the tcp
-  site is computed, with MuJoCo's own formulas (``mj_kinematics``, ``mj_local2Global`` and
-  the quaternion utilities of ``engine_util_spatial.c``), from the live model arrays. The
-  Jacobian column of hinge ``j`` is ``[axis_j x (p - anchor_j); axis_j]`` (``mj_jac`` gets
-  the same through the subtree centre of mass, so the two differ by rounding;
-  ``tests/test_loop_backends.py`` checks both against MuJoCo). With the three MuJoCo calls
-  kept in the loop the tick cost about 1.55x a bare ``mj_step``, with this about 1.45x;
+* :func:`_kinematics`: forward kinematics and tcp site Jacobian of the *measured* joints,
+  from the plant's :class:`~bt_assembly.control.plant.KinematicModel` (a hinge chain in
+  MuJoCo's model format). The simulated plant's ``tool_kinematics`` runs ``mj_kinematics``,
+  ``mj_comPos`` and ``mj_jacSite`` on a private ``MjData`` (every geom and dof of the cell);
+  here only the hinge chain from the world to the tcp site is computed, with MuJoCo's own
+  formulas (``mj_kinematics``, ``mj_local2Global`` and the quaternion utilities of
+  ``engine_util_spatial.c``). The Jacobian column of hinge ``j`` is
+  ``[axis_j x (p - anchor_j); axis_j]`` (``mj_jac`` gets the same through the subtree centre
+  of mass, so the two differ by rounding; ``tests/test_loop_backends.py`` checks both
+  against MuJoCo);
 * :func:`_frames`: the observation in the task frame (tip pose with the tool correction,
   Jacobian, twist, wrench about the tip);
 * :func:`_command`: hybrid law, anti-windup integral, residual, non-finite hold, clipping,
-  damped least-squares step (Cholesky here, LU there) and the pose-lead limit; writes
-  ``ctrl``;
-* :func:`physics_status`: the NaN/Inf and instability-warning checks after ``mj_step``.
+  damped least-squares step (Cholesky here, LU there) and the pose-lead limit; writes the
+  plant's joint targets.
 
-What a tick produces lives in one flat float64 buffer (offsets ``POS`` ... ``QREF``), so the
+What a tick produces lives in one flat float64 buffer (offsets ``Q`` ... ``QREF``), so the
 loop hands out fresh arrays every tick, as the numpy path does; scratch lives in one work
 array (``W_*``), so a call allocates twice. Small vectors are passed around as scalars,
 not array views (every view costs reference counting).
 
 Compilation: ``cache=True`` stores the machine code beside this module (``__pycache__``;
 numba falls back to a per-user cache folder where that is not writable). The first tick in
-a fresh environment compiles for about 11 s (2.6 s more for the first tick with a residual,
-0.6 s for the first :meth:`~bt_assembly.control.loop.ControlLoop.observe`, measured on a
-loaded 2-core machine); a later process loads everything in about 0.5 s (numba's import
-included). Editing this file invalidates the cache.
+a fresh environment compiles for several seconds; a later process loads the cached code in
+about 0.5 s (numba's import included). Editing this file invalidates the cache.
 """
 
 from __future__ import annotations
@@ -47,23 +42,26 @@ import math
 import numpy as np
 from numba import njit
 
-# -- layout of the per-tick buffer ------------------------------------------------------------
-POS, ROT, TWIST, WRENCH, Q, QD, JAC = 0, 3, 12, 18, 24, 30, 36  # the Observation (72 values)
-TRUE = 72  # noise-free compensated wrench, sensor frame (Sensors.last_true)
-WMEAS = 78  # measured wrench, sensor frame
-FINT = 84  # force-error integral after this tick
-U = 90  # clipped twist command
-QREF = 96  # joint reference after this tick
-SIZE = 102
+from bt_assembly.control.plant import (
+    C_ARM,
+    C_BODY,
+    C_JNT,
+    I_FT,
+    I_FT_LINK,
+    I_FT_SAME,
+    I_QPOS,
+    I_TCP,
+    I_TCP_LINK,
+    I_TCP_SAME,
+)
 
-# -- layout of the index array (see ControlLoop._init_compiled) -------------------------------
-I_QPOS, I_DOF, I_FORCE, I_TORQUE = 0, 6, 12, 15  # arm qpos/dof addresses, F/T sensor adr
-I_TCP, I_FT = 18, 19  # site ids
-I_TCP_LINK, I_FT_LINK = 20, 21  # position of each site's body in the chain
-I_TCP_SAME, I_FT_SAME = 22, 23  # each site's mjtSameFrame
-I_SIZE = 24
-# chain rows (root first): body id, hinge joint id or -1, arm joint index (0..5) or -1
-C_BODY, C_JNT, C_ARM = 0, 1, 2
+# -- layout of the per-tick buffer ------------------------------------------------------------
+Q, QD, WMEAS = 0, 6, 12  # the plant's measurement (Plant.measure writes buf[:18])
+POS, ROT, TWIST, WRENCH, JAC = 18, 21, 30, 36, 42  # the Observation, with Q and QD
+FINT = 78  # force-error integral after this tick
+U = 84  # clipped twist command
+QREF = 90  # joint reference after this tick
+SIZE = 96
 
 # -- layout of the parameter array: dt, int_limit, max_pose_lead, max_rot_lead, damping,
 # v_max, w_max (the twist's norm limits), then the gains kp_x, kp_f, sigma, f_des (6 each)
@@ -84,36 +82,6 @@ W_SIZE = 215
 
 _MINVAL = 1e-15  # mjMINVAL
 _SAMEFRAME_NONE, _SAMEFRAME_BODY = 0, 1  # mjtSameFrame (BODYROT: position as NONE)
-
-
-# -- sensing ----------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def _sense(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
-           idx: np.ndarray, z: np.ndarray, noise_q: float, noise_qd: float, noise_f: float,
-           noise_t: float, payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
-           buf: np.ndarray) -> None:
-    """``buf[Q]``, ``buf[QD]``, ``buf[TRUE]``, ``buf[WMEAS]`` as ``Sensors`` without faults."""
-    for i in range(6):
-        buf[Q + i] = qpos[idx[I_QPOS + i]] + z[i] * noise_q
-        buf[QD + i] = qvel[idx[I_DOF + i]] + z[6 + i] * noise_qd
-    ft = idx[I_FT]
-    # payload reading: f = R^T (0, 0, m g) = m g R[2, :], t = com x f
-    f0 = site_xmat[ft, 6] * payload_mg
-    f1 = site_xmat[ft, 7] * payload_mg
-    f2 = site_xmat[ft, 8] * payload_mg
-    t0 = payload_com[1] * f2 - payload_com[2] * f1
-    t1 = payload_com[2] * f0 - payload_com[0] * f2
-    t2 = payload_com[0] * f1 - payload_com[1] * f0
-    fa, ta = idx[I_FORCE], idx[I_TORQUE]
-    buf[TRUE + 0] = sensordata[fa + 0] - f0 - bias[0]
-    buf[TRUE + 1] = sensordata[fa + 1] - f1 - bias[1]
-    buf[TRUE + 2] = sensordata[fa + 2] - f2 - bias[2]
-    buf[TRUE + 3] = sensordata[ta + 0] - t0 - bias[3]
-    buf[TRUE + 4] = sensordata[ta + 1] - t1 - bias[4]
-    buf[TRUE + 5] = sensordata[ta + 2] - t2 - bias[5]
-    for i in range(3):
-        buf[WMEAS + i] = buf[TRUE + i] + z[12 + i] * noise_f
-        buf[WMEAS + 3 + i] = buf[TRUE + 3 + i] + z[15 + i] * noise_t
 
 
 # -- kinematics (MuJoCo's formulas: engine_util_spatial.c, engine_core_smooth.c) --------------
@@ -478,26 +446,19 @@ def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
 
 
 # -- entry points -----------------------------------------------------------------------------
-# Arguments: first what stays the same for a loop (data and model arrays, indices, the noise
-# buffer ``z``), then the sensors' and the loop's values of this tick, then the buffer.
+# Arguments: first what stays the same for a loop (the kinematic model's arrays), then the
+# loop's values of this tick, then the buffer (its measurement block filled by the plant).
 @njit(cache=True, error_model="numpy")
-def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
-            body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
+def observe(body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
             jnt_axis: np.ndarray, qpos0: np.ndarray, site_pos: np.ndarray,
-            site_quat: np.ndarray, idx: np.ndarray, chain: np.ndarray, z: np.ndarray,
-            sensed: bool, noise_q: float, noise_qd: float, noise_f: float, noise_t: float,
-            payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
+            site_quat: np.ndarray, idx: np.ndarray, chain: np.ndarray,
             task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
             tool_rot: np.ndarray, buf: np.ndarray, w: np.ndarray) -> bool:
-    """The observation into ``buf`` (``ControlLoop.observe``): the sensing from the true data
-    (``qpos`` ... ``site_xmat``, the noise draws ``z``, the sensors' noise levels, payload
-    and bias; skipped when ``sensed``, the measurements being in ``buf`` already),
-    kinematics of the measured joints from the model arrays (``body_pos`` ... ``site_quat``,
-    along ``chain``), frames; ``w`` is scratch of :data:`W_SIZE`. False (only the
-    measurements done) when the task frame or the tool correction has the wrong shape."""
-    if not sensed:
-        _sense(qpos, qvel, sensordata, site_xmat, idx, z, noise_q, noise_qd, noise_f, noise_t,
-               payload_mg, payload_com, bias, buf)
+    """The observation into ``buf`` (``ControlLoop.observe``) from the plant's measurement
+    in ``buf[Q]``, ``buf[QD]``, ``buf[WMEAS]``: kinematics of the measured joints from the
+    model arrays (``body_pos`` ... ``site_quat``, along ``chain``), then the task-frame
+    observation; ``w`` is scratch of :data:`W_SIZE`. False (nothing written) when the task
+    frame or the tool correction has the wrong shape."""
     if not (task_pos.shape == (3,) and task_rot.shape == (3, 3)
             and tool_offset.shape == (3,) and tool_rot.shape == (3, 3)):
         return False
@@ -508,28 +469,24 @@ def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xma
 
 
 @njit(cache=True, error_model="numpy")
-def tick(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
-         body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray, jnt_axis: np.ndarray,
-         qpos0: np.ndarray, site_pos: np.ndarray, site_quat: np.ndarray, idx: np.ndarray,
-         chain: np.ndarray, z: np.ndarray, sensed: bool, noise_q: float, noise_qd: float,
-         noise_f: float, noise_t: float, payload_mg: float, payload_com: np.ndarray,
-         bias: np.ndarray, task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
+def tick(body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
+         jnt_axis: np.ndarray, qpos0: np.ndarray, site_pos: np.ndarray,
+         site_quat: np.ndarray, idx: np.ndarray, chain: np.ndarray,
+         task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
          tool_rot: np.ndarray, buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
          residual: np.ndarray | None, f_int: np.ndarray, q_ref: np.ndarray,
          params: np.ndarray, ctrl: np.ndarray) -> int:
     """:func:`observe`, then the hybrid law, DLS step and lead limit (``params``: limits and
     gains, see ``L_*``, ``P_*``; ``residual``: None or (6,); ``f_int``, ``q_ref``: the state
-    before the tick, read only). Writes ``buf`` and ``ctrl[:6]``. Returns :data:`OK`,
+    before the tick, read only). Writes ``buf`` and ``ctrl[:6]`` (the plant's
+    :meth:`~bt_assembly.control.plant.Plant.target_buffer`). Returns :data:`OK`,
     :data:`HELD` (a non-finite command replaced by a hold, the integral cleared),
     :data:`FALLBACK` (observation done, nothing else written: an orientation error near pi or
     a DLS system that is not positive definite, for the reference to handle) or
-    :data:`BAD_SHAPE` (only the measurements done: an argument from outside has the wrong
-    shape)."""
+    :data:`BAD_SHAPE` (nothing computed: an argument from outside has the wrong shape)."""
     w = np.empty(W_SIZE)
-    if not observe(qpos, qvel, sensordata, site_xmat, body_pos, body_quat, jnt_pos, jnt_axis,
-                   qpos0, site_pos, site_quat, idx, chain, z, sensed, noise_q, noise_qd,
-                   noise_f, noise_t, payload_mg, payload_com, bias, task_pos, task_rot,
-                   tool_offset, tool_rot, buf, w):
+    if not observe(body_pos, body_quat, jnt_pos, jnt_axis, qpos0, site_pos, site_quat, idx,
+                   chain, task_pos, task_rot, tool_offset, tool_rot, buf, w):
         return BAD_SHAPE
     if not (goal_pos.shape == (3,) and goal_rot.shape == (3, 3) and f_int.shape == (6,)
             and q_ref.shape == (6,)):
@@ -555,22 +512,3 @@ def kinematics(q: np.ndarray, idx: np.ndarray, chain: np.ndarray, body_pos: np.n
     return (w[W_TCP_POS:W_TCP_POS + 3].copy(), w[W_TCP_MAT:W_TCP_MAT + 9].reshape(3, 3).copy(),
             w[W_FT_POS:W_FT_POS + 3].copy(), w[W_FT_MAT:W_FT_MAT + 9].reshape(3, 3).copy(),
             w[W_JP:W_JR + 18].reshape(6, 6).copy())
-
-
-@njit(cache=True, error_model="numpy")
-def physics_status(qacc: np.ndarray, qpos: np.ndarray, warning_number: np.ndarray,
-                   warnings: np.ndarray, last_true: np.ndarray) -> float:
-    """After ``mj_step``: ``-1`` when ``qacc`` or ``qpos`` holds NaN/Inf, else ``-2 - w``
-    for the first ``w`` of ``warnings`` (indices into ``warning_number``) raised since the
-    last reset, else the norm of the true force ``last_true[:3]`` (>= 0, for the peak)."""
-    for i in range(qacc.shape[0]):
-        if not math.isfinite(qacc[i]):
-            return -1.0
-    for i in range(qpos.shape[0]):
-        if not math.isfinite(qpos[i]):
-            return -1.0
-    for w in warnings:
-        if warning_number[w] > 0:
-            return -2.0 - w
-    return math.sqrt(last_true[0] * last_true[0] + last_true[1] * last_true[1]
-                     + last_true[2] * last_true[2])

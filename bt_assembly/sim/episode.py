@@ -7,7 +7,7 @@ reset is a few IK iterations, a state restore and a short settle (``SETTLE_STEPS
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -15,6 +15,7 @@ import numpy as np
 from bt_assembly.control.ik import dls_step
 from bt_assembly.sim.cell import HOME_Q, Cell, Geometry, make_cell
 from bt_assembly.sim.faults import GraspLoosen
+from bt_assembly.sim.plant import SimPlant
 from bt_assembly.sim.scenario import EpisodeParams, Scenario
 from bt_assembly.sim.sensors import Faults, Sensors
 
@@ -23,8 +24,14 @@ SETTLE_STEPS = 10
 
 @dataclass
 class Episode:
-    """One episode's world: the cell, its sensing, the sampled values, the detector's hole
-    frame (what the controller is told) and the start pose (task frame)."""
+    """One episode's world: the cell, its sensing, the plant the controller drives, the
+    sampled values, the detector's hole frame (what the controller is told) and the start
+    pose (task frame).
+
+    The methods below are the simulation's true-state readings (the in-hand slip sensor,
+    the insertion depth that decides success, collisions, the true contact force) and its
+    per-period faults: what the skills' checks and the records read, never the controller.
+    """
 
     cell: Cell
     sensors: Sensors
@@ -35,6 +42,48 @@ class Episode:
     start_pos_task: np.ndarray
     rng: np.random.Generator
     grasp_fault: GraspLoosen | None = None
+    plant: SimPlant = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.plant = SimPlant(self.cell, self.sensors)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.cell.data.time)
+
+    @property
+    def grasp_dims(self) -> dict[str, float]:
+        """Grasp dimensions along the gripper mount's z [m] (``peg_top``, ``peg_centre``,
+        ``tcp``, ``pad_mid``; see :func:`~bt_assembly.sim.cell.build_spec`)."""
+        return self.cell.grasp_dims
+
+    def peg_in_mount(self) -> tuple[np.ndarray, np.ndarray]:
+        """True peg pose (position [m], rotation matrix) in the gripper mount frame (what an
+        in-hand slip sensor reads)."""
+        return self.cell.peg_in_mount()
+
+    def peg_tip_in_mount(self) -> np.ndarray:
+        """True peg tip position (3,) [m] in the gripper mount frame."""
+        return self.cell.peg_tip_in_mount()
+
+    def insertion_depth(self) -> float:
+        """Depth [m] of the true peg tip below the true entrance, along the true bore axis."""
+        return self.cell.insertion_depth()
+
+    def robot_env_contact(self) -> bool:
+        """Whether an arm or gripper geom touches the table or the fixture now."""
+        return self.cell.robot_env_contact()
+
+    def true_force(self) -> float:
+        """Norm [N] of the true contact force at the last measurement (noise-free)."""
+        return self.plant.true_force()
+
+    def end_period(self) -> None:
+        """After every policy period: the faults that act per period (the grasp loosening at
+        the first contact, :class:`~bt_assembly.sim.faults.GraspLoosen`)."""
+        if self.grasp_fault is not None:
+            self.grasp_fault.update(self.true_force(), self.time)
 
 
 def _rot_z(yaw: float) -> np.ndarray:

@@ -9,14 +9,23 @@ payload (gripper plus peg, mass and centre of mass taken from the model at :meth
 subtracted for the current orientation, and the residual at tare time is removed, so the
 reading is the **wrench the tool applies to the environment** (sensor frame, torques about the
 flange): pressing the peg down on a surface with 10 N reads ``R_sensor^T (0, 0, -10)``.
+
+Two implementations of the same readings: :meth:`Sensors.joints` and :meth:`Sensors.wrench`
+(numpy, with faults and glitches), and :meth:`Sensors.measure` (both at once into a buffer,
+compiled with numba, :func:`_sense`), which runs whenever no fault or glitch is active and
+otherwise calls the two methods. Both draw the same standard normals in the same order (the
+four ``rng.normal`` calls draw 6 + 6 + 3 + 3 of them), so an episode's course does not depend
+on which runs; ``tests/test_loop_backends.py`` holds them together.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from bt_assembly.sim.cell import Cell
 
@@ -37,6 +46,48 @@ class Faults:
     wrench_spike_n: float = 0.0
     wrench_spike_prob: float = 0.0
     frozen_joint: int = -1
+
+    @property
+    def active(self) -> bool:
+        """Whether any fault changes the readings."""
+        return self.wrench_dropout > 0 or self.wrench_spike_prob > 0 or self.frozen_joint >= 0
+
+
+# layout of the index array of _sense
+_S_QPOS, _S_DOF, _S_FORCE, _S_TORQUE, _S_FT, _S_SIZE = 0, 6, 12, 13, 14, 15
+
+
+@njit(cache=True, error_model="numpy")
+def _sense(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
+           idx: np.ndarray, z: np.ndarray, noise_q: float, noise_qd: float, noise_f: float,
+           noise_t: float, payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
+           true: np.ndarray, out: np.ndarray) -> None:
+    """:meth:`Sensors.joints` then :meth:`Sensors.wrench` without faults, from the 18
+    standard normals ``z``: measured joints into ``out[0:6]`` (positions) and ``out[6:12]``
+    (velocities), the compensated true wrench into ``true`` (6,), the measured wrench into
+    ``out[12:18]``. ``payload_mg`` [N]: payload weight; ``payload_com`` (3,) [m] sensor
+    frame; ``bias`` (6,): the tare."""
+    for i in range(6):
+        out[i] = qpos[idx[_S_QPOS + i]] + z[i] * noise_q
+        out[6 + i] = qvel[idx[_S_DOF + i]] + z[6 + i] * noise_qd
+    ft = idx[_S_FT]
+    # payload reading: f = R^T (0, 0, m g) = m g R[2, :], t = com x f
+    f0 = site_xmat[ft, 6] * payload_mg
+    f1 = site_xmat[ft, 7] * payload_mg
+    f2 = site_xmat[ft, 8] * payload_mg
+    t0 = payload_com[1] * f2 - payload_com[2] * f1
+    t1 = payload_com[2] * f0 - payload_com[0] * f2
+    t2 = payload_com[0] * f1 - payload_com[1] * f0
+    fa, ta = idx[_S_FORCE], idx[_S_TORQUE]
+    true[0] = sensordata[fa + 0] - f0 - bias[0]
+    true[1] = sensordata[fa + 1] - f1 - bias[1]
+    true[2] = sensordata[fa + 2] - f2 - bias[2]
+    true[3] = sensordata[ta + 0] - t0 - bias[3]
+    true[4] = sensordata[ta + 1] - t1 - bias[4]
+    true[5] = sensordata[ta + 2] - t2 - bias[5]
+    for i in range(3):
+        out[12 + i] = true[i] + z[12 + i] * noise_f
+        out[15 + i] = true[3 + i] + z[15 + i] * noise_t
 
 
 class Sensors:
@@ -60,12 +111,47 @@ class Sensors:
         self.rng = rng
         self.noise_q, self.noise_qd = noise_q, noise_qd
         self.noise_f, self.noise_t = noise_f, noise_t
-        self.faults = faults or Faults()
+        self._faults = faults or Faults()
+        self._glitch_joints: Callable[[np.ndarray, np.ndarray],
+                                      tuple[np.ndarray, np.ndarray]] | None = None
+        self._glitch_wrench: Callable[[np.ndarray], np.ndarray] | None = None
+        self._compiled = not self._faults.active
         self._frozen_q: float | None = None
         self._payload_mass = 0.0
         self._payload_com = np.zeros(3)  # in the sensor frame
         self._bias = np.zeros(6)
         self.last_true = np.zeros(6)
+        """The compensated true wrench (6,) of the last wrench reading, sensor frame (the
+        noise-free reading: for the true contact force, never for control)."""
+        d = cell.data
+        self._views = (d.qpos, d.qvel, d.sensordata, d.site_xmat)
+        idx = np.zeros(_S_SIZE, dtype=np.int64)
+        idx[_S_QPOS:_S_QPOS + 6] = cell.arm_qpos_adr
+        idx[_S_DOF:_S_DOF + 6] = cell.arm_dof_adr
+        idx[_S_FORCE], idx[_S_TORQUE] = cell.force_adr.start, cell.torque_adr.start
+        idx[_S_FT] = cell.ft_site
+        self._idx = idx
+        self._z = np.zeros(18)
+
+    @property
+    def faults(self) -> Faults:
+        """The sensor faults of the episode."""
+        return self._faults
+
+    @faults.setter
+    def faults(self, faults: Faults) -> None:
+        self._faults = faults
+        self._compiled = not faults.active and self._glitch_joints is None \
+            and self._glitch_wrench is None
+
+    def set_glitch(self, joints: Callable[[np.ndarray, np.ndarray],
+                                          tuple[np.ndarray, np.ndarray]] | None = None,
+                   wrench: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+        """Injects a glitch the scenario's faults do not model (tests): ``joints(q, qd) ->
+        (q, qd)`` and ``wrench(w) -> w`` transform every reading after its noise and faults;
+        ``None`` removes one."""
+        self._glitch_joints, self._glitch_wrench = joints, wrench
+        self.faults = self._faults
 
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured arm joint positions [rad] and velocities [rad/s], shape (6,) each."""
@@ -78,7 +164,25 @@ class Sensors:
                 self._frozen_q = float(q[j])
             q[j] = self._frozen_q
             qd[j] = 0.0
+        if self._glitch_joints is not None:
+            q, qd = self._glitch_joints(q, qd)
         return q, qd
+
+    def measure(self, out: np.ndarray) -> None:
+        """:meth:`joints` then :meth:`wrench` into ``out[:18]`` (float64): positions,
+        velocities, wrench; compiled (:func:`_sense`) while no fault or glitch is active."""
+        if self._compiled:
+            self.rng.standard_normal(out=self._z)
+            qpos, qvel, sensordata, site_xmat = self._views
+            _sense(qpos, qvel, sensordata, site_xmat, self._idx, self._z, self.noise_q,
+                   self.noise_qd, self.noise_f, self.noise_t, self._payload_mass * GRAVITY,
+                   self._payload_com, self._bias, self.last_true, out)
+            return
+        q, qd = self.joints()
+        w = self.wrench()
+        out[0:6] = q
+        out[6:12] = qd
+        out[12:18] = w
 
     def _raw(self) -> np.ndarray:
         d, c = self.cell.data, self.cell
@@ -126,4 +230,6 @@ class Sensors:
             w[:] = 0.0
         if f.wrench_spike_prob > 0 and self.rng.random() < f.wrench_spike_prob:
             w[:3] += self.rng.normal(0.0, 1.0, 3) * f.wrench_spike_n
+        if self._glitch_wrench is not None:
+            w = self._glitch_wrench(w)
         return w

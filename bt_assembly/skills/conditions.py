@@ -39,7 +39,7 @@ class PegGrasped(ConditionBehaviour):
 
     def evaluate(self) -> tuple[bool, str]:
         ctx = self.context
-        pos, rot = ctx.episode.cell.peg_in_mount()
+        pos, rot = ctx.episode.peg_in_mount()
         p0, r0 = ctx.grasp_ref
         slip = float(np.linalg.norm(pos - p0))
         cos = np.clip((np.trace(r0.T @ rot) - 1.0) / 2.0, -1.0, 1.0)

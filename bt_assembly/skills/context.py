@@ -82,21 +82,21 @@ class SkillContext:
     peak_force_leaf: str | None = None
     """The leaf (or ``safe hold``) whose period held the episode's peak true force."""
     peak_force_at_s: float | None = None
-    """Simulated time of that peak [s] (the 500 Hz tick, ``ControlLoop.peak_force_t``)."""
+    """Simulated time of that peak [s] (the 500 Hz tick, ``SimPlant.peak_force_t``)."""
 
     def __post_init__(self) -> None:
         self.history = deque(maxlen=self.history_len)
         self.reset_history()
-        p = self.episode.cell.grasp_dims
+        p = self.episode.grasp_dims
         self.pivot_in_tcp = np.array([0.0, 0.0, p["tcp"] - p["pad_mid"]])
-        self.grasp_ref = self.episode.cell.peg_in_mount()
-        tip = self.episode.cell.peg_tip_in_mount() - self.grasp_ref[0]
+        self.grasp_ref = self.episode.peg_in_mount()
+        tip = self.episode.peg_tip_in_mount() - self.grasp_ref[0]
         self.grasp_tip_dir = tip / np.linalg.norm(tip)  # peg centre -> tip, mount frame
 
     # -- time -------------------------------------------------------------------------------
     @property
     def sim_time(self) -> float:
-        return float(self.episode.cell.data.time)
+        return self.episode.time
 
     @property
     def time_budget(self) -> float:
@@ -139,7 +139,7 @@ class SkillContext:
         for the period."""
         if self.sim_error is not None:
             return None
-        t0, peak0 = self.sim_time, self.loop.peak_force
+        t0, peak0 = self.sim_time, self.episode.plant.peak_force
         try:
             return self._drive(goal_pos, goal_rot, gains, residual, stop, plan)
         finally:
@@ -155,8 +155,9 @@ class SkillContext:
             last["periods"] += 1
         else:
             self.leaves.append({"name": name, "t_start_s": t0, "t_end_s": t1, "periods": 1})
-        if self.loop.peak_force > peak0:
-            self.peak_force_leaf, self.peak_force_at_s = name, self.loop.peak_force_t
+        plant = self.episode.plant
+        if plant.peak_force > peak0:
+            self.peak_force_leaf, self.peak_force_at_s = name, plant.peak_force_t
 
     def leaf_times(self) -> dict[str, float]:
         """Simulated seconds per leaf name (summed over its stretches), in first-run order."""
@@ -206,11 +207,9 @@ class SkillContext:
         fault, and robot-environment collisions (counted at the end of the period; an onset
         is a period in contact after one without)."""
         ep = self.episode
-        ft = float(np.linalg.norm(ep.sensors.last_true[:3]))
-        self.force_trace.append((self.sim_time, ft))
-        if ep.grasp_fault is not None:
-            ep.grasp_fault.update(ft, self.sim_time)
-        hit = ep.cell.robot_env_contact()
+        self.force_trace.append((self.sim_time, ep.true_force()))
+        ep.end_period()
+        hit = ep.robot_env_contact()
         if hit:
             self.collision_periods += 1
             if not self.in_collision:
@@ -222,7 +221,7 @@ class SkillContext:
         ``safe hold``)."""
         if self.sim_error is not None:
             return
-        t0, peak0 = self.sim_time, self.loop.peak_force
+        t0, peak0 = self.sim_time, self.episode.plant.peak_force
         try:
             for _ in range(ticks_for_period(self.period_index)):
                 self.loop.hold()
@@ -241,7 +240,7 @@ class SkillContext:
         """How far [m] the peg has slid back into the hand along its own axis since the grasp
         (positive: the tip is that much closer to the gripper than the tip model says), as
         the in-hand slip sensor reads it (the one :class:`~.conditions.PegGrasped` uses)."""
-        pos, _ = self.episode.cell.peg_in_mount()
+        pos, _ = self.episode.peg_in_mount()
         return float(-(pos - self.grasp_ref[0]) @ self.grasp_tip_dir)
 
     def tip_depth(self, obs: Observation) -> float:

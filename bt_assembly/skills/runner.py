@@ -76,9 +76,10 @@ class Runner:
         if self.episode is None:
             self.episode = setup_episode(self.scenario, self.rng)
         ep = self.episode
-        self.loop = ControlLoop(ep.cell, ep.sensors, self.gains.limits)
+        self.loop = ControlLoop(ep.plant, self.gains.limits)
         self.loop.set_task_frame(ep.detected_pos, ep.detected_rot)
         self.loop.reset()
+        ep.plant.reset_peak()
         self.context = SkillContext(ep, self.loop, self.gains, history_len=self.history_len,
                                     policies=dict(self.policies))
         if self.resume_state:
@@ -166,7 +167,7 @@ class Runner:
         ep = self.episode
         assert ep is not None
         return bool(self.root.status == Status.SUCCESS
-                    and ep.cell.insertion_depth() >= ep.params.insert_depth - 0.001)
+                    and ep.insertion_depth() >= ep.params.insert_depth - 0.001)
 
     def record(self) -> dict[str, Any]:
         ep = self.episode
@@ -187,8 +188,8 @@ class Runner:
             "success": ok,
             "sim_time_s": round(ctx.sim_time, 4),
             "policy_steps": self.policy_steps,
-            "peak_force_n": round(self.loop.peak_force, 3),
-            "final_depth_m": round(ep.cell.insertion_depth(), 6),
+            "peak_force_n": round(ep.plant.peak_force, 3),
+            "final_depth_m": round(ep.insertion_depth(), 6),
             "failure": None if ok else self.failure_reason(),
             "seed": self.seed,
             "scenario": {"values": ep.scenario.resolved(), "sampled": ep.params.as_dict(),
