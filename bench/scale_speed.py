@@ -236,9 +236,12 @@ def main() -> int:
                       f"{r[f'{phase}_cpu'] / one_cpu:.2f}x one worker's, i.e. CPU efficiency "
                       f"{one_cpu / r[f'{phase}_cpu']:.0%})")
     if "ray" in res:
-        r, fork = res["ray"], res["fork"]
-        print(f"Ray / local pool (fork): cold {r['cold'] / fork['cold']:.2f}, warm "
-              f"{r['warm'] / fork['warm']:.2f}")
+        r = res["ray"]
+        for pool in ("spawn", "fork"):
+            p = res[pool]
+            print(f"Ray / local pool ({pool}): wall cold {r['cold'] / p['cold']:.2f}, warm "
+                  f"{r['warm'] / p['warm']:.2f}; CPU per episode cold "
+                  f"{r['cold_cpu'] / p['cold_cpu']:.2f}, warm {r['warm_cpu'] / p['warm_cpu']:.2f}")
         t_ep = k / r["warm"]
         o = r["task_overhead_s"]
         print(f"Ray no-op task: {o * 1e3:.2f} ms wall per task on {k} CPUs "
@@ -255,7 +258,8 @@ def cluster_note(a: argparse.Namespace, res: dict[str, dict[str, Any]],
     one driver, one episode per task, the cluster's CPUs as fast as these)."""
     one = res["1"]
     cpu_ep = one["warm_cpu"]  # one episode's CPU seconds, warm
-    startup = a.episodes / one["cold"] - a.episodes / one["warm"]  # a worker's start-up
+    # a worker's start-up in CPU seconds (the cold run's extra CPU; load does not change it)
+    startup = max(0.0, (one["cold_cpu"] - one["warm_cpu"]) * a.episodes)
     cpus = a.nodes * a.node_cpus
     ideal = cpus / cpu_ep
     per_task = ray_r["task_overhead_s"]  # the driver's turn-around per task, measured here
@@ -270,7 +274,7 @@ def cluster_note(a: argparse.Namespace, res: dict[str, dict[str, Any]],
           f"{limit_cpus:.0f} CPUs: at one episode per task {rate:.0f} episodes/s, "
           f"{batch} episodes per task for all {ideal:.0f}; results {kb:.1f} kB per episode "
           f"({ideal * kb / 1e3:.1f} MB/s at {ideal:.0f} episodes/s); a worker's start-up "
-          f"{startup:.1f} s = {startup / cpu_ep:.0f} episodes, under 10 % of a run only "
+          f"{startup:.1f} CPU s = {startup / cpu_ep:.0f} episodes, under 10 % of a run only "
           f"from {9 * startup / cpu_ep * cpus:.0f} episodes on the cluster")
 
 

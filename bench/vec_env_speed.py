@@ -9,17 +9,18 @@ for ``--seconds``. SB3's off-policy algorithms (and sbx's, which share its colle
 take such a VecEnv as ``env`` with ``n_envs > 1``: one ``step`` of the VecEnv is one
 transition per env, so steps/s here counts transitions of all envs together.
 
-    python bench/vec_env_speed.py --train [--preset fast] [--steps 800] [--variants 1:1,2:1,2:-1]
+    python bench/vec_env_speed.py --train [--preset fast] [--steps 800] [--eval-episodes 2]
+                                  [--variants 1:1,2:1,2:-1,1:1:a,2:-1:a]
 
 The real trainer instead (``bt_assembly.learn.train.train``, learning included): each variant
-``N:G`` trains ``--preset`` with ``n_envs = N`` and ``gradient_steps = G`` for ``--steps`` env
-steps (``learning_starts`` a quarter of them, one evaluation episode halfway and one at the
-end). The figure is the second half's env steps over its wall time less the final
-evaluation's, so spawning the envs, the warm-up and the JIT compilation of the first updates
-are left out; the evaluation's share of the whole run is printed beside it (evaluation runs
-in the learner's process, and collection waits for it). ``2:1`` is SB3's meaning of
-``gradient_steps: 1`` with 2 envs (one update per 2 env steps), ``2:-1`` one update per env
-step as ``1:1`` does.
+``N:G[:a]`` trains ``--preset`` with ``n_envs = N`` and ``gradient_steps = G`` (``:a``:
+``eval_async``) for ``--steps`` env steps, ``learning_starts`` a quarter of them, with
+``--eval-episodes`` evaluation episodes at every quarter. Two figures: the whole run's env
+steps per second of wall time (spawning, warm-up, JIT compilation and evaluations
+included), and, for in-process evaluation, the learning rate: the last quarter's env steps
+over its wall time less the final evaluation's (start-up and compilation left out).
+``2:1`` is SB3's meaning of ``gradient_steps: 1`` with 2 envs (one update per 2 env steps),
+``2:-1`` one update per env step as ``1:1`` does.
 """
 
 from __future__ import annotations
@@ -65,27 +66,31 @@ def rate(vec: Any, n_envs: int, seconds: float, warm_steps: int, seed: int) -> f
     return n * n_envs / (time.perf_counter() - t0)
 
 
-def train_rate(preset: str, env_id: str, n_envs: int, gradient_steps: int, steps: int,
-               seed: int) -> dict[str, float]:
+def train_rate(preset: str, env_id: str, n_envs: int, gradient_steps: int, eval_async: bool,
+               steps: int, eval_episodes: int, seed: int) -> dict[str, Any]:
     """One variant of ``--train`` (see the module docstring)."""
     import tempfile
 
     from bt_assembly.learn.presets import load_preset
     from bt_assembly.learn.train import train
 
-    half = steps // 2
+    quarter = steps // 4
     cfg = load_preset(preset, {"env_id": env_id, "n_envs": n_envs,
                                "gradient_steps": gradient_steps, "total_steps": steps,
-                               "learning_starts": steps // 4, "eval_every": half,
-                               "eval_episodes": 1, "checkpoint_every": 10 * steps,
-                               "save_replay_buffer": False, "seed": seed})
+                               "learning_starts": quarter, "eval_every": quarter,
+                               "eval_episodes": eval_episodes, "eval_async": eval_async,
+                               "checkpoint_every": 10 * steps, "save_replay_buffer": False,
+                               "seed": seed})
     with tempfile.TemporaryDirectory() as tmp:
         res = train(cfg, os.path.join(tmp, "run"), progress=False)
-    first, last = res.evals[0], res.evals[-1]
-    learn_s = last["wall_s"] - first["wall_s"] - last["eval_s"]
-    eval_s = sum(r["eval_s"] for r in res.evals)
-    return {"steps_per_s": (res.num_timesteps - first["step"]) / learn_s,
-            "eval_share": eval_s / res.wall_s, "wall_s": res.wall_s}
+    out: dict[str, Any] = {"run_rate": res.num_timesteps / res.wall_s, "wall_s": res.wall_s,
+                           "eval_s": sum(r["eval_s"] for r in res.evals), "learn_rate": None,
+                           "returns": [round(r["mean_return"], 2) for r in res.evals]}
+    if not eval_async:
+        prev, last = res.evals[-2], res.evals[-1]
+        learn_s = last["wall_s"] - prev["wall_s"] - last["eval_s"]
+        out["learn_rate"] = (last["step"] - prev["step"]) / learn_s
+    return out
 
 
 def main() -> int:
@@ -97,30 +102,38 @@ def main() -> int:
     ap.add_argument("--train", action="store_true", help="time the real trainer instead")
     ap.add_argument("--preset", default="fast", help="--train: the training preset")
     ap.add_argument("--steps", type=int, default=800, help="--train: env steps per variant")
-    ap.add_argument("--variants", default="1:1,2:1,2:-1",
-                    help="--train: n_envs:gradient_steps, comma-separated")
+    ap.add_argument("--eval-episodes", type=int, default=2, help="--train: per evaluation")
+    ap.add_argument("--variants", default="1:1,2:1,2:-1,1:1:a,2:-1:a",
+                    help="--train: n_envs:gradient_steps[:a], comma-separated (a: eval_async)")
     a = ap.parse_args()
     if a.envs < 2 or a.seconds <= 0:
         ap.error("--envs must be at least 2 and --seconds positive")
     os.environ.setdefault("MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..",
                                                          "shared", "menagerie"))
     if a.train:
-        try:
-            variants = [tuple(int(x) for x in v.split(":")) for v in a.variants.split(",")]
-        except ValueError:
-            ap.error(f"--variants {a.variants!r}: expected N:G[,N:G...]")
-        if a.steps < 40 or any(len(v) != 2 or v[0] < 1 for v in variants):
-            ap.error("--steps must be at least 40 and each variant N:G with N >= 1")
+        variants = []
+        for v in a.variants.split(","):
+            parts = v.split(":")
+            try:
+                n, g = int(parts[0]), int(parts[1])
+            except (ValueError, IndexError):
+                ap.error(f"--variants: {v!r} is not N:G or N:G:a")
+            if n < 1 or len(parts) > 3 or parts[2:] not in ([], ["a"]):
+                ap.error(f"--variants: {v!r} is not N:G or N:G:a with N >= 1")
+            variants.append((n, g, parts[2:] == ["a"]))
+        if a.steps < 80 or a.eval_episodes < 1:
+            ap.error("--steps must be at least 80 and --eval-episodes positive")
         print(f"train, {a.preset} preset on {a.env}, {a.steps} env steps per variant, "
-              f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}", flush=True)
-        base = None
-        for n, g in variants:
-            r = train_rate(a.preset, a.env, n, g, a.steps, seed=0)
-            base = base or r["steps_per_s"]
-            print(f"  n_envs {n}, gradient_steps {g:2d}: {r['steps_per_s']:6.1f} env steps/s "
-                  f"learning ({r['steps_per_s'] / base:.2f}x the first); evaluation "
-                  f"{r['eval_share']:.0%} of the run's {r['wall_s']:.0f} s; load "
-                  f"{os.getloadavg()[0]:.2f}", flush=True)
+              f"{a.eval_episodes} episodes per evaluation, {os.cpu_count()} CPUs, load "
+              f"{os.getloadavg()[0]:.2f}", flush=True)
+        for n, g, asy in variants:
+            r = train_rate(a.preset, a.env, n, g, asy, a.steps, a.eval_episodes, seed=0)
+            learn = ("" if r["learn_rate"] is None
+                     else f", learning {r['learn_rate']:6.1f} env steps/s")
+            print(f"  n_envs {n}, gradient_steps {g:2d}, eval {'async' if asy else 'in-process'}"
+                  f": whole run {r['run_rate']:6.1f} env steps/s ({r['wall_s']:.0f} s, "
+                  f"evaluations {r['eval_s']:.0f} s){learn}; eval returns {r['returns']}; "
+                  f"load {os.getloadavg()[0]:.2f}", flush=True)
         return 0
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 

@@ -453,3 +453,65 @@ def test_n_envs_config_and_cli_errors(tmp_path, capsys):
         assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "--n-envs" in err and not (tmp_path / "o").exists()
+
+
+# -- eval_async: evaluation in its own process on a snapshot of the model --------------------
+def test_eval_async_gives_the_same_evaluations_and_best_model(run, tmp_path):
+    """Evaluated in a separate process on snapshots, the run is the in-process run: the same
+    rows, the same best step and the same best actor; no snapshot is left behind."""
+    src, res_sync = run
+    out = tmp_path / "async"
+    res = train(small_config(eval_async=True), out, progress=False, make_env=Reach)
+    assert _evals(out) == _evals(src)
+    assert res.best_step == res_sync.best_step
+    assert json.loads((out / "best.json").read_text()) == json.loads(
+        (src / "best.json").read_text())
+    obs = np.random.default_rng(3).normal(0.0, 1.0, (20, 18 * HISTORY)).astype(np.float32)
+    np.testing.assert_array_equal(CompactPolicy.load(out / "policy.npz").act(obs),
+                                  CompactPolicy.load(src / "policy.npz").act(obs))
+    assert not (out / "eval_snapshots").exists()
+    assert [c.step for c in list_checkpoints(out)] == [300, 600]
+
+
+class SignalParentAt(Reach):
+    """Reach whose first instance (of any process) to take its ``at``-th step sends SIGTERM
+    to its parent process, once (an exclusive marker file)."""
+
+    def __init__(self, marker, at, history_len=HISTORY):
+        super().__init__(history_len)
+        self.marker, self.at, self.n = marker, at, 0
+
+    def step(self, action):
+        import os
+        import signal
+
+        self.n += 1
+        if self.n == self.at:
+            try:
+                fd = os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                pass
+            else:
+                os.close(fd)
+                os.kill(os.getppid(), signal.SIGTERM)
+        return super().step(action)
+
+
+def test_eval_async_with_n_envs_2_stops_and_resumes(run2, tmp_path):
+    """A SIGTERM from a training env worker at its 300th step (env step 600 of both): the
+    run stops there with a checkpoint, after recording the evaluations still under way in
+    the evaluation process (200 and 400, the same as in-process); a resume finishes it."""
+    import functools
+
+    src, _ = run2
+    out = tmp_path / "run"
+    cfg = small_config(n_envs=2, eval_async=True, total_steps=1000)
+    make = functools.partial(SignalParentAt, str(tmp_path / "signalled"), 300)
+    res = train(cfg, out, progress=False, make_env=make)
+    assert res.interrupted == "SIGTERM" and res.num_timesteps == 600
+    assert latest_checkpoint(out).step == 600
+    assert _evals(out) == _evals(src)[:2]  # the same evaluations, computed elsewhere
+    again = train(cfg, out, resume=True, progress=False, make_env=make)
+    assert again.num_timesteps == 1000 and again.interrupted is None
+    assert [s for s, _, _ in _evals(out)] == [200, 400, 600, 800, 1000]
+    assert not (out / "eval_snapshots").exists()

@@ -29,6 +29,11 @@ with the deterministic policy on a separate env instance, episode ``i`` reset wi
 ``eval_seeds_base + i`` (the same set every time). Success is ``info["is_success"]`` of the
 last step of each episode. The best model is the one with the highest success rate, ties
 broken by the mean return (by the mean return alone if the env reports no ``is_success``).
+In-process (the default) the evaluation pauses learning. With ``eval_async`` it runs in a
+separate spawned process on a snapshot of the model taken at that step
+(:class:`_AsyncEvaluator`) while learning goes on; the rows, the best model and the artefact
+are the same, the rows only come later (``wall_s`` when recorded, ``eval_s`` the evaluation
+process's time); at the end, and after a stop, the evaluations under way are waited for.
 
 Checkpoints: every ``checkpoint_every`` env steps and at the end. Each file is written to
 ``<name>.tmp`` and renamed; the model zip is written last, so a checkpoint whose zip exists is
@@ -62,6 +67,7 @@ import dataclasses
 import io
 import json
 import math
+import multiprocessing as mp
 import os
 import re
 import signal
@@ -69,7 +75,8 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Mapping
+from collections import deque
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -117,6 +124,8 @@ TRAIN_PARAMS: tuple[Param, ...] = (
           "its own process (SubprocVecEnv, spawn)", lo=1, hi=MAX_ENVS),
     Param("eval_every", "int", 5000, "env steps between evaluations", lo=1),
     Param("eval_episodes", "int", 20, "episodes per evaluation", lo=1),
+    Param("eval_async", "bool", False, "evaluate in a separate process on a snapshot of the "
+          "model while learning goes on (the same evaluations, later)"),
     Param("eval_seeds_base", "int", 1_000_000, "evaluation episode i uses seed base + i",
           lo=0),
     Param("checkpoint_every", "int", 25_000, "env steps between checkpoints", lo=1),
@@ -212,6 +221,7 @@ class TrainConfig:
     n_envs: int = 1
     eval_every: int = 5000
     eval_episodes: int = 20
+    eval_async: bool = False
     eval_seeds_base: int = 1_000_000
     checkpoint_every: int = 25_000
     history_len: int = 4
@@ -458,16 +468,89 @@ def evaluate(model: Any, env: Any, episodes: int, seeds_base: int,
             "std_return": float(np.std(returns)), "episodes": episodes}
 
 
+_EVAL_WORKER: dict[str, Any] = {}
+"""The evaluation process's config and env (:class:`_AsyncEvaluator`)."""
+
+
+def _eval_worker_init(config: TrainConfig, make_env: Callable[[], Any] | None) -> None:
+    for sig in (signal.SIGINT, signal.SIGTERM):  # the learner handles them (see _EnvFactory)
+        signal.signal(sig, signal.SIG_IGN)
+    _EVAL_WORKER["config"] = config
+    _EVAL_WORKER["env"] = build_env(config, make_env)
+
+
+def _eval_worker_run(model_zip: str) -> tuple[dict[str, Any], float]:
+    cfg: TrainConfig = _EVAL_WORKER["config"]
+    t0 = time.perf_counter()
+    model = _algo_class(cfg.algo).load(model_zip)
+    res = evaluate(model, _EVAL_WORKER["env"], cfg.eval_episodes, cfg.eval_seeds_base)
+    return res, round(time.perf_counter() - t0, 3)
+
+
+class _AsyncEvaluator:
+    """``eval_async``: evaluations in one spawned process with its own eval env, each on a
+    snapshot of the model (``out_dir/eval_snapshots/step_<N>.zip``, written atomically when
+    the evaluation falls due), while learning goes on. The snapshot has the parameters the
+    in-process evaluation would have used and :func:`evaluate` is deterministic, so the
+    results are the same; they come back later and are taken in step order. At most
+    :data:`MAX_IN_FLIGHT` evaluations are under way: one more falling due waits for the
+    oldest. A snapshot that scores best becomes ``best_model.zip`` (renamed), the others are
+    deleted."""
+
+    MAX_IN_FLIGHT = 2
+
+    def __init__(self, config: TrainConfig, make_env: Callable[[], Any] | None,
+                 out_dir: Path) -> None:
+        import shutil
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.dir = out_dir / "eval_snapshots"
+        shutil.rmtree(self.dir, ignore_errors=True)  # a killed run's leftovers
+        self.dir.mkdir(parents=True)
+        self.pending: deque[tuple[int, Path, Any]] = deque()
+        self.executor = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"),
+                                            initializer=_eval_worker_init,
+                                            initargs=(config, make_env))
+
+    def submit(self, model: Any, step: int) -> None:
+        snap = self.dir / f"step_{step:09d}.zip"
+        atomic_write(snap, model.save)
+        self.pending.append((step, snap, self.executor.submit(_eval_worker_run, str(snap))))
+
+    def results(self, block: bool, keep: int = 0
+                ) -> Iterator[tuple[int, dict[str, Any], float, Path]]:
+        """The finished evaluations, oldest first, as ``(step, result, eval_s, snapshot)``:
+        those done already, or with ``block`` all but the ``keep`` newest (waiting)."""
+        from concurrent.futures.process import BrokenProcessPool
+
+        while len(self.pending) > keep and (block or self.pending[0][2].done()):
+            step, snap, fut = self.pending.popleft()
+            try:
+                res, eval_s = fut.result()
+            except BrokenProcessPool:
+                raise BtAssemblyError(f"the evaluation process died while evaluating step "
+                                      f"{step}") from None
+            yield step, res, eval_s, snap
+
+    def close(self) -> None:
+        import shutil
+
+        self.executor.shutdown(wait=True, cancel_futures=True)
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
 def _score(success: float | None, ret: float) -> tuple[float, float]:
     return (success if success is not None else -1.0, ret)
 
 
-def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dict[str, Any]):
+def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dict[str, Any],
+                   evaluator: _AsyncEvaluator | None = None):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class _EvalCheckpoint(BaseCallback):
         """Evaluation and checkpoints at the start of each rollout (after the previous
-        rollout's transitions are stored and its updates done)."""
+        rollout's transitions are stored and its updates done). With ``evaluator`` the
+        evaluation is only started there, and finished ones are recorded there."""
 
         def __init__(self) -> None:
             super().__init__(verbose=0)
@@ -488,8 +571,9 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
 
         def _on_rollout_start(self) -> None:
             n = self.model.num_timesteps
+            self.collect(block=False)
             if n >= self.next_eval:
-                self.run_eval()
+                self.start_eval()
                 self.next_eval = (n // config.eval_every + 1) * config.eval_every
             if n >= self.next_ckpt:
                 self.save_checkpoint()
@@ -499,15 +583,40 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             return state.get("stop") is None
 
         def run_eval(self) -> None:
+            """Evaluates the model now and records the result (with ``evaluator``: after
+            every evaluation still under way)."""
+            self.start_eval()
+            self.collect(block=True)
+
+        def start_eval(self) -> None:
             n = self.model.num_timesteps
-            t0 = time.perf_counter()
-            res = evaluate(self.model, eval_env, config.eval_episodes, config.eval_seeds_base)
+            if evaluator is None:
+                t0 = time.perf_counter()
+                res = evaluate(self.model, eval_env, config.eval_episodes,
+                               config.eval_seeds_base)
+                self.record_eval(n, res, round(time.perf_counter() - t0, 3), None)
+                return
+            self.collect(block=True, keep=evaluator.MAX_IN_FLIGHT - 1)
+            evaluator.submit(self.model, n)
+            self.last_eval_step = n
+
+        def collect(self, block: bool, keep: int = 0) -> None:
+            """Records the evaluations that came back (``block``: waits for all but the
+            ``keep`` newest)."""
+            if evaluator is not None:
+                for step, res, eval_s, snap in evaluator.results(block, keep):
+                    self.record_eval(step, res, eval_s, snap)
+
+        def record_eval(self, n: int, res: dict[str, Any], eval_s: float,
+                        snapshot: Path | None) -> None:
+            """One evaluation's row, TensorBoard values, best model and progress line;
+            ``snapshot``: the evaluated model's zip (else the live model is the one)."""
             if res["success_rate"] is None and not self.warned_success:
                 warnings.warn("the env does not report info['is_success'] at episode end; "
                               "success rates are not recorded and the best model is chosen "
                               "by mean return", stacklevel=2)
                 self.warned_success = True
-            row = {"step": int(n), **res, "eval_s": round(time.perf_counter() - t0, 3),
+            row = {"step": int(n), **res, "eval_s": eval_s,
                    "wall_s": round(time.perf_counter() - state["t_start"], 3)}
             with open(out_dir / "eval.jsonl", "a", encoding="utf-8") as fh:
                 fh.write(json.dumps(row) + "\n")
@@ -519,12 +628,18 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             best = state.get("best")
             if best is None or (_score(res["success_rate"], res["mean_return"])
                                 > _score(best["success_rate"], best["mean_return"])):
-                atomic_write(out_dir / "best_model.zip", self.model.save)  # type: ignore[arg-type]
+                if snapshot is None:
+                    atomic_write(out_dir / "best_model.zip", self.model.save)  # type: ignore[arg-type]
+                else:
+                    os.replace(snapshot, out_dir / "best_model.zip")
                 state["best"] = {"step": int(n), "success_rate": res["success_rate"],
                                  "mean_return": res["mean_return"]}
                 text = json.dumps(state["best"]).encode()
                 atomic_write(out_dir / "best.json", lambda fh: fh.write(text))
-            self.last_eval_step = n
+            elif snapshot is not None:
+                snapshot.unlink()
+            if evaluator is None:
+                self.last_eval_step = n
             _progress_line(row, state, config.total_steps)
             hook = state.get("on_eval")
             if hook is not None and state.get("stop") is None:
@@ -676,6 +791,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
                              "on_eval": on_eval, "stop": None, "logged_steps": logged_steps}
     if (out / "best.json").exists():
         state["best"] = read_json(out / "best.json")
+    evaluator: _AsyncEvaluator | None = None
     try:
         if resume:
             assert ckpt is not None
@@ -693,7 +809,9 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         else:
             model = _new_model(cfg, env, tb_dir)
             resumed_from = None
-        cb = _make_callback(cfg, out, eval_env, state)
+        if cfg.eval_async:
+            evaluator = _AsyncEvaluator(cfg, make_env, out)
+        cb = _make_callback(cfg, out, eval_env, state, evaluator)
         state["start_step"] = int(model.num_timesteps)
         remaining = target - int(model.num_timesteps)
         if remaining > 0:
@@ -713,6 +831,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         newest = latest_checkpoint(out)
         if stopped is not None and (newest is None or newest.step != n):
             cb.save_checkpoint()  # first: a SIGKILL may follow a SIGTERM soon
+        cb.collect(block=True)  # the evaluations under way (eval_async)
         if cb.last_eval_step != n and ((remaining > 0 and stopped is None)
                                        or "best" not in state):
             cb.run_eval()
@@ -729,6 +848,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
             meta["action_mode"] = action_mode
         policy_path = export_actor(best_model, out / "policy.npz", meta)
     finally:
+        if evaluator is not None:
+            evaluator.close()
         env.close()
         eval_env.close()
     return TrainResult(out_dir=out, policy_path=policy_path,
