@@ -69,14 +69,16 @@ assert DEFAULT in BACKENDS
 class Bench:
     """A pressing state and the means to restore it exactly (physics, loop and noise)."""
 
-    def __init__(self, settle_ticks: int = 400) -> None:
+    def __init__(self, settle_ticks: int = 400, robot: str = "ur5e") -> None:
         sc = default_scenario().with_overrides({
+            "robot": robot,
             "tilt_alpha_rad": 0.0, "tilt_beta_rad": 0.0, "start_offset_m": 0.0,
             "detector_pos_err_m": 0.0, "detector_yaw_err_rad": 0.0,
             # start 5 mm above the fixture's flat top, away from the bore
             "fault_hole_shift_m": 0.047, "start_height_m": 0.005})
         self.episode = ep = setup_episode(sc, np.random.default_rng(0))
-        table = load_gains(REPO_ROOT / "controllers" / "nominal.yaml")
+        table = load_gains(REPO_ROOT / "controllers"
+                           / ("nominal.yaml" if robot == "ur5e" else f"{robot}.yaml"))
         self.gains = table.get("contact")
         self.limits = table.limits
         self.goal_pos = np.zeros(3)
@@ -198,13 +200,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=int, default=300, help="untimed ticks before timing")
     ap.add_argument("--profile", action="store_true",
                     help="cProfile the default backend's tick")
+    ap.add_argument("--robot", choices=("ur5e", "panda"), default="ur5e",
+                    help="the cell's robot (panda: seven joints, the numpy backend only)")
     args = ap.parse_args(argv)
     if args.ticks < 1 or args.repeats < 1:
         ap.error("--ticks and --repeats must be >= 1")
     n = args.ticks
 
-    bench = Bench()
+    bench = Bench(robot=args.robot)
     c = bench.episode.cell
+    if args.robot != "ur5e":
+        return _numpy_only(bench, args)
     print(f"model: nq={c.model.nq} nv={c.model.nv} ngeom={c.model.ngeom}; state: pressing "
           f"F_z={bench.f_z:.2f} N, {bench.ncon} contacts; mujoco {mujoco.__version__}, "
           f"numpy {np.__version__}, numba {_numba_version()}")
@@ -263,6 +269,25 @@ def main(argv: list[str] | None = None) -> int:
         stats = pstats.Stats(prof)
         stats.sort_stats("tottime").print_stats(18)
         stats.sort_stats("cumulative").print_stats(12)
+    return 0
+
+
+def _numpy_only(bench: Bench, args: argparse.Namespace) -> int:
+    """The numpy loop against raw mj_step, for a robot the compiled kernel does not cover."""
+    n = args.ticks
+    loop = bench.make_loop("numpy")
+    bench.run_loop(loop, args.warmup)
+    ctrl = bench.record_ctrl(loop, n)
+    cpu: dict[str, float] = {}
+    for _ in range(args.repeats):
+        for name, run in (("numpy", lambda: bench.run_loop(loop, n)),
+                          ("raw", lambda: bench.run_raw(n, ctrl))):
+            cpu[name] = min(cpu.get(name, math.inf), run()[1])
+    c = bench.episode.cell
+    print(f"{args.robot}: nq={c.model.nq} nv={c.model.nv}, pressing F_z={bench.f_z:.2f} N; "
+          f"{n} ticks, best of {args.repeats}, thread CPU: ControlLoop.tick [numpy] "
+          f"{1e6 * cpu['numpy'] / n:.1f} us, raw mj_step {1e6 * cpu['raw'] / n:.1f} us, ratio "
+          f"{cpu['numpy'] / cpu['raw']:.2f} (goal <= 1.5)")
     return 0
 
 

@@ -9,6 +9,11 @@ Format::
 
 Each entry becomes a :class:`~bt_assembly.control.hybrid.HybridGains` (``kd_x`` and ``ki_f``
 are derived, so they are not accepted as keys). A scalar is broadcast to the 6 axes.
+
+Optional: ``robot`` (``ur5e``, the default, or ``panda``: the arm whose servos the limits and
+``free_space.servo_lag_s`` are tuned for; a scenario of another robot refuses the file) and
+``redundancy`` (:class:`~bt_assembly.control.loop.Redundancy`: ``null_space_gain`` [1/s],
+``joint_margin`` [rad], for an arm with more than six joints).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from dataclasses import dataclass
 
 from bt_assembly.config import Param, check_params, line_of, load_yaml
 from bt_assembly.control.hybrid import CommandLimits, HybridGains
+from bt_assembly.control.loop import Redundancy
 from bt_assembly.control.trajectory import FreeSpaceLimits
 from bt_assembly.errors import ConfigError
 
@@ -51,6 +57,14 @@ FREE_SPACE_PARAMS = (
     Param("servo_lag_s", "float", 0.2, "servo time constant kv/kp [s]", lo=0.0, hi=2.0),
 )
 
+REDUNDANCY_PARAMS = (
+    Param("null_space_gain", "float", 1.0, "posture task rate in the null space [1/s]",
+          lo=0.0, hi=100.0),
+    Param("joint_margin", "float", 0.05, "joint reference margin inside the joint limits "
+          "[rad]", lo=0.0, hi=0.5),
+)
+ROBOTS = ("ur5e", "panda")
+
 
 @dataclass(frozen=True)
 class GainTable:
@@ -64,6 +78,8 @@ class GainTable:
     limits: CommandLimits
     file: str
     free_space: FreeSpaceLimits = FreeSpaceLimits()
+    robot: str = "ur5e"
+    redundancy: Redundancy = Redundancy()
 
     def planned_limits(self, free: FreeSpaceLimits | None = None) -> CommandLimits:
         """The loop's command limits during a planned move under ``free`` (default
@@ -85,7 +101,10 @@ class GainTable:
 def load_gains(path: str | os.PathLike[str]) -> GainTable:
     path = os.fspath(path)
     data = load_yaml(path)
-    top = check_params(data, (Param("limits", "any", None), Param("free_space", "any", None),
+    top = check_params(data, (Param("robot", "str", "ur5e", "the arm the gains are for",
+                                    choices=ROBOTS),
+                              Param("limits", "any", None), Param("free_space", "any", None),
+                              Param("redundancy", "any", None),
                               Param("gains", "any", None, required=True)),
                        where="", file=path)
     limits = CommandLimits(**check_params(top["limits"], LIMIT_PARAMS, where="limits",
@@ -100,4 +119,6 @@ def load_gains(path: str | os.PathLike[str]) -> GainTable:
     for name, entry in raw.items():
         vals = check_params(entry, GAIN_PARAMS, where=f"gains.{name}", file=path)
         table[str(name)] = HybridGains(vals["kp_x"], vals["kp_f"], vals["sigma"], vals["f_des"])
-    return GainTable(table, limits, path, free)
+    red = Redundancy(**check_params(top["redundancy"], REDUNDANCY_PARAMS, where="redundancy",
+                                    file=path))
+    return GainTable(table, limits, path, free, str(top["robot"]), red)

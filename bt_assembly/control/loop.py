@@ -93,6 +93,28 @@ def _f64(a: Any) -> np.ndarray:
     return np.array(a, dtype=np.float64, order="C")
 
 
+@dataclass(frozen=True)
+class Redundancy:
+    """How a redundant arm (more than six joints) uses its null space.
+
+    Args:
+        null_space_gain: rate [1/s] at which the joint reference returns to the posture (the
+            joints at :meth:`ControlLoop.reset`) inside the null space of the tool Jacobian,
+            ``(I - J^+ J) k (q_posture - q_ref) dt`` added per tick; >= 0.
+        joint_margin: the joint reference stays this far inside the plant's joint limits
+            [rad], >= 0.
+    """
+
+    null_space_gain: float = 1.0
+    joint_margin: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("null_space_gain", "joint_margin"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0.0 <= v < 1e3):
+                raise ValueError(f"Redundancy.{name} must be in [0, 1000), got {v!r}")
+
+
 class ControlLoop:
     """Runs the hybrid controller on a plant at its step rate.
 
@@ -101,12 +123,15 @@ class ControlLoop:
             be :data:`TIMESTEP`).
         limits: command and integral limits.
         damping: DLS damping [m], >= 0.
-        backend: ``"numba"`` (compiled per-tick math, the default) or ``"numpy"`` (the
-            reference); see the module docstring.
+        backend: ``"numba"`` (compiled per-tick math, the default; six-joint arms) or
+            ``"numpy"`` (the reference, any number of joints); see the module docstring.
+        redundancy: the null-space posture task and joint-limit margin of an arm with more
+            than six joints (ignored with six: the DLS step leaves no null space to use).
     """
 
     def __init__(self, plant: Plant, limits: CommandLimits | None = None,
-                 damping: float = 0.01, backend: str = "numba") -> None:
+                 damping: float = 0.01, backend: str = "numba",
+                 redundancy: Redundancy | None = None) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {', '.join(map(repr, BACKENDS))}, got "
                              f"{backend!r}")
@@ -129,6 +154,13 @@ class ControlLoop:
         self.bad_commands = 0
         self.tool_offset = np.zeros(3)  # correction of the nominal tip, tcp frame [m]
         self.tool_rot = np.eye(3)  # correction of the nominal tip orientation (tcp frame)
+        self.redundancy = redundancy or Redundancy()
+        self._redundant = plant.n_joints > 6
+        self._posture = self.q_ref.copy()
+        if self._redundant:
+            lo, hi = plant.joint_limits()
+            m = self.redundancy.joint_margin
+            self._q_lo, self._q_hi = np.asarray(lo, float) + m, np.asarray(hi, float) - m
         self._compiled = backend == "numba"
         if self._compiled:
             self._init_compiled()
@@ -147,6 +179,7 @@ class ControlLoop:
 
     def reset(self) -> None:
         self.q_ref = self.plant.servo_positions()
+        self._posture = self.q_ref.copy()
         self.f_int[:] = 0.0
         self.last_u[:] = 0.0
         self.ticks = 0
@@ -240,12 +273,18 @@ class ControlLoop:
         self.last_u = u
         jinv = dls_matrix(obs.jac, self.damping)
         q_ref = self.q_ref + jinv @ (u * self.dt)
+        if self._redundant:  # posture task in the Jacobian's null space
+            null = np.eye(q_ref.size) - jinv @ obs.jac
+            pull = self.redundancy.null_space_gain * (self._posture - self.q_ref)
+            q_ref = q_ref + null @ (pull * self.dt)
         lead = obs.jac @ (q_ref - obs.q)
         lead_p = max(float(np.linalg.norm(lead[:3])), 1e-12)
         lead_r = max(float(np.linalg.norm(lead[3:])), 1e-12)
         scale = min(1.0, lim.max_pose_lead / lead_p, lim.max_rot_lead / lead_r)
         if scale < 1.0:
             q_ref = obs.q + scale * (q_ref - obs.q)
+        if self._redundant:
+            q_ref = np.clip(q_ref, self._q_lo, self._q_hi)
         self.q_ref = q_ref
 
     def _step(self) -> None:

@@ -112,6 +112,10 @@ class Plant(Protocol):
         """Joint positions (n,) [rad] as the servo controller holds them (a copy)."""
         ...
 
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint position limits (n,) each [rad]."""
+        ...
+
     def command(self, q_target: np.ndarray) -> None:
         """Sets the servos' joint targets (n,) [rad] for the next :meth:`step`."""
         ...

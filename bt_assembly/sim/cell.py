@@ -1,14 +1,27 @@
-"""The assembly cell: Menagerie UR5e + Robotiq 2F-85 holding a square peg over a square hole.
+"""The assembly cell: a Menagerie arm and gripper holding a square peg over a square hole.
 
-Composition (``mujoco.MjSpec``): the 2F-85 is attached at the UR5e ``attachment_site`` with the
-prefix ``gripper/``. The arm spec takes the gripper's ``cone="elliptic"`` and ``impratio=10``
-before attaching, so attaching keeps them (MuJoCo keeps the parent's value on a conflict).
+Robots (:data:`ROBOTS`, the scenario's ``robot`` field):
+
+* ``ur5e`` (default): Menagerie UR5e + Robotiq 2F-85. The 2F-85 is attached at the UR5e
+  ``attachment_site`` with the prefix ``gripper/``. The arm spec takes the gripper's
+  ``cone="elliptic"`` and ``impratio=10`` before attaching, so attaching keeps them (MuJoCo
+  keeps the parent's value on a conflict).
+* ``panda``: Menagerie Franka Emika Panda with its own hand (``franka_emika_panda/panda.xml``),
+  given the same ``cone="elliptic"``, ``impratio=10``. Its fingertip pad boxes are named
+  ``left_pad1`` ... ``right_pad5``; the hand's tendon actuator is made a stiffer position
+  servo (:data:`PANDA_GRIP_KP`) so that the closed hand squeezes the peg with about 80 N, as
+  Franka's ``grasp`` does with its 20-70 N force (the Menagerie value, 100 N/m, would squeeze
+  a 29.5 mm peg with 1.3 N and drop it at the first contact).
+
+In both, the *mount* is the body the tool frame hangs from (``gripper/base_mount``, the Panda's
+``hand``: the flange, z along the fingers), and the pads close along the mount axis
+:attr:`Robot.pad_axis` (x on the 2F-85, y on the Panda hand).
 Added: a table plane, a hole fixture body ``hole`` (frame at the centre of the bore entrance,
 z out of the bore), a free ``peg`` body (box), a ``ft`` site and force/torque sensors at the
 tool flange, and a ``tcp`` site at the *nominal* peg tip.
 
-Frames. World = UR5e base frame, z up. ``tcp``: origin at the nominal peg tip, z along the peg
-towards the gripper, x along the pads' normal (closing axis). In the start pose the tool points
+Frames. World = the arm's base frame, z up. ``tcp``: origin at the nominal peg tip, z along the
+peg towards the gripper, x along the pads' normal (closing axis). In the start pose the tool points
 down and ``tcp`` is aligned with the world axes. The nominal tip assumes the peg sits straight
 in the grasp; the true peg may be tilted (``tilt_alpha_rad``), which only contact reveals.
 
@@ -41,6 +54,46 @@ TIMESTEP = 0.002
 ARM_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
               "wrist_2_joint", "wrist_3_joint")
 HOME_Q = np.array([-1.5708, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])
+PANDA_GRIP_KP = 6000.0  # Panda hand tendon servo stiffness [N/m] (Menagerie: 100)
+PANDA_GRIP_KV = 60.0  # its damping [N s/m]
+
+
+@dataclass(frozen=True)
+class Robot:
+    """What the cell needs to know of an arm and its gripper (names after composition).
+
+    ``home_q``: the start guess of the reset IK [rad]; ``mount``: the body of the tool frame
+    (flange, z along the fingers); ``pad_axis``: the mount axis (0 x, 1 y) the pads close
+    along; ``pads``: the finger pad geoms; ``finger_actuator``: the gripper's actuator,
+    ``open_ctrl`` / ``closed_ctrl`` its commands; ``finger_open_qpos``: finger joint position
+    of the open gripper (None: the model's ``qpos0``); ``ft_pos``: where the F/T site sits in
+    the mount frame [m].
+    """
+
+    name: str
+    arm_joints: tuple[str, ...]
+    home_q: tuple[float, ...]
+    mount: str
+    pad_axis: int
+    pads: tuple[str, ...]
+    finger_actuator: str
+    open_ctrl: float
+    closed_ctrl: float
+    finger_open_qpos: float | None = None
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.arm_joints)
+
+
+UR5E = Robot("ur5e", ARM_JOINTS, tuple(float(x) for x in HOME_Q), "gripper/base_mount", 0,
+             ("gripper/right_pad1", "gripper/right_pad2", "gripper/left_pad1",
+              "gripper/left_pad2"), "gripper/fingers_actuator", 0.0, 255.0)
+PANDA = Robot("panda", tuple(f"joint{i}" for i in range(1, 8)),
+              (1.8, -0.3, 0.0, -2.4, 0.0, 2.1, -1.6), "hand", 1,
+              tuple(f"{side}_pad{k}" for side in ("left", "right") for k in range(1, 6)),
+              "actuator8", 255.0, 0.0, 0.04)
+ROBOTS = {"ur5e": UR5E, "panda": PANDA}
 ENTRANCE_HEIGHT = 0.05  # height of the bore entrance above the table [m]
 FLOOR_BELOW_BORE = 0.005  # fixture material under the deepest bore [m]
 
@@ -50,7 +103,6 @@ def entrance_height(depth: float) -> float:
     standard :data:`ENTRANCE_HEIGHT`, raised where a deeper bore needs a taller fixture."""
     return max(ENTRANCE_HEIGHT, float(depth) + FLOOR_BELOW_BORE)
 
-GRIPPER_CLOSED_CTRL = 255.0
 PEG_SOLREF = (0.004, 1.0)
 PEG_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 FIXTURE_WALL = 0.05  # width of the fixture top around the bore (room to probe on) [m]
@@ -67,11 +119,12 @@ class Geometry:
     clearance: float = 0.00025
     depth: float = 0.03
     chamfer: float = 0.001
+    robot: str = "ur5e"
 
     @staticmethod
-    def of(ep: EpisodeParams) -> Geometry:
+    def of(ep: EpisodeParams, robot: str = "ur5e") -> Geometry:
         return Geometry(ep.peg_side, ep.peg_length, ep.peg_mass, ep.clearance, ep.depth,
-                        ep.chamfer)
+                        ep.chamfer, robot)
 
 
 def _quat_axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -121,14 +174,38 @@ def _add_hole(spec: mujoco.MjSpec, g: Geometry) -> None:
                           meshname=f"chamfer_{k}", **common)
 
 
-def build_spec(g: Geometry) -> tuple[mujoco.MjSpec, dict[str, float]]:
-    """The cell's spec for geometry ``g`` and the derived grasp dimensions."""
-    arm = menagerie.load_spec(*menagerie.UR5E)
-    grip = menagerie.load_spec(*menagerie.ROBOTIQ_2F85)
-    arm.option.cone = grip.option.cone
-    arm.option.impratio = grip.option.impratio
+def _robot_spec(robot: Robot) -> mujoco.MjSpec:
+    """The arm with its gripper, composed as the module docstring says."""
+    if robot.name == "ur5e":
+        arm = menagerie.load_spec(*menagerie.UR5E)
+        grip = menagerie.load_spec(*menagerie.ROBOTIQ_2F85)
+        arm.option.cone = grip.option.cone
+        arm.option.impratio = grip.option.impratio
+        arm.option.timestep = TIMESTEP
+        arm.attach(grip, prefix="gripper/", site=arm.site("attachment_site"))
+        return arm
+    arm = menagerie.load_spec(*menagerie.PANDA)
+    arm.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    arm.option.impratio = 10.0
     arm.option.timestep = TIMESTEP
-    arm.attach(grip, prefix="gripper/", site=arm.site("attachment_site"))
+    for side in ("left", "right"):
+        boxes = [g for g in arm.body(f"{side}_finger").geoms
+                 if g.type == mujoco.mjtGeom.mjGEOM_BOX]
+        for k, geom in enumerate(boxes, start=1):
+            geom.name = f"{side}_pad{k}"
+    grip = arm.actuator(robot.finger_actuator)
+    # position servo on the tendon (0 .. 0.04 m for ctrl 0 .. 255)
+    grip.gainprm[0] = PANDA_GRIP_KP * 0.04 / 255.0
+    grip.biasprm[1] = -PANDA_GRIP_KP
+    grip.biasprm[2] = -PANDA_GRIP_KV
+    return arm
+
+
+def build_spec(g: Geometry) -> tuple[mujoco.MjSpec, dict[str, float]]:
+    """The cell's spec for geometry ``g`` (its robot included) and the derived grasp
+    dimensions."""
+    robot = ROBOTS[g.robot]
+    arm = _robot_spec(robot)
     arm.modelname = "bt_assembly_cell"
     for b in arm.bodies:
         if b.name != "world":
@@ -136,8 +213,9 @@ def build_spec(g: Geometry) -> tuple[mujoco.MjSpec, dict[str, float]]:
     world = arm.worldbody
     world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1.0, 1.0, 0.05],
                    rgba=[0.3, 0.3, 0.32, 1.0], contype=4, conaffinity=1)
-    world.add_light(name="top", pos=[0, 0, 2.0], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
-    mount = arm.body("gripper/base_mount")
+    if not any(light.name == "top" for light in arm.lights):  # the Panda's model has one
+        world.add_light(name="top", pos=[0, 0, 2.0], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
+    mount = arm.body(robot.mount)
     mount.add_site(name="ft", pos=[0, 0, 0], size=[0.005, 0.005, 0.005])
     arm.add_sensor(name="ft_force", type=mujoco.mjtSensor.mjSENS_FORCE, objname="ft",
                    objtype=mujoco.mjtObj.mjOBJ_SITE)
@@ -149,12 +227,11 @@ def build_spec(g: Geometry) -> tuple[mujoco.MjSpec, dict[str, float]]:
     probe = arm.compile()
     pd = mujoco.MjData(probe)
     mujoco.mj_forward(probe, pd)
-    mid = probe.body("gripper/base_mount").id
+    mid = probe.body(robot.mount).id
     r_mount = pd.xmat[mid].reshape(3, 3)
     p_mount = pd.xpos[mid]
     zs = []
-    for name in ("gripper/right_pad1", "gripper/right_pad2", "gripper/left_pad1",
-                 "gripper/left_pad2"):
+    for name in robot.pads:
         gid = probe.geom(name).id
         local = r_mount.T @ (pd.geom_xpos[gid] - p_mount)
         zs.append(local[2] - probe.geom_size[gid][2])
@@ -163,8 +240,10 @@ def build_spec(g: Geometry) -> tuple[mujoco.MjSpec, dict[str, float]]:
     peg_top = pad_top - PEG_TOP_ABOVE_PADS
     grasp = {"peg_top": peg_top, "peg_centre": peg_top + g.peg_length / 2,
              "tcp": peg_top + g.peg_length, "pad_mid": (pad_top + pad_bottom) / 2}
-    # Nominal tip frame: z along the peg towards the gripper (= -mount z), x = mount x.
-    mount.add_site(name="tcp", pos=[0, 0, grasp["tcp"]], quat=[0, 1, 0, 0],
+    # Nominal tip frame: z along the peg towards the gripper (= -mount z), x = the pad
+    # normal (mount x: pi about x; mount y: pi about (x + y) / sqrt 2).
+    quat = [0, 1, 0, 0] if robot.pad_axis == 0 else [0, math.sqrt(0.5), math.sqrt(0.5), 0]
+    mount.add_site(name="tcp", pos=[0, 0, grasp["tcp"]], quat=quat,
                    size=[0.003, 0.003, 0.003])
     peg = world.add_body(name="peg", pos=[0, 0, 0.5])
     peg.add_freejoint(name="peg_free")
@@ -174,7 +253,7 @@ def build_spec(g: Geometry) -> tuple[mujoco.MjSpec, dict[str, float]]:
                  solimp=PEG_SOLIMP, rgba=[0.85, 0.55, 0.2, 1.0], condim=3)
     peg.add_site(name="peg_tip", pos=[0, 0, g.peg_length / 2], size=[0.002, 0.002, 0.002])
     arm.add_equality(name="grasp_weld", type=mujoco.mjtEq.mjEQ_WELD,
-                     name1="peg", name2="gripper/base_mount",
+                     name1="peg", name2=robot.mount,
                      objtype=mujoco.mjtObj.mjOBJ_BODY, active=False)
     return arm, grasp
 
@@ -209,26 +288,38 @@ class Cell:
 
     def __post_init__(self) -> None:
         m = self.model
-        self.arm_qpos_adr = np.array([m.joint(n).qposadr[0] for n in ARM_JOINTS])
-        self.arm_dof_adr = np.array([m.joint(n).dofadr[0] for n in ARM_JOINTS])
-        fj = [j for j in range(m.njnt) if m.joint(j).name.startswith("gripper/")]
-        self.finger_qpos_adr = np.array([m.jnt_qposadr[j] for j in fj])
+        self.robot = robot = ROBOTS[self.geometry.robot]
+        self.arm_qpos_adr = np.array([m.joint(n).qposadr[0] for n in robot.arm_joints])
+        self.arm_dof_adr = np.array([m.joint(n).dofadr[0] for n in robot.arm_joints])
+        arm_jnt = {m.joint(n).id for n in robot.arm_joints}
+        self.arm_ctrl_adr = np.array([next(a for a in range(m.nu)
+                                           if int(m.actuator_trntype[a])
+                                           == int(mujoco.mjtTrn.mjTRN_JOINT)
+                                           and int(m.actuator_trnid[a, 0]) == j)
+                                      for j in (m.joint(n).id for n in robot.arm_joints)])
+        if list(self.arm_ctrl_adr) != list(range(robot.n_joints)):
+            raise ValueError(f"cell: the {robot.name} arm's actuators are not ctrl[0:"
+                             f"{robot.n_joints}] in joint order")
+        fj = [j for j in range(m.njnt) if j not in arm_jnt
+              and int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE),
+                                         int(mujoco.mjtJoint.mjJNT_SLIDE))]
+        self.finger_qpos_adr = np.array([m.jnt_qposadr[j] for j in fj], dtype=np.int64)
+        self.arm_range = np.array([m.jnt_range[j] for j in
+                                   (m.joint(n).id for n in robot.arm_joints)])
         self.peg_qpos_adr = int(m.joint("peg_free").qposadr[0])
         self.peg_dof_adr = int(m.joint("peg_free").dofadr[0])
         self.peg_body = m.body("peg").id
         self.peg_geom = m.geom("peg").id
         self.hole_body = m.body("hole").id
-        self.mount_body = m.body("gripper/base_mount").id
+        self.mount_body = m.body(robot.mount).id
         self.tcp_site = m.site("tcp").id
         self.ft_site = m.site("ft").id
         self.peg_tip_site = m.site("peg_tip").id
         self.weld_eq = m.equality("grasp_weld").id
-        self.finger_act = m.actuator("gripper/fingers_actuator").id
+        self.finger_act = m.actuator(robot.finger_actuator).id
         self.hole_geoms = np.array([i for i in range(m.ngeom) if m.geom_bodyid[i] ==
                                     self.hole_body])
-        self.pad_geoms = np.array([m.geom(n).id for n in (
-            "gripper/right_pad1", "gripper/right_pad2", "gripper/left_pad1",
-            "gripper/left_pad2")])
+        self.pad_geoms = np.array([m.geom(n).id for n in robot.pads])
         # robot-environment contact: any geom of the arm or gripper (the robot's kinematic
         # tree, pads included) against a geom of the world body (table) or of the fixture
         body_of = np.asarray(m.geom_bodyid)
@@ -333,11 +424,12 @@ class Cell:
         d = self.data
         d.qpos[self.arm_qpos_adr] = q
         d.qvel[self.arm_dof_adr] = 0.0
-        d.ctrl[:6] = q
+        d.ctrl[:self.robot.n_joints] = q
 
     def place_peg_in_grasp(self, alpha: float = 0.0) -> None:
         """Restores the cached grasp relative to the current mount pose, with the peg
-        rotated by ``alpha`` about the pad normal (mount x) through the pads' middle."""
+        rotated by ``alpha`` about the pad normal (:attr:`Robot.pad_axis` of the mount)
+        through the pads' middle."""
         if self.grasp is None:
             raise RuntimeError("no settled grasp cached: call settle_grasp() first")
         d, m = self.data, self.model
@@ -348,7 +440,7 @@ class Cell:
         p_m, r_m = self.mount_pose()
         pivot = np.array([0.0, 0.0, self.grasp_dims["pad_mid"]])
         r_flat = np.zeros(9)
-        mujoco.mju_quat2Mat(r_flat, _quat_axis_angle(np.array([1.0, 0, 0]), alpha))
+        mujoco.mju_quat2Mat(r_flat, _quat_axis_angle(np.eye(3)[self.robot.pad_axis], alpha))
         r_tilt = r_flat.reshape(3, 3)
         p_local = pivot + r_tilt @ (gs.peg_pos_in_mount - pivot)
         r_local = np.zeros(9)
@@ -361,17 +453,22 @@ class Cell:
         d.qpos[a + 3:a + 7] = q
         d.qvel[self.peg_dof_adr:self.peg_dof_adr + 6] = 0.0
 
-    def settle_grasp(self, q_arm: np.ndarray = HOME_Q) -> GraspState:
+    def settle_grasp(self, q_arm: np.ndarray | None = None) -> GraspState:
         """Closes the fingers on the peg (welded while closing), releases it and lets it
-        settle; caches and returns the in-hand state. About 1 s of simulated time."""
+        settle; caches and returns the in-hand state. About 1 s of simulated time. ``q_arm``:
+        the arm's pose meanwhile (default: the robot's ``home_q``)."""
         m, d = self.model, self.data
+        robot = self.robot
         mujoco.mj_resetData(m, d)
-        self.set_arm(q_arm)
+        self.set_arm(np.array(robot.home_q) if q_arm is None else q_arm)
+        if robot.finger_open_qpos is not None:
+            d.qpos[self.finger_qpos_adr] = robot.finger_open_qpos
+        d.ctrl[self.finger_act] = robot.open_ctrl
         mujoco.mj_kinematics(m, d)
         p_m, r_m = self.mount_pose()
         centre = np.array([0.0, 0.0, self.grasp_dims["peg_centre"]])
         self.grasp = GraspState(d.qpos[self.finger_qpos_adr].copy(), centre,
-                                np.array([1.0, 0, 0, 0]), 0.0)
+                                np.array([1.0, 0, 0, 0]), robot.open_ctrl)
         self.place_peg_in_grasp(0.0)
         # Weld the peg where it is while the fingers close.
         m.eq_data[self.weld_eq, :] = 0.0
@@ -379,8 +476,12 @@ class Cell:
         mujoco.mj_forward(m, d)
         _set_weld_relpose(self)
         d.eq_active[self.weld_eq] = 1
+        c0, c1 = robot.open_ctrl, robot.closed_ctrl
         for k in range(400):
-            d.ctrl[self.finger_act] = min(GRIPPER_CLOSED_CTRL, GRIPPER_CLOSED_CTRL * k / 150)
+            if c0 == 0.0:
+                d.ctrl[self.finger_act] = min(c1, c1 * k / 150)
+            else:
+                d.ctrl[self.finger_act] = c0 + (c1 - c0) * min(k, 150) / 150
             mujoco.mj_step(m, d)
         d.eq_active[self.weld_eq] = 0
         for _ in range(250):

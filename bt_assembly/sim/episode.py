@@ -120,7 +120,7 @@ def setup_episode(scenario: Scenario, rng: np.random.Generator,
     """Samples ``scenario`` with ``rng`` and puts ``cell`` (or a cached one) in the start
     state. Same generator state, same episode."""
     ep = scenario.sample(rng)
-    g = Geometry.of(ep)
+    g = Geometry.of(ep, str(scenario["robot"]))
     if cell is None or cell.geometry != g:
         cell = make_cell(g)
     m, d = cell.model, cell.data
@@ -134,7 +134,7 @@ def setup_episode(scenario: Scenario, rng: np.random.Generator,
                         ep.hole_xy[1] + ep.detector_xy_err[1], entrance_height(ep.depth)])
     det_rot = _rot_z(ep.hole_yaw + ep.detector_yaw_err)
     start_task = np.array([ep.start_offset[0], ep.start_offset[1], ep.start_height])
-    q = solve_ik(cell, det_pos + det_rot @ start_task, det_rot)
+    q = solve_ik(cell, det_pos + det_rot @ start_task, det_rot, np.array(cell.robot.home_q))
     cell.set_arm(q)
     cell.place_peg_in_grasp(ep.alpha)
     weld = scenario["grasp"] == "weld"

@@ -1,4 +1,4 @@
-"""Locating the official MuJoCo Menagerie models (UR5e, Robotiq 2F-85).
+"""Locating the official MuJoCo Menagerie models (UR5e, Robotiq 2F-85, Franka Panda).
 
 Resolution is the ``mujoco-menagerie`` package's own: ``MENAGERIE_ROOT=<dir>`` makes it read
 ``<dir>/<robot name>``; otherwise it downloads the model on first use into its cache. Every
@@ -15,6 +15,7 @@ from bt_assembly.errors import ModelNotFoundError
 
 UR5E = ("universal_robots_ur5e", "ur5e")
 ROBOTIQ_2F85 = ("robotiq_2f85", "2f85")
+PANDA = ("franka_emika_panda", "panda")
 
 
 def _fix_hint(robot: str) -> str:

@@ -69,13 +69,12 @@ class SimPlant:
         sensors: the episode's sensing of that cell.
     """
 
-    n_joints = 6
-
     def __init__(self, cell: Cell, sensors: Sensors) -> None:
         if sensors.cell is not cell:
             raise ValueError("SimPlant: the sensors read another cell")
         self.cell = cell
         self.sensors = sensors
+        self.n_joints = int(cell.robot.n_joints)
         self.dt = float(cell.model.opt.timestep)
         d = cell.data
         self._model, self._data = cell.model, d
@@ -100,15 +99,20 @@ class SimPlant:
         return float(self._data.time)
 
     def servo_positions(self) -> np.ndarray:
-        """The arm's true joint positions (6,) [rad]: where the position servos are."""
+        """The arm's true joint positions (n,) [rad]: where the position servos are."""
         return self._data.qpos[self.cell.arm_qpos_adr].copy()
 
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint limits (n,) each [rad] (the model's joint ranges)."""
+        r = self.cell.arm_range
+        return r[:, 0].copy(), r[:, 1].copy()
+
     def command(self, q_target: np.ndarray) -> None:
-        """Arm joint targets (6,) [rad] into the position actuators (``ctrl[:6]``)."""
-        self._ctrl[:6] = q_target
+        """Arm joint targets (n,) [rad] into the position actuators (``ctrl[:n]``)."""
+        self._ctrl[:self.n_joints] = q_target
 
     def target_buffer(self) -> np.ndarray:
-        """``data.ctrl``: its first six entries are the arm's joint targets."""
+        """``data.ctrl``: its first n entries are the arm's joint targets."""
         return self._ctrl
 
     def step(self) -> None:
@@ -124,8 +128,8 @@ class SimPlant:
             self.peak_force, self.peak_force_t = f, float(d.time)
 
     def tool_kinematics(self, q: np.ndarray) -> ToolKinematics:
-        """``mj_kinematics``, ``mj_comPos`` and ``mj_jacSite`` of the arm joints ``q`` (6,) on a
-        private ``MjData``: tcp and F/T site poses and the tcp Jacobian (6, 6), world frame."""
+        """``mj_kinematics``, ``mj_comPos`` and ``mj_jacSite`` of the arm joints ``q`` (n,) on a
+        private ``MjData``: tcp and F/T site poses and the tcp Jacobian (6, n), world frame."""
         c, m = self.cell, self._model
         if self._kin is None:
             self._kin = mujoco.MjData(m)

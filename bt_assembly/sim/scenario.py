@@ -71,6 +71,8 @@ SCENARIO_PARAMS: tuple[Param, ...] = (
           "(random direction in the table plane)", lo=0.0, hi=0.02),
     Param("detector_yaw_err_rad", R, (0.0, 0.01), "detector yaw error magnitude (random "
           "sign)", lo=0.0, hi=0.2),
+    Param("robot", "str", "ur5e", "the arm and gripper: ur5e (UR5e + Robotiq 2F-85) or panda "
+          "(Franka Panda with its hand)", choices=("ur5e", "panda")),
     Param("grasp", "str", "friction", "how the peg is held: friction (default) or weld "
           "(ablation)", choices=("friction", "weld")),
     Param("time_budget_s", "float", 30.0, "episode time budget (simulated seconds)", lo=0.1,

@@ -115,7 +115,8 @@ class Sensors:
         self._glitch_joints: Callable[[np.ndarray, np.ndarray],
                                       tuple[np.ndarray, np.ndarray]] | None = None
         self._glitch_wrench: Callable[[np.ndarray], np.ndarray] | None = None
-        self._compiled = not self._faults.active
+        self._n = n = len(cell.arm_qpos_adr)
+        self._compiled = n == 6 and not self._faults.active
         self._frozen_q: float | None = None
         self._payload_mass = 0.0
         self._payload_com = np.zeros(3)  # in the sensor frame
@@ -126,8 +127,9 @@ class Sensors:
         d = cell.data
         self._views = (d.qpos, d.qvel, d.sensordata, d.site_xmat)
         idx = np.zeros(_S_SIZE, dtype=np.int64)
-        idx[_S_QPOS:_S_QPOS + 6] = cell.arm_qpos_adr
-        idx[_S_DOF:_S_DOF + 6] = cell.arm_dof_adr
+        if n == 6:
+            idx[_S_QPOS:_S_QPOS + 6] = cell.arm_qpos_adr
+            idx[_S_DOF:_S_DOF + 6] = cell.arm_dof_adr
         idx[_S_FORCE], idx[_S_TORQUE] = cell.force_adr.start, cell.torque_adr.start
         idx[_S_FT] = cell.ft_site
         self._idx = idx
@@ -141,8 +143,8 @@ class Sensors:
     @faults.setter
     def faults(self, faults: Faults) -> None:
         self._faults = faults
-        self._compiled = not faults.active and self._glitch_joints is None \
-            and self._glitch_wrench is None
+        self._compiled = self._n == 6 and not faults.active \
+            and self._glitch_joints is None and self._glitch_wrench is None
 
     def set_glitch(self, joints: Callable[[np.ndarray, np.ndarray],
                                           tuple[np.ndarray, np.ndarray]] | None = None,
@@ -154,10 +156,11 @@ class Sensors:
         self.faults = self._faults
 
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
-        """Measured arm joint positions [rad] and velocities [rad/s], shape (6,) each."""
+        """Measured arm joint positions [rad] and velocities [rad/s], shape (n,) each."""
         c = self.cell
-        q = c.data.qpos[c.arm_qpos_adr] + self.rng.normal(0.0, 1.0, 6) * self.noise_q
-        qd = c.data.qvel[c.arm_dof_adr] + self.rng.normal(0.0, 1.0, 6) * self.noise_qd
+        n = self._n
+        q = c.data.qpos[c.arm_qpos_adr] + self.rng.normal(0.0, 1.0, n) * self.noise_q
+        qd = c.data.qvel[c.arm_dof_adr] + self.rng.normal(0.0, 1.0, n) * self.noise_qd
         j = self.faults.frozen_joint
         if j >= 0:
             if self._frozen_q is None:
@@ -169,8 +172,9 @@ class Sensors:
         return q, qd
 
     def measure(self, out: np.ndarray) -> None:
-        """:meth:`joints` then :meth:`wrench` into ``out[:18]`` (float64): positions,
-        velocities, wrench; compiled (:func:`_sense`) while no fault or glitch is active."""
+        """:meth:`joints` then :meth:`wrench` into ``out[:2n + 6]`` (float64): positions,
+        velocities, wrench; compiled (:func:`_sense`, six joints) while no fault or glitch is
+        active."""
         if self._compiled:
             self.rng.standard_normal(out=self._z)
             qpos, qvel, sensordata, site_xmat = self._views
@@ -180,9 +184,10 @@ class Sensors:
             return
         q, qd = self.joints()
         w = self.wrench()
-        out[0:6] = q
-        out[6:12] = qd
-        out[12:18] = w
+        n = self._n
+        out[0:n] = q
+        out[n:2 * n] = qd
+        out[2 * n:2 * n + 6] = w
 
     def _raw(self) -> np.ndarray:
         d, c = self.cell.data, self.cell

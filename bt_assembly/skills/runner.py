@@ -3,7 +3,8 @@
 The record (``--json``) holds at least: ``success`` (bool: the true peg tip reached the depth
 goal within 1 mm), ``sim_time_s``, ``policy_steps`` (tree ticks = 40 Hz periods),
 ``peak_force_n`` (true contact force norm at the flange), ``final_depth_m`` (true),
-``failure`` (null or a short reason), ``seed``, ``scenario`` (resolved values and the sampled
+``failure`` (null or a short reason), ``seed``, ``robot`` (the scenario's ``robot``:
+``ur5e`` or ``panda``), ``scenario`` (resolved values and the sampled
 episode), ``skills`` (``{name, status, ticks}`` per skill in execution order) and
 ``resumed`` (a skill was skipped at start because its post-condition already held),
 ``violations``, ``nan_actions``, ``collisions`` (robot-environment contact onsets, counted per
@@ -23,6 +24,8 @@ import py_trees
 
 from bt_assembly.control.gains import GainTable, load_gains
 from bt_assembly.control.loop import ControlLoop
+from bt_assembly.errors import ConfigError
+from bt_assembly.paths import resource
 from bt_assembly.sim.episode import Episode, setup_episode
 from bt_assembly.sim.scenario import Scenario
 from bt_assembly.skills.actions import check_policy_keys
@@ -49,6 +52,16 @@ def action_ticks(skill: py_trees.behaviour.Behaviour) -> int:
     return sum(getattr(b, "tick_count", 0) for b in skill.iterate())
 
 
+def robot_gains_file(gains_file: str, robot: str) -> str:
+    """The gain file for ``robot``: ``gains_file`` itself, except that the shipped default
+    (``controllers/nominal.yaml``, the UR5e's) stands for the shipped file of the scenario's
+    robot (``controllers/<robot>.yaml``) when the robot is another."""
+    nominal = resource("controllers", "nominal.yaml")
+    if robot != "ur5e" and os.path.abspath(gains_file) == os.path.abspath(nominal):
+        return os.fspath(resource("controllers", f"{robot}.yaml"))
+    return gains_file
+
+
 @dataclass
 class Runner:
     """Holds one episode's tree, context and bookkeeping so it can be ticked, halted and
@@ -72,11 +85,17 @@ class Runner:
         if self.policies:  # a key the leaves ask for must be given (None: nominal on purpose)
             check_policy_keys(self.loaded.root, self.policies,
                               f"the policy set for {self.tree_file}")
-        self.gains: GainTable = load_gains(self.gains_file)
+        robot = str(self.scenario["robot"])
+        self.gains: GainTable = load_gains(robot_gains_file(self.gains_file, robot))
+        if self.gains.robot != robot:
+            raise ConfigError(f"gains for robot {self.gains.robot!r}, but the scenario's robot "
+                              f"is {robot!r}", file=self.gains.file, field="robot")
         if self.episode is None:
             self.episode = setup_episode(self.scenario, self.rng)
         ep = self.episode
-        self.loop = ControlLoop(ep.plant, self.gains.limits)
+        self.loop = ControlLoop(ep.plant, self.gains.limits,
+                                backend="numba" if ep.plant.n_joints == 6 else "numpy",
+                                redundancy=self.gains.redundancy)
         self.loop.set_task_frame(ep.detected_pos, ep.detected_rot)
         self.loop.reset()
         ep.plant.reset_peak()
@@ -192,6 +211,7 @@ class Runner:
             "final_depth_m": round(ep.insertion_depth(), 6),
             "failure": None if ok else self.failure_reason(),
             "seed": self.seed,
+            "robot": ep.cell.robot.name,
             "scenario": {"values": ep.scenario.resolved(), "sampled": ep.params.as_dict(),
                          "source": ep.scenario.source},
             "skills": skills,
