@@ -34,6 +34,7 @@ only the training run beside it.
 Usage::
 
     python bench/sim_speed.py [--ticks 3000] [--repeats 3] [--warmup 300] [--profile]
+                              [--robot ur5e|panda]
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ class Bench:
         self.state = np.empty(mujoco.mj_stateSize(m, STATE))
         mujoco.mj_getState(m, d, self.state, STATE)
         self.loop_state = (loop.q_ref.copy(), loop.f_int.copy(), loop.last_u.copy(),
-                           ep.plant.peak_force)
+                           ep.plant.peak_force, loop.posture.copy())
         self.rng_state = ep.sensors.rng.bit_generator.state
         self.last_true = ep.sensors.last_true.copy()
 
@@ -117,8 +118,9 @@ class Bench:
         self.episode.sensors.rng.bit_generator.state = self.rng_state
         self.episode.sensors.last_true = self.last_true.copy()
         if loop is not None:
-            q_ref, f_int, last_u, peak = self.loop_state
+            q_ref, f_int, last_u, peak, posture = self.loop_state
             loop.q_ref, loop.f_int, loop.last_u = q_ref.copy(), f_int.copy(), last_u.copy()
+            loop.set_posture(posture)
             self.episode.plant.peak_force = peak
             loop.ticks = 0
 
@@ -176,21 +178,23 @@ def check_same_trajectory(bench: Bench, n: int) -> dict[str, float]:
         loop = bench.make_loop(backend)
         bench.restore(loop)
         loop.q_ref[0] += eps
-        rows = np.empty((n, 12))
+        nj = loop.plant.n_joints
+        rows = np.empty((n, nj + 6))
         for i in range(n):
             obs = loop.tick(bench.goal_pos, bench.goal_rot, bench.gains)
-            rows[i, :6] = loop.q_ref
-            rows[i, 6:] = obs.wrench
+            rows[i, :nj] = loop.q_ref
+            rows[i, nj:] = obs.wrench
         return rows
 
     base, other, pert = run("numpy"), run(None), run("numpy", 1e-15)
     diff = np.abs(base - other)
-    tol = np.concatenate([np.full(6, 1e-12), np.full(6, 1e-9)])  # rad, N / N m
+    nj = base.shape[1] - 6
+    tol = np.concatenate([np.full(nj, 1e-12), np.full(6, 1e-9)])  # rad, N / N m
     off = np.flatnonzero((diff > tol).any(axis=1))
     return {"identical_ticks": float(off[0] if off.size else n),
-            "dq": float(diff[:, :6].max()), "dw": float(diff[:, 6:].max()),
-            "dq_perturbed": float(np.abs(base - pert)[:, :6].max()),
-            "dw_perturbed": float(np.abs(base - pert)[:, 6:].max())}
+            "dq": float(diff[:, :nj].max()), "dw": float(diff[:, nj:].max()),
+            "dq_perturbed": float(np.abs(base - pert)[:, :nj].max()),
+            "dw_perturbed": float(np.abs(base - pert)[:, nj:].max())}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -201,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", action="store_true",
                     help="cProfile the default backend's tick")
     ap.add_argument("--robot", choices=("ur5e", "panda"), default="ur5e",
-                    help="the cell's robot (panda: seven joints, the numpy backend only)")
+                    help="the cell's robot (default ur5e)")
     args = ap.parse_args(argv)
     if args.ticks < 1 or args.repeats < 1:
         ap.error("--ticks and --repeats must be >= 1")
@@ -209,8 +213,6 @@ def main(argv: list[str] | None = None) -> int:
 
     bench = Bench(robot=args.robot)
     c = bench.episode.cell
-    if args.robot != "ur5e":
-        return _numpy_only(bench, args)
     print(f"model: nq={c.model.nq} nv={c.model.nv} ngeom={c.model.ngeom}; state: pressing "
           f"F_z={bench.f_z:.2f} N, {bench.ncon} contacts; mujoco {mujoco.__version__}, "
           f"numpy {np.__version__}, numba {_numba_version()}")
@@ -269,25 +271,6 @@ def main(argv: list[str] | None = None) -> int:
         stats = pstats.Stats(prof)
         stats.sort_stats("tottime").print_stats(18)
         stats.sort_stats("cumulative").print_stats(12)
-    return 0
-
-
-def _numpy_only(bench: Bench, args: argparse.Namespace) -> int:
-    """The numpy loop against raw mj_step, for a robot the compiled kernel does not cover."""
-    n = args.ticks
-    loop = bench.make_loop("numpy")
-    bench.run_loop(loop, args.warmup)
-    ctrl = bench.record_ctrl(loop, n)
-    cpu: dict[str, float] = {}
-    for _ in range(args.repeats):
-        for name, run in (("numpy", lambda: bench.run_loop(loop, n)),
-                          ("raw", lambda: bench.run_raw(n, ctrl))):
-            cpu[name] = min(cpu.get(name, math.inf), run()[1])
-    c = bench.episode.cell
-    print(f"{args.robot}: nq={c.model.nq} nv={c.model.nv}, pressing F_z={bench.f_z:.2f} N; "
-          f"{n} ticks, best of {args.repeats}, thread CPU: ControlLoop.tick [numpy] "
-          f"{1e6 * cpu['numpy'] / n:.1f} us, raw mj_step {1e6 * cpu['raw'] / n:.1f} us, ratio "
-          f"{cpu['numpy'] / cpu['raw']:.2f} (goal <= 1.5)")
     return 0
 
 

@@ -83,6 +83,7 @@ def _pair(warm_cell, scenario, seed: int = 0, limits: CommandLimits | None = Non
 
 def _sync(src: ControlLoop, dst: ControlLoop) -> None:
     dst.q_ref = src.q_ref.copy()
+    dst.set_posture(src.posture)
     dst.f_int = src.f_int.copy()
     dst.last_u = src.last_u.copy()
     dst.bad_commands = src.bad_commands
@@ -407,3 +408,56 @@ def test_control_does_not_import_sim():
             bad += [f"{path.name}: {n}" for n in names
                     if n.startswith(("bt_assembly.sim", "mujoco"))]
     assert not bad, bad
+
+
+@pytest.fixture(scope="module")
+def panda_cell():
+    from bt_assembly.sim.cell import Geometry, make_cell
+
+    return make_cell(Geometry(robot="panda"))
+
+
+def test_panda_kinematics_match_mujoco(panda_cell):
+    """The compiled kinematics of the 7-joint chain against mj_kinematics/mj_jacSite."""
+    from bt_assembly.control import kernel
+
+    c = panda_cell
+    m = c.model
+    plant = SimPlant(c, Sensors(c, np.random.default_rng(0)))
+    km = plant.kinematic_model()
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        q = rng.uniform(c.arm_range[:, 0], c.arm_range[:, 1])
+        ref = plant.tool_kinematics(q)
+        tcp_pos, tcp_rot, ft_pos, ft_rot, jac = kernel.kinematics(
+            q, km.idx, km.chain, km.body_pos, km.body_quat, km.jnt_pos, km.jnt_axis,
+            km.qpos0, km.site_pos, km.site_quat)
+        assert jac.shape == (6, 7)
+        np.testing.assert_allclose(tcp_pos, ref.tcp_pos, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(tcp_rot, ref.tcp_rot, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(ft_pos, ref.ft_pos, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(ft_rot, ref.ft_rot, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(jac, ref.jac, rtol=0, atol=1e-14)
+    assert m.nu == 8  # seven arm servos and the hand
+
+
+@pytest.mark.parametrize("residual", ["none", "varying"])
+def test_panda_pressing_with_null_space_same_as_reference(panda_cell, top_scenario,
+                                                          contact_gains, residual):
+    """Seven joints: descent, touch-down and pressing, with the null-space posture task and
+    the joint-reference bounds of the compiled law against the numpy reference."""
+    sc = top_scenario.with_overrides({"robot": "panda"})
+    ep, ref, fast = _pair(panda_cell, sc, seed=3)
+    assert ep.plant.n_joints == 7 and fast.backend == "numba" and ep.sensors._compiled
+    wave = np.random.default_rng(5).normal(0.0, 0.005, (300, 6))
+    for loop in (ref, fast):
+        loop.set_posture(loop.posture + 0.05)  # away from the start: the posture task pulls
+
+    def step(loop, i):
+        return loop.tick(np.zeros(3), np.eye(3), contact_gains,
+                         None if residual == "none" else wave[i])
+
+    worst = _lockstep(ep, ref, fast, 300, step)
+    assert ref.last_obs is not None and ref.last_obs.wrench[2] < -3.0, "never pressed"
+    assert ref.last_obs.jac.shape == fast.last_obs.jac.shape == (6, 7)
+    assert worst["q_ref"] > 0.0

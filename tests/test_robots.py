@@ -163,8 +163,7 @@ def test_panda_null_space_posture_and_joint_limits(panda_cell) -> None:
         dq = loop.q_ref - posture
         drift[gain] = float(np.linalg.norm((np.eye(7) - jinv @ obs.jac) @ dq))
     assert drift[5.0] < 0.5 * drift[0.0], drift
-    with pytest.raises(ValueError, match="6-joint"):
-        ControlLoop(ep.plant)  # the compiled kernel covers six joints
+    assert ControlLoop(ep.plant).backend == "numba"  # the compiled kernel covers 7 joints
     lo, hi = ep.plant.joint_limits()
     q = ep.plant.servo_positions()
     j = int(np.argmin(np.minimum(q - lo, hi - q)))  # the joint nearest a limit

@@ -55,30 +55,38 @@ from bt_assembly.control.plant import (
     I_TCP_SAME,
 )
 
-# -- layout of the per-tick buffer ------------------------------------------------------------
-Q, QD, WMEAS = 0, 6, 12  # the plant's measurement (Plant.measure writes buf[:18])
-POS, ROT, TWIST, WRENCH, JAC = 18, 21, 30, 36, 42  # the Observation, with Q and QD
-FINT = 78  # force-error integral after this tick
-U = 84  # clipped twist command
-QREF = 90  # joint reference after this tick
-SIZE = 96
+NMAX = 7  # most arm joints n the kernel covers
+
+# -- layout of the per-tick buffer (n arm joints) ---------------------------------------------
+# The plant's measurement (Plant.measure writes buf[:2n + 6]): joint positions at Q = 0, joint
+# velocities at n, the wrench at 2n.
+Q = 0
+POS, ROT, TWIST, WRENCH = 20, 23, 32, 38  # the Observation's pose, twist, wrench
+JAC = 44  # its Jacobian, (6, n) row-major (room for NMAX columns)
+FINT = 86  # force-error integral after this tick
+U = 92  # clipped twist command
+QREF = 98  # joint reference after this tick (n)
+SIZE = 105
 
 # -- layout of the parameter array: dt, int_limit, max_pose_lead, max_rot_lead, damping,
-# v_max, w_max (the twist's norm limits), then the gains kp_x, kp_f, sigma, f_des (6 each)
+# v_max, w_max (the twist's norm limits), then the gains kp_x, kp_f, sigma, f_des (6 each),
+# then the redundancy: 1 when the null-space posture task and the joint limits apply, and
+# the null-space gain [1/s]
 L_DT, L_INT, L_POSE, L_ROT, L_DAMP, L_VMAX, L_WMAX = 0, 1, 2, 3, 4, 5, 6
-P_KPX, P_KPF, P_SIGMA, P_FDES, P_SIZE = 7, 13, 19, 25, 31
+P_KPX, P_KPF, P_SIGMA, P_FDES, P_RED, P_NULL, P_SIZE = 7, 13, 19, 25, 31, 32, 33
 
 # -- return codes of tick() -------------------------------------------------------------------
 OK, HELD, FALLBACK, BAD_SHAPE = 0, 1, 2, 3
 
 # -- layout of the work array (scratch of one call) -----------------------------------------
 W_TCP_POS, W_TCP_MAT, W_FT_POS, W_FT_MAT = 0, 3, 12, 15  # site poses (rotations row-major)
-W_JP, W_JR = 24, 42  # tcp site Jacobian, translation and rotation rows, (3, 6) row-major
-W_ANCHOR, W_AXIS, W_HAS = 60, 78, 96  # per arm joint: anchor, axis (world), on the chain
-W_LINK_TCP, W_LINK_FT = 102, 118  # pose of each site's body: pos (3), quat (4), mat (9)
-W_RW = 134  # corrected tip rotation (3, 3)
-W_XERR, W_U, W_FI, W_A, W_Y, W_QN, W_DQ = 143, 149, 155, 161, 197, 203, 209  # the law
-W_SIZE = 215
+W_JP, W_JR = 24, 45  # tcp site Jacobian, translation and rotation rows, (3, n) row-major
+W_ANCHOR, W_AXIS, W_HAS = 66, 87, 108  # per arm joint: anchor, axis (world), on the chain
+W_LINK_TCP, W_LINK_FT = 115, 131  # pose of each site's body: pos (3), quat (4), mat (9)
+W_RW = 147  # corrected tip rotation (3, 3)
+W_XERR, W_U, W_FI, W_A, W_Y = 156, 162, 168, 174, 210  # the law (6, 6, 6, 36, 6)
+W_QN, W_DQ, W_Y2, W_NZ = 216, 223, 230, 236  # (n, n, 6, n)
+W_SIZE = 243
 
 _MINVAL = 1e-15  # mjMINVAL
 _SAMEFRAME_NONE, _SAMEFRAME_BODY = 0, 1  # mjtSameFrame (BODYROT: position as NONE)
@@ -182,10 +190,10 @@ def _store_link(w: np.ndarray, o: int, px: float, py: float, pz: float, q0: floa
 def _kinematics(buf: np.ndarray, idx: np.ndarray, chain: np.ndarray, body_pos: np.ndarray,
                 body_quat: np.ndarray, jnt_pos: np.ndarray, jnt_axis: np.ndarray,
                 qpos0: np.ndarray, site_pos: np.ndarray, site_quat: np.ndarray,
-                w: np.ndarray) -> None:
-    """Forward kinematics (``mj_kinematics``) of the joints in ``buf[Q]`` along ``chain``
+                w: np.ndarray, n: int) -> None:
+    """Forward kinematics (``mj_kinematics``) of the n joints in ``buf[Q]`` along ``chain``
     into ``w``: the tcp and ft site poses and the tcp site Jacobian of the arm joints."""
-    for k in range(6):
+    for k in range(n):
         w[W_HAS + k] = 0.0
     px, py, pz = 0.0, 0.0, 0.0  # the world frame
     q0, q1, q2, q3 = 1.0, 0.0, 0.0, 0.0
@@ -234,26 +242,26 @@ def _kinematics(buf: np.ndarray, idx: np.ndarray, chain: np.ndarray, body_pos: n
     _site(w, W_LINK_TCP, idx[I_TCP_SAME], idx[I_TCP], site_pos, site_quat, W_TCP_POS,
           W_TCP_MAT)
     _site(w, W_LINK_FT, idx[I_FT_SAME], idx[I_FT], site_pos, site_quat, W_FT_POS, W_FT_MAT)
-    for k in range(6):  # jacp = axis x (p - anchor), jacr = axis
+    for k in range(n):  # jacp = axis x (p - anchor), jacr = axis
         if w[W_HAS + k] == 0.0:
             for a in range(3):
-                w[W_JP + 6 * a + k] = 0.0
-                w[W_JR + 6 * a + k] = 0.0
+                w[W_JP + n * a + k] = 0.0
+                w[W_JR + n * a + k] = 0.0
             continue
         x0, x1, x2 = w[W_AXIS + 3 * k], w[W_AXIS + 3 * k + 1], w[W_AXIS + 3 * k + 2]
         d0 = w[W_TCP_POS] - w[W_ANCHOR + 3 * k]
         d1 = w[W_TCP_POS + 1] - w[W_ANCHOR + 3 * k + 1]
         d2 = w[W_TCP_POS + 2] - w[W_ANCHOR + 3 * k + 2]
         w[W_JP + k] = x1 * d2 - x2 * d1
-        w[W_JP + 6 + k] = x2 * d0 - x0 * d2
-        w[W_JP + 12 + k] = x0 * d1 - x1 * d0
-        w[W_JR + k], w[W_JR + 6 + k], w[W_JR + 12 + k] = x0, x1, x2
+        w[W_JP + n + k] = x2 * d0 - x0 * d2
+        w[W_JP + 2 * n + k] = x0 * d1 - x1 * d0
+        w[W_JR + k], w[W_JR + n + k], w[W_JR + 2 * n + k] = x0, x1, x2
 
 
 # -- observation ------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
 def _frames(w: np.ndarray, task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
-            tool_rot: np.ndarray, buf: np.ndarray) -> None:
+            tool_rot: np.ndarray, buf: np.ndarray, n: int) -> None:
     """The task-frame observation (``ControlLoop._observe_numpy`` from ``site_xpos``,
     ``site_xmat`` and the Jacobian on) from the kinematics in ``w`` (modified). The tool
     correction applies when ``tool_offset`` is not zero (``tool_offset.any()``)."""
@@ -265,14 +273,14 @@ def _frames(w: np.ndarray, task_pos: np.ndarray, task_rot: np.ndarray, tool_offs
         o1 = w[r + 3] * tool_offset[0] + w[r + 4] * tool_offset[1] + w[r + 5] * tool_offset[2]
         o2 = w[r + 6] * tool_offset[0] + w[r + 7] * tool_offset[1] + w[r + 8] * tool_offset[2]
         px, py, pz = px + o0, py + o1, pz + o2
-        for j in range(6):  # jp - skew(o) @ jr
-            r0, r1, r2 = w[W_JR + j], w[W_JR + 6 + j], w[W_JR + 12 + j]
+        for j in range(n):  # jp - skew(o) @ jr
+            r0, r1, r2 = w[W_JR + j], w[W_JR + n + j], w[W_JR + 2 * n + j]
             s0 = -o2 * r1 + o1 * r2
             s1 = o2 * r0 - o0 * r2
             s2 = -o1 * r0 + o0 * r1
             w[W_JP + j] = w[W_JP + j] - s0
-            w[W_JP + 6 + j] = w[W_JP + 6 + j] - s1
-            w[W_JP + 12 + j] = w[W_JP + 12 + j] - s2
+            w[W_JP + n + j] = w[W_JP + n + j] - s1
+            w[W_JP + 2 * n + j] = w[W_JP + 2 * n + j] - s2
         for b in range(3):  # r_w @ tool_rot
             for c in range(3):
                 w[W_RW + 3 * b + c] = w[r + 3 * b] * tool_rot[0, c] \
@@ -281,22 +289,22 @@ def _frames(w: np.ndarray, task_pos: np.ndarray, task_rot: np.ndarray, tool_offs
     # rt = task_rot^T: rt[a, b] = task_rot[b, a]
     for a in range(3):
         t0, t1, t2 = task_rot[0, a], task_rot[1, a], task_rot[2, a]
-        for j in range(6):
-            buf[JAC + 6 * a + j] = t0 * w[W_JP + j] + t1 * w[W_JP + 6 + j] \
-                + t2 * w[W_JP + 12 + j]
-            buf[JAC + 6 * (a + 3) + j] = t0 * w[W_JR + j] + t1 * w[W_JR + 6 + j] \
-                + t2 * w[W_JR + 12 + j]
+        for j in range(n):
+            buf[JAC + n * a + j] = t0 * w[W_JP + j] + t1 * w[W_JP + n + j] \
+                + t2 * w[W_JP + 2 * n + j]
+            buf[JAC + n * (a + 3) + j] = t0 * w[W_JR + j] + t1 * w[W_JR + n + j] \
+                + t2 * w[W_JR + 2 * n + j]
         buf[POS + a] = t0 * (px - task_pos[0]) + t1 * (py - task_pos[1]) \
             + t2 * (pz - task_pos[2])
         for c in range(3):
             buf[ROT + 3 * a + c] = t0 * w[rw + c] + t1 * w[rw + 3 + c] + t2 * w[rw + 6 + c]
     for i in range(6):
         s = 0.0
-        for j in range(6):
-            s += buf[JAC + 6 * i + j] * buf[QD + j]
+        for j in range(n):
+            s += buf[JAC + n * i + j] * buf[n + j]  # velocities at n
         buf[TWIST + i] = s
-    # wrench: sensor -> world, torque about the (corrected) tip, world -> task
-    r, m = W_FT_MAT, WMEAS
+    # wrench (at 2n): sensor -> world, torque about the (corrected) tip, world -> task
+    r, m = W_FT_MAT, 2 * n
     fx = w[r] * buf[m] + w[r + 1] * buf[m + 1] + w[r + 2] * buf[m + 2]
     fy = w[r + 3] * buf[m] + w[r + 4] * buf[m + 1] + w[r + 5] * buf[m + 2]
     fz = w[r + 6] * buf[m] + w[r + 7] * buf[m + 1] + w[r + 8] * buf[m + 2]
@@ -346,10 +354,11 @@ def _rotation_error(r_goal: np.ndarray, buf: np.ndarray,
 @njit(cache=True, error_model="numpy")
 def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
              residual: np.ndarray | None, f_int: np.ndarray, q_ref: np.ndarray,
-             p: np.ndarray, ctrl: np.ndarray, w: np.ndarray) -> int:
+             p: np.ndarray, red: np.ndarray, ctrl: np.ndarray, w: np.ndarray) -> int:
     """``ControlLoop._command_numpy`` for the observation in ``buf``; ``f_int``, ``q_ref``
-    are the state before the tick (read only). Writes ``buf[FINT]``, ``buf[U]``,
-    ``buf[QREF]`` and ``ctrl[:6]``; returns :data:`OK`, :data:`HELD` (non-finite command
+    (n,) are the state before the tick (read only); ``red`` (3, n): the posture and the lower
+    and upper joint-reference bounds, used when ``p[P_RED]`` is 1. Writes ``buf[FINT]``,
+    ``buf[U]``, ``buf[QREF]`` and ``ctrl[:n]``; returns :data:`OK`, :data:`HELD` (non-finite command
     replaced by a hold) or :data:`FALLBACK` (nothing written: an orientation error near pi or
     a DLS system that is not positive definite; the caller runs the reference instead)."""
     for i in range(3):
@@ -379,20 +388,21 @@ def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
     # saturation by magnitude, directions kept (hybrid.saturate, the same operations)
     for k, li in ((0, L_VMAX), (3, L_WMAX)):
         lim = p[li]
-        n = math.sqrt(w[W_U + k] * w[W_U + k] + w[W_U + k + 1] * w[W_U + k + 1]
-                      + w[W_U + k + 2] * w[W_U + k + 2])
-        if n > lim:
-            scale = lim / n
+        nrm = math.sqrt(w[W_U + k] * w[W_U + k] + w[W_U + k + 1] * w[W_U + k + 1]
+                        + w[W_U + k + 2] * w[W_U + k + 2])
+        if nrm > lim:
+            scale = lim / nrm
             w[W_U + k] *= scale
             w[W_U + k + 1] *= scale
             w[W_U + k + 2] *= scale
     # (J J^T + damping^2 I) y = u dt by Cholesky; dq = J^T y
+    n = q_ref.shape[0]
     lam2 = p[L_DAMP] * p[L_DAMP]
     for i in range(6):
         for j in range(i + 1):
             s = 0.0
-            for k in range(6):
-                s += buf[JAC + 6 * i + k] * buf[JAC + 6 * j + k]
+            for k in range(n):
+                s += buf[JAC + n * i + k] * buf[JAC + n * j + k]
             w[W_A + 6 * i + j] = s + lam2 if i == j else s
     for j in range(6):
         s = w[W_A + 7 * j]
@@ -408,27 +418,37 @@ def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
                 t -= w[W_A + 6 * i + k] * w[W_A + 6 * j + k]
             w[W_A + 6 * i + j] = t / d
     for i in range(6):
-        s = w[W_U + i] * dt
-        for k in range(i):
-            s -= w[W_A + 6 * i + k] * w[W_Y + k]
-        w[W_Y + i] = s / w[W_A + 7 * i]
-    for i in range(5, -1, -1):
-        s = w[W_Y + i]
-        for k in range(i + 1, 6):
-            s -= w[W_A + 6 * k + i] * w[W_Y + k]
-        w[W_Y + i] = s / w[W_A + 7 * i]
-    for j in range(6):
+        w[W_Y + i] = w[W_U + i] * dt
+    _cholesky_solve(w, W_Y)
+    for j in range(n):
         s = 0.0
         for i in range(6):
-            s += buf[JAC + 6 * i + j] * w[W_Y + i]
+            s += buf[JAC + n * i + j] * w[W_Y + i]
         w[W_QN + j] = q_ref[j] + s
+    redundant = p[P_RED] == 1.0
+    if redundant:  # posture task in the null space: z - J^T (J J^T + damping^2 I)^-1 J z
+        gain = p[P_NULL]
+        for j in range(n):
+            w[W_NZ + j] = gain * (red[0, j] - q_ref[j]) * dt
+        for i in range(6):
+            s = 0.0
+            for k in range(n):
+                s += buf[JAC + n * i + k] * w[W_NZ + k]
+            w[W_Y2 + i] = s
+        _cholesky_solve(w, W_Y2)
+        for j in range(n):
+            s = 0.0
+            for i in range(6):
+                s += buf[JAC + n * i + j] * w[W_Y2 + i]
+            w[W_QN + j] = w[W_QN + j] + (w[W_NZ + j] - s)
+    for j in range(n):
         w[W_DQ + j] = w[W_QN + j] - buf[Q + j]
     lp = 0.0
     lr = 0.0
     for i in range(6):
         s = 0.0
-        for j in range(6):
-            s += buf[JAC + 6 * i + j] * w[W_DQ + j]
+        for j in range(n):
+            s += buf[JAC + n * i + j] * w[W_DQ + j]
         if i < 3:
             lp += s * s
         else:
@@ -436,13 +456,32 @@ def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
     lead_p = max(math.sqrt(lp), 1e-12)
     lead_r = max(math.sqrt(lr), 1e-12)
     scale = min(1.0, p[L_POSE] / lead_p, p[L_ROT] / lead_r)
-    for j in range(6):
+    for j in range(n):
         v = buf[Q + j] + scale * w[W_DQ + j] if scale < 1.0 else w[W_QN + j]
+        if redundant:
+            v = min(max(v, red[1, j]), red[2, j])
         buf[QREF + j] = v
         ctrl[j] = v
+    for j in range(6):
         buf[FINT + j] = w[W_FI + j]
         buf[U + j] = w[W_U + j]
     return OK if finite else HELD
+
+
+@njit(cache=True, error_model="numpy")
+def _cholesky_solve(w: np.ndarray, y: int) -> None:
+    """Solves ``L L^T x = w[y:y + 6]`` in place with the Cholesky factor ``L`` at ``W_A``
+    (lower triangle, row-major 6 x 6)."""
+    for i in range(6):
+        s = w[y + i]
+        for k in range(i):
+            s -= w[W_A + 6 * i + k] * w[y + k]
+        w[y + i] = s / w[W_A + 7 * i]
+    for i in range(5, -1, -1):
+        s = w[y + i]
+        for k in range(i + 1, 6):
+            s -= w[W_A + 6 * k + i] * w[y + k]
+        w[y + i] = s / w[W_A + 7 * i]
 
 
 # -- entry points -----------------------------------------------------------------------------
@@ -453,18 +492,18 @@ def observe(body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
             jnt_axis: np.ndarray, qpos0: np.ndarray, site_pos: np.ndarray,
             site_quat: np.ndarray, idx: np.ndarray, chain: np.ndarray,
             task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
-            tool_rot: np.ndarray, buf: np.ndarray, w: np.ndarray) -> bool:
+            tool_rot: np.ndarray, buf: np.ndarray, w: np.ndarray, n: int) -> bool:
     """The observation into ``buf`` (``ControlLoop.observe``) from the plant's measurement
-    in ``buf[Q]``, ``buf[QD]``, ``buf[WMEAS]``: kinematics of the measured joints from the
-    model arrays (``body_pos`` ... ``site_quat``, along ``chain``), then the task-frame
-    observation; ``w`` is scratch of :data:`W_SIZE`. False (nothing written) when the task
-    frame or the tool correction has the wrong shape."""
+    of ``n`` joints in ``buf[:2n + 6]``: kinematics of the measured joints from the model
+    arrays (``body_pos`` ... ``site_quat``, along ``chain``), then the task-frame observation;
+    ``w`` is scratch of :data:`W_SIZE`. False (nothing written) when the task frame or the
+    tool correction has the wrong shape or ``n`` is not in 1 .. :data:`NMAX`."""
     if not (task_pos.shape == (3,) and task_rot.shape == (3, 3)
-            and tool_offset.shape == (3,) and tool_rot.shape == (3, 3)):
+            and tool_offset.shape == (3,) and tool_rot.shape == (3, 3) and 0 < n <= NMAX):
         return False
     _kinematics(buf, idx, chain, body_pos, body_quat, jnt_pos, jnt_axis, qpos0, site_pos,
-                site_quat, w)
-    _frames(w, task_pos, task_rot, tool_offset, tool_rot, buf)
+                site_quat, w, n)
+    _frames(w, task_pos, task_rot, tool_offset, tool_rot, buf, n)
     return True
 
 
@@ -475,25 +514,28 @@ def tick(body_pos: np.ndarray, body_quat: np.ndarray, jnt_pos: np.ndarray,
          task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
          tool_rot: np.ndarray, buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
          residual: np.ndarray | None, f_int: np.ndarray, q_ref: np.ndarray,
-         params: np.ndarray, ctrl: np.ndarray) -> int:
-    """:func:`observe`, then the hybrid law, DLS step and lead limit (``params``: limits and
-    gains, see ``L_*``, ``P_*``; ``residual``: None or (6,); ``f_int``, ``q_ref``: the state
-    before the tick, read only). Writes ``buf`` and ``ctrl[:6]`` (the plant's
+         params: np.ndarray, red: np.ndarray, ctrl: np.ndarray) -> int:
+    """:func:`observe`, then the hybrid law, DLS step, null-space posture task (when
+    ``params[P_RED]`` is 1), lead limit and joint-reference bounds (``params``: limits and
+    gains, see ``L_*``, ``P_*``; ``residual``: None or (6,); ``f_int`` (6,), ``q_ref`` (n,):
+    the state before the tick, read only; ``red`` (3, n): posture, lower and upper bounds).
+    Writes ``buf`` and ``ctrl[:n]`` (the plant's
     :meth:`~bt_assembly.control.plant.Plant.target_buffer`). Returns :data:`OK`,
     :data:`HELD` (a non-finite command replaced by a hold, the integral cleared),
     :data:`FALLBACK` (observation done, nothing else written: an orientation error near pi or
     a DLS system that is not positive definite, for the reference to handle) or
     :data:`BAD_SHAPE` (nothing computed: an argument from outside has the wrong shape)."""
+    n = q_ref.shape[0]
     w = np.empty(W_SIZE)
     if not observe(body_pos, body_quat, jnt_pos, jnt_axis, qpos0, site_pos, site_quat, idx,
-                   chain, task_pos, task_rot, tool_offset, tool_rot, buf, w):
+                   chain, task_pos, task_rot, tool_offset, tool_rot, buf, w, n):
         return BAD_SHAPE
     if not (goal_pos.shape == (3,) and goal_rot.shape == (3, 3) and f_int.shape == (6,)
-            and q_ref.shape == (6,)):
+            and red.shape == (3, n)):
         return BAD_SHAPE
     if residual is not None and residual.shape != (6,):
         return BAD_SHAPE
-    return _command(buf, goal_pos, goal_rot, residual, f_int, q_ref, params, ctrl, w)
+    return _command(buf, goal_pos, goal_rot, residual, f_int, q_ref, params, red, ctrl, w)
 
 
 @njit(cache=True, error_model="numpy")
@@ -502,13 +544,18 @@ def kinematics(q: np.ndarray, idx: np.ndarray, chain: np.ndarray, body_pos: np.n
                qpos0: np.ndarray, site_pos: np.ndarray,
                site_quat: np.ndarray) -> tuple[np.ndarray, ...]:
     """Tcp site position (3,), rotation (3, 3), ft site position and rotation, and the tcp
-    site Jacobian (6, 6: translation rows first) of the arm joints ``q`` (6,), world frame:
+    site Jacobian (6, n: translation rows first) of the arm joints ``q`` (n,), world frame:
     what the tick computes, for tests against ``mj_kinematics`` / ``mj_jacSite``."""
+    n = q.shape[0]
     buf = np.zeros(SIZE)
-    buf[Q:Q + 6] = q
+    buf[Q:Q + n] = q
     w = np.empty(W_SIZE)
     _kinematics(buf, idx, chain, body_pos, body_quat, jnt_pos, jnt_axis, qpos0, site_pos,
-                site_quat, w)
+                site_quat, w, n)
+    jac = np.empty((6, n))
+    for a in range(3):
+        for j in range(n):
+            jac[a, j] = w[W_JP + n * a + j]
+            jac[a + 3, j] = w[W_JR + n * a + j]
     return (w[W_TCP_POS:W_TCP_POS + 3].copy(), w[W_TCP_MAT:W_TCP_MAT + 9].reshape(3, 3).copy(),
-            w[W_FT_POS:W_FT_POS + 3].copy(), w[W_FT_MAT:W_FT_MAT + 9].reshape(3, 3).copy(),
-            w[W_JP:W_JR + 18].reshape(6, 6).copy())
+            w[W_FT_POS:W_FT_POS + 3].copy(), w[W_FT_MAT:W_FT_MAT + 9].reshape(3, 3).copy(), jac)

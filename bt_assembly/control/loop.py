@@ -37,6 +37,7 @@ cell the compiled tick costs about 1.5x a bare ``mj_step``, the reference about 
 from __future__ import annotations
 
 import operator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,8 +58,6 @@ BACKENDS = ("numba", "numpy")
 TIMESTEP = 0.002  # the control period the gains are tuned for [s]
 _F64 = np.dtype(np.float64)
 _kernel: Any = None  # bt_assembly.control.kernel, imported by the first numba-backend loop
-_OBS_SLICES = operator.itemgetter(slice(18, 21), slice(21, 30), slice(30, 36), slice(36, 42),
-                                  slice(0, 6), slice(6, 12), slice(42, 78))  # kernel.POS...
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -179,7 +178,18 @@ class ControlLoop:
 
     def reset(self) -> None:
         self.q_ref = self.plant.servo_positions()
-        self._posture = self.q_ref.copy()
+        self.set_posture(self.q_ref)
+
+    @property
+    def posture(self) -> np.ndarray:
+        """The joint posture (n,) [rad] the null-space task of a redundant arm returns to."""
+        return self._posture
+
+    def set_posture(self, q: np.ndarray) -> None:
+        """Sets :attr:`posture` (the joints at :meth:`reset` unless set here)."""
+        self._posture = np.array(q, dtype=float)
+        if self._compiled and self._redundant:
+            self._red[0] = self._posture
         self.f_int[:] = 0.0
         self.last_u[:] = 0.0
         self.ticks = 0
@@ -209,7 +219,7 @@ class ControlLoop:
         return obs
 
     def freeze_reference(self, q: np.ndarray) -> None:
-        """Sets the joint reference (and the servos' target) to ``q`` (6,) [rad] now, before
+        """Sets the joint reference (and the servos' target) to ``q`` (n,) [rad] now, before
         the next tick: a stop that leaves no lead for the servos to press with."""
         self.q_ref = np.array(q, dtype=float)
         self.plant.command(self.q_ref)
@@ -300,10 +310,12 @@ class ControlLoop:
             from bt_assembly.control import kernel as _k
 
             _kernel = _k
+        kn = _kernel
         plant = self.plant
-        if plant.n_joints != 6:
-            raise ValueError(f"backend='numba' covers 6-joint arms, this plant has "
-                             f"{plant.n_joints}; use backend='numpy'")
+        n = plant.n_joints
+        if not 0 < n <= kn.NMAX:
+            raise ValueError(f"backend='numba' covers arms of up to {kn.NMAX} joints, this "
+                             f"plant has {n}; use backend='numpy'")
         km = plant.kinematic_model()
         if km is None:
             raise ValueError("backend='numba': the plant has no kinematic model; use "
@@ -313,9 +325,22 @@ class ControlLoop:
         self._measure = plant.measure
         self._plant_step = plant.step
         self._target = plant.target_buffer()
+        self._n = n
+        # the Observation's views of the buffer: pos, rot, twist, wrench, q, qd, jac
+        self._obs_slices: Callable[[np.ndarray], tuple[np.ndarray, ...]] = \
+            operator.itemgetter(slice(kn.POS, kn.POS + 3), slice(kn.ROT, kn.ROT + 9),
+                                slice(kn.TWIST, kn.TWIST + 6), slice(kn.WRENCH, kn.WRENCH + 6),
+                                slice(0, n), slice(n, 2 * n), slice(kn.JAC, kn.JAC + 6 * n))
+        self._qref_slice = slice(kn.QREF, kn.QREF + n)
+        # posture and joint-reference bounds (3, n) of the redundancy (unused with six joints)
+        self._red = np.zeros((3, n))
+        if self._redundant:
+            self._red[0] = self._posture
+            self._red[1], self._red[2] = self._q_lo, self._q_hi
         self._gains_key: object = None
         self._lim_key: object = None
-        self._params = np.zeros(_kernel.P_SIZE)  # limits and gains
+        self._red_key: object = None
+        self._params = np.zeros(kn.P_SIZE)  # limits, gains and redundancy
         # Arrays found C-contiguous float64 (passed to the kernel as they are while they stay
         # the same objects; their shapes are checked there), by role.
         self._ok_tp: object = None
@@ -345,6 +370,9 @@ class ControlLoop:
         for off, g in ((kn.P_KPX, gains.kp_x), (kn.P_KPF, gains.kp_f),
                        (kn.P_SIGMA, gains.sigma), (kn.P_FDES, gains.f_des)):
             p[off:off + 6] = g
+        self._red_key = self.redundancy
+        p[kn.P_RED] = 1.0 if self._redundant else 0.0
+        p[kn.P_NULL] = self.redundancy.null_space_gain
 
     def _frame_args(self) -> tuple[np.ndarray, ...]:
         """Task frame and tool correction as the kernel takes them."""
@@ -356,9 +384,9 @@ class ControlLoop:
 
     def _observation(self, buf: np.ndarray) -> Observation:
         """The Observation as views of the tick's buffer (fresh arrays every tick)."""
-        pos, rot, twist, wrench, q, qd, jac = _OBS_SLICES(buf)
+        pos, rot, twist, wrench, q, qd, jac = self._obs_slices(buf)
         rot.shape = (3, 3)
-        jac.shape = (6, 6)
+        jac.shape = (6, self._n)
         obs = Observation(pos, rot, twist, wrench, q, qd, jac)
         self.last_obs = obs
         return obs
@@ -367,13 +395,13 @@ class ControlLoop:
         buf = np.empty(_kernel.SIZE)
         self._measure(buf)
         if not _kernel.observe(*self._static, *self._frame_args(), buf,
-                               np.empty(_kernel.W_SIZE)):
+                               np.empty(_kernel.W_SIZE), self._n):
             self._bad_shape()
         return self._observation(buf)
 
     def _bad_shape(self) -> None:
         raise ValueError("ControlLoop: expected goal_pos (3,), goal_rot (3, 3), residual (6,), "
-                         "q_ref (6,), f_int (6,), task_pos (3,), task_rot (3, 3), "
+                         "q_ref (n,), f_int (6,), task_pos (3,), task_rot (3, 3), "
                          f"tool_offset (3,), tool_rot (3, 3); task_pos {np.shape(self.task_pos)}, "
                          f"task_rot {np.shape(self.task_rot)}, tool_offset "
                          f"{np.shape(self.tool_offset)}, tool_rot {np.shape(self.tool_rot)}, "
@@ -384,6 +412,7 @@ class ControlLoop:
         kn = _kernel
         p = self._params
         if gains is not self._gains_key or self.limits is not self._lim_key \
+                or self.redundancy is not self._red_key \
                 or p[0] != self.dt or p[4] != self.damping:  # kernel.L_DT, L_DAMP
             self._set_params(gains)
         res = residual
@@ -403,7 +432,8 @@ class ControlLoop:
                        goal_pos if goal_pos is self._ok_gp else self._checked("gp", goal_pos),
                        goal_rot if goal_rot is self._ok_gr else self._checked("gr", goal_rot),
                        res, fi if fi is self._ok_fi else self._checked("fi", fi),
-                       qr if qr is self._ok_qr else self._checked("qr", qr), p, self._target)
+                       qr if qr is self._ok_qr else self._checked("qr", qr), p, self._red,
+                       self._target)
         if code == kn.BAD_SHAPE:
             self._bad_shape()
         obs = self._observation(buf)
@@ -413,9 +443,9 @@ class ControlLoop:
             return obs
         if code == kn.HELD:
             self.bad_commands += 1
-        self.f_int = self._ok_fi = buf[78:84]  # kernel.FINT
-        self.last_u = buf[84:90]  # kernel.U
-        self.q_ref = self._ok_qr = buf[90:96]  # kernel.QREF
+        self.f_int = self._ok_fi = buf[86:92]  # kernel.FINT
+        self.last_u = buf[92:98]  # kernel.U
+        self.q_ref = self._ok_qr = buf[self._qref_slice]
         self.ticks += 1
         self._plant_step()  # the targets were written by the kernel
         return obs

@@ -31,11 +31,11 @@ from typing import Protocol
 import numpy as np
 
 # -- layout of KinematicModel.idx ---------------------------------------------------------
-I_QPOS = 0  # the n arm joints' qpos addresses (n = 6 in the compiled kernel)
-I_TCP, I_FT = 6, 7  # site ids of the tool point and the F/T sensor
-I_TCP_LINK, I_FT_LINK = 8, 9  # position of each site's body in the chain
-I_TCP_SAME, I_FT_SAME = 10, 11  # each site's mjtSameFrame
-I_SIZE = 12
+I_QPOS = 0  # the n arm joints' qpos addresses (room for 7, the kernel's NMAX)
+I_TCP, I_FT = 7, 8  # site ids of the tool point and the F/T sensor
+I_TCP_LINK, I_FT_LINK = 9, 10  # position of each site's body in the chain
+I_TCP_SAME, I_FT_SAME = 11, 12  # each site's mjtSameFrame
+I_SIZE = 13
 # chain rows (root first): body id, hinge joint id or -1, arm joint index (0..n-1) or -1
 C_BODY, C_JNT, C_ARM = 0, 1, 2
 

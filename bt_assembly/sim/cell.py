@@ -9,9 +9,11 @@ Robots (:data:`ROBOTS`, the scenario's ``robot`` field):
 * ``panda``: Menagerie Franka Emika Panda with its own hand (``franka_emika_panda/panda.xml``),
   given the same ``cone="elliptic"``, ``impratio=10``. Its fingertip pad boxes are named
   ``left_pad1`` ... ``right_pad5``; the hand's tendon actuator is made a stiffer position
-  servo (:data:`PANDA_GRIP_KP`) so that the closed hand squeezes the peg with about 80 N, as
-  Franka's ``grasp`` does with its 20-70 N force (the Menagerie value, 100 N/m, would squeeze
-  a 29.5 mm peg with 1.3 N and drop it at the first contact).
+  servo (:data:`PANDA_GRIP_KP`, :data:`PANDA_GRIP_FORCE`) so that the closed hand squeezes a
+  29.5 mm peg with about 72 N per finger (144 N on the tendon), Franka's continuous grasp
+  force being 70 N (the Menagerie servo, 100 N/m, would squeeze it with 0.7 N per finger and
+  drop it at the first contact; at 43 N per finger the peg slid in the hand and the probe's
+  peak forces reached 84 N).
 
 In both, the *mount* is the body the tool frame hangs from (``gripper/base_mount``, the Panda's
 ``hand``: the flange, z along the fingers), and the pads close along the mount axis
@@ -54,8 +56,9 @@ TIMESTEP = 0.002
 ARM_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
               "wrist_2_joint", "wrist_3_joint")
 HOME_Q = np.array([-1.5708, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])
-PANDA_GRIP_KP = 6000.0  # Panda hand tendon servo stiffness [N/m] (Menagerie: 100)
-PANDA_GRIP_KV = 60.0  # its damping [N s/m]
+PANDA_GRIP_KP = 10000.0  # Panda hand tendon servo stiffness [N/m] (Menagerie: 100)
+PANDA_GRIP_KV = 100.0  # its damping [N s/m]
+PANDA_GRIP_FORCE = 150.0  # its force limit on the tendon [N] (Menagerie: 100)
 
 
 @dataclass(frozen=True)
@@ -198,6 +201,7 @@ def _robot_spec(robot: Robot) -> mujoco.MjSpec:
     grip.gainprm[0] = PANDA_GRIP_KP * 0.04 / 255.0
     grip.biasprm[1] = -PANDA_GRIP_KP
     grip.biasprm[2] = -PANDA_GRIP_KV
+    grip.forcerange = [-PANDA_GRIP_FORCE, PANDA_GRIP_FORCE]
     return arm
 
 

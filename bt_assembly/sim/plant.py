@@ -148,7 +148,7 @@ class SimPlant:
         c, m = self.cell, self._model
         chain, links = arm_chain(c)
         idx = np.zeros(I_SIZE, dtype=np.int64)
-        idx[I_QPOS:I_QPOS + 6] = c.arm_qpos_adr
+        idx[I_QPOS:I_QPOS + self.n_joints] = c.arm_qpos_adr
         idx[I_TCP] = c.tcp_site
         idx[I_FT] = c.ft_site
         idx[I_TCP_LINK] = links[0]

@@ -14,7 +14,7 @@ Two implementations of the same readings: :meth:`Sensors.joints` and :meth:`Sens
 (numpy, with faults and glitches), and :meth:`Sensors.measure` (both at once into a buffer,
 compiled with numba, :func:`_sense`), which runs whenever no fault or glitch is active and
 otherwise calls the two methods. Both draw the same standard normals in the same order (the
-four ``rng.normal`` calls draw 6 + 6 + 3 + 3 of them), so an episode's course does not depend
+four ``rng.normal`` calls draw n + n + 3 + 3 of them), so an episode's course does not depend
 on which runs; ``tests/test_loop_backends.py`` holds them together.
 """
 
@@ -53,24 +53,24 @@ class Faults:
         return self.wrench_dropout > 0 or self.wrench_spike_prob > 0 or self.frozen_joint >= 0
 
 
-# layout of the index array of _sense
-_S_QPOS, _S_DOF, _S_FORCE, _S_TORQUE, _S_FT, _S_SIZE = 0, 6, 12, 13, 14, 15
-
-
 @njit(cache=True, error_model="numpy")
 def _sense(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat: np.ndarray,
            idx: np.ndarray, z: np.ndarray, noise_q: float, noise_qd: float, noise_f: float,
            noise_t: float, payload_mg: float, payload_com: np.ndarray, bias: np.ndarray,
            true: np.ndarray, out: np.ndarray) -> None:
-    """:meth:`Sensors.joints` then :meth:`Sensors.wrench` without faults, from the 18
-    standard normals ``z``: measured joints into ``out[0:6]`` (positions) and ``out[6:12]``
-    (velocities), the compensated true wrench into ``true`` (6,), the measured wrench into
-    ``out[12:18]``. ``payload_mg`` [N]: payload weight; ``payload_com`` (3,) [m] sensor
-    frame; ``bias`` (6,): the tare."""
-    for i in range(6):
-        out[i] = qpos[idx[_S_QPOS + i]] + z[i] * noise_q
-        out[6 + i] = qvel[idx[_S_DOF + i]] + z[6 + i] * noise_qd
-    ft = idx[_S_FT]
+    """:meth:`Sensors.joints` then :meth:`Sensors.wrench` without faults, for ``n`` joints,
+    from the ``2n + 6`` standard normals ``z``: measured joints into ``out[0:n]`` (positions)
+    and ``out[n:2n]`` (velocities), the compensated true wrench into ``true`` (6,), the
+    measured wrench into ``out[2n:2n + 6]``. ``idx``: the joints' qpos addresses (n), dof
+    addresses (n), the force and torque sensor addresses and the F/T site id.
+    ``payload_mg`` [N]: payload weight; ``payload_com`` (3,) [m] sensor frame; ``bias`` (6,):
+    the tare."""
+    n = (z.shape[0] - 6) // 2
+    for i in range(n):
+        out[i] = qpos[idx[i]] + z[i] * noise_q
+    for i in range(n):
+        out[n + i] = qvel[idx[n + i]] + z[n + i] * noise_qd
+    ft = idx[2 * n + 2]
     # payload reading: f = R^T (0, 0, m g) = m g R[2, :], t = com x f
     f0 = site_xmat[ft, 6] * payload_mg
     f1 = site_xmat[ft, 7] * payload_mg
@@ -78,7 +78,7 @@ def _sense(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat
     t0 = payload_com[1] * f2 - payload_com[2] * f1
     t1 = payload_com[2] * f0 - payload_com[0] * f2
     t2 = payload_com[0] * f1 - payload_com[1] * f0
-    fa, ta = idx[_S_FORCE], idx[_S_TORQUE]
+    fa, ta = idx[2 * n], idx[2 * n + 1]
     true[0] = sensordata[fa + 0] - f0 - bias[0]
     true[1] = sensordata[fa + 1] - f1 - bias[1]
     true[2] = sensordata[fa + 2] - f2 - bias[2]
@@ -86,8 +86,8 @@ def _sense(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray, site_xmat
     true[4] = sensordata[ta + 1] - t1 - bias[4]
     true[5] = sensordata[ta + 2] - t2 - bias[5]
     for i in range(3):
-        out[12 + i] = true[i] + z[12 + i] * noise_f
-        out[15 + i] = true[3 + i] + z[15 + i] * noise_t
+        out[2 * n + i] = true[i] + z[2 * n + i] * noise_f
+        out[2 * n + 3 + i] = true[3 + i] + z[2 * n + 3 + i] * noise_t
 
 
 class Sensors:
@@ -116,7 +116,7 @@ class Sensors:
                                       tuple[np.ndarray, np.ndarray]] | None = None
         self._glitch_wrench: Callable[[np.ndarray], np.ndarray] | None = None
         self._n = n = len(cell.arm_qpos_adr)
-        self._compiled = n == 6 and not self._faults.active
+        self._compiled = not self._faults.active
         self._frozen_q: float | None = None
         self._payload_mass = 0.0
         self._payload_com = np.zeros(3)  # in the sensor frame
@@ -126,14 +126,9 @@ class Sensors:
         noise-free reading: for the true contact force, never for control)."""
         d = cell.data
         self._views = (d.qpos, d.qvel, d.sensordata, d.site_xmat)
-        idx = np.zeros(_S_SIZE, dtype=np.int64)
-        if n == 6:
-            idx[_S_QPOS:_S_QPOS + 6] = cell.arm_qpos_adr
-            idx[_S_DOF:_S_DOF + 6] = cell.arm_dof_adr
-        idx[_S_FORCE], idx[_S_TORQUE] = cell.force_adr.start, cell.torque_adr.start
-        idx[_S_FT] = cell.ft_site
-        self._idx = idx
-        self._z = np.zeros(18)
+        self._idx = np.array([*cell.arm_qpos_adr, *cell.arm_dof_adr, cell.force_adr.start,
+                              cell.torque_adr.start, cell.ft_site], dtype=np.int64)
+        self._z = np.zeros(2 * n + 6)
 
     @property
     def faults(self) -> Faults:
@@ -143,8 +138,8 @@ class Sensors:
     @faults.setter
     def faults(self, faults: Faults) -> None:
         self._faults = faults
-        self._compiled = self._n == 6 and not faults.active \
-            and self._glitch_joints is None and self._glitch_wrench is None
+        self._compiled = not faults.active and self._glitch_joints is None \
+            and self._glitch_wrench is None
 
     def set_glitch(self, joints: Callable[[np.ndarray, np.ndarray],
                                           tuple[np.ndarray, np.ndarray]] | None = None,
@@ -173,8 +168,7 @@ class Sensors:
 
     def measure(self, out: np.ndarray) -> None:
         """:meth:`joints` then :meth:`wrench` into ``out[:2n + 6]`` (float64): positions,
-        velocities, wrench; compiled (:func:`_sense`, six joints) while no fault or glitch is
-        active."""
+        velocities, wrench; compiled (:func:`_sense`) while no fault or glitch is active."""
         if self._compiled:
             self.rng.standard_normal(out=self._z)
             qpos, qvel, sensordata, site_xmat = self._views

@@ -93,9 +93,7 @@ class Runner:
         if self.episode is None:
             self.episode = setup_episode(self.scenario, self.rng)
         ep = self.episode
-        self.loop = ControlLoop(ep.plant, self.gains.limits,
-                                backend="numba" if ep.plant.n_joints == 6 else "numpy",
-                                redundancy=self.gains.redundancy)
+        self.loop = ControlLoop(ep.plant, self.gains.limits, redundancy=self.gains.redundancy)
         self.loop.set_task_frame(ep.detected_pos, ep.detected_rot)
         self.loop.reset()
         ep.plant.reset_peak()

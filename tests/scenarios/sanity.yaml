@@ -43,12 +43,12 @@ scenarios:
     episodes_ci: 1
     conditions: {robot: panda}
     expect:
-      # measured (null_space_gain 5.0): nominal 9/10, NOT the 10/10 this expectation asks
-      # (seed 107: EngageDirect times out with the tip drifting laterally while it descends,
-      # then the return to the probing site is stopped by the blocked-move guard), p95 peak
-      # force 49.6 N (the touch of a flat face; 40 N on the UR5e is this suite's limit, not
-      # met on the Panda), median time 2.13 s; residual (the UR5e's shipped policy on the
-      # probing tree, zero-shot) 10/10, p95 42.9 N, median 9.18 s
+      # measured (controllers/panda.yaml, compiled loop): nominal 9/10, NOT the 10/10 this
+      # expectation asks (seed 107: the force_ok invariant stops it, a 42.7 N period median
+      # against the 40 N limit), p95 peak force 48.1 N (the touch of a flat face; the
+      # UR5e's rows hold 30 N, the Panda does not), median time 2.13 s; residual (the UR5e's
+      # shipped policy unchanged, on the probing tree: zero-shot) 10/10, p95 42.7 N, median
+      # 9.19 s
       nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 55.0, max_median_time_s: 3.0,
                 stops_safely: true}
       residual: {min_success_rate: 1.0, max_p95_peak_force_n: 50.0, max_median_time_s: 12.0,
