@@ -14,6 +14,8 @@ The loop drives a :class:`~bt_assembly.control.plant.Plant` (the simulated cell:
 4. the joint reference advances by ``J^+ u dt`` (damped least squares); the reference may lead
    the measured joints by at most ``max_pose_lead`` / ``max_rot_lead`` at the tip, so a blocked
    motion axis cannot build up unbounded servo force (force-limited motion);
+   an arm with more than six joints adds a posture task in the Jacobian's null space and
+   keeps the reference inside its joint limits (:class:`Redundancy`);
 5. the joint reference becomes the servos' target and the plant steps (a physical failure
    raises :class:`~bt_assembly.errors.SimulationError` there).
 
@@ -71,7 +73,8 @@ class Observation:
     """What the controller sees, in the task frame (see :mod:`bt_assembly.control.hybrid`).
 
     ``pos``/``rot``: nominal tip pose (m, 3x3); ``twist`` (6,) [m/s, rad/s]; ``wrench`` (6,)
-    applied by the tool [N, N m] about the nominal tip; ``q``, ``qd`` measured joints.
+    applied by the tool [N, N m] about the nominal tip; ``q``, ``qd`` measured joints (n,);
+    ``jac`` (6, n) the tip's Jacobian in the task frame.
     """
 
     pos: np.ndarray
@@ -122,8 +125,9 @@ class ControlLoop:
             be :data:`TIMESTEP`).
         limits: command and integral limits.
         damping: DLS damping [m], >= 0.
-        backend: ``"numba"`` (compiled per-tick math, the default; six-joint arms) or
-            ``"numpy"`` (the reference, any number of joints); see the module docstring.
+        backend: ``"numba"`` (compiled per-tick math, the default; arms of up to
+            ``kernel.NMAX`` = 7 joints) or ``"numpy"`` (the reference, any number of joints);
+            see the module docstring.
         redundancy: the null-space posture task and joint-limit margin of an arm with more
             than six joints (ignored with six: the DLS step leaves no null space to use).
     """
