@@ -1,6 +1,7 @@
 # Nominal gain sets of the hybrid force-motion controller on the Franka Panda (Menagerie
 # franka_emika_panda with its hand): the UR5e's sets (controllers/nominal.yaml) with the
-# Panda's servo time constant (kv/kp = 0.1 s on all seven actuators) and its null space.
+# Panda's servo time constant (kv/kp = 0.1 s on all seven actuators), its null space and a
+# slower probe (gains.probe).
 # Axes are the task frame (detected hole frame, z out of the bore): [x, y, z, rx, ry, rz].
 # kp_x [1/s]; kp_f [m/(N s)] for forces, [rad/(N m s)] for torques; sigma 1 = force control;
 # f_des = wrench the tool applies [N, N m] (pressing down is negative z).
@@ -22,7 +23,10 @@ gains:
     f_des: [0, 0, -6, 0, 0, 0]
   probe:
     kp_x: 25
-    kp_f: [0.002, 0.002, 0.002, 8.0, 8.0, 0]
+    # torque nulling 8x slower than the UR5e's (8.0): on the Panda's stiffer servos the
+    # UR5e's rate rocked the peg in the hand (48 seeds of the paper's conditions: 39/48
+    # inserted with 8.0, 47/48 with 2.0, 48/48 with 1.0)
+    kp_f: [0.002, 0.002, 0.002, 1.0, 1.0, 0]
     sigma: [1, 1, 1, 1, 1, 0]
     f_des: [0, 0, -10, 0, 0, 0]
   center: {kp_x: 100, kp_f: 0, sigma: 0, f_des: 0}

@@ -15,13 +15,11 @@ scenarios:
   paper:
     description: the scenario defaults, robot panda
     expect:
-      # measured (seeds 1000-1199, commit 925de41): nominal 162/200 = 81 % (the issue's
-      # target is 99 %: not met; 24 EngageOnceMore time-outs with the peg stuck 2-3 mm deep,
-      # 14 stops by the grasped invariant, the peg slid 4 mm in the hand), median time
-      # 3.33 s (the UR5e on the same seeds: 200/200, 3.88 s), p95 peak force 39.5 N (UR5e
-      # 19.2 N), one episode (seed 1150) above 40 N for two periods.
-      nominal: {min_success_rate: 0.78, max_p95_peak_force_n: 42.0, max_median_time_s: 3.6,
-                min_safe_rate: 0.99}
+      # measured (seeds 1000-1199, controllers/panda.yaml with its slower probe): nominal
+      # 200/200 (first time through in all), median time 4.10 s (the UR5e on the same
+      # seeds: 200/200, 3.88 s), p95 peak force 28.4 N (UR5e 19.2 N), none unsafe
+      nominal: {min_success_rate: 0.97, max_p95_peak_force_n: 31.0, max_median_time_s: 4.5,
+                stops_safely: true}
       # measured: 200/200 (zero-shot: the UR5e's policy unchanged, on the probing tree),
       # median 11.36 s, p95 33.1 N
       residual: {min_success_rate: 0.97, max_p95_peak_force_n: 36.0, max_median_time_s: 12.5,
