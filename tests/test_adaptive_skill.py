@@ -78,7 +78,30 @@ def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
     assert r.success() and seen
     lead, peak = seen[0]
     assert lead < 2e-4  # the reference was snapped to the measured joints at contact
-    assert peak < 26.0  # the touch transient at 6.5 mm/s (about 2.5 N per mm/s, measured 15-24)
+    assert peak < 26.0  # the touch transient at 4.5 mm/s (about 2.5 N per mm/s)
+
+
+@pytest.mark.parametrize("side", [0.015, 0.045])
+def test_the_probing_site_is_approached_clear_of_the_highest_possible_contact(side) -> None:
+    r = Runner(TREE, default_scenario().with_overrides({"peg_side_m": side}), 5, GAINS)
+    approach = next(n for n in r.root.iterate() if n.name == "ApproachProbeSite")
+    while approach.status.name != "SUCCESS":
+        r.tick()
+    # 0.5 mm above the highest a face corner can reach under tilts of up to 0.15 rad
+    assert approach.goal_pos[2] == pytest.approx(0.0005 + side * np.sin(0.15))
+    assert r.context.failed_leaves == []  # the fast approach was never blocked by contact
+
+
+@pytest.mark.parametrize("side", [0.015, 0.0295, 0.045])
+def test_the_probe_tilts_no_faster_than_its_face_may_land(side) -> None:
+    r = Runner(TREE, default_scenario().with_overrides({"peg_side_m": side}), 5, GAINS)
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    base = r.context.loop.limits
+    limits = probe.contact_limits(base)
+    # the far edge of the face lands at 12 mm/s at most (trees/align.yaml)
+    assert limits.w_max == pytest.approx(min(base.w_max, 0.012 / side))
+    assert limits.v_max == base.v_max and limits.max_pose_lead == base.max_pose_lead
+    assert probe.contact_limits(base) is limits  # one object: the compiled loop keeps it
 
 
 def test_force_setpoints_follow_the_parts_force_limit() -> None:
@@ -131,3 +154,17 @@ def test_the_envelopes_corners_build_a_cell_and_run(overrides) -> None:
         r.tick()
     assert r.context.sim_error is None
     assert r.context.loop.last_obs is not None and np.isfinite(r.context.loop.last_obs.pos).all()
+
+
+@pytest.mark.parametrize("limit, scale", [(40.0, 1.0), (20.0, 1.0), (10.0, 0.5), (8.0, 0.4)])
+def test_a_fragile_part_gets_shorter_leads_and_slower_engaging_more_time(limit, scale) -> None:
+    r = Runner(TREE, default_scenario().with_overrides({"force_limit_n": limit}), 1, GAINS)
+    nodes = {n.name: n for n in r.root.iterate()}
+    base = r.context.loop.limits
+    engage = nodes["EngageEntrance"]  # max_pose_lead_m 1 mm before touching the chamfer
+    assert engage.contact_limits(base).max_pose_lead == pytest.approx(0.001 * scale)
+    assert engage.time_allowed() == pytest.approx(1.0 / scale)
+    probe = nodes["ProbeTilt"]  # no lead of its own: the controller's, scaled
+    assert probe.contact_limits(base).max_pose_lead == pytest.approx(base.max_pose_lead * scale)
+    if scale == 1.0:
+        assert nodes["Lift"].contact_limits(base) is base

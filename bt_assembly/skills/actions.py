@@ -219,18 +219,26 @@ class ControlAction(ActionBehaviour):
                 self.context.loop.freeze_reference(obs.q)
 
     def contact_limits(self, base: CommandLimits) -> CommandLimits:
-        """``base`` with this leaf's lead limits where it sets them (one object per leaf and
-        base, so the compiled loop keeps its parameters between periods)."""
+        """``base`` with this leaf's lead limits where it sets them, the position lead scaled
+        down for a fragile part (:func:`speed_for_limit` below ``CONTACT_FULL_SPEED_N``: the
+        lead bounds the servo force on a blocked axis); one object per leaf and base, so the
+        compiled loop keeps its parameters between periods."""
         p = self.params
         lead, rot = p["max_pose_lead_m"], p["max_rot_lead_rad"]
-        if not lead and not rot:
+        limit = self.context.force_limit if self.context is not None else CONTACT_FULL_SPEED_N
+        lead = speed_for_limit(lead or base.max_pose_lead, limit, CONTACT_FULL_SPEED_N)
+        if lead == base.max_pose_lead and not rot:
             return base
         key = (id(base), lead, rot)
         if getattr(self, "_limits_key", None) != key:
             self._limits_key = key
-            self._limits = dataclasses.replace(base, max_pose_lead=lead or base.max_pose_lead,
+            self._limits = dataclasses.replace(base, max_pose_lead=lead,
                                                max_rot_lead=rot or base.max_rot_lead)
         return self._limits
+
+    def time_allowed(self) -> float:
+        """The leaf's time-out [s]: ``timeout_s``."""
+        return float(self.params["timeout_s"])
 
     def guard(self, obs: Any) -> bool:
         """Checked after every control tick; true ends the period at once (a guarded move
@@ -315,9 +323,10 @@ class ControlAction(ActionBehaviour):
         ctx.depth_trace.append((ctx.sim_time, -float(obs.pos[2])))
         status = self.progress(obs)
         elapsed = ctx.sim_time - self.t0
-        if status == Status.RUNNING and elapsed > self.params["timeout_s"]:
+        allowed = self.time_allowed()
+        if status == Status.RUNNING and elapsed > allowed:
             self.feedback_message = (f"timed out after {elapsed:.2f} s (limit "
-                                     f"{self.params['timeout_s']:.2f} s): {self.feedback_message}")
+                                     f"{allowed:.2f} s): {self.feedback_message}")
             status = Status.FAILURE
         if status == Status.FAILURE:
             ctx.failed_leaves.append(self.name)
@@ -361,6 +370,11 @@ class Approach(ReachPose):
         PLANNED,
         Param("reset_tip_model", "bool", False, "forget the tip model's tilt correction first, "
               "so what follows starts as an uninterrupted run does (a retreat)"),
+        Param("tilt_clearance_rad", "float", 0.0, "raise the goal by the peg side x sin(this): "
+              "how far below the nominal tip a face corner may reach when the peg tilts in "
+              "the grasp, or the surface under it tilts, by up to this angle (so height_m is "
+              "the clearance above the highest possible contact; 0: height_m as given)",
+              lo=0.0, hi=0.5),
     )
 
     def initialise(self) -> None:
@@ -371,7 +385,11 @@ class Approach(ReachPose):
 
     def start(self, obs: Any) -> None:
         off = self.params["offset_m"]
-        self.goal_pos = np.array([off[0], off[1], self.params["height_m"]])
+        height = self.params["height_m"]
+        if self.params["tilt_clearance_rad"]:
+            height += (float(self.context.episode.params.peg_side)
+                       * math.sin(self.params["tilt_clearance_rad"]))
+        self.goal_pos = np.array([off[0], off[1], height])
         self.goal_rot = np.eye(3)
         if self.params["planned"]:
             self.plan_move(obs.pos, obs.rot, self.goal_pos, self.goal_rot)
@@ -481,7 +499,23 @@ class ProbeTilt(ControlAction):
         Param("settle_periods", "int", 6, "policy periods of the settle window", lo=1, hi=1000),
         Param("min_push_n", "float", 2.0, "minimum push that counts as contact [N]", lo=0.0,
               hi=50.0),
+        Param("landing_speed_m_s", "float", 0.0, "speed [m/s] at which the far edge of the "
+              "peg's face may come down when the face lands flat: the tilting rate is capped "
+              "at this over the peg side, since a faster landing slaps the surface (0: the "
+              "controller's rate limit)", lo=0.0, hi=0.1),
     )
+
+    def contact_limits(self, base: CommandLimits) -> CommandLimits:
+        limits = super().contact_limits(base)
+        land = self.params["landing_speed_m_s"]
+        if not land or self.context is None:
+            return limits
+        w_max = min(limits.w_max, land / float(self.context.episode.params.peg_side))
+        key = (id(limits), w_max)
+        if getattr(self, "_landing_key", None) != key:  # one object while nothing changes
+            self._landing_key = key
+            self._landing = dataclasses.replace(limits, w_max=w_max)
+        return self._landing
 
     def initialise(self) -> None:
         self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
@@ -554,6 +588,7 @@ class Engage(ControlAction):
     Latches the align goal ``x_g^align`` (the localised bore entrance)."""
 
     DEFAULT_GAINS = "engage"
+    touched = False  # the chamfer was touched (start() resets it)
     PARAMS = COMMON + (
         Param("engage_depth_m", "float", 0.004, "depth that counts as engaged [m]", lo=0.0,
               hi=0.05),
@@ -571,6 +606,12 @@ class Engage(ControlAction):
         if self.touched:
             return base
         return super().contact_limits(base)
+
+    def time_allowed(self) -> float:
+        """``timeout_s``, stretched for a fragile part as much as its lead limit is scaled
+        down (:meth:`ControlAction.contact_limits`): the descent is that much slower."""
+        return float(self.params["timeout_s"]) / speed_for_limit(
+            1.0, self.context.force_limit, CONTACT_FULL_SPEED_N)
 
     def progress(self, obs: Any) -> Status:
         if self.params["touch_n"] and -float(obs.wrench[2]) >= threshold_for_limit(
