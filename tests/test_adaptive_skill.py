@@ -78,7 +78,7 @@ def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
     assert r.success() and seen
     lead, peak = seen[0]
     assert lead < 2e-4  # the reference was snapped to the measured joints at contact
-    assert peak < 26.0  # the touch transient at 4.5 mm/s (about 2.5 N per mm/s)
+    assert peak < 26.0  # the touch transient at 6.5 mm/s (about 2.5 N per mm/s, measured 15-24)
 
 
 @pytest.mark.parametrize("side", [0.015, 0.045])
@@ -87,18 +87,19 @@ def test_the_probing_site_is_approached_clear_of_the_highest_possible_contact(si
     approach = next(n for n in r.root.iterate() if n.name == "ApproachProbeSite")
     while approach.status.name != "SUCCESS":
         r.tick()
-    # 0.5 mm above the highest a face corner can reach under tilts of up to 0.15 rad
-    assert approach.goal_pos[2] == pytest.approx(0.0005 + side * np.sin(0.15))
+    # 0.6 mm above the highest a face corner can reach under tilts of up to 0.2 rad
+    assert approach.goal_pos[2] == pytest.approx(0.0006 + side * np.sin(0.2))
     assert r.context.failed_leaves == []  # the fast approach was never blocked by contact
 
 
 @pytest.mark.parametrize("side", [0.015, 0.0295, 0.045])
-def test_the_probe_tilts_no_faster_than_its_face_may_land(side) -> None:
+def test_a_landing_speed_caps_the_probes_tilting_rate(side) -> None:
     r = Runner(TREE, default_scenario().with_overrides({"peg_side_m": side}), 5, GAINS)
     probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
     base = r.context.loop.limits
+    assert probe.contact_limits(base).w_max == base.w_max  # the shipped tree sets none
+    probe.params["landing_speed_m_s"] = 0.012
     limits = probe.contact_limits(base)
-    # the far edge of the face lands at 12 mm/s at most (trees/align.yaml)
     assert limits.w_max == pytest.approx(min(base.w_max, 0.012 / side))
     assert limits.v_max == base.v_max and limits.max_pose_lead == base.max_pose_lead
     assert probe.contact_limits(base) is limits  # one object: the compiled loop keeps it

@@ -25,9 +25,9 @@ skills:
       params: {memory: true}
       children:
         - {type: Approach, name: ApproachProbeSite,
-           params: {height_m: 0.0005, tilt_clearance_rad: 0.15, offset_m: [0.0, 0.041], timeout_s: 8.0}}
+           params: {height_m: 0.0006, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 8.0}}
         - {type: MakeContact, name: TouchFixture,
-           params: {detect_n: 3.0, speed_m_s: 0.005, timeout_s: 5.0}}
+           params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
         - type: Choose
           name: ChooseStrategy
           params: {}
@@ -56,11 +56,11 @@ skills:
                     params: {memory: true}
                     children:
                       - {type: Approach, name: ReturnToProbeSite,
-                         params: {height_m: 0.0005, tilt_clearance_rad: 0.15, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                         params: {height_m: 0.0006, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
-                         params: {detect_n: 3.0, speed_m_s: 0.005, timeout_s: 5.0}}
+                         params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
                       - {type: ProbeTilt, name: ProbeAgain,
-                         params: {timeout_s: 6.0, max_rot_lead_rad: 0.06, landing_speed_m_s: 0.012}}
+                         params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
                       - {type: CenterOverHole, name: CenterAgain,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
@@ -75,7 +75,7 @@ skills:
                 children:
                   # no residual while probing: it is a measurement (settling of torque and rate)
                   - {type: ProbeTilt, name: ProbeTilt,
-                     params: {timeout_s: 6.0, max_rot_lead_rad: 0.06, landing_speed_m_s: 0.012}}
+                     params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.006}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,
@@ -111,11 +111,11 @@ skills:
                         children:
                           - {type: Retract, name: LiftFromEntrance, params: {lift_m: 0.006}}
                           - {type: Approach, name: BackToProbeSite,
-                             params: {height_m: 0.0005, tilt_clearance_rad: 0.15, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                             params: {height_m: 0.0006, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                           - {type: MakeContact, name: TouchOnceMore,
-                             params: {detect_n: 3.0, speed_m_s: 0.005, timeout_s: 5.0}}
+                             params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
-                             params: {timeout_s: 6.0, max_rot_lead_rad: 0.06, landing_speed_m_s: 0.012}}
+                             params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}
                           - {type: CenterOverHole, name: CenterOnceMore,
                              params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
