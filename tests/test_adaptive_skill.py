@@ -81,6 +81,30 @@ def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
     assert peak < 26.0  # the touch transient at 6.5 mm/s (about 2.5 N per mm/s, measured 15-24)
 
 
+@pytest.mark.parametrize("side", [0.015, 0.045])
+def test_the_probing_site_is_approached_clear_of_the_highest_possible_contact(side) -> None:
+    r = Runner(TREE, default_scenario().with_overrides({"peg_side_m": side}), 5, GAINS)
+    approach = next(n for n in r.root.iterate() if n.name == "ApproachProbeSite")
+    while approach.status.name != "SUCCESS":
+        r.tick()
+    # 0.6 mm above the highest a face corner can reach under tilts of up to 0.2 rad
+    assert approach.goal_pos[2] == pytest.approx(0.0006 + side * np.sin(0.2))
+    assert r.context.failed_leaves == []  # the fast approach was never blocked by contact
+
+
+@pytest.mark.parametrize("side", [0.015, 0.0295, 0.045])
+def test_a_landing_speed_caps_the_probes_tilting_rate(side) -> None:
+    r = Runner(TREE, default_scenario().with_overrides({"peg_side_m": side}), 5, GAINS)
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    base = r.context.loop.limits
+    assert probe.contact_limits(base).w_max == base.w_max  # the shipped tree sets none
+    probe.params["landing_speed_m_s"] = 0.012
+    limits = probe.contact_limits(base)
+    assert limits.w_max == pytest.approx(min(base.w_max, 0.012 / side))
+    assert limits.v_max == base.v_max and limits.max_pose_lead == base.max_pose_lead
+    assert probe.contact_limits(base) is limits  # one object: the compiled loop keeps it
+
+
 def test_force_setpoints_follow_the_parts_force_limit() -> None:
     assert setpoint_for_limit(10.0, 40.0) == 10.0  # 0.35 * 40 = 14 N: unchanged
     assert setpoint_for_limit(10.0, 10.0) == pytest.approx(SETPOINT_FRACTION * 10.0)
@@ -131,3 +155,17 @@ def test_the_envelopes_corners_build_a_cell_and_run(overrides) -> None:
         r.tick()
     assert r.context.sim_error is None
     assert r.context.loop.last_obs is not None and np.isfinite(r.context.loop.last_obs.pos).all()
+
+
+@pytest.mark.parametrize("limit, scale", [(40.0, 1.0), (20.0, 1.0), (10.0, 0.5), (8.0, 0.4)])
+def test_a_fragile_part_gets_shorter_leads_and_slower_engaging_more_time(limit, scale) -> None:
+    r = Runner(TREE, default_scenario().with_overrides({"force_limit_n": limit}), 1, GAINS)
+    nodes = {n.name: n for n in r.root.iterate()}
+    base = r.context.loop.limits
+    engage = nodes["EngageEntrance"]  # max_pose_lead_m 1 mm before touching the chamfer
+    assert engage.contact_limits(base).max_pose_lead == pytest.approx(0.001 * scale)
+    assert engage.time_allowed() == pytest.approx(1.0 / scale)
+    probe = nodes["ProbeTilt"]  # no lead of its own: the controller's, scaled
+    assert probe.contact_limits(base).max_pose_lead == pytest.approx(base.max_pose_lead * scale)
+    if scale == 1.0:
+        assert nodes["Lift"].contact_limits(base) is base
