@@ -167,5 +167,6 @@ def test_a_fragile_part_gets_shorter_leads_and_slower_engaging_more_time(limit, 
     assert engage.time_allowed() == pytest.approx(1.0 / scale)
     probe = nodes["ProbeTilt"]  # no lead of its own: the controller's, scaled
     assert probe.contact_limits(base).max_pose_lead == pytest.approx(base.max_pose_lead * scale)
-    if scale == 1.0:
-        assert nodes["Lift"].contact_limits(base) is base
+    # the motion leaves keep their leads (the probing tree crawls under them)
+    assert nodes["Lift"].contact_limits(base) is base
+    assert nodes["CenterOverEntrance"].contact_limits(base).max_pose_lead == base.max_pose_lead

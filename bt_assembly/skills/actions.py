@@ -115,6 +115,9 @@ class ControlAction(ActionBehaviour):
 
     DEFAULT_GAINS = "approach"
     PHASE = "align"
+    FRAGILE_LEAD = True
+    """Whether :meth:`contact_limits` scales the position lead down for a fragile part (the
+    contact leaves; the motion leaves, which only near surfaces, keep theirs)."""
 
     def __init__(self, name: str, **params: Any) -> None:
         super().__init__(name, **params)
@@ -225,8 +228,9 @@ class ControlAction(ActionBehaviour):
         compiled loop keeps its parameters between periods."""
         p = self.params
         lead, rot = p["max_pose_lead_m"], p["max_rot_lead_rad"]
-        limit = self.context.force_limit if self.context is not None else CONTACT_FULL_SPEED_N
-        lead = speed_for_limit(lead or base.max_pose_lead, limit, CONTACT_FULL_SPEED_N)
+        lead = lead or base.max_pose_lead
+        if self.FRAGILE_LEAD and self.context is not None:
+            lead = speed_for_limit(lead, self.context.force_limit, CONTACT_FULL_SPEED_N)
         if lead == base.max_pose_lead and not rot:
             return base
         key = (id(base), lead, rot)
@@ -348,6 +352,8 @@ class ReachPose(ControlAction):
     """A motion leaf that succeeds once the latched goal pose is reached (``tol_m``,
     ``rot_tol_rad``)."""
 
+    FRAGILE_LEAD = False
+
     def progress(self, obs: Any) -> Status:
         ok, e, r = _reached(obs, self.goal_pos, self.goal_rot, self.params["tol_m"],
                             self.params["rot_tol_rad"])
@@ -398,6 +404,8 @@ class Approach(ReachPose):
 @register("Retract")
 class Retract(ControlAction):
     """Lift by ``lift_m`` along the task z axis, keeping the orientation."""
+
+    FRAGILE_LEAD = False
 
     PARAMS = COMMON + (
         Param("lift_m", "float", 0.003, "lift [m]", lo=0.0, hi=0.1),
