@@ -125,6 +125,10 @@ class ControlAction(ActionBehaviour):
         self.goal_rot = np.eye(3)
         self.t0 = 0.0
         self.move: LinearMove | None = None  # a planned free-space move (plan_move)
+        self.move_free = False  # the planned move is a free-space one (no contact expected)
+        self.blocked: float | None = None  # how far off its plan a blocked move stopped [m]
+        self.off_path = 0
+        self.pressed = 0
         self.move_t0 = 0.0
 
     def plan_move(self, start_pos: np.ndarray, start_rot: np.ndarray, pos: np.ndarray,
@@ -153,11 +157,11 @@ class ControlAction(ActionBehaviour):
         self.move_limits = table.planned_limits(free)
         self.move_t0 = self.context.sim_time
         self.move_free = speed is None  # a free-space move: a blocked tip is a collision
-        self.blocked: float | None = None
+        self.blocked = None
         self.off_path = 0
         self.pressed = 0
 
-    def _blocked(self, obs: Any, planned: np.ndarray) -> bool:
+    def _blocked(self, obs: Any, planned: np.ndarray, path: bool = True) -> bool:
         """Guard of a free-space move: with servo-lag feed-forward the tip tracks its plan
         within about 3 mm at 0.25 m/s (measured), so once the plan is
         :data:`BLOCKED_CLEAR_M` from its start, a tip more than :data:`BLOCKED_M` off the plan
@@ -165,7 +169,7 @@ class ControlAction(ActionBehaviour):
         force limit (at least :data:`BLOCKED_MIN_N`) on :data:`BLOCKED_FORCE_TICKS`, means it
         hit something the task model did not expect. The move stops at once with the joint
         reference snapped to the measured joints: the free-space lead limit must never press
-        on an obstacle."""
+        on an obstacle. ``path=False`` tests the force alone (the crawl after the plan)."""
         err = float(np.linalg.norm(planned - obs.pos))
         push = math.sqrt(float(obs.wrench[0] ** 2 + obs.wrench[1] ** 2 + obs.wrench[2] ** 2))
         limit = max(BLOCKED_MIN_N, 0.5 * self.context.force_limit)
@@ -174,7 +178,7 @@ class ControlAction(ActionBehaviour):
         # motion and transient for a few ticks
         clear = self.move is not None and float(
             np.linalg.norm(planned - self.move.p0)) > BLOCKED_CLEAR_M
-        self.off_path = self.off_path + 1 if clear and err > BLOCKED_M else 0
+        self.off_path = self.off_path + 1 if path and clear and err > BLOCKED_M else 0
         self.pressed = self.pressed + 1 if clear and push > limit else 0
         if self.off_path < BLOCKED_TICKS and self.pressed < BLOCKED_FORCE_TICKS:
             return False
@@ -305,13 +309,20 @@ class ControlAction(ActionBehaviour):
                     return self._blocked(obs, planned[0]) or self.guard(obs)
 
             limits = self.move_limits
+        elif self.move_free and move is not None:
+            # the last millimetres to the goal after a free-space plan, under the contact
+            # lead: still no contact is expected, so a press stops the move as on the plan
+            end = move.p1
+
+            def guard(obs: Any) -> bool:
+                return self._blocked(obs, end, path=False) or self.guard(obs)
         loop.limits = limits
         try:
             obs = ctx.run_period(self.goal_pos, self.goal_rot, gains, residual, leaf=self.name,
                                  plan=plan, stop=guard)
         finally:
             loop.limits = contact_limits
-        if planning and self.blocked is not None and obs is not None:
+        if self.blocked is not None and obs is not None:
             self.move = None
             self.goal_pos, self.goal_rot = obs.pos.copy(), obs.rot.copy()
             self.feedback_message = (
