@@ -87,8 +87,8 @@ def test_the_probing_site_is_approached_clear_of_the_highest_possible_contact(si
     approach = next(n for n in r.root.iterate() if n.name == "ApproachProbeSite")
     while approach.status.name != "SUCCESS":
         r.tick()
-    # 0.6 mm above the highest a face corner can reach under tilts of up to 0.2 rad
-    assert approach.goal_pos[2] == pytest.approx(0.0006 + side * np.sin(0.2))
+    # 0.64 mm above the highest a face corner can reach under tilts of up to 0.2 rad
+    assert approach.goal_pos[2] == pytest.approx(0.00064 + side * np.sin(0.2))
     assert r.context.failed_leaves == []  # the fast approach was never blocked by contact
 
 

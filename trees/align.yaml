@@ -25,7 +25,7 @@ skills:
       params: {memory: true}
       children:
         - {type: Approach, name: ApproachProbeSite,
-           params: {height_m: 0.0006, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 8.0}}
+           params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 8.0}}
         - {type: MakeContact, name: TouchFixture,
            params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
         - type: Choose
@@ -56,7 +56,7 @@ skills:
                     params: {memory: true}
                     children:
                       - {type: Approach, name: ReturnToProbeSite,
-                         params: {height_m: 0.0006, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                         params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
                          params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
                       - {type: ProbeTilt, name: ProbeAgain,
@@ -111,7 +111,7 @@ skills:
                         children:
                           - {type: Retract, name: LiftFromEntrance, params: {lift_m: 0.006}}
                           - {type: Approach, name: BackToProbeSite,
-                             params: {height_m: 0.0006, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                             params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                           - {type: MakeContact, name: TouchOnceMore,
                              params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
