@@ -209,7 +209,7 @@ class Runner:
             "final_depth_m": round(ep.insertion_depth(), 6),
             "failure": None if ok else self.failure_reason(),
             "seed": self.seed,
-            "robot": ep.cell.robot.name,
+            "robot": str(ep.scenario["robot"]),
             "scenario": {"values": ep.scenario.resolved(), "sampled": ep.params.as_dict(),
                          "source": ep.scenario.source},
             "skills": skills,
