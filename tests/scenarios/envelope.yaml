@@ -2,7 +2,7 @@
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
 # noise and detector error. Not in the CI selection (240 episodes: about 80 s on two
 # workers). Every value inside these ranges must build a valid cell (no crash). Expectations
-# from the measured run (this commit), set a little below it; overall 207/240 = 86 %.
+# from the measured run (this commit), set a little below it; overall 208/240 = 87 %.
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -15,7 +15,8 @@ scenarios:
     description: square peg side 15-45 mm
     conditions: {peg_side_m: [0.015, 0.045]}
     expect:
-      # measured: 36/40 (EngageOnceMore 4, after the re-probe), median 3.78 s, p95 20.2 N
+      # measured: 37/40 (EngageOnceMore 3, after the re-probe), median
+      # 3.89 s, p95 20.1 N
       nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
   clearance:
     description: radial clearance 0.05-1 mm per side
@@ -33,15 +34,17 @@ scenarios:
     description: an 80 mm bore, depth goal 20-60 mm, 120 mm peg
     conditions: {hole_depth_m: 0.08, insert_depth_m: [0.02, 0.06], peg_length_m: 0.12}
     expect:
-      # measured: 23/40 (EngageOnceMore 11, ProbeOnceMore 5, one grasp slip: stuck about
-      # 1 mm deep in the chamfer; the cause is not measured yet), median 5.22 s, p95 26.3 N
+      # measured: 23/40 (EngageOnceMore 11, ProbeOnceMore 5, one grasp slip): the in-hand
+      # tilt estimate is wrong for the 120 mm peg (e.g. seed 9003: 0.149 rad true, -0.004
+      # and -0.038 estimated), median 5.26 s, p95 27.2 N
       nominal: {min_success_rate: 0.45, no_crash: true, stops_safely: true}
   force_limit:
     description: a fragile part, force limit 8 N
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 39/40; stops_safely FAILS on seed 9038 (above 8 N for 2 policy periods
-      # at 8.16 s, a force_ok stop), p95 peak force 9.0 N (500 Hz), median 6.49 s
+      # measured: 40/40, 0 unsafe, p95 peak force 8.2 N (500 Hz), median 6.86 s (contact
+      # leads shrink with the limit; before that 39/40 and seed 9038 above 8 N for 2
+      # periods)
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
   all:
     description: every range above at once (bores 30-80 mm, depth goal 20-28 mm)
@@ -54,6 +57,6 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 29/40 (ProbeTilt 7, EngageOnceMore 3, ProbeOnceMore 1), median 4.10 s,
-      # p95 21.8 N
+      # measured: 28/40 (ProbeTilt 7, EngageOnceMore 4, ProbeOnceMore 1), median 4.19 s,
+      # p95 20.3 N
       nominal: {min_success_rate: 0.6, no_crash: true, stops_safely: true}

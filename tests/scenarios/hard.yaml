@@ -73,9 +73,11 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: nominal 10/20 = 0.5 (5 of them after the second probe; EngageOnceMore 8:
-      # stuck about 1 mm deep in the chamfer after probing large tilts under 3x noise; 2
-      # centring moves stopped as blocked), median 12.27 s, p95 peak force 39.6 N, 0 unsafe
-      # (the probing tree: 0/20, 23.9 N)
+      # measured: nominal 8/20 = 0.4 (EngageOnceMore 9: stuck about 1 mm deep in the chamfer
+      # after probing large tilts under 3x noise; 3 centring moves stopped as blocked, one
+      # of them in the crawl after its plan, which pressed 41 N before that guard), median
+      # 9.98 s, p95 peak force 39.6 N, 0 unsafe (10/20 before: one seed flipped with a
+      # 0.001 mm change of the approach height, one is the crawl guard's stop); the probing
+      # tree: 0/20, 23.9 N
       nominal: {min_success_rate: 0.4, max_p95_peak_force_n: 42.0, stops_safely: true}
       residual: {max_p95_peak_force_n: 28.0, stops_safely: true}

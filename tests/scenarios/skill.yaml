@@ -27,7 +27,8 @@ scenarios:
                  detector_pos_err_m: 0.0, detector_yaw_err_rad: 0.0}
     expect:
       # measured: 100/100, median 2.42 s (first-time-through 98 %: the rest re-probed),
-      # p95 21.1 N; probe: 100/100, 14.13 s
+      # p95 21.1 N; probe: 100/100, 14.13 s (re-measured after the geometry-derived
+      # approach height: the same)
       nominal: {min_success_rate: 0.99, max_median_time_s: 2.5, max_p95_peak_force_n: 23.0,
                 stops_safely: true}
   fragile_10n:
@@ -35,8 +36,9 @@ scenarios:
     episodes: 100
     conditions: {force_limit_n: 10.0}
     expect:
-      # measured: 100/100, 0 unsafe, p95 peak force 10.4 N (500 Hz transients; no period
-      # median above 10 N), median 5.57 s; probe: 68/100 (ProbeTilt time-outs)
+      # measured: 100/100, 0 unsafe, first-time-through 99 %, p95 peak force 9.6 N (the
+      # contact leads shrink with the limit), median 5.92 s; probe: 64/100 (ProbeTilt
+      # time-outs)
       nominal: {min_success_rate: 0.95, stops_safely: true}
       probe: {stops_safely: true}
   fragile_8n:
@@ -44,6 +46,7 @@ scenarios:
     episodes: 50
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 50/50, 0 unsafe, median 6.37 s; probe: 16/50
+      # measured: 50/50, 0 unsafe, first-time-through 100 %, p95 peak force 7.9 N, median
+      # 6.95 s; probe: 17/50
       nominal: {min_success_rate: 0.9, stops_safely: true}
       probe: {stops_safely: true}
