@@ -116,8 +116,9 @@ class ControlAction(ActionBehaviour):
     DEFAULT_GAINS = "approach"
     PHASE = "align"
     FRAGILE_LEAD = True
-    """Whether :meth:`contact_limits` scales the position lead down for a fragile part (the
-    contact leaves; the motion leaves, which only near surfaces, keep theirs)."""
+    """Whether a fragile part scales this leaf's position lead down (:meth:`fragile_factor`):
+    true for the contact leaves; the motion leaves, which pass surfaces but are not meant to
+    touch them, keep theirs."""
 
     def __init__(self, name: str, **params: Any) -> None:
         super().__init__(name, **params)
@@ -227,22 +228,34 @@ class ControlAction(ActionBehaviour):
 
     def contact_limits(self, base: CommandLimits) -> CommandLimits:
         """``base`` with this leaf's lead limits where it sets them, the position lead scaled
-        down for a fragile part (:func:`speed_for_limit` below ``CONTACT_FULL_SPEED_N``: the
-        lead bounds the servo force on a blocked axis); one object per leaf and base, so the
+        by :meth:`fragile_factor` (the lead bounds the servo force on a blocked axis) and the
+        rotation speed limit of :meth:`rate_limit`; one object per leaf and base, so the
         compiled loop keeps its parameters between periods."""
         p = self.params
-        lead, rot = p["max_pose_lead_m"], p["max_rot_lead_rad"]
-        lead = lead or base.max_pose_lead
-        if self.FRAGILE_LEAD and self.context is not None:
-            lead = speed_for_limit(lead, self.context.force_limit, CONTACT_FULL_SPEED_N)
-        if lead == base.max_pose_lead and not rot:
+        lead = (p["max_pose_lead_m"] or base.max_pose_lead) * self.fragile_factor()
+        rot = p["max_rot_lead_rad"]
+        w_max = self.rate_limit(base)
+        if lead == base.max_pose_lead and not rot and w_max == base.w_max:
             return base
-        key = (id(base), lead, rot)
+        key = (id(base), lead, rot, w_max)
         if getattr(self, "_limits_key", None) != key:
             self._limits_key = key
             self._limits = dataclasses.replace(base, max_pose_lead=lead,
-                                               max_rot_lead=rot or base.max_rot_lead)
+                                               max_rot_lead=rot or base.max_rot_lead,
+                                               w_max=w_max)
         return self._limits
+
+    def fragile_factor(self) -> float:
+        """How much a fragile part slows this leaf's contact motion: ``force_limit_n /
+        CONTACT_FULL_SPEED_N`` below that limit, else 1 (always 1 without
+        :attr:`FRAGILE_LEAD`)."""
+        if not self.FRAGILE_LEAD or self.context is None:
+            return 1.0
+        return speed_for_limit(1.0, self.context.force_limit, CONTACT_FULL_SPEED_N)
+
+    def rate_limit(self, base: CommandLimits) -> float:
+        """The rotation speed limit [rad/s] in contact: the controller's ``base.w_max``."""
+        return base.w_max
 
     def time_allowed(self) -> float:
         """The leaf's time-out [s]: ``timeout_s``."""
@@ -524,17 +537,12 @@ class ProbeTilt(ControlAction):
               "controller's rate limit)", lo=0.0, hi=0.1),
     )
 
-    def contact_limits(self, base: CommandLimits) -> CommandLimits:
-        limits = super().contact_limits(base)
+    def rate_limit(self, base: CommandLimits) -> float:
+        """``base.w_max``, capped at ``landing_speed_m_s`` over the peg side when set."""
         land = self.params["landing_speed_m_s"]
         if not land or self.context is None:
-            return limits
-        w_max = min(limits.w_max, land / float(self.context.episode.params.peg_side))
-        key = (id(limits), w_max)
-        if getattr(self, "_landing_key", None) != key:  # one object while nothing changes
-            self._landing_key = key
-            self._landing = dataclasses.replace(limits, w_max=w_max)
-        return self._landing
+            return base.w_max
+        return min(base.w_max, land / float(self.context.episode.params.peg_side))
 
     def initialise(self) -> None:
         self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
@@ -628,9 +636,8 @@ class Engage(ControlAction):
 
     def time_allowed(self) -> float:
         """``timeout_s``, stretched for a fragile part as much as its lead limit is scaled
-        down (:meth:`ControlAction.contact_limits`): the descent is that much slower."""
-        return float(self.params["timeout_s"]) / speed_for_limit(
-            1.0, self.context.force_limit, CONTACT_FULL_SPEED_N)
+        down (:meth:`ControlAction.fragile_factor`): the descent is that much slower."""
+        return float(self.params["timeout_s"]) / self.fragile_factor()
 
     def progress(self, obs: Any) -> Status:
         if self.params["touch_n"] and -float(obs.wrench[2]) >= threshold_for_limit(
