@@ -3,8 +3,6 @@ contact stiffness, reset cost and determinism, and that noise never touches the 
 
 from __future__ import annotations
 
-import time
-
 import mujoco
 import numpy as np
 import pytest
@@ -153,17 +151,15 @@ def test_wall_penetration_under_lateral_force(start_episode, zero_tilt_scenario,
     assert penetration < 0.1e-3, f"wall penetration {penetration * 1e3:.4f} mm at {peak:.1f} N"
 
 
-def test_reset_is_fast_and_deterministic(warm_cell, zero_tilt_scenario):
+def test_reset_reuses_the_warm_cell_and_is_deterministic(warm_cell, zero_tilt_scenario):
+    """A reset restarts the cell it is given (its cost: bench/reset_speed.py), and the same
+    generator state gives the same start."""
     sc = zero_tilt_scenario.with_overrides({"tilt_alpha_rad": [0.1, 0.15],
                                             "start_offset_m": [0.0, 0.004]})
-    setup_episode(sc, np.random.default_rng(0), cell=warm_cell)  # warm
-    times = []
-    for seed in range(10):
-        t0 = time.perf_counter()
-        setup_episode(sc, np.random.default_rng(seed), cell=warm_cell)
-        times.append(time.perf_counter() - t0)
-    mean_ms = 1e3 * float(np.mean(times))
-    assert mean_ms < 50.0, f"reset took {mean_ms:.1f} ms on average"
+    for seed in range(3):
+        ep = setup_episode(sc, np.random.default_rng(seed), cell=warm_cell)
+        assert ep.cell is warm_cell and warm_cell.data.time == 0.0
+        assert warm_cell.data.eq_active[warm_cell.weld_eq] == 0  # held by friction again
 
     a = setup_episode(sc, np.random.default_rng(42), cell=warm_cell)
     qpos_a = a.cell.data.qpos.copy()
