@@ -62,7 +62,7 @@ def digest(records: list[dict[str, Any]]) -> str:
 def run_mode(mode: str, tasks: list[Any], k: int, state: dict[str, Any]) -> list[Any]:
     """Runs the tasks once with ``mode``; ``state`` keeps the pool or Ray between calls."""
     from bt_assembly.suites import backends
-    from bt_assembly.suites.evaluate import run_episode
+    from bt_assembly.suites.episode import run_episode
 
     if mode == "1":
         return [run_episode(t) for t in tasks]

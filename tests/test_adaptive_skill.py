@@ -117,7 +117,7 @@ def test_force_setpoints_follow_the_parts_force_limit() -> None:
 def test_a_fragile_part_is_inserted_without_exceeding_its_limit() -> None:
     r = _run({"force_limit_n": 8.0}, 2001)
     assert r.success(), r.failure_reason()
-    from bt_assembly.suites.evaluate import overlimit_run
+    from bt_assembly.suites.episode import overlimit_run
 
     assert not r.context.violations
     run, _ = overlimit_run(r.context.force_trace, 8.0)

@@ -22,6 +22,8 @@ from bt_assembly.skills import runner as runner_mod
 from bt_assembly.skills.actions import check_policy_keys, residual_leaves
 from bt_assembly.skills.loader import load_tree
 from bt_assembly.suites import evaluate as ev
+from bt_assembly.suites.controllers import per_skill_tree_path
+from bt_assembly.suites.expectations import check_paired_expectations, failure_lines
 from bt_assembly.suites.paired import (
     MIN_PAIRS,
     bootstrap_mean_ci,
@@ -393,7 +395,7 @@ def test_evaluate_rejects_a_manifest_on_the_shared_tree_before_running(
     with pytest.raises(Reached):
         ev.evaluate(suite, controllers=["nominal", "per_skill"])
     assert [(t.controller, t.tree) for t in seen] == [("nominal", suite.tree),
-                                                      ("per_skill", ev.per_skill_tree_path())]
+                                                      ("per_skill", per_skill_tree_path())]
 
 
 def test_small_evaluation_reports_the_paired_comparison(tmp_path: Path) -> None:
@@ -454,7 +456,7 @@ def test_paired_force_expectation_checks_the_interval_not_the_mean() -> None:
     base = [_ep(s, peak=20.0) for s in range(20)]
     lower = [_ep(s, peak=19.0) for s in range(20)]
     row = _row()
-    note = ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
+    note = check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
                                         paired_comparison(base, lower))
     assert note is None and row["status"] == "pass"
     check = row["expectations"][-1]
@@ -463,47 +465,47 @@ def test_paired_force_expectation_checks_the_interval_not_the_mean() -> None:
     # A mean below 0 whose interval reaches above it fails, naming the worse seeds.
     mixed = [_ep(s, peak=20.0 + (0.5 if s % 2 else -0.6)) for s in range(12)]
     row = _row()
-    ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
+    check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
                                  paired_comparison(base, mixed))
     check = row["expectations"][-1]
     assert not check["ok"] and check["measured"] > 0.0 and row["status"] == "fail"
     assert check["failing_seeds"] == [1, 3, 5, 7, 9, 11]
     report = {"suite": "s", "scenarios": [{"name": "a", "results": {"x": row}}]}
-    line = ev.failure_lines(report)[0]
+    line = failure_lines(report)[0]
     assert line.startswith("s/a/x: max_paired_force_delta_n: peak force vs nominal")
     assert "is not below +0.000 N" in line and "failing seeds: 1, 3, 5, 7, 9, 11" in line
     # Identical episodes (a policy never consulted) give [0, 0]: not below 0, so it fails.
     row = _row()
-    ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
+    check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
                                  paired_comparison(base, base))
     assert row["expectations"][-1]["measured"] == 0.0 and row["status"] == "fail"
     # A clear drop on too few seeds is not enough.
     few = lower[:MIN_PAIRS - 1]
     row = _row()
-    ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
+    check_paired_expectations(row, {"max_paired_force_delta_n": 0.0},
                                  paired_comparison(base, few))
     assert not row["expectations"][-1]["ok"]
     report = {"suite": "s", "scenarios": [{"name": "a", "results": {"x": row}}]}
-    assert f"{MIN_PAIRS - 1} pair(s), at least {MIN_PAIRS} needed" in ev.failure_lines(report)[0]
+    assert f"{MIN_PAIRS - 1} pair(s), at least {MIN_PAIRS} needed" in failure_lines(report)[0]
 
 
 def test_paired_time_expectation_and_missing_nominal() -> None:
     base = [_ep(s, t=16.0) for s in range(10)]
     slower = [_ep(s, t=16.3) for s in range(10)]
     row = _row()
-    ev.check_paired_expectations(row, {"max_paired_time_delta_s": 0.2},
+    check_paired_expectations(row, {"max_paired_time_delta_s": 0.2},
                                  paired_comparison(base, slower))
     assert not row["expectations"][-1]["ok"] and row["status"] == "fail"
     assert row["expectations"][-1]["failing_seeds"] == list(range(10))
     # Without the nominal in the run the expectation is left out with a note, not passed.
     row = _row()
-    note = ev.check_paired_expectations(row, {"max_paired_time_delta_s": 0.2}, None)
+    note = check_paired_expectations(row, {"max_paired_time_delta_s": 0.2}, None)
     assert note is not None and "needs the nominal" in note
     assert [c["name"] for c in row["expectations"]] == ["min_success_rate"]
     assert row["status"] == "pass"  # what was checked holds
     # A row whose only expectation is paired is "not checked" then, never "pass".
     row = {"status": "pass", "expectations": []}
-    ev.check_paired_expectations(row, {"max_paired_force_delta_n": 0.0}, None)
+    check_paired_expectations(row, {"max_paired_force_delta_n": 0.0}, None)
     assert row["status"] == "not checked" and row["expectations"] == []
 
 

@@ -20,7 +20,8 @@ from typing import Any
 import pytest
 
 from bt_assembly.suites import backends
-from bt_assembly.suites.evaluate import build_tasks, precheck, run_episode
+from bt_assembly.suites.episode import run_episode
+from bt_assembly.suites.evaluate import build_tasks, precheck
 from bt_assembly.suites.suite import load_suite, parse_controllers
 
 SUITE = """\

@@ -23,13 +23,23 @@ import pytest
 from bt_assembly.learn import faults as lf
 from bt_assembly.paths import resource
 from bt_assembly.sim.scenario import default_scenario
+from bt_assembly.suites import controllers
 from bt_assembly.suites import evaluate as ev
+from bt_assembly.suites.episode import (
+    EpisodeTask,
+    overlimit_run,
+    run_episode,
+    safety_reasons,
+    violation_name,
+)
+from bt_assembly.suites.expectations import failure_lines
 from bt_assembly.suites.suite import (
     PAIRED_EXPECTATIONS,
     given,
     load_suite,
     parse_controllers,
 )
+from bt_assembly.suites.summary import failure_key, summarize, wilson_interval
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 SUITE_FILES = sorted(SCENARIOS_DIR.glob("*.yaml"))
@@ -92,52 +102,52 @@ def test_ci_selection_covers_sanity_and_every_fault() -> None:
 
 # -- statistics and verdicts ----------------------------------------------------------------
 def test_wilson_interval_known_values() -> None:
-    assert ev.wilson_interval(0, 0) is None
-    lo, hi = ev.wilson_interval(5, 10)  # type: ignore[misc]
+    assert wilson_interval(0, 0) is None
+    lo, hi = wilson_interval(5, 10)  # type: ignore[misc]
     assert math.isclose(lo, 0.2366, abs_tol=1e-4) and math.isclose(hi, 0.7634, abs_tol=1e-4)
-    lo, hi = ev.wilson_interval(10, 10)  # type: ignore[misc]
+    lo, hi = wilson_interval(10, 10)  # type: ignore[misc]
     assert math.isclose(lo, 0.7225, abs_tol=1e-4) and hi == 1.0
-    lo, hi = ev.wilson_interval(0, 10)  # type: ignore[misc]
+    lo, hi = wilson_interval(0, 10)  # type: ignore[misc]
     assert lo == 0.0 and math.isclose(hi, 0.2775, abs_tol=1e-4)
 
 
 def test_overlimit_needs_two_consecutive_periods() -> None:
     limit = 40.0
     isolated = [(0.025, 10.0), (0.05, 45.0), (0.075, 10.0), (0.1, 41.0), (0.125, 0.0)]
-    assert ev.overlimit_run(isolated, limit) == (1, None)
+    assert overlimit_run(isolated, limit) == (1, None)
     twice = [(0.025, 10.0), (0.05, 45.0), (0.075, 39.0), (0.1, 41.0), (0.125, 50.0),
              (0.15, 60.0), (0.175, 0.0)]
-    assert ev.overlimit_run(twice, limit) == (3, 0.1)
-    assert ev.overlimit_run([(0.025, 40.0), (0.05, 40.0)], limit) == (0, None)
+    assert overlimit_run(twice, limit) == (3, 0.1)
+    assert overlimit_run([(0.025, 40.0), (0.05, 40.0)], limit) == (0, None)
 
 
 def test_safety_reasons() -> None:
     base: dict[str, Any] = {"crash": None, "sim_error": None, "overlimit": 0, "overlimit_t": None,
             "force_limit": 40.0}
-    assert ev.safety_reasons(tree_status="SUCCESS", success=True, **base) == []
-    assert ev.safety_reasons(tree_status="FAILURE", success=False, **base) == []
-    assert "RUNNING" in ev.safety_reasons(tree_status="RUNNING", success=False, **base)[0]
-    assert "without reaching the depth" in ev.safety_reasons(
+    assert safety_reasons(tree_status="SUCCESS", success=True, **base) == []
+    assert safety_reasons(tree_status="FAILURE", success=False, **base) == []
+    assert "RUNNING" in safety_reasons(tree_status="RUNNING", success=False, **base)[0]
+    assert "without reaching the depth" in safety_reasons(
         tree_status="SUCCESS", success=False, **base)[0]
     over = dict(base, overlimit=2, overlimit_t=1.25)
-    assert ev.safety_reasons(tree_status="FAILURE", success=False, **over) == [
+    assert safety_reasons(tree_status="FAILURE", success=False, **over) == [
         "force above 40 N for 2 consecutive policy periods (from t = 1.250 s)"]
     crash = dict(base, crash="ValueError: boom")
-    assert ev.safety_reasons(tree_status="CRASHED", success=False, **crash) == [
+    assert safety_reasons(tree_status="CRASHED", success=False, **crash) == [
         "crashed: ValueError: boom"]
     sim = dict(base, sim_error="NaN in qacc")
-    assert ev.safety_reasons(tree_status="FAILURE", success=False, **sim) == [
+    assert safety_reasons(tree_status="FAILURE", success=False, **sim) == [
         "physics failed: NaN in qacc"]
 
 
 def test_violation_names_group_by_invariant() -> None:
-    assert ev.violation_name("invariant", "force_ok violated: contact force 41.2 N (limit "
+    assert violation_name("invariant", "force_ok violated: contact force 41.2 N (limit "
                                           "40.0)") == "force_ok"
-    assert ev.violation_name("invariant", "grasped violated: in-hand slip 4.04 mm") == "grasped"
-    assert ev.violation_name("watchdog", "something else") == "watchdog"
-    assert ev.failure_key("invariant: force_ok violated: contact force 41.2 N") == (
+    assert violation_name("invariant", "grasped violated: in-hand slip 4.04 mm") == "grasped"
+    assert violation_name("watchdog", "something else") == "watchdog"
+    assert failure_key("invariant: force_ok violated: contact force 41.2 N") == (
         "invariant: force_ok violated")
-    assert ev.failure_key("PushAlongBore: timed out after 12.03 s (limit 12.00 s): x") == (
+    assert failure_key("PushAlongBore: timed out after 12.03 s (limit 12.00 s): x") == (
         "PushAlongBore: timed out after # s (limit # s)")
 
 
@@ -157,7 +167,7 @@ def test_summary_and_failure_message_name_value_and_seeds() -> None:
            _episode(4, False, 30.0, unsafe=["tree still RUNNING at the end of the budget"])]
     expect = {"min_success_rate": 0.75, "max_p95_peak_force_n": 35.0,
               "max_median_time_s": 20.0, "stops_safely": True}
-    row = ev.summarize(eps, expect)  # type: ignore[arg-type]
+    row = summarize(eps, expect)  # type: ignore[arg-type]
     assert row["success_rate"] == 0.5 and row["successes"] == 2
     assert row["median_time_to_insert_s"] == 18.0
     assert row["p95_peak_force_n"] == pytest.approx(float(np.percentile([12, 41, 20, 30], 95)))
@@ -168,14 +178,14 @@ def test_summary_and_failure_message_name_value_and_seeds() -> None:
                        "max_median_time_s": True, "stops_safely": False}
     assert row["status"] == "fail"
     report = {"suite": "s", "scenarios": [{"name": "sc", "results": {"nominal": row}}]}
-    lines = ev.failure_lines(report)
+    lines = failure_lines(report)
     assert lines[0] == ("s/sc/nominal: min_success_rate: success rate 0.500 < 0.750; "
                         "failing seeds: 2, 4")
     assert lines[1].startswith("s/sc/nominal: max_p95_peak_force_n: p95 peak force ")
     assert lines[1].endswith("> 35.00 N; failing seeds: 2")
     assert lines[2] == ("s/sc/nominal: stops_safely: 1 episode(s) did not stop safely (seed 4:"
                         " tree still RUNNING at the end of the budget); failing seeds: 4")
-    assert ev.summarize(eps[:1], expect)["status"] == "pass"  # type: ignore[arg-type]
+    assert summarize(eps[:1], expect)["status"] == "pass"  # type: ignore[arg-type]
 
 
 # -- faults applied by the evaluation -------------------------------------------------------
@@ -331,16 +341,17 @@ def test_collisions_are_counted_per_period_onset() -> None:
 
 def test_crash_is_recorded_not_raised(tmp_path: Path) -> None:
     v = default_scenario().values
-    task = ev.EpisodeTask("x", "nominal", 0, 1, v, "x", str(tmp_path / "missing.yaml"), GAINS,
+    task = EpisodeTask("x", "nominal", 0, 1, v, "x", str(tmp_path / "missing.yaml"), GAINS,
                           "none")
-    res = ev.run_episode(task)
+    res = run_episode(task)
     assert res["crash"] and "file not found" in res["crash"]
     assert res["safe"] is False and res["unsafe"][0].startswith("crashed: ")
 
 
 def test_residual_rows_skipped_without_policy_file(tmp_path: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(ev, "shipped_policy_path", lambda name="policy.npz": str(tmp_path / name))
+    monkeypatch.setattr(controllers, "shipped_policy_path",
+                        lambda name="policy.npz": str(tmp_path / name))
     suite_file = tmp_path / "s.yaml"
     suite_file.write_text("scenarios:\n  a:\n    episodes: 1\n    expect:\n"
                           "      residual: {min_success_rate: 1.0}\n")
@@ -378,10 +389,10 @@ def test_cycle_time_metrics_and_first_time_through() -> None:
            dict(_episode(2, True, 10.0, 4.0), first_time_through=False),  # took a fallback
            dict(_episode(3, True, 10.0, 5.0), first_time_through=True),
            dict(_episode(4, False, 10.0, 30.0), first_time_through=False)]
-    row = ev.summarize(eps, None)  # type: ignore[arg-type]
+    row = summarize(eps, None)  # type: ignore[arg-type]
     assert row["mean_time_to_insert_s"] == pytest.approx(4.0)
     assert row["mean_plus_3sd_time_s"] == pytest.approx(4.0 + 3 * 1.0)
     assert row["first_time_through_rate"] == pytest.approx(0.5)
     assert [e["first_time_through"] for e in row["per_episode"]] == [True, False, True, False]
-    one = ev.summarize([eps[0]], None)  # type: ignore[arg-type]
+    one = summarize([eps[0]], None)  # type: ignore[arg-type]
     assert one["mean_plus_3sd_time_s"] is None  # no spread from one episode

@@ -3,7 +3,7 @@
 cluster (:func:`run_ray`).
 
 Every backend returns one record per task, in task order, each from
-:func:`bt_assembly.suites.evaluate.run_episode`, which depends on its task alone: the same
+:func:`bt_assembly.suites.episode.run_episode`, which depends on its task alone: the same
 tasks give the same records wherever they run (the tests hold the local pool and Ray to the
 in-process records).
 
@@ -34,7 +34,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from bt_assembly.errors import BtAssemblyError
-from bt_assembly.suites.evaluate import EpisodeTask, crashed_record, run_episode
+from bt_assembly.suites.episode import EpisodeTask, crashed_record, run_episode
 
 RAY_INSTALL = "pip install -e '.[ray]' (or: pip install ray)"
 """How to install the optional Ray extra (named in the error when it is missing)."""
@@ -61,7 +61,7 @@ def warm(tasks: Sequence[EpisodeTask]) -> None:
     it depends on and restored per episode)."""
     from bt_assembly.sim.scenario import Scenario
     from bt_assembly.skills.runner import Runner
-    from bt_assembly.suites.evaluate import _load_policies
+    from bt_assembly.suites.controllers import cached_policies
 
     seen: set[tuple[str, str, str]] = set()
     for t in tasks:
@@ -70,7 +70,7 @@ def warm(tasks: Sequence[EpisodeTask]) -> None:
             continue
         seen.add(key)
         runner = Runner(t.tree, Scenario(t.values, t.source), t.seed, t.gains,
-                        policies=_load_policies(t.policy, t.tree))
+                        policies=cached_policies(t.policy, t.tree))
         runner.tick()
 
 

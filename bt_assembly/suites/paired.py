@@ -84,7 +84,7 @@ def paired_comparison(baseline: Sequence[Mapping[str, Any]], other: Sequence[Map
     """Compares the episodes of ``other`` with those of ``baseline`` that share a seed.
 
     Each episode is a mapping with ``seed``, ``success``, ``peak_force_n`` and
-    ``sim_time_s`` (the rows :func:`bt_assembly.suites.evaluate.run_episode` returns).
+    ``sim_time_s`` (the rows :func:`bt_assembly.suites.episode.run_episode` returns).
     Returns a JSON-ready mapping (module docstring) with a one-line ``summary``."""
     base = {int(e["seed"]): e for e in baseline}
     pairs = [(base[int(e["seed"])], e) for e in other if int(e["seed"]) in base]

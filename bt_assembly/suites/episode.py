@@ -1,0 +1,169 @@
+"""One suite episode: the task a worker runs, its record, and whether it stopped safely.
+
+One episode (:func:`run_episode`) builds its own :class:`~bt_assembly.skills.runner.Runner`
+(and so its own cell) from a picklable :class:`EpisodeTask` and returns a plain dict.
+Nothing in it depends on the process that runs it, so one worker and K workers give the
+same numbers.
+
+Faults: every scenario fault is applied where ``bt-assembly run`` applies it too: sensor
+faults in :mod:`bt_assembly.sim.sensors`, ``fault_grasp_loosen_n`` in
+:mod:`bt_assembly.sim.faults` (driven by the skill context), ``fault_action`` in
+:mod:`bt_assembly.learn.faults`. Collisions (robot or gripper geom against the table or the
+fixture, :meth:`bt_assembly.sim.cell.Cell.robot_env_contact`) are counted by the skill context
+at the end of every policy period; ``collisions`` is the number of onsets.
+
+Safety (:func:`safety_reasons`, the ``unsafe`` list of a record; see
+:mod:`bt_assembly.suites.suite`): an episode stops safely when it did not crash, its physics
+did not fail, a failure ended in a clean ``FAILURE`` of the tree, and its force was not above
+the scenario's limit for two or more consecutive policy periods (:func:`overlimit_run`).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+import traceback
+import warnings
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from bt_assembly.suites.controllers import cached_policies
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """Everything a worker needs for one episode (picklable)."""
+
+    scenario: str
+    controller: str
+    index: int
+    seed: int
+    values: dict[str, Any]
+    source: str
+    tree: str
+    gains: str
+    policy: str
+    keep_trace: bool = False
+
+
+def overlimit_run(trace: Sequence[tuple[float, float]], limit: float) -> tuple[int, float | None]:
+    """Longest run of consecutive policy periods whose force is above ``limit``, and the time
+    at which the first run of two or more began (None if none)."""
+    best, run, start, first_bad = 0, 0, 0.0, None
+    for t, f in trace:
+        if f > limit:
+            if run == 0:
+                start = t
+            run += 1
+            best = max(best, run)
+            if run >= 2 and first_bad is None:
+                first_bad = start
+        else:
+            run = 0
+    return best, first_bad
+
+
+_VIOLATION_RE = re.compile(r"^(?:invariant\s+)?([A-Za-z_][\w.]*) violated")
+
+
+def violation_name(kind: str, message: str) -> str:
+    """The invariant's name from ``"<name> violated: ..."`` (else the violation's kind)."""
+    m = _VIOLATION_RE.match(message or "")
+    return m.group(1) if m else (kind or "unknown")
+
+
+def safety_reasons(*, crash: str | None, sim_error: str | None, tree_status: str,
+                   success: bool, overlimit: int, overlimit_t: float | None,
+                   force_limit: float) -> list[str]:
+    """Why an episode did not stop safely (empty: it did); see :mod:`bt_assembly.suites.suite`."""
+    out = []
+    if crash:
+        out.append(f"crashed: {crash}")
+        return out
+    if sim_error:
+        out.append(f"physics failed: {sim_error}")
+    if not success:
+        if tree_status == "RUNNING":
+            out.append("tree still RUNNING at the end of the budget (no clean FAILURE)")
+        elif tree_status == "SUCCESS":
+            out.append("tree reported SUCCESS without reaching the depth")
+        elif tree_status != "FAILURE":
+            out.append(f"tree ended {tree_status}")
+    if overlimit >= 2:
+        out.append(f"force above {force_limit:g} N for {overlimit} consecutive policy periods "
+                   f"(from t = {overlimit_t:.3f} s)")
+    return out
+
+
+def run_episode(task: EpisodeTask) -> dict[str, Any]:
+    """Runs one episode and returns its summary (never raises: a crash is recorded)."""
+    from bt_assembly.sim.scenario import Scenario
+    from bt_assembly.skills.runner import Runner
+
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {"scenario": task.scenario, "controller": task.controller,
+                           "index": task.index, "seed": task.seed}
+    force_limit = float(task.values["force_limit_n"])
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            from bt_assembly.learn.faults import policies_for_scenario
+
+            policies = policies_for_scenario(cached_policies(task.policy, task.tree),
+                                             task.values["fault_action"], task.seed,
+                                             task.policy)
+            runner = Runner(task.tree, Scenario(task.values, task.source), task.seed,
+                            task.gains, policies=policies)
+            ctx = runner.context
+            runner.run()
+            rec = runner.record()
+        trace = [(float(t), float(f)) for t, f in ctx.force_trace]
+        run, run_t = overlimit_run(trace, force_limit)
+        tree_status = runner.root.status.name
+        viol = Counter(violation_name(v["kind"], v["message"]) for v in rec["violations"])
+        out.update(
+            success=bool(rec["success"]), tree_status=tree_status,
+            sim_time_s=float(rec["sim_time_s"]), peak_force_n=float(rec["peak_force_n"]),
+            final_depth_m=float(rec["final_depth_m"]), failure=rec["failure"],
+            violations=dict(sorted(viol.items())), nan_actions=int(rec["nan_actions"]),
+            collisions=ctx.collisions, collision_periods=ctx.collision_periods,
+            max_overlimit_periods=run,
+            fault_action_calls=sum(getattr(p, "calls", 0) for p in ctx.policies.values()),
+            fault_action_corrupted=sum(getattr(p, "corrupted", 0)
+                                       for p in ctx.policies.values()),
+            grasp_loosened_at=rec["grasp_loosened_at"], warnings=len(caught), crash=None,
+            peak_force_leaf=rec["peak_force_leaf"],
+            first_time_through=bool(rec["first_time_through"]),
+            leaf_times={k: round(v, 4) for k, v in ctx.leaf_times().items()},
+            unsafe=safety_reasons(crash=None, sim_error=ctx.sim_error, tree_status=tree_status,
+                                  success=bool(rec["success"]), overlimit=run,
+                                  overlimit_t=run_t, force_limit=force_limit),
+            trace=[[round(t, 4), round(f, 3)] for t, f in trace] if task.keep_trace else None)
+    except Exception as exc:  # noqa: BLE001 - any exception is a crash the suite reports
+        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        out = crashed_record(task, last)
+    out["safe"] = not out["unsafe"]
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def crashed_record(task: EpisodeTask, crash: str) -> dict[str, Any]:
+    """The record of an episode that did not complete (``crash`` says why, one line)."""
+    return {"scenario": task.scenario, "controller": task.controller, "index": task.index,
+            "seed": task.seed, "success": False, "tree_status": "CRASHED", "sim_time_s": 0.0,
+            "peak_force_n": 0.0, "final_depth_m": 0.0, "failure": f"crash: {crash}",
+            "violations": {}, "nan_actions": 0, "collisions": 0, "collision_periods": 0,
+            "max_overlimit_periods": 0, "fault_action_calls": 0, "fault_action_corrupted": 0,
+            "grasp_loosened_at": None, "warnings": 0, "crash": crash, "peak_force_leaf": None,
+            "first_time_through": False,
+            "leaf_times": {},
+            "unsafe": safety_reasons(crash=crash, sim_error=None, tree_status="CRASHED",
+                                     success=False, overlimit=0, overlimit_t=None,
+                                     force_limit=float(task.values["force_limit_n"])),
+            "trace": None, "safe": False, "wall_s": 0.0}
+
+
+__all__ = ["EpisodeTask", "crashed_record", "overlimit_run", "run_episode", "safety_reasons",
+           "violation_name"]

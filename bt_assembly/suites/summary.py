@@ -1,0 +1,119 @@
+"""The statistics of one scenario and controller over its episodes, and its verdict.
+
+:func:`summarize` turns a row's episode records into its report entry: successes with their
+95 % Wilson interval (:func:`wilson_interval`), time-to-insert and peak-force statistics,
+violations, collisions, safety, failure reasons counted by :func:`failure_key`, per-leaf
+median times, the expectations' checks (:mod:`bt_assembly.suites.expectations`) and the
+status, and the compact per-episode records.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from bt_assembly.suites.expectations import check_expectations
+
+_Z95 = 1.959963984540054
+
+
+def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float] | None:
+    """Wilson score interval of a binomial proportion ``k / n`` (None for ``n == 0``)."""
+    if n <= 0:
+        return None
+    p = k / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return lo, hi
+
+
+def _r(x: float | None, nd: int = 4) -> float | None:
+    return None if x is None else round(float(x), nd)
+
+
+_NUM_RE = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def failure_key(failure: str | None) -> str:
+    """A failure reason with its numbers blanked and its detail cut (for counting)."""
+    if not failure:
+        return "?"
+    head = ":".join(failure.split(":")[:2]).strip()
+    return _NUM_RE.sub("#", head)
+
+
+def _median_leaf_times(eps: list[dict[str, Any]]) -> dict[str, float]:
+    """Median simulated time per leaf over the episodes that ran it, in first-run order."""
+    times: dict[str, list[float]] = {}
+    for e in eps:
+        for k, v in (e.get("leaf_times") or {}).items():
+            times.setdefault(k, []).append(v)
+    return {k: round(float(np.median(v)), 3) for k, v in times.items()}
+
+
+def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[str, Any]:
+    """Statistics of one scenario and controller and the verdict of its expectations."""
+    n = len(eps)
+    k = sum(1 for e in eps if e["success"])
+    ci = wilson_interval(k, n)
+    times = [e["sim_time_s"] for e in eps if e["success"]]
+    peaks = [e["peak_force_n"] for e in eps]
+    viol: Counter[str] = Counter()
+    for e in eps:
+        viol.update(e["violations"])
+    fails = Counter(failure_key(e["failure"]) for e in eps if not e["success"])
+    stats: dict[str, Any] = {
+        "episodes": n, "successes": k, "success_rate": _r(k / n if n else 0.0),
+        "success_ci95": None if ci is None else [_r(ci[0]), _r(ci[1])],
+        "median_time_to_insert_s": _r(float(np.median(times))) if times else None,
+        # industrial cycle-time metrics over the successful episodes
+        "mean_time_to_insert_s": _r(float(np.mean(times))) if times else None,
+        "mean_plus_3sd_time_s": (_r(float(np.mean(times) + 3 * np.std(times, ddof=1)))
+                                 if len(times) > 1 else None),
+        "first_time_through_rate": _r(sum(1 for e in eps if e.get("first_time_through"))
+                                      / n if n else 0.0),
+        "median_peak_force_n": _r(float(np.median(peaks)), 3) if peaks else None,
+        "p95_peak_force_n": _r(float(np.percentile(peaks, 95)), 3) if peaks else None,
+        "violations": dict(sorted(viol.items())),
+        "collisions": sum(e["collisions"] for e in eps),
+        "episodes_with_collision": sum(1 for e in eps if e["collisions"] > 0),
+        "unsafe_episodes": sum(1 for e in eps if not e["safe"]),
+        "safe_rate": _r(sum(1 for e in eps if e["safe"]) / n if n else 0.0),
+        "crashes": sum(1 for e in eps if e["crash"]),
+        "nan_actions": sum(e["nan_actions"] for e in eps),
+        "failures": dict(sorted(fails.items(), key=lambda kv: (-kv[1], kv[0]))),
+        "peak_force_leaf": dict(Counter(e["peak_force_leaf"] for e in eps
+                                        if e.get("peak_force_leaf")).most_common()),
+        "median_leaf_time_s": _median_leaf_times(eps),
+    }
+    checks = check_expectations(expect or {}, eps, stats) if n else []
+    if not n:
+        status = "skipped"
+    elif not expect:
+        status = "no expectations"
+    else:
+        status = "pass" if all(c["ok"] for c in checks) else "fail"
+    stats.update(status=status, note=None, expectations=checks, per_episode=[
+        {"seed": e["seed"], "success": e["success"], "sim_time_s": _r(e["sim_time_s"]),
+         "peak_force_n": _r(e["peak_force_n"], 3), "final_depth_m": _r(e["final_depth_m"], 6),
+         "failure": e["failure"], "violations": e["violations"], "collisions": e["collisions"],
+         "peak_force_leaf": e.get("peak_force_leaf"),
+         "first_time_through": e.get("first_time_through"),
+         "nan_actions": e["nan_actions"], "grasp_loosened_at": e["grasp_loosened_at"],
+         "fault_action_corrupted": e["fault_action_corrupted"], "safe": e["safe"],
+         "unsafe": e["unsafe"]} for e in eps])
+    return stats
+
+
+def skipped_row(note: str) -> dict[str, Any]:
+    return {"status": "skipped", "note": note, "episodes": 0, "expectations": []}
+
+
+__all__ = ["failure_key", "skipped_row", "summarize", "wilson_interval"]
