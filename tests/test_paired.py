@@ -8,6 +8,7 @@ seeds, two controllers) runs for real to check the ``paired`` block of the repor
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -87,6 +88,27 @@ def test_bootstrap_constant_shift_is_a_point_interval() -> None:
     assert bootstrap_mean_ci([-0.5] * 12, np.random.default_rng(0)) == pytest.approx(
         (-0.5, -0.5))
     assert bootstrap_mean_ci([2.0], np.random.default_rng(0), n_boot=5) == (2.0, 2.0)
+
+
+def test_sign_test_is_the_binomial_tail() -> None:
+    """The two-sided binomial test at 1/2 is twice the smaller tail, capped at 1."""
+    for n in range(1, 61):
+        for k in range(n + 1):
+            tail = sum(math.comb(n, i) for i in range(min(k, n - k) + 1)) / 2.0 ** n
+            assert sign_test_p(k, n) == pytest.approx(min(1.0, 2.0 * tail), rel=1e-12)
+
+
+def test_bootstrap_is_the_percentile_of_resampled_means() -> None:
+    """The interval ends are the quantiles of the means of ``rng.integers(0, n, (n_boot, n))``
+    resamples, drawn from the generator given (seeded: the same draws as scipy makes)."""
+    data = np.random.default_rng(11)
+    for n, n_boot, level in ((2, 50, 0.95), (10, 2000, 0.95), (37, 999, 0.9), (5, 7, 0.99)):
+        d = data.normal(0.0, 2.0, n)
+        lo, hi = bootstrap_mean_ci(d, np.random.default_rng(n), n_boot, level)
+        means = d[np.random.default_rng(n).integers(0, n, (n_boot, n))].mean(axis=1)
+        a = (1.0 - level) / 2.0
+        assert (lo, hi) == pytest.approx((np.quantile(means, a), np.quantile(means, 1 - a)),
+                                         rel=1e-12, abs=1e-12)
 
 
 def test_bootstrap_rejects_empty_input_and_bad_n_boot() -> None:

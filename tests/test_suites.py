@@ -109,6 +109,15 @@ def test_wilson_interval_known_values() -> None:
     assert math.isclose(lo, 0.7225, abs_tol=1e-4) and hi == 1.0
     lo, hi = wilson_interval(0, 10)  # type: ignore[misc]
     assert lo == 0.0 and math.isclose(hi, 0.2775, abs_tol=1e-4)
+    z = 1.959963984540054  # the score interval's closed form at 95 %
+    for n in range(1, 61):
+        for k in range(n + 1):
+            p = k / n
+            centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+            half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+            lo, hi = wilson_interval(k, n)  # type: ignore[misc]
+            assert lo == pytest.approx(0.0 if k == 0 else centre - half, abs=1e-14)
+            assert hi == pytest.approx(1.0 if k == n else centre + half, abs=1e-14)
 
 
 def test_overlimit_needs_two_consecutive_periods() -> None:

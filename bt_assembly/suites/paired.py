@@ -6,10 +6,11 @@ is measured per seed, which removes the scenario-to-scenario spread that dominat
 numbers (a peak force of 12-25 N across seeds against a policy effect under 1 N):
 
 * success: the four counts (both succeed, only the baseline, only this controller, neither)
-  and the exact two-sided sign test (McNemar's exact test) on the discordant pairs;
+  and the exact two-sided sign test (McNemar's exact test) on the discordant pairs
+  (``scipy.stats.binomtest`` at p = 1/2);
 * peak force [N]: mean of ``this - baseline`` per seed, its 95 % bootstrap interval
-  (percentile method, ``n_boot`` resamples of the seeds), how many seeds are lower, higher
-  and equal, and which are higher (``higher_seeds``);
+  (``scipy.stats.bootstrap``, percentile method, ``n_boot`` resamples of the seeds), how many
+  seeds are lower, higher and equal, and which are higher (``higher_seeds``);
 * time to insert [s]: the same over the seeds where both succeeded.
 
 A seed where either episode crashed (``crash`` set: its peak force and time are not
@@ -23,11 +24,11 @@ A difference is called measurable when its 95 % interval excludes zero over at l
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
 N_BOOT = 2000
 EQUAL_TOL = 1e-9
@@ -43,23 +44,29 @@ def sign_test_p(k: int, n: int) -> float:
         raise ValueError(f"need 0 <= k <= n, got k={k}, n={n}")
     if n == 0:
         return 1.0
-    lo = min(k, n - k)
-    tail = sum(math.comb(n, i) for i in range(lo + 1)) / 2.0 ** n
-    return min(1.0, 2.0 * tail)
+    return float(stats.binomtest(k, n, 0.5).pvalue)
 
 
 def bootstrap_mean_ci(diffs: Sequence[float], rng: np.random.Generator, n_boot: int = N_BOOT,
                       level: float = 0.95) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean of ``diffs`` (``n_boot`` resamples with
-    replacement, drawn from ``rng``). A single value gives the point interval."""
+    """Percentile bootstrap interval of the mean of ``diffs`` at confidence ``level``
+    (``scipy.stats.bootstrap``: ``n_boot`` resamples with replacement, all drawn at once from
+    ``rng``, so the same generator state gives the same interval). A single value gives the
+    point interval (scipy needs two; every resample of one value is that value)."""
     d = np.asarray(diffs, float)
     if d.size == 0:
         raise ValueError("no differences to resample")
     if n_boot < 1:
         raise ValueError(f"n_boot must be >= 1, got {n_boot}")
-    means = d[rng.integers(0, d.size, size=(n_boot, d.size))].mean(axis=1)
-    a = (1.0 - level) / 2.0
-    return float(np.quantile(means, a)), float(np.quantile(means, 1.0 - a))
+    if d.size == 1:
+        return float(d[0]), float(d[0])
+    # scipy draws the resample indices as rng.integers(0, n, (n_boot, n)) in one call; the
+    # ends are scipy.stats.quantile's linear interpolation of the resampled means, which can
+    # differ from np.quantile's in the last bit: an end on a tie of the report's 4-decimal
+    # rounding may then round either way (1e-4).
+    ci = stats.bootstrap((d,), np.mean, n_resamples=n_boot, confidence_level=level,
+                         method="percentile", vectorized=True, rng=rng).confidence_interval
+    return float(ci.low), float(ci.high)
 
 
 def _delta(seed_diffs: list[tuple[int, float]], rng: np.random.Generator,

@@ -9,29 +9,24 @@ status, and the compact per-episode records.
 
 from __future__ import annotations
 
-import math
 import re
 from collections import Counter
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
 from bt_assembly.suites.expectations import check_expectations
 
-_Z95 = 1.959963984540054
 
-
-def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float] | None:
-    """Wilson score interval of a binomial proportion ``k / n`` (None for ``n == 0``)."""
+def wilson_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float] | None:
+    """Two-sided Wilson score interval (without continuity correction) of a binomial
+    proportion ``k / n`` at confidence ``level`` (scipy's ``binomtest(k, n).proportion_ci``;
+    its ends are exactly 0 at ``k == 0`` and 1 at ``k == n``); None for ``n == 0``."""
     if n <= 0:
         return None
-    p = k / n
-    den = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    lo = 0.0 if k == 0 else max(0.0, centre - half)
-    hi = 1.0 if k == n else min(1.0, centre + half)
-    return lo, hi
+    ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def _r(x: float | None, nd: int = 4) -> float | None:
