@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from bt_assembly.control import compiled
 from bt_assembly.control.gains import load_gains
 from bt_assembly.control.hybrid import CommandLimits, HybridGains
 from bt_assembly.control.loop import BACKENDS, ControlLoop
@@ -299,7 +300,8 @@ def test_nan_residual_holds_like_the_reference(warm_cell, quiet_scenario):
     assert np.array_equal(fast.f_int, np.zeros(6))
 
 
-def test_orientation_error_near_pi_uses_the_reference_law(warm_cell, quiet_scenario):
+def test_orientation_error_near_pi_uses_the_reference_law(warm_cell, quiet_scenario,
+                                                          monkeypatch):
     """Half a turn from the goal: the reference takes an eigenvector, the compiled path
     hands that tick to it."""
     ep, ref, fast = _pair(warm_cell, quiet_scenario, seed=1)
@@ -307,13 +309,14 @@ def test_orientation_error_near_pi_uses_the_reference_law(warm_cell, quiet_scena
     flip = np.diag([1.0, -1.0, -1.0]) @ obs.rot  # pi about x
     g = HybridGains(kp_x=[0, 0, 0, 1, 1, 1], kp_f=0.0, sigma=0.0)
     handed = []
-    reference_law = fast._command_numpy
+    reference_law = compiled.reference_command
 
-    def spy(*args):
+    def spy(loop, *args):
+        assert loop is fast
         handed.append(fast.ticks)
-        return reference_law(*args)
+        return reference_law(loop, *args)
 
-    fast._command_numpy = spy  # type: ignore[method-assign]
+    monkeypatch.setattr(compiled, "reference_command", spy)  # the compiled path's hand-over
     # Three ticks: near pi the rotation axis divides by sin(angle), so rounding differences
     # grow tick by tick, and the magnitude saturation passes the axis on to u (by tick 5 the
     # commands differ by ~3e-11, still rounding, but above the lockstep tolerance).
