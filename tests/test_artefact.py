@@ -13,7 +13,7 @@ from bt_assembly.errors import PolicyError
 from bt_assembly.learn.artefact import (
     SCHEMA_VERSION,
     CompactPolicy,
-    _activation_name,
+    activation_name,
     export_actor,
 )
 
@@ -222,10 +222,10 @@ def test_non_finite_weights_rejected(paper_npz, tmp_path):
 
 
 def test_activation_detection():
-    assert _activation_name(jax.nn.relu) == "relu"
-    assert _activation_name(jnp.tanh) == "tanh"
+    assert activation_name(jax.nn.relu) == "relu"
+    assert activation_name(jnp.tanh) == "tanh"
     with pytest.raises(PolicyError, match="supported: relu, tanh"):
-        _activation_name(jax.nn.elu)
+        activation_name(jax.nn.elu)
 
 
 def test_export_rejects_non_sbx_model(tmp_path):

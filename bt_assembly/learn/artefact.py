@@ -55,7 +55,7 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"{type(obj).__name__} is not JSON-serialisable")
 
 
-def _activation_name(fn: Any) -> str:
+def activation_name(fn: Any) -> str:
     """``"relu"`` or ``"tanh"``, identified by evaluating ``fn`` (a model loaded from a zip
     holds an unpickled copy of the function, not the identical object)."""
     probe = np.linspace(-3.0, 3.0, 25, dtype=np.float32)
@@ -118,7 +118,7 @@ def _extract(model: Any) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict[str,
     if not isinstance(policy.observation_space, spaces.Box):
         raise PolicyError("cannot export: the observation space is not a Box")
     net_arch = [int(n) for n in actor.net_arch]
-    activation = _activation_name(actor.activation_fn)
+    activation = activation_name(actor.activation_fn)
     if type(actor) is SquashedGaussianActor:
         params = state.params.get("params", state.params)
         layers = _dense_layers(params)
@@ -210,6 +210,7 @@ class CompactPolicy:
         self._relu = self.activation == "relu"
         self._rescale = bool(header["rescale_action"])
         self._low = np.asarray(action_low, np.float32)
+        self._high = np.asarray(action_high, np.float32)
         self._span = (np.asarray(action_high, np.float32) - self._low).astype(np.float32)
         self._half_span = (np.float32(0.5) * self._span).astype(np.float32)
         self._n_hidden = len(self._w) - 1
@@ -218,6 +219,26 @@ class CompactPolicy:
     def meta(self) -> dict[str, Any]:
         """The ``meta`` mapping given to :func:`export_actor`."""
         return self.header.get("meta", {})
+
+    @property
+    def weights(self) -> list[np.ndarray]:
+        """The dense kernels, float32 ``(in, out)``: the hidden layers, then the mean head."""
+        return list(self._w)
+
+    @property
+    def biases(self) -> list[np.ndarray]:
+        """The dense biases, float32 ``(out,)``, in the order of :attr:`weights`."""
+        return list(self._b)
+
+    @property
+    def action_low(self) -> np.ndarray:
+        """The action space's lower bounds, float32 ``(act_dim,)``."""
+        return self._low.copy()
+
+    @property
+    def action_high(self) -> np.ndarray:
+        """The action space's upper bounds, float32 ``(act_dim,)``."""
+        return self._high.copy()
 
     @property
     def nbytes(self) -> int:

@@ -42,6 +42,10 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
                    help="envs collecting experience, each in its own process when N > 1 "
                         f"(1 to {MAX_ENVS}; default: the config's n_envs, with --resume the "
                         "run's own)")
+    p.add_argument("--init", default=None, metavar="POLICY",
+                   help="start the actor from a compact policy (.npz, e.g. "
+                        "policies/shipped/policy.npz) and fine-tune it; its sizes, "
+                        "observation and actions must fit the config (not with --resume)")
     p.add_argument("--no-nominal", action="store_true",
                    help="skip evaluating the nominal controller on the eval seeds")
     p.set_defaults(func=cmd_train)
@@ -133,9 +137,17 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     import bt_assembly.learn.envs  # noqa: F401  (registers the env ids)
     from bt_assembly.atomic import atomic_write_text
+    from bt_assembly.errors import ConfigError
     from bt_assembly.learn.presets import load_preset
     from bt_assembly.learn.train import build_env, evaluate, plot_training_curve, train
 
+    if args.init is not None and args.resume:
+        raise ConfigError("--init starts a new run from a policy, --resume continues one from "
+                          "its checkpoint: give one of them", field="--init")
+    if args.init is not None:
+        from bt_assembly.learn.artefact import CompactPolicy
+
+        CompactPolicy.load(args.init)  # a missing or corrupt file fails before any env starts
     overrides: dict[str, Any] = {"env_id": args.env} if args.env else {}
     name = os.path.splitext(os.path.basename(str(args.config)))[0]
     out = args.out or os.path.join("runs", "train", name)
@@ -177,7 +189,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     steps = args.steps
     if steps is None and saved_cfg is not None:
         steps = saved_cfg.total_steps  # the run's own target
-    result = train(cfg, out, steps=steps, resume=args.resume, on_eval=redraw)
+    result = train(cfg, out, steps=steps, resume=args.resume, on_eval=redraw, init=args.init)
     try:  # after a stop, no nominal evaluation: the process was asked to end
         redraw(with_nominal=result.interrupted is None)
     except Exception as exc:  # noqa: BLE001 - the run itself is saved; say so and go on

@@ -26,6 +26,7 @@ timeout) or on the time budget (truncated).
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 from typing import Any
@@ -51,6 +52,16 @@ TASKS = {
 }
 
 
+def _tree_path(tree: str) -> str:
+    """``tree`` as given if it is absolute or a file under the working directory, else the
+    same relative path under the project root if a file is there (else as given: the loader
+    then reports it missing)."""
+    if os.path.isabs(tree) or os.path.exists(tree):
+        return tree
+    under_root = resource(*os.path.normpath(tree).split(os.sep))
+    return str(under_root) if os.path.isfile(under_root) else tree
+
+
 class _Abort(Exception):
     pass
 
@@ -64,7 +75,9 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         overrides: scenario fields to override.
         history_len: samples in the observation, 1 to 50.
         action_mode: ``relative`` or ``absolute`` (:mod:`bt_assembly.learn.residual`).
-        tree: a tree file instead of the task's default.
+        tree: a tree file instead of the task's default; a relative path that is not a file
+            under the working directory is taken under the project root (so a preset may say
+            ``trees/probe/assembly.yaml`` wherever it is run from).
     """
 
     metadata = {"render_modes": []}
@@ -81,7 +94,7 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         self.scenario = (scenario or default_scenario()).with_overrides(overrides or {})
         tree_rel, self.keys, self.count_skill = TASKS[task]
         self.task = task
-        self.tree = tree or str(resource(*tree_rel.split("/")))
+        self.tree = _tree_path(tree) if tree else str(resource(*tree_rel.split("/")))
         from bt_assembly.skills.actions import residual_leaves
         from bt_assembly.skills.loader import load_tree
 

@@ -567,6 +567,8 @@ def _make_callback(config: TrainConfig, out_dir: Path, eval_env: Any, state: dic
             # the checkpoint, from a run killed before it could write one, are redone).
             logged = max((s for s in state.get("logged_steps", ()) if s <= n), default=0)
             self.next_eval = (logged // config.eval_every + 1) * config.eval_every
+            if n == 0 and "init" in state:  # a warm start: evaluate the initial policy too
+                self.next_eval = 0
             self.next_ckpt = (n // config.checkpoint_every + 1) * config.checkpoint_every
 
         def _on_rollout_start(self) -> None:
@@ -731,7 +733,8 @@ def _check_resume(config: TrainConfig, ckpt: Checkpoint) -> None:
 def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | None = None,
           resume: bool = False, progress: bool = True,
           make_env: Callable[[], Any] | None = None,
-          on_eval: Callable[[dict[str, Any]], None] | None = None) -> TrainResult:
+          on_eval: Callable[[dict[str, Any]], None] | None = None,
+          init: str | os.PathLike[str] | None = None) -> TrainResult:
     """Trains (or, with ``resume``, continues) a residual policy into ``out_dir``.
 
     Args:
@@ -748,6 +751,10 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
             (with ``n_envs > 1`` in the worker processes: it must then be picklable, a
             module-level function or class).
         on_eval: called with each evaluation's row (as written to ``eval.jsonl``).
+        init: a compact policy artefact (``.npz``) whose actor the new model starts from
+            (:mod:`bt_assembly.learn.warm_start`; critics and entropy start fresh). The run
+            then also evaluates at step 0, i.e. the artefact itself, and writes
+            ``init.json`` (the file, its sha256, the fit check). Not with ``resume``.
 
     Returns a :class:`TrainResult`; ``out_dir/policy.npz`` is the best model's compact
     artefact.
@@ -760,6 +767,9 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     cfg = config.replace(total_steps=target)
     out.mkdir(parents=True, exist_ok=True)
     ckpt = latest_checkpoint(out)
+    if resume and init is not None:
+        raise ConfigError("--init starts a new run from a policy; --resume continues a run "
+                          "from its checkpoint: give one of them", field="init")
     if resume:
         if ckpt is None:
             raise FileNotFoundError(f"{out}: no checkpoint to resume from "
@@ -809,6 +819,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         else:
             model = _new_model(cfg, env, tb_dir)
             resumed_from = None
+            if init is not None:
+                state["init"] = _warm_start(model, init, cfg, eval_env, out)
         if cfg.eval_async:
             evaluator = _AsyncEvaluator(cfg, make_env, out)
         cb = _make_callback(cfg, out, eval_env, state, evaluator)
@@ -843,6 +855,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         meta = {"train_config": cfg.to_dict(), "best": best, "env_id": cfg.env_id,
                 "history_len": cfg.history_len,
                 "observation_scaling": _observation_scaling(eval_env)}
+        if "init" in state:
+            meta["init"] = state["init"]
         action_mode = getattr(getattr(eval_env, "unwrapped", eval_env), "action_mode", None)
         if action_mode is not None:  # read by bt_assembly.learn.runtime
             meta["action_mode"] = action_mode
@@ -858,6 +872,20 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
                        best_mean_return=float(best["mean_return"]), num_timesteps=n,
                        resumed_from=resumed_from, evals=tuple(state["evals"]),
                        wall_s=time.perf_counter() - t_start, interrupted=stopped)
+
+
+def _warm_start(model: Any, init: str | os.PathLike[str], cfg: TrainConfig, eval_env: Any,
+                out: Path) -> dict[str, Any]:
+    """Starts ``model``'s actor from the artefact ``init`` (its normalisation data collected on
+    ``eval_env``, episodes seeded from the config seed) and writes ``out/init.json``."""
+    from bt_assembly.learn.warm_start import warm_start
+
+    seed = int(np.random.SeedSequence([cfg.seed, 1]).generate_state(1)[0] % 2**31)
+    record = warm_start(model, init, eval_env, history_len=cfg.history_len,
+                        observation_scaling=_observation_scaling(eval_env), seed=seed)
+    text = json.dumps(record, indent=1).encode()
+    atomic_write(out / "init.json", lambda fh: fh.write(text))
+    return record
 
 
 def _observation_scaling(env: Any) -> Any:
