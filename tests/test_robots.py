@@ -174,6 +174,48 @@ def test_panda_null_space_posture_and_joint_limits(panda_cell) -> None:
     assert lo[j] + margin - 1e-12 <= loop.q_ref[j] <= hi[j] - margin + 1e-12
 
 
+def test_panda_reset_ik_holds_the_posture_inside_the_limits(panda_cell) -> None:
+    """The reset IK reaches start poses around the scenario's from the home posture; on the
+    7-joint arm it does so with less null-space motion away from home than plain damped least
+    squares, and every joint stays inside its limits less the margin."""
+    from bt_assembly.control.hybrid import rotation_error
+    from bt_assembly.sim import episode as episode_mod
+
+    c = panda_cell
+    m, k = c.model, mujoco.MjData(c.model)
+    home = np.array(c.robot.home_q)
+    lo, hi = c.arm_range[:, 0], c.arm_range[:, 1]
+    sc = default_scenario().with_overrides({**QUIET, "robot": "panda"})
+    ep = setup_episode(sc, np.random.default_rng(0), cell=c)
+    start = ep.detected_pos + ep.detected_rot @ ep.start_pos_task
+    rng = np.random.default_rng(4)
+    offsets = rng.uniform([-0.08, -0.08, -0.02], [0.08, 0.08, 0.08], (8, 3))
+    drift: dict[float, list[float]] = {}
+    for gain in (0.0, episode_mod.RESET_POSTURE_GAIN):
+        drift[gain] = []
+        for off in offsets:
+            old = episode_mod.RESET_POSTURE_GAIN
+            episode_mod.RESET_POSTURE_GAIN = gain
+            try:
+                q = episode_mod.solve_ik(c, start + off, ep.detected_rot, home)
+            finally:
+                episode_mod.RESET_POSTURE_GAIN = old
+            k.qpos[c.arm_qpos_adr] = q
+            mujoco.mj_kinematics(m, k)
+            mujoco.mj_comPos(m, k)
+            assert np.linalg.norm(k.site_xpos[c.tcp_site] - start - off) < 1e-6
+            got = k.site_xmat[c.tcp_site].reshape(3, 3)
+            assert np.linalg.norm(rotation_error(ep.detected_rot, got)) < 1e-6
+            margin = episode_mod.RESET_JOINT_MARGIN
+            assert np.all(q >= lo + margin - 1e-12) and np.all(q <= hi - margin + 1e-12)
+            jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+            mujoco.mj_jacSite(m, k, jacp, jacr, c.tcp_site)
+            jac = np.vstack([jacp[:, c.arm_dof_adr], jacr[:, c.arm_dof_adr]])
+            null = np.eye(7) - np.linalg.pinv(jac) @ jac
+            drift[gain].append(float(np.linalg.norm(null @ (q - home))))
+    assert np.mean(drift[episode_mod.RESET_POSTURE_GAIN]) < 0.5 * np.mean(drift[0.0]), drift
+
+
 def test_gain_files_name_their_robot(tmp_path: Path) -> None:
     from bt_assembly.control.gains import load_gains
     from bt_assembly.skills.runner import Runner, robot_gains_file

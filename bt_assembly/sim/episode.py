@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from bt_assembly.control.ik import dls_step
+from bt_assembly.control.ik import dls_step, posture_step
 from bt_assembly.sim.cell import HOME_Q, Cell, Geometry, make_cell
 from bt_assembly.sim.faults import GraspLoosen
 from bt_assembly.sim.plant import SimPlant
@@ -91,14 +91,29 @@ def _rot_z(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+RESET_POSTURE_GAIN = 0.5
+"""Share of the way back to ``q0`` a redundant arm's reset IK takes per iteration, inside
+the null space of the tool Jacobian (the Panda's seventh joint)."""
+RESET_JOINT_MARGIN = 0.05
+"""The reset IK keeps the joints this far inside their limits [rad] (the control loop's
+``Redundancy.joint_margin``)."""
+
+
 def solve_ik(cell: Cell, pos: np.ndarray, rot: np.ndarray, q0: np.ndarray = HOME_Q,
              iters: int = 60, tol: float = 1e-7) -> np.ndarray:
-    """Arm joints placing the nominal tip at ``pos`` with orientation ``rot`` (world)."""
+    """Arm joints [rad] placing the nominal tip at ``pos`` with orientation ``rot`` (world),
+    by damped least squares from ``q0``. A redundant arm (more than six joints) holds the
+    posture ``q0`` in the null space of the tool Jacobian (:func:`posture_step`), and every
+    iterate is kept :data:`RESET_JOINT_MARGIN` inside the limits of the limited joints."""
     from bt_assembly.control.hybrid import rotation_error
 
     m = cell.model
     k = mujoco.MjData(m)
     q = np.array(q0, float)
+    q0 = q.copy()
+    limited = np.array([bool(m.jnt_limited[m.joint(n).id]) for n in cell.robot.arm_joints])
+    lo = np.where(limited, cell.arm_range[:, 0] + RESET_JOINT_MARGIN, -np.inf)
+    hi = np.where(limited, cell.arm_range[:, 1] - RESET_JOINT_MARGIN, np.inf)
     jacp = np.zeros((3, m.nv))
     jacr = np.zeros((3, m.nv))
     for _ in range(iters):
@@ -111,7 +126,11 @@ def solve_ik(cell: Cell, pos: np.ndarray, rot: np.ndarray, q0: np.ndarray = HOME
             break
         mujoco.mj_jacSite(m, k, jacp, jacr, cell.tcp_site)
         jac = np.vstack([jacp[:, cell.arm_dof_adr], jacr[:, cell.arm_dof_adr]])
-        q = q + dls_step(jac, err, 1e-4)
+        if len(q) > 6:
+            q = q + posture_step(jac, err, RESET_POSTURE_GAIN * (q0 - q), 1e-4)
+        else:
+            q = q + dls_step(jac, err, 1e-4)
+        q = np.clip(q, lo, hi)
     return q
 
 
