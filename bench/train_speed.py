@@ -148,7 +148,7 @@ def fast_preset_rate(spaces_env, obs_dim: int, seconds: float,
                      rng: np.random.Generator) -> tuple[float, str]:
     """Updates/s of the ``fast`` preset (policies/fast.yaml) on the same spaces."""
     from bt_assembly.learn.presets import load_preset
-    from bt_assembly.learn.train import _algo_class
+    from bt_assembly.learn.train_config import algo_class
 
     cfg = load_preset("fast")
     kwargs = dict(learning_rate=cfg.learning_rate, buffer_size=20_000,
@@ -157,7 +157,7 @@ def fast_preset_rate(spaces_env, obs_dim: int, seconds: float,
                   seed=0, verbose=0)
     if cfg.algo == "sac":
         kwargs["tau"] = cfg.tau
-    model = _algo_class(cfg.algo)("MlpPolicy", spaces_env, **kwargs)
+    model = algo_class(cfg.algo)("MlpPolicy", spaces_env, **kwargs)
     _fill_buffer(model, obs_dim, 5000, rng)
     rate = _update_rate(model, seconds, 1, cfg.batch_size)
     return rate, (f"{cfg.algo}, net {list(cfg.net_arch)}, batch {cfg.batch_size}, "

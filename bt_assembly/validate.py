@@ -10,7 +10,7 @@ Kinds (:data:`KINDS`) and the top-level keys that identify them:
                       ...); the tree and gain files it names are loaded too
 ``gains``             ``gains``, ``limits``, ``free_space`` (``controllers/*.yaml``,
                       :mod:`bt_assembly.control.gains`)
-``training config``   :data:`bt_assembly.learn.train.TRAIN_PARAMS` (``policies/*.yaml``)
+``training config``   :data:`bt_assembly.learn.train_config.TRAIN_PARAMS` (``policies/*.yaml``)
 ``policy manifest``   ``shared``, ``align``, ``insert`` (per-skill models,
                       :mod:`bt_assembly.learn.runtime`); each model file must exist and load
                       with the observation shape of its history length
@@ -44,7 +44,7 @@ _GAINS_KEYS = ("gains", "limits", "free_space")
 def kind_keys() -> dict[str, tuple[str, ...]]:
     """The identifying top-level keys of each kind."""
     from bt_assembly.learn.runtime import KEYS as MANIFEST_KEYS
-    from bt_assembly.learn.train import TRAIN_PARAMS
+    from bt_assembly.learn.train_config import TRAIN_PARAMS
     from bt_assembly.sim.scenario import SCENARIO_PARAMS
     from bt_assembly.skills.loader import TOP_KEYS
     from bt_assembly.suites.suite import SUITE_KEYS
@@ -172,7 +172,7 @@ def _validators() -> dict[str, Callable[[str, Any], object]]:
         return load_gains(path)
 
     def training(path: str, data: Any) -> object:
-        from bt_assembly.learn.train import TrainConfig
+        from bt_assembly.learn.train_config import TrainConfig
 
         return TrainConfig.from_mapping(data, file=path)
 

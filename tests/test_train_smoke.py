@@ -9,16 +9,12 @@ from gymnasium import spaces
 from bt_assembly.config import parse_yaml
 from bt_assembly.errors import BtAssemblyError, ConfigError
 from bt_assembly.learn.artefact import CompactPolicy
+from bt_assembly.learn.checkpoints import latest_checkpoint, list_checkpoints
+from bt_assembly.learn.curves import plot_training_curve, read_eval_log
+from bt_assembly.learn.evaluation import evaluate
 from bt_assembly.learn.presets import list_presets, load_preset, preset_path
-from bt_assembly.learn.train import (
-    TrainConfig,
-    evaluate,
-    latest_checkpoint,
-    list_checkpoints,
-    plot_training_curve,
-    read_eval_log,
-    train,
-)
+from bt_assembly.learn.train import train
+from bt_assembly.learn.train_config import TrainConfig
 
 sbx = pytest.importorskip("sbx")
 
@@ -316,11 +312,11 @@ def test_stop_on_an_eval_step_gets_that_eval_on_resume(tmp_path):
 def test_a_signal_ignored_at_start_stays_ignored():
     import signal
 
-    from bt_assembly.learn.train import _StopOnSignal
+    from bt_assembly.learn.callbacks import StopOnSignal
 
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        with _StopOnSignal({}):
+        with StopOnSignal({}):
             assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
             assert signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
@@ -436,9 +432,9 @@ def test_n_envs_2_sigterm_and_a_group_sigint_leave_a_checkpoint(tmp_path):
 def test_n_envs_config_and_cli_errors(tmp_path, capsys):
     from bt_assembly.cli import main
     from bt_assembly.learn import cli as train_cli
-    from bt_assembly.learn import train as train_mod
+    from bt_assembly.learn import train_config
 
-    assert train_cli.MAX_ENVS == train_mod.MAX_ENVS
+    assert train_cli.MAX_ENVS == train_config.MAX_ENVS
     p = tmp_path / "c.yaml"
     p.write_text("algo: sac\nn_envs: 0\n")
     with pytest.raises(ConfigError, match=r"c\.yaml:2: n_envs: 0 is out of range"):

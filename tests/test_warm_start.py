@@ -11,7 +11,8 @@ import pytest
 from bt_assembly.cli import main
 from bt_assembly.errors import ConfigError, PolicyError
 from bt_assembly.learn.artefact import CompactPolicy, export_actor
-from bt_assembly.learn.train import read_eval_log, train
+from bt_assembly.learn.curves import read_eval_log
+from bt_assembly.learn.train import train
 from bt_assembly.learn.warm_start import check_fits, load_actor, max_action_error
 
 sbx = pytest.importorskip("sbx")
@@ -96,7 +97,7 @@ def test_train_from_init_evaluates_it_first(artefact, tmp_path):
     meta = CompactPolicy.load(res.policy_path).meta
     assert meta["init"]["sha256"] == record["sha256"]
     # the step-0 row is the artefact's own score: the same episodes as a plain evaluation
-    from bt_assembly.learn.train import evaluate
+    from bt_assembly.learn.evaluation import evaluate
 
     class _Artefact:
         def __init__(self) -> None:

@@ -18,7 +18,7 @@ MAX_STEPS = 10**10
 """Most env steps ``--steps`` takes."""
 
 MAX_ENVS = 256
-"""Most env processes ``--n-envs`` takes (``bt_assembly.learn.train.MAX_ENVS``)."""
+"""Most env processes ``--n-envs`` takes (``bt_assembly.learn.train_config.MAX_ENVS``)."""
 
 
 class ZeroPolicy:
@@ -93,7 +93,7 @@ def cmd_curves(args: argparse.Namespace) -> int:
     """``bt-assembly curves``: exit 0, or 2 (a one-line error) for a missing or malformed
     log."""
     from bt_assembly.errors import ConfigError
-    from bt_assembly.learn.train import plot_training_curves
+    from bt_assembly.learn.curves import plot_training_curves
 
     runs: dict[str, str] = {}
     for item in args.runs:
@@ -138,8 +138,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     import bt_assembly.learn.envs  # noqa: F401  (registers the env ids)
     from bt_assembly.atomic import atomic_write_text
     from bt_assembly.errors import ConfigError
+    from bt_assembly.learn.curves import plot_training_curve
+    from bt_assembly.learn.evaluation import evaluate
     from bt_assembly.learn.presets import load_preset
-    from bt_assembly.learn.train import build_env, evaluate, plot_training_curve, train
+    from bt_assembly.learn.train import train
+    from bt_assembly.learn.train_envs import build_env
 
     if args.init is not None and args.resume:
         raise ConfigError("--init starts a new run from a policy, --resume continues one from "
@@ -154,7 +157,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     saved = os.path.join(out, "config.yaml")
     saved_cfg = None
     if args.resume and os.path.exists(saved):
-        from bt_assembly.learn.train import TrainConfig
+        from bt_assembly.learn.train_config import TrainConfig
 
         saved_cfg = TrainConfig.from_yaml(saved)
     n_envs = args.n_envs

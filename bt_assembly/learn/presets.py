@@ -21,7 +21,7 @@ from typing import Any
 
 from bt_assembly.config import did_you_mean
 from bt_assembly.errors import ConfigError
-from bt_assembly.learn.train import TrainConfig
+from bt_assembly.learn.train_config import TrainConfig
 from bt_assembly.paths import resource
 
 

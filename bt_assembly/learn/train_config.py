@@ -1,0 +1,222 @@
+"""The hyperparameters of one training: :class:`TrainConfig`, declared in :data:`TRAIN_PARAMS`.
+
+Every hyperparameter is a flat typed field, loaded from YAML through :mod:`bt_assembly.config`
+(errors name file, line and field; unknown keys get "did you mean"); the ``any``-kind fields
+(``net_arch``, ``env_kwargs``, ``ent_coef``) and ``gradient_steps: 0`` are checked here.
+:data:`MODEL_FIELDS` are those a resume must not change; :func:`algo_class` is the sbx class
+of ``algo``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from bt_assembly.atomic import atomic_write
+from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
+from bt_assembly.errors import ConfigError
+
+OBS_PER_STEP = 18
+"""Numbers per history entry ``S_t = [X_e, Xdot, F_e]``; observations are (18 * l,)."""
+
+ACT_DIM = 24
+
+ALGOS = ("sac", "crossq")
+
+MAX_ENVS = 256
+"""Most training env processes ``n_envs`` takes."""
+
+TRAIN_PARAMS: tuple[Param, ...] = (
+    Param("algo", "str", "sac", "learning algorithm (sbx)", choices=ALGOS),
+    Param("env_id", "str", "bt_assembly/Assembly-v0", "gymnasium id of the training env"),
+    Param("env_kwargs", "any", None, "keyword arguments of gymnasium.make (a mapping)"),
+    Param("total_steps", "int", 250_000, "env steps to train for", lo=1),
+    Param("learning_rate", "float", 1e-4, "Adam learning rate (actor, critics, entropy)",
+          lo=1e-12, hi=1.0),
+    Param("batch_size", "int", 400, "minibatch size", lo=1),
+    Param("buffer_size", "int", 1_000_000, "replay buffer capacity [transitions]", lo=1),
+    Param("net_arch", "any", [400, 400, 200], "hidden layer sizes of actor and critics"),
+    Param("gamma", "float", 0.99, "discount factor", lo=0.0, hi=1.0),
+    Param("tau", "float", 0.005, "target network soft-update rate (SAC only)", lo=0.0, hi=1.0),
+    Param("train_freq", "int", 1, "env steps between update phases", lo=1),
+    Param("gradient_steps", "int", 1, "updates per phase (-1: one per env step collected in "
+          "the phase, all envs counted)", lo=-1),
+    Param("policy_delay", "int", 1, "critic updates per actor update", lo=1),
+    Param("learning_starts", "int", 1000, "env steps of random actions before learning",
+          lo=0),
+    Param("ent_coef", "any", "auto", "entropy coefficient: 'auto', 'auto_<initial>' or a "
+          "number > 0"),
+    Param("seed", "int", 0, "seed of the networks, the replay sampling and the env (env i "
+          "of n_envs: seed + i)", lo=0),
+    Param("n_envs", "int", 1, "envs collecting experience: 1 in this process, more each in "
+          "its own process (SubprocVecEnv, spawn)", lo=1, hi=MAX_ENVS),
+    Param("eval_every", "int", 5000, "env steps between evaluations", lo=1),
+    Param("eval_episodes", "int", 20, "episodes per evaluation", lo=1),
+    Param("eval_async", "bool", False, "evaluate in a separate process on a snapshot of the "
+          "model while learning goes on (the same evaluations, later)"),
+    Param("eval_seeds_base", "int", 1_000_000, "evaluation episode i uses seed base + i",
+          lo=0),
+    Param("checkpoint_every", "int", 25_000, "env steps between checkpoints", lo=1),
+    Param("history_len", "int", 4, "observation history length l (obs = 18 * l)", lo=1),
+    Param("log_dir", "str", "tb", "TensorBoard directory (relative to the output dir)"),
+    Param("save_replay_buffer", "bool", True, "keep the replay buffer with the newest "
+          "checkpoint (needed for an exact resume)"),
+)
+
+MODEL_FIELDS = ("algo", "env_id", "env_kwargs", "learning_rate", "batch_size", "buffer_size",
+                "net_arch", "gamma", "tau", "train_freq", "gradient_steps", "policy_delay",
+                "learning_starts", "ent_coef", "seed", "history_len", "n_envs")
+"""Fields that define the model; a resume must not change them (``n_envs`` among them: the
+replay buffer is laid out per env, ``buffer_size // n_envs`` rows of ``n_envs``)."""
+
+
+def to_plain(value: Any) -> Any:
+    """Deep copy of YAML data as plain dicts/lists (LineDict/LineList are not dumpable)."""
+    if isinstance(value, Mapping):
+        return {k: to_plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_plain(v) for v in value]
+    return value
+
+
+def _check_extra(v: dict[str, Any], raw: Mapping[str, Any] | None, file: str | None,
+                 where: str) -> dict[str, Any]:
+    """Checks of the ``any``-kind fields; returns the normalised values."""
+    def err(key: str, msg: str) -> ConfigError:
+        return ConfigError(msg, file=file, line=line_of(raw, key) if raw is not None else None,
+                           field=f"{where}.{key}" if where else key)
+
+    arch = v["net_arch"]
+    if (isinstance(arch, (str, bytes)) or not isinstance(arch, (list, tuple)) or not arch
+            or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in arch)):
+        raise err("net_arch", f"{to_plain(arch)!r} is not a non-empty list of positive integers")
+    v["net_arch"] = tuple(int(n) for n in arch)
+    kwargs = v["env_kwargs"]
+    if kwargs is None:
+        kwargs = {}
+    if not isinstance(kwargs, Mapping) or not all(isinstance(k, str) for k in kwargs):
+        raise err("env_kwargs", f"{to_plain(kwargs)!r} is not a mapping of names to values")
+    if "history_len" in kwargs:
+        raise err("env_kwargs", "set history_len as the top-level key 'history_len' (it is "
+                  "passed to the env), not in env_kwargs")
+    v["env_kwargs"] = to_plain(kwargs)
+    ent = v["ent_coef"]
+    if isinstance(ent, str):
+        init = ent[5:] if ent.startswith("auto_") else ""
+        try:
+            ok_init = float(init) > 0 if init else False
+        except ValueError:
+            ok_init = False
+        if ent != "auto" and not ok_init:
+            raise err("ent_coef", f"{ent!r} is neither 'auto', 'auto_<initial value>' nor a "
+                      f"number > 0{did_you_mean(ent, ['auto'])}")
+    elif (isinstance(ent, bool) or not isinstance(ent, (int, float)) or not math.isfinite(ent)
+          or ent <= 0):
+        raise err("ent_coef", f"{ent!r} is neither 'auto' nor a number > 0")
+    else:
+        v["ent_coef"] = float(ent)
+    if v["gradient_steps"] == 0:
+        raise err("gradient_steps", "0 would never update; use >= 1, or -1 for one update per "
+                  "env step")
+    return v
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Hyperparameters of one training (see :data:`TRAIN_PARAMS` for ranges and meaning).
+
+    Defaults are the paper's: SAC, [400, 400, 200], lr 1e-4, batch 400, buffer 1e6, 2.5e5
+    steps. ``net_arch`` is shared by the actor and both critics. ``tau`` is unused by CrossQ
+    (it has no target networks); ``policy_delay`` is CrossQ's/SAC's actor update delay.
+    """
+
+    algo: str = "sac"
+    env_id: str = "bt_assembly/Assembly-v0"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    total_steps: int = 250_000
+    learning_rate: float = 1e-4
+    batch_size: int = 400
+    buffer_size: int = 1_000_000
+    net_arch: tuple[int, ...] = (400, 400, 200)
+    gamma: float = 0.99
+    tau: float = 0.005
+    train_freq: int = 1
+    gradient_steps: int = 1
+    policy_delay: int = 1
+    learning_starts: int = 1000
+    ent_coef: str | float = "auto"
+    seed: int = 0
+    n_envs: int = 1
+    eval_every: int = 5000
+    eval_episodes: int = 20
+    eval_async: bool = False
+    eval_seeds_base: int = 1_000_000
+    checkpoint_every: int = 25_000
+    history_len: int = 4
+    log_dir: str = "tb"
+    save_replay_buffer: bool = True
+
+    def __post_init__(self) -> None:
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if isinstance(values["net_arch"], tuple):
+            values["net_arch"] = list(values["net_arch"])
+        checked = _check_extra(check_params(values, TRAIN_PARAMS, where=""), None, None, "")
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any] | None, *, file: str | None = None,
+                     where: str = "") -> TrainConfig:
+        """Validates a (YAML) mapping; errors name ``file``, the line and the field."""
+        checked = check_params(values, TRAIN_PARAMS, where=where, file=file)
+        return cls(**_check_extra(checked, values, file, where))
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike[str],
+                  overrides: Mapping[str, Any] | None = None) -> TrainConfig:
+        """Loads a YAML file (a flat mapping of the fields), then applies ``overrides``
+        (e.g. from ``--set key=value``), which are validated on their own."""
+        p = os.fspath(path)
+        base = cls.from_mapping(load_yaml(p), file=p)
+        if not overrides:
+            return base
+        check_params(overrides, TRAIN_PARAMS, where="override")
+        merged = base.to_dict() | to_plain(overrides)
+        return cls.from_mapping(merged, where="override")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain YAML/JSON-ready values."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["net_arch"] = list(self.net_arch)
+        out["env_kwargs"] = to_plain(self.env_kwargs)
+        return out
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with ``changes`` applied (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+    def save_yaml(self, path: str | os.PathLike[str]) -> Path:
+        """Writes :meth:`to_yaml` atomically."""
+        text = self.to_yaml().encode("utf-8")
+        return atomic_write(Path(path), lambda fh: fh.write(text))
+
+
+def algo_class(algo: str) -> Any:
+    """The sbx class of ``algo`` (``SAC`` or ``CrossQ``)."""
+    from sbx import SAC, CrossQ
+
+    return {"sac": SAC, "crossq": CrossQ}[algo]
+
+
+__all__ = ["ACT_DIM", "ALGOS", "MAX_ENVS", "MODEL_FIELDS", "OBS_PER_STEP", "TRAIN_PARAMS",
+           "TrainConfig", "algo_class", "to_plain"]
