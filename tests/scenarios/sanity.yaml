@@ -43,12 +43,12 @@ scenarios:
     episodes_ci: 1
     conditions: {robot: panda}
     expect:
-      # measured (controllers/panda.yaml, compiled loop): nominal 9/10, NOT the 10/10 this
-      # expectation asks (seed 107: the force_ok invariant stops it, a 42.7 N period median
-      # against the 40 N limit), p95 peak force 48.1 N (the touch of a flat face; the
-      # UR5e's rows hold 30 N, the Panda does not), median time 2.13 s; residual (the UR5e's
-      # shipped policy unchanged, on the probing tree: zero-shot) 10/10, p95 42.7 N, median
-      # 9.19 s
+      # measured (controllers/panda.yaml, compiled loop, the reset IK holding the home
+      # posture): nominal 9/10, NOT the 10/10 this expectation asks (seed 107: a 42.1 N peak
+      # while engaging, then the fallback's free-space move found the tip in contact and
+      # stopped safely), p95 peak force 41.6 N (the touch of a flat face; the UR5e's rows hold
+      # 30 N, the Panda does not), median time 2.13 s; residual (the UR5e's shipped policy
+      # unchanged, on the probing tree: zero-shot) 10/10, p95 45.3 N, median 9.19 s
       nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 55.0, max_median_time_s: 3.0,
                 stops_safely: true}
       residual: {min_success_rate: 1.0, max_p95_peak_force_n: 50.0, max_median_time_s: 12.0,
