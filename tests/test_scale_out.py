@@ -224,3 +224,27 @@ def test_each_worker_compiles_once_and_serves_several_episodes(ray_local,
         assert _strip(pool.run(tasks)) == expected
         assert len(pool.compiled_by) == 2 and set(pool.compiled_by.values()) == {1}
         assert set(pool.served_by.values()) == set(pool.compiled_by)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork is used on Linux only")
+def test_local_pool_forks_where_it_is_safe_and_spawns_otherwise() -> None:
+    """The default start method: fork from a single-threaded process without JAX, spawn when
+    another thread runs or JAX is imported (checked in fresh interpreters, whose state the
+    test controls)."""
+    import subprocess
+
+    prog = ("import sys, threading\n"
+            "from bt_assembly.suites.backends import LocalPool\n"
+            "mode = sys.argv[1]\n"
+            "if mode == 'thread':\n"
+            "    ev = threading.Event(); threading.Thread(target=ev.wait, daemon=True).start()\n"
+            "if mode == 'jax':\n"
+            "    import jax  # noqa: F401\n"
+            "with LocalPool(1) as pool:\n"
+            "    print(pool.start_method)\n")
+    got = {}
+    for mode in ("plain", "thread", "jax"):
+        out = subprocess.run([sys.executable, "-c", prog, mode], capture_output=True,
+                             text=True, timeout=120, check=True)
+        got[mode] = out.stdout.split()[-1]
+    assert got == {"plain": "fork", "thread": "spawn", "jax": "spawn"}

@@ -10,10 +10,11 @@ in-process records).
 Start-up is paid once per worker process, not once per episode: a worker keeps its imports,
 the compiled control kernels (numba) and a model with a settled grasp per geometry
 (:func:`bt_assembly.sim.cell.make_cell`) for every later episode. The local pool spawns its
-workers and each warms itself (:func:`warm`, in parallel, about 2.5 s) before its first
-episode. ``start_method="fork"`` instead warms this process once and forks the workers from
-it (Linux, single-threaded processes only); ``bench/scale_speed.py`` compares the two and
-did not measure fork faster on the 2 shared cores it ran on, so spawn is the default.
+workers where it can fork them (Linux, no other thread running: :func:`fork_safe`): this
+process warms itself once (:func:`warm`) and the forked workers inherit its imports, kernels
+and cells, so no worker pays a start-up of its own. Elsewhere (or with
+``start_method="spawn"``) it spawns them and each warms itself (in parallel, about 2.5 s)
+before its first episode. ``bench/scale_speed.py`` measures both.
 
 A worker process that dies (killed, out of memory) loses no episode and counts none twice:
 the local pool starts new workers and resubmits the episodes that had not returned; Ray
@@ -99,10 +100,11 @@ def _indexed(item: tuple[int, EpisodeTask]) -> tuple[int, int, int, Record]:
 
 # -- local pool -----------------------------------------------------------------------------
 def fork_safe() -> bool:
-    """Whether workers may be forked from this process: Linux, and no other thread running
-    (a fork copies locks that another thread may hold)."""
+    """Whether workers may be forked from this process: Linux, no other Python thread
+    running (a fork copies locks that another thread may hold), and JAX not imported (its
+    runtime keeps native threads that ``threading`` does not see)."""
     return (sys.platform.startswith("linux") and "fork" in mp.get_all_start_methods()
-            and threading.active_count() == 1)
+            and threading.active_count() == 1 and "jax" not in sys.modules)
 
 
 class LocalPool:
@@ -116,7 +118,8 @@ class LocalPool:
         self.workers = workers
         self.warm_tasks = list(warm_tasks[:1])
         self.requested_method = start_method
-        """``spawn`` (None: the default) or ``fork`` (used only where :func:`fork_safe`)."""
+        """``fork`` (used only where :func:`fork_safe`), ``spawn``, or None: fork where it is
+        safe, else spawn."""
         self.start_method = ""
         self.restarts = 0
         self.served_by: dict[int, int] = {}
@@ -127,7 +130,7 @@ class LocalPool:
         self._start()
 
     def _start(self) -> None:
-        self.start_method = ("fork" if self.requested_method == "fork" and fork_safe()
+        self.start_method = ("fork" if self.requested_method in (None, "fork") and fork_safe()
                              else "spawn")
         if self.start_method == "fork":
             if self.warm_tasks:
