@@ -31,9 +31,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bt_assembly.learn.action_map import ACTION_DIM  # noqa: E402  (after the path above)
+from bt_assembly.skills.obs import CLIP  # noqa: E402
+
 PAPER_ARCH = (400, 400, 200)
 BATCH = 400
-ACT_DIM = 24
 
 
 def mlp_flops(sizes: Sequence[int]) -> int:
@@ -84,8 +86,8 @@ class StandInEnv:
     def __init__(self, history_len: int, seed: int = 0):
         import gymnasium as gym
 
-        self.observation_space = gym.spaces.Box(-5.0, 5.0, (18 * history_len,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
+        self.observation_space = gym.spaces.Box(-CLIP, CLIP, (18 * history_len,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
         self._rng = np.random.default_rng(seed)
         self._t = 0
 
@@ -128,7 +130,7 @@ def _fill_buffer(model, obs_dim: int, n: int, rng: np.random.Generator) -> None:
     for _ in range(n):
         obs = rng.uniform(-1, 1, (1, obs_dim)).astype(np.float32)
         nxt = rng.uniform(-1, 1, (1, obs_dim)).astype(np.float32)
-        act = rng.uniform(-1, 1, (1, ACT_DIM)).astype(np.float32)
+        act = rng.uniform(-1, 1, (1, ACTION_DIM)).astype(np.float32)
         model.replay_buffer.add(obs, nxt, act, rng.normal(size=1).astype(np.float32),
                                 np.zeros(1, np.float32), [{}])
 
@@ -198,7 +200,7 @@ def env_rate(env_id: str, history_len: int, seconds: float, seed: int) -> tuple[
         episodes = [0]
 
         def one() -> None:
-            a = rng.uniform(-1.0, 1.0, ACT_DIM).astype(np.float32)
+            a = rng.uniform(-1.0, 1.0, ACTION_DIM).astype(np.float32)
             _, _, term, trunc, _ = env.step(a)
             if term or trunc:
                 episodes[0] += 1
@@ -246,7 +248,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import torch
 
     rng = np.random.default_rng(args.seed)
-    print(f"train_speed: obs {obs_dim} (l={args.history_len}), act {ACT_DIM}, batch {BATCH}, "
+    print(f"train_speed: obs {obs_dim} (l={args.history_len}), act {ACTION_DIM}, batch {BATCH}, "
           f"net {list(PAPER_ARCH)}; {seconds:g} s per measurement")
     print(f"  jax {jax.__version__} on {jax.devices()[0].platform} ({os.cpu_count()} CPUs), "
           f"sbx {sbx.__version__}, torch {torch.__version__} ({torch.get_num_threads()} "
@@ -267,7 +269,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"  fast preset ({fast_label}): {fast_rate:8.1f} updates/s "
           f"({fast_rate / ups_step:.1f}x the paper preset)")
 
-    flops = sac_update_flops(obs_dim, ACT_DIM, PAPER_ARCH, BATCH)
+    flops = sac_update_flops(obs_dim, ACTION_DIM, PAPER_ARCH, BATCH)
     mm_small = matmul_flop_rate(400, seconds)
     mm_big = matmul_flop_rate(1024, seconds)
     print("\n[2] FLOP rate (one update = batch * (4 Fa + 12 Fq), see sac_update_flops)")

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-ACT_DIM = 24
+from bt_assembly.learn.action_map import ACTION_DIM
 
 
 def make(env_id: str, seed: int) -> Any:
@@ -54,7 +54,7 @@ def rate(vec: Any, n_envs: int, seconds: float, warm_steps: int, seed: int) -> f
     rng = np.random.default_rng(seed)
 
     def step() -> None:
-        vec.step(rng.uniform(-1.0, 1.0, (n_envs, ACT_DIM)).astype(np.float32))
+        vec.step(rng.uniform(-1.0, 1.0, (n_envs, ACTION_DIM)).astype(np.float32))
 
     vec.reset()
     for _ in range(warm_steps):

@@ -10,6 +10,7 @@ import pytest
 from gymnasium import spaces
 
 from bt_assembly.errors import PolicyError
+from bt_assembly.learn.action_map import ACTION_DIM
 from bt_assembly.learn.artefact import (
     SCHEMA_VERSION,
     CompactPolicy,
@@ -21,7 +22,6 @@ sbx = pytest.importorskip("sbx")
 
 HISTORY = 4
 OBS_DIM = 18 * HISTORY
-ACT_DIM = 24
 
 
 class ShapeEnv(gym.Env):
@@ -29,7 +29,7 @@ class ShapeEnv(gym.Env):
 
     def __init__(self, obs_dim: int, low: float = -1.0, high: float = 1.0):
         self.observation_space = spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
-        self.action_space = spaces.Box(low, high, (ACT_DIM,), np.float32)
+        self.action_space = spaces.Box(low, high, (ACTION_DIM,), np.float32)
 
     def reset(self, seed=None, options=None):
         super().reset(seed=seed)
@@ -91,10 +91,10 @@ def test_act_matches_sbx_predict_sac(paper_model, paper_npz):
     obs = _obs(np.random.default_rng(5), 50, OBS_DIM)
     ref = np.stack([paper_model.predict(o, deterministic=True)[0] for o in obs])
     got = np.stack([pol.act(o) for o in obs])
-    assert got.dtype == np.float32 and got.shape == (50, ACT_DIM)
+    assert got.dtype == np.float32 and got.shape == (50, ACTION_DIM)
     assert np.max(np.abs(got - ref)) < 1e-5
     assert np.max(np.abs(pol.act(obs) - ref)) < 1e-5          # batch path
-    out = np.empty(ACT_DIM, np.float32)
+    out = np.empty(ACTION_DIM, np.float32)
     assert pol.act(obs[0], out=out) is out
     np.testing.assert_allclose(out, ref[0], atol=1e-5)
     assert np.abs(ref).max() > 0.1  # the check is not vacuous (actions far from zero)
@@ -116,7 +116,7 @@ def test_header_and_meta(paper_npz):
     pol = CompactPolicy.load(paper_npz)
     h = pol.header
     assert h["schema_version"] == SCHEMA_VERSION
-    assert (h["obs_dim"], h["act_dim"], h["obs_shape"]) == (OBS_DIM, ACT_DIM, [OBS_DIM])
+    assert (h["obs_dim"], h["act_dim"], h["obs_shape"]) == (OBS_DIM, ACTION_DIM, [OBS_DIM])
     assert h["net_arch"] == [400, 400, 200] and h["activation"] == "relu"
     assert h["algo"] == "SAC" and h["squash"] == "tanh" and not h["rescale_action"]
     assert pol.meta == {"obs_scale": [0.5, 0.5, 0.5], "note": "test"}

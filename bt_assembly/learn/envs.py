@@ -35,13 +35,14 @@ import numpy as np
 import py_trees
 
 from bt_assembly.control.hybrid import HybridGains
+from bt_assembly.learn.action_map import ACTION_DIM
 from bt_assembly.learn.residual import apply_action
 from bt_assembly.learn.rewards import dense_reward, is_collision, sparse_reward
 from bt_assembly.paths import resource
 from bt_assembly.sim.scenario import Scenario, default_scenario, load_scenario
+from bt_assembly.skills.obs import CLIP
 
 Status = py_trees.common.Status
-ACT_DIM = 24
 
 TASKS = {
     # id: (tree file, residual keys the env drives, the skill whose success counts)
@@ -92,9 +93,9 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         self.gains_file = str(resource("controllers", "nominal.yaml"))
         self.history_len = int(history_len)
         self.action_mode = action_mode
-        self.observation_space = gym.spaces.Box(-5.0, 5.0, (18 * self.history_len,),
+        self.observation_space = gym.spaces.Box(-CLIP, CLIP, (18 * self.history_len,),
                                                 np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
         self._thread: threading.Thread | None = None
         self._to_env: queue.Queue = queue.Queue()  # type: ignore[type-arg]
         self._to_tree: queue.Queue = queue.Queue()  # type: ignore[type-arg]

@@ -6,7 +6,6 @@ reset is a few IK iterations, a state restore and a short settle (``SETTLE_STEPS
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -16,6 +15,7 @@ from bt_assembly.control.ik import dls_step
 from bt_assembly.sim.cell import HOME_Q, Cell, Geometry, make_cell
 from bt_assembly.sim.faults import GraspLoosen
 from bt_assembly.sim.plant import SimPlant
+from bt_assembly.sim.rotations import rot_z
 from bt_assembly.sim.scenario import EpisodeParams, Scenario
 from bt_assembly.sim.sensors import Faults, Sensors
 
@@ -86,11 +86,6 @@ class Episode:
             self.grasp_fault.update(self.true_force(), self.time)
 
 
-def _rot_z(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def solve_ik(cell: Cell, pos: np.ndarray, rot: np.ndarray, q0: np.ndarray = HOME_Q,
              iters: int = 60, tol: float = 1e-7) -> np.ndarray:
     """Arm joints placing the nominal tip at ``pos`` with orientation ``rot`` (world)."""
@@ -132,7 +127,7 @@ def setup_episode(scenario: Scenario, rng: np.random.Generator,
 
     det_pos = np.array([ep.hole_xy[0] + ep.detector_xy_err[0],
                         ep.hole_xy[1] + ep.detector_xy_err[1], entrance_height(ep.depth)])
-    det_rot = _rot_z(ep.hole_yaw + ep.detector_yaw_err)
+    det_rot = rot_z(ep.hole_yaw + ep.detector_yaw_err)
     start_task = np.array([ep.start_offset[0], ep.start_offset[1], ep.start_height])
     q = solve_ik(cell, det_pos + det_rot @ start_task, det_rot, np.array(cell.robot.home_q))
     cell.set_arm(q)

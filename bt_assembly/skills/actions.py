@@ -34,6 +34,7 @@ from bt_assembly.config import Param
 from bt_assembly.control.hybrid import CommandLimits, HybridGains, rotation_error
 from bt_assembly.control.trajectory import FreeSpaceLimits, LinearMove
 from bt_assembly.errors import PolicyError
+from bt_assembly.sim.rotations import rot_y, tilt_from_rotation
 from bt_assembly.skills.base import ActionBehaviour
 from bt_assembly.skills.registry import register
 
@@ -93,20 +94,6 @@ BLOCKED_CLEAR_M = 0.002
 PLANNED = Param("planned", "bool", True, "plan a fast move under the controller's free-space "
                 "limits (only where no contact is possible); false: crawl under the contact "
                 "lead limit")
-
-
-def rot_y(b: float) -> np.ndarray:
-    c, s = math.cos(b), math.sin(b)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def tilt_from_rotation(r: np.ndarray) -> tuple[float, float]:
-    """Splits the nominal tip's rotation (task frame) after flattening the peg on the
-    fixture into ``R = R_y(beta) R_x(-alpha)``: ``alpha`` = in-hand tilt about the pad
-    normal, ``beta`` = the fixture's tilt. Returns ``(alpha, beta)`` [rad]."""
-    a = math.atan2(-r[1, 2], r[1, 1])
-    b = math.atan2(-r[2, 0], r[0, 0])
-    return -a, b
 
 
 class ControlAction(ActionBehaviour):

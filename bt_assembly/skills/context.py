@@ -22,6 +22,7 @@ from bt_assembly.control.hybrid import HybridGains
 from bt_assembly.control.loop import ControlLoop, Observation
 from bt_assembly.errors import SimulationError
 from bt_assembly.sim.episode import Episode
+from bt_assembly.sim.rotations import rot_x
 
 CONTROL_HZ = 500
 POLICY_HZ = 40
@@ -252,8 +253,7 @@ class SkillContext:
         """Corrects the tip model for an estimated in-hand tilt ``alpha`` about the pad
         normal (tcp x), pivoting about the pads' middle; ``beta`` (the hole's tilt) is kept
         for the insertion axis."""
-        c, s = np.cos(alpha), np.sin(alpha)
-        r = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+        r = rot_x(alpha)
         offset = self.pivot_in_tcp - r @ self.pivot_in_tcp
         self.loop.set_tool_correction(offset, r)
         self.tilt_estimate = (float(alpha), float(beta))

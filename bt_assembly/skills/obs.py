@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
+CLIP = 5.0
+"""Scaled observations are clipped to ``[-CLIP, CLIP]`` (the policy's observation space)."""
+
 SCALE = np.array([0.005] * 3 + [0.05] * 3 + [0.02] * 3 + [0.2] * 3 + [20.0] * 3 + [1.0] * 3)
 
 
 def scale_sample(sample: np.ndarray) -> np.ndarray:
-    return np.clip(sample / SCALE, -5.0, 5.0)
+    return np.clip(sample / SCALE, -CLIP, CLIP)
