@@ -13,7 +13,7 @@ from bt_assembly.sim.scenario import (
     GRASPED_LENGTH_M,
     default_scenario,
 )
-from bt_assembly.skills.actions import SETPOINT_FRACTION, setpoint_for_limit
+from bt_assembly.skills.force_scaling import SETPOINT_FRACTION, setpoint_for_limit
 from bt_assembly.skills.runner import Runner
 
 TREE = str(resource("trees", "assembly.yaml"))

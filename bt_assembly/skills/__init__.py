@@ -1,4 +1,10 @@
 """Skills as py_trees subtrees: conditions, invariant decorators, action leaves, the node
 registry and the YAML loader. Importing this package registers every built-in node type."""
 
-from bt_assembly.skills import actions, composites, conditions, decorators  # noqa: F401,E402
+from bt_assembly.skills import (  # noqa: F401  (each registers its node types)
+    composites,
+    conditions,
+    contact_leaves,
+    decorators,
+    motion_leaves,
+)

@@ -44,7 +44,8 @@ BUILTIN_MODULES: tuple[str, ...] = (
     "bt_assembly.skills.composites",
     "bt_assembly.skills.decorators",
     "bt_assembly.skills.conditions",
-    "bt_assembly.skills.actions",
+    "bt_assembly.skills.motion_leaves",
+    "bt_assembly.skills.contact_leaves",
 )
 
 _TYPES: dict[str, type] = {}

@@ -1,0 +1,341 @@
+"""The contact action leaves: touch, probe, search and insert under force control.
+
+``MakeContact`` (a guarded descent until the push is felt), ``ProbeTilt`` (press the peg face
+flat on the fixture and read the in-hand and fixture tilts from the rotation this took),
+``Engage`` (push into the entrance with lateral compliance), ``SpiralSearch`` (search the
+entrance over the detector's error region) and ``Push`` (the insertion's align-to-insert
+blend). Their set-points, thresholds and speeds follow the part's force limit
+(:mod:`bt_assembly.skills.force_scaling`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+import py_trees
+
+from bt_assembly.config import Param
+from bt_assembly.control.hybrid import CommandLimits, rotation_error
+from bt_assembly.sim.rotations import tilt_from_rotation
+from bt_assembly.skills.actions import COMMON, ControlAction, bore_rotation
+from bt_assembly.skills.force_scaling import (
+    CONTACT_FULL_SPEED_N,
+    PUSH_FULL_SPEED_N,
+    speed_for_limit,
+    threshold_for_limit,
+)
+from bt_assembly.skills.registry import register
+
+Status = py_trees.common.Status
+
+
+@register("MakeContact")
+class MakeContact(ControlAction):
+    """Guarded descent: move down along task z at ``speed_m_s`` (a planned move with servo-lag
+    feed-forward, under the contact lead limit plus the lag the speed needs) on top of the
+    gain set's force law, until the measured push reaches ``detect_n`` on ``confirm_ticks``
+    consecutive control ticks or the tip drops ``drop_depth_m`` into the bore. The test runs
+    at 500 Hz; on contact the joint reference is snapped to the measured joints, so the
+    servo lead that drove the descent does not turn into a force transient. With
+    ``speed_m_s: 0`` the descent is the force law's alone (``f_des * kp_f``)."""
+
+    DEFAULT_GAINS = "contact"
+    PARAMS = COMMON + (
+        Param("detect_n", "float", 3.0, "contact detection threshold [N]", lo=0.1, hi=50.0),
+        Param("drop_depth_m", "float", 0.003, "depth that counts as dropped in [m]", lo=0.0,
+              hi=0.05),
+        Param("speed_m_s", "float", 0.0, "guarded descent speed [m/s] (scaled by force_limit_n / "
+          "20 N below 20 N); 0: the force law's",
+              lo=0.0, hi=0.2),
+        Param("travel_m", "float", 0.03, "how far the guarded descent goes at most [m]",
+              lo=0.0, hi=0.1),
+        Param("confirm_ticks", "int", 2, "consecutive control ticks above detect_n that "
+              "count as contact", lo=1, hi=50),
+    )
+
+    def start(self, obs: Any) -> None:
+        super().start(obs)
+        self.above = 0
+        self.touched = False
+        v = speed_for_limit(self.params["speed_m_s"], self.context.force_limit,
+                            CONTACT_FULL_SPEED_N)
+        if v > 0:
+            target = obs.pos - np.array([0.0, 0.0, self.params["travel_m"]])
+            self.plan_move(obs.pos, obs.rot, target, obs.rot, speed=v)
+
+    def detect_n(self) -> float:
+        """The detection threshold [N]: ``detect_n``, at most 0.6 of the set-point scale."""
+        return threshold_for_limit(self.params["detect_n"], self.context.force_limit, 0.6)
+
+    def _contact(self, obs: Any) -> bool:
+        return (-float(obs.wrench[2]) >= self.detect_n()
+                or -float(obs.pos[2]) >= self.params["drop_depth_m"])
+
+    def guard(self, obs: Any) -> bool:
+        if not self.params["speed_m_s"]:
+            return False  # the force law's descent: contact is tested once per period
+        self.above = self.above + 1 if self._contact(obs) else 0
+        if self.above >= self.params["confirm_ticks"] and not self.touched:
+            self.touched = True
+            self.context.loop.freeze_reference(obs.q)  # no lead left to push: no transient
+            self.move = None
+            self.goal_pos = obs.pos.copy()
+        return self.touched
+
+    def progress(self, obs: Any) -> Status:
+        push = -float(obs.wrench[2])
+        depth = -float(obs.pos[2])
+        self.feedback_message = (f"push {push:.1f} N (contact at {self.detect_n():.1f}), "
+                                 f"depth {depth * 1e3:.2f} mm")
+        if self.touched or self._contact(obs):
+            return Status.SUCCESS
+        return Status.RUNNING
+
+
+@register("ProbeTilt")
+class ProbeTilt(ControlAction):
+    """Compliant probing of the angular misalignment: press the peg on the fixture with
+    force control on z and torque nulling on the tilt axes (and lateral compliance), until
+    the peg face lies flat (tilting torque and rate settle). The rotation this took, read
+    from forward kinematics, is split into the in-hand tilt (about the pad normal) and the
+    fixture tilt; the first corrects the controller's tip model."""
+
+    DEFAULT_GAINS = "probe"
+    PARAMS = COMMON + (
+        Param("max_torque_nm", "float", 0.15, "settled tilting torque [N m]", lo=0.0, hi=5.0),
+        Param("max_torque_frac", "float", 0.5, "settled tilting torque as a fraction of the "
+              "torque of an edge contact (push x peg side / 2): a face on an edge carries "
+              "that torque, a flat face almost none", lo=0.0, hi=1.0),
+        Param("max_rate_rad_s", "float", 0.01, "settled tilting rate [rad/s]", lo=0.0, hi=1.0),
+        Param("settle_periods", "int", 6, "policy periods of the settle window", lo=1, hi=1000),
+        Param("min_push_n", "float", 2.0, "minimum push that counts as contact [N]", lo=0.0,
+              hi=50.0),
+        Param("landing_speed_m_s", "float", 0.0, "speed [m/s] at which the far edge of the "
+              "peg's face may come down when the face lands flat: the tilting rate is capped "
+              "at this over the peg side, since a faster landing slaps the surface (0: the "
+              "controller's rate limit)", lo=0.0, hi=0.1),
+    )
+
+    def rate_limit(self, base: CommandLimits) -> float:
+        """``base.w_max``, capped at ``landing_speed_m_s`` over the peg side when set."""
+        land = self.params["landing_speed_m_s"]
+        if not land or self.context is None:
+            return base.w_max
+        return min(base.w_max, land / float(self.context.episode.params.peg_side))
+
+    def initialise(self) -> None:
+        self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
+        self.context.tilt_estimate = None
+        self.window: deque[tuple[np.ndarray, float, float]] = deque(
+            maxlen=self.params["settle_periods"] + 1)
+        super().initialise()
+
+    def progress(self, obs: Any) -> Status:
+        # Settled = over the last ``settle_periods`` policy periods the mean tilting torque
+        # and the mean tilting rate (the rotation between the window's ends over its
+        # duration) are small. Means over a window, not one period: with 3x the paper's
+        # noise the torque noise through the nulling gain makes the tool jitter at a few
+        # hundredths of a rad/s within a period, which averages out over the window.
+        w = self.context.period_wrench_mean
+        tau_xy = float(np.hypot(w[3], w[4]))
+        push = -float(w[2])
+        self.window.append((obs.rot.copy(), self.context.sim_time, tau_xy))
+        p = self.params
+        min_push = threshold_for_limit(p["min_push_n"], self.context.force_limit, 0.4)
+        full = len(self.window) == self.window.maxlen
+        r0, t0, _ = self.window[0]
+        dt = max(self.context.sim_time - t0, 1e-9)
+        turn = rotation_error(obs.rot, r0)
+        rate = float(np.hypot(turn[0], turn[1])) / dt if len(self.window) > 1 else float("inf")
+        tau = float(np.mean([x[2] for x in list(self.window)[1:]])) if full else tau_xy
+        edge = max(push, 0.0) * float(self.context.episode.params.peg_side) / 2
+        tau_max = min(p["max_torque_nm"], p["max_torque_frac"] * edge)
+        ok = full and tau <= tau_max and rate <= p["max_rate_rad_s"] and push >= min_push
+        self.feedback_message = (f"tilting torque {tau:.3f} N m (max {tau_max:.3f}), "
+                                 f"rate {rate:.4f} rad/s (max {p['max_rate_rad_s']:.4f}), push "
+                                 f"{push:.1f} N (min {min_push:.1f}), window "
+                                 f"{len(self.window) - 1}/{p['settle_periods']} periods")
+        if ok:
+            alpha, beta = tilt_from_rotation(obs.rot)
+            self.context.apply_tilt_estimate(alpha, beta)
+            self.feedback_message += f"; tilt estimate alpha {alpha:.3f}, beta {beta:.3f} rad"
+            return Status.SUCCESS
+        return Status.RUNNING
+
+
+@register("Engage")
+class Engage(ControlAction):
+    """Push into the entrance under force control on z with lateral compliance, so the
+    chamfer and the bore walls centre the peg; done when the tip is ``engage_depth_m`` deep.
+    Latches the align goal ``x_g^align`` (the localised bore entrance)."""
+
+    DEFAULT_GAINS = "engage"
+    touched = False  # the chamfer was touched (start() resets it)
+    PARAMS = COMMON + (
+        Param("engage_depth_m", "float", 0.004, "depth that counts as engaged [m]", lo=0.0,
+              hi=0.05),
+        Param("touch_n", "float", 0.0, "push that counts as touching the chamfer [N]: until "
+              "then the leaf's own lead limit holds (a slow, gentle first contact), after "
+              "it the controller's (0: the leaf's limit throughout)", lo=0.0, hi=50.0),
+    )
+
+    def start(self, obs: Any) -> None:
+        self.goal_rot = bore_rotation(self.context)
+        self.goal_pos = obs.pos.copy()
+        self.touched = False
+
+    def contact_limits(self, base: CommandLimits) -> CommandLimits:
+        if self.touched:
+            return base
+        return super().contact_limits(base)
+
+    def time_allowed(self) -> float:
+        """``timeout_s``, stretched for a fragile part as much as its lead limit is scaled
+        down (:meth:`ControlAction.fragile_factor`): the descent is that much slower."""
+        return float(self.params["timeout_s"]) / self.fragile_factor()
+
+    def progress(self, obs: Any) -> Status:
+        if self.params["touch_n"] and -float(obs.wrench[2]) >= threshold_for_limit(
+                self.params["touch_n"], self.context.force_limit, 0.6):
+            self.touched = True
+        depth = -float(obs.pos[2])
+        self.feedback_message = (f"depth {depth * 1e3:.2f} mm (engaged at "
+                                 f"{self.params['engage_depth_m'] * 1e3:.2f})")
+        if depth >= self.params["engage_depth_m"]:
+            self.context.align_goal = (obs.pos.copy(), obs.rot.copy())
+            return Status.SUCCESS
+        return Status.RUNNING
+
+
+@register("SpiralSearch")
+class SpiralSearch(ControlAction):
+    """Search for the entrance over the detector's error region: the tip follows an
+    Archimedean spiral ``r = pitch * theta / (2 pi)`` about the detected bore axis at
+    ``speed_m_s`` along the path, under motion control on x, y and force control on z (the
+    gain set's ``f_des`` presses the peg on the fixture top), until the tip drops
+    ``drop_m`` below the entrance (it found the chamfer: SUCCESS) or the spiral passes
+    ``max_radius_m`` (FAILURE). The pitch must stay below the capture width (chamfer plus
+    clearance), or the spiral can step over the entrance."""
+
+    DEFAULT_GAINS = "search"
+    PARAMS = COMMON + (
+        Param("pitch_m", "float", 0.0008, "distance between spiral turns [m]", lo=1e-4,
+              hi=0.01),
+        Param("max_radius_m", "float", 0.003, "search radius [m]", lo=1e-4, hi=0.02),
+        Param("speed_m_s", "float", 0.012, "speed along the spiral [m/s] (scaled by "
+              "force_limit_n / 20 N below 20 N)", lo=1e-4, hi=0.1),
+        Param("drop_m", "float", 0.0006, "depth below the entrance that counts as found [m]",
+              lo=0.0, hi=0.01),
+    )
+
+    def start(self, obs: Any) -> None:
+        self.goal_rot = bore_rotation(self.context)
+        self.theta = 2 * math.pi  # one turn out: r = pitch
+        self.goal_pos = self._point(obs.pos[2])
+
+    def _point(self, z: float) -> np.ndarray:
+        r = self.params["pitch_m"] * self.theta / (2 * math.pi)
+        return self.goal_rot @ np.array([r * math.cos(self.theta), r * math.sin(self.theta),
+                                         0.0]) + np.array([0.0, 0.0, z])
+
+    def guard(self, obs: Any) -> bool:
+        return -float(obs.pos[2]) >= self.params["drop_m"]
+
+    def progress(self, obs: Any) -> Status:
+        from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
+
+        p = self.params
+        r = p["pitch_m"] * self.theta / (2 * math.pi)
+        depth = -float(obs.pos[2])
+        self.feedback_message = (f"spiral radius {r * 1e3:.2f} mm (max "
+                                 f"{p['max_radius_m'] * 1e3:.2f}), depth {depth * 1e3:.2f} mm "
+                                 f"(found at {p['drop_m'] * 1e3:.2f})")
+        if depth >= p["drop_m"]:
+            return Status.SUCCESS
+        if r > p["max_radius_m"]:
+            self.feedback_message = "no entrance found: " + self.feedback_message
+            return Status.FAILURE
+        # the peg meets the chamfer's edge sideways when it drops
+        speed = speed_for_limit(p["speed_m_s"], self.context.force_limit, CONTACT_FULL_SPEED_N)
+        self.theta += speed / POLICY_HZ / max(r, 1e-4)
+        self.goal_pos = self._point(float(obs.pos[2]))
+        return Status.RUNNING
+
+
+@register("Push")
+class Push(ControlAction):
+    """Insert: motion along the bore axis with lateral and tilt compliance. The goal blends
+    ``x_g(t) = (1 - a) x_g^align + a x_g^insert`` with ``a`` going from 0 to 1 at
+    ``blend_rate`` per second (a planned move with acceleration limits and servo-lag
+    feed-forward, under the leaf's contact lead limit); ``a`` pauses while the measured axial
+    force exceeds ``jam_force_n`` (force-modulated insertion, against jamming).
+    ``x_g^insert`` is the detected entrance minus the depth goal along the detected axis."""
+
+    DEFAULT_GAINS = "insert"
+    PHASE = "insert"
+    PARAMS = COMMON + (
+        Param("blend_rate", "float", 0.6, "rate of the align-to-insert blend [1/s]", lo=0.01,
+              hi=100.0),
+        Param("jam_force_n", "float", 15.0, "axial force that pauses the blend [N]", lo=0.5,
+              hi=200.0),
+        Param("depth_m", "float", 0.0, "depth goal [m]; 0 takes the scenario's "
+              "insert_depth_m", lo=0.0, hi=0.1),
+        Param("overshoot_m", "float", 0.002, "goal beyond the depth goal, so the motion "
+              "servo still pushes at the goal [m]", lo=0.0, hi=0.02),
+        Param("tol_m", "float", 0.001, "depth tolerance [m]", lo=0.0, hi=0.01),
+        Param("planned", "bool", True, "drive the blend as a planned move with servo-lag "
+              "feed-forward; false: step the goal each period and let the feedback follow"),
+    )
+
+    def depth_goal(self) -> float:
+        d = self.params["depth_m"]
+        return float(d) if d > 0 else float(self.context.episode.params.insert_depth)
+
+    def start(self, obs: Any) -> None:
+        ctx = self.context
+        if ctx.align_goal is not None:
+            self.x_align, self.goal_rot = ctx.align_goal[0].copy(), ctx.align_goal[1].copy()
+        else:
+            self.x_align, self.goal_rot = obs.pos.copy(), obs.rot.copy()
+        self.x_insert = np.array([0.0, 0.0, -(self.depth_goal() + self.params["overshoot_m"])])
+        dist = float(np.linalg.norm(self.x_insert - self.x_align))
+        rot = self.goal_rot
+        self.stepped = 0.0  # the blend when not planned
+        if self.params["planned"]:
+            speed = speed_for_limit(self.params["blend_rate"] * dist, ctx.force_limit,
+                                    PUSH_FULL_SPEED_N)
+            self.plan_move(self.x_align, rot, self.x_insert, rot, speed=max(1e-3, speed))
+            self.goal_pos = self.x_insert.copy()
+        else:
+            self.goal_pos = self.x_align.copy()
+
+    @property
+    def blend(self) -> float:
+        """The blend ``a`` in [0, 1] reached by the plan."""
+        move = self.move
+        if not self.params["planned"]:
+            return self.stepped
+        if move is None or move.dist == 0.0:
+            return 1.0
+        pos, _, _, _ = move.sample(self.context.sim_time - self.move_t0)
+        return float(np.linalg.norm(pos - move.p0) / move.dist)
+
+    def progress(self, obs: Any) -> Status:
+        from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
+
+        axial = -float(obs.wrench[2])
+        jam = threshold_for_limit(self.params["jam_force_n"], self.context.force_limit, 1.5)
+        if axial >= jam and self.move is not None:
+            self.move_t0 += 1.0 / POLICY_HZ  # hold the blend for the next period
+        if not self.params["planned"]:
+            if axial < jam:
+                self.stepped = min(1.0, self.stepped + self.params["blend_rate"] / POLICY_HZ)
+            self.goal_pos = (1.0 - self.stepped) * self.x_align + self.stepped * self.x_insert
+        depth = self.context.tip_depth(obs)  # kinematic depth less the in-hand slip
+        need = self.depth_goal() - self.params["tol_m"]
+        self.feedback_message = (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}), blend "
+                                 f"{self.blend:.2f}, axial force {axial:.1f} N")
+        return Status.SUCCESS if depth >= need else Status.RUNNING

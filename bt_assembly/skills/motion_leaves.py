@@ -1,0 +1,136 @@
+"""The free-space action leaves: moves that pass surfaces but are not meant to touch them.
+
+``Approach`` (to a height above the detected entrance), ``Retract`` (a lift) and
+``CenterOverHole`` (over the estimated bore axis) succeed once the goal pose is reached
+(:class:`ReachPose`); each plans a fast move under the controller's free-space limits unless
+``planned: false`` (:mod:`bt_assembly.skills.planned_move`). The lead limits of a fragile part
+do not apply to them (``FRAGILE_LEAD``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import py_trees
+
+from bt_assembly.config import Param
+from bt_assembly.control.hybrid import rotation_error
+from bt_assembly.skills.actions import COMMON, ControlAction, bore_rotation
+from bt_assembly.skills.registry import register
+
+Status = py_trees.common.Status
+
+PLANNED = Param("planned", "bool", True, "plan a fast move under the controller's free-space "
+                "limits (only where no contact is possible); false: crawl under the contact "
+                "lead limit")
+
+
+def _reached(obs: Any, pos: np.ndarray, rot: np.ndarray, tol: float, rtol: float) -> tuple[
+        bool, float, float]:
+    e = float(np.linalg.norm(pos - obs.pos))
+    r = float(np.linalg.norm(rotation_error(rot, obs.rot)))
+    return e <= tol and r <= rtol, e, r
+
+
+class ReachPose(ControlAction):
+    """A motion leaf that succeeds once the latched goal pose is reached (``tol_m``,
+    ``rot_tol_rad``)."""
+
+    FRAGILE_LEAD = False
+
+    def progress(self, obs: Any) -> Status:
+        ok, e, r = _reached(obs, self.goal_pos, self.goal_rot, self.params["tol_m"],
+                            self.params["rot_tol_rad"])
+        self.feedback_message = (f"position error {e * 1e3:.2f} mm (tol "
+                                 f"{self.params['tol_m'] * 1e3:.2f}), rotation {r:.4f} rad")
+        return Status.SUCCESS if ok else Status.RUNNING
+
+
+@register("Approach")
+class Approach(ReachPose):
+    """Free-space motion to ``height_m`` above the detected entrance, tool aligned with the
+    detected hole frame (motion control on all axes)."""
+
+    PARAMS = COMMON + (
+        Param("height_m", "float", 0.008, "tip height above the entrance [m]", lo=0.0, hi=0.2),
+        Param("offset_m", "vec", (0.0, 0.0), "lateral offset from the detected axis (task x, "
+              "y) [m], e.g. a probing site on the fixture top", lo=-0.1, hi=0.1, size=2),
+        Param("tol_m", "float", 0.0005, "position tolerance [m]", lo=1e-5, hi=0.01),
+        Param("rot_tol_rad", "float", 0.005, "orientation tolerance [rad]", lo=1e-5, hi=0.1),
+        PLANNED,
+        Param("reset_tip_model", "bool", False, "forget the tip model's tilt correction first, "
+              "so what follows starts as an uninterrupted run does (a retreat)"),
+        Param("tilt_clearance_rad", "float", 0.0, "raise the goal by the peg side x sin(this): "
+              "how far below the nominal tip a face corner may reach when the peg tilts in "
+              "the grasp, or the surface under it tilts, by up to this angle (so height_m is "
+              "the clearance above the highest possible contact; 0: height_m as given)",
+              lo=0.0, hi=0.5),
+    )
+
+    def initialise(self) -> None:
+        if self.params["reset_tip_model"] and self.context is not None:
+            self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
+            self.context.tilt_estimate = None
+        super().initialise()
+
+    def start(self, obs: Any) -> None:
+        off = self.params["offset_m"]
+        height = self.params["height_m"]
+        if self.params["tilt_clearance_rad"]:
+            height += (float(self.context.episode.params.peg_side)
+                       * math.sin(self.params["tilt_clearance_rad"]))
+        self.goal_pos = np.array([off[0], off[1], height])
+        self.goal_rot = np.eye(3)
+        if self.params["planned"]:
+            self.plan_move(obs.pos, obs.rot, self.goal_pos, self.goal_rot)
+
+
+@register("Retract")
+class Retract(ControlAction):
+    """Lift by ``lift_m`` along the task z axis, keeping the orientation."""
+
+    FRAGILE_LEAD = False
+
+    PARAMS = COMMON + (
+        Param("lift_m", "float", 0.003, "lift [m]", lo=0.0, hi=0.1),
+        Param("tol_m", "float", 0.0005, "position tolerance [m]", lo=1e-5, hi=0.01),
+        PLANNED,
+    )
+
+    def start(self, obs: Any) -> None:
+        self.goal_pos = obs.pos + np.array([0.0, 0.0, self.params["lift_m"]])
+        self.goal_rot = obs.rot.copy()
+        if self.params["planned"] and self.params["lift_m"] > 0:
+            self.plan_move(obs.pos, obs.rot, self.goal_pos, self.goal_rot)
+
+    def progress(self, obs: Any) -> Status:
+        e = float(np.linalg.norm(self.goal_pos - obs.pos))
+        tol = self.params["tol_m"]
+        self.feedback_message = f"lift error {e * 1e3:.2f} mm (tol {tol * 1e3:.2f})"
+        return Status.SUCCESS if e <= self.params["tol_m"] else Status.RUNNING
+
+
+@register("CenterOverHole")
+class CenterOverHole(ReachPose):
+    """Move the (corrected) tip to ``height_m`` above the detected entrance along the
+    estimated bore axis, with the peg aligned to it."""
+
+    DEFAULT_GAINS = "center"
+    PARAMS = COMMON + (
+        Param("height_m", "float", 0.0015, "height above the entrance [m]", lo=0.0, hi=0.05),
+        Param("tol_m", "float", 0.0003, "position tolerance [m]", lo=1e-5, hi=0.01),
+        Param("rot_tol_rad", "float", 0.006, "orientation tolerance [rad]", lo=1e-5, hi=0.2),
+        PLANNED,
+        Param("clearance_m", "float", 0.003, "a planned move ends this far above the goal; "
+              "the rest is driven under the contact lead limit [m]", lo=0.0, hi=0.05),
+    )
+
+    def start(self, obs: Any) -> None:
+        r = bore_rotation(self.context)
+        goal = r @ np.array([0.0, 0.0, self.params["height_m"]])
+        if self.params["planned"]:
+            above = r @ np.array([0.0, 0.0, self.params["height_m"] + self.params["clearance_m"]])
+            self.plan_move(obs.pos, obs.rot, above, r)  # sets the goal to the plan's end
+        self.goal_pos, self.goal_rot = goal, r
