@@ -2,11 +2,12 @@
 
 :class:`PlannedMove` is a mixin of :class:`~bt_assembly.skills.actions.ControlAction`:
 :meth:`PlannedMove.plan_move` plans a straight move
-(:class:`~bt_assembly.control.trajectory.LinearMove`) under the controller's free-space
-limits, or, for a move where contact is possible, at a given speed under the leaf's contact
-lead limit; :meth:`PlannedMove.period_plan` gives each policy period the plan's sampler, the
-guard checked after every control tick and the lead limits it runs under. A free-space move that leaves its plan or presses on something
-stops at once (:meth:`PlannedMove._blocked`, the ``BLOCKED_*`` thresholds).
+(:class:`~bt_assembly.control.trajectory.LinearMove`) under the controller's free-space limits,
+or, for a move where contact is possible, at a given speed under the leaf's contact lead limit;
+:meth:`PlannedMove.period_plan` gives each policy period the plan's sampler, the guard checked
+after every control tick and the lead limits it runs under. A free-space move that leaves its
+plan or presses on something stops at once (:meth:`PlannedMove._blocked`, the ``BLOCKED_*``
+thresholds).
 """
 
 from __future__ import annotations
