@@ -133,7 +133,7 @@ def test_backend_argument_is_validated(warm_cell, quiet_scenario):
 def test_kinematics_match_mujoco(warm_cell):
     """The compiled forward kinematics and site Jacobian against mj_kinematics, mj_comPos
     and mj_jacSite on random arm configurations."""
-    from bt_assembly.control import kernel
+    from bt_assembly.control import kernel_chain
 
     c = warm_cell
     m = c.model
@@ -148,7 +148,7 @@ def test_kinematics_match_mujoco(warm_cell):
         mujoco.mj_kinematics(m, k)
         mujoco.mj_comPos(m, k)
         mujoco.mj_jacSite(m, k, jacp, jacr, c.tcp_site)
-        tcp_pos, tcp_rot, ft_pos, ft_rot, jac = kernel.kinematics(
+        tcp_pos, tcp_rot, ft_pos, ft_rot, jac = kernel_chain.kinematics(
             q, km.idx, km.chain, km.body_pos, km.body_quat, km.jnt_pos, km.jnt_axis,
             km.qpos0, km.site_pos, km.site_quat)
         np.testing.assert_allclose(tcp_pos, k.site_xpos[c.tcp_site], rtol=0, atol=1e-14)
@@ -419,7 +419,7 @@ def panda_cell():
 
 def test_panda_kinematics_match_mujoco(panda_cell):
     """The compiled kinematics of the 7-joint chain against mj_kinematics/mj_jacSite."""
-    from bt_assembly.control import kernel
+    from bt_assembly.control import kernel_chain
 
     c = panda_cell
     m = c.model
@@ -429,7 +429,7 @@ def test_panda_kinematics_match_mujoco(panda_cell):
     for _ in range(30):
         q = rng.uniform(c.arm_range[:, 0], c.arm_range[:, 1])
         ref = plant.tool_kinematics(q)
-        tcp_pos, tcp_rot, ft_pos, ft_rot, jac = kernel.kinematics(
+        tcp_pos, tcp_rot, ft_pos, ft_rot, jac = kernel_chain.kinematics(
             q, km.idx, km.chain, km.body_pos, km.body_quat, km.jnt_pos, km.jnt_axis,
             km.qpos0, km.site_pos, km.site_quat)
         assert jac.shape == (6, 7)

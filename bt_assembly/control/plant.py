@@ -59,7 +59,7 @@ class ToolKinematics:
 @dataclass(frozen=True)
 class KinematicModel:
     """A serial hinge chain in MuJoCo's model format, as the compiled kernel evaluates it
-    (:func:`bt_assembly.control.kernel.kinematics`, MuJoCo's own formulas).
+    (:mod:`bt_assembly.control.kernel_chain`, MuJoCo's own formulas).
 
     ``body_pos`` (nbody, 3), ``body_quat`` (nbody, 4), ``jnt_pos`` (njnt, 3), ``jnt_axis``
     (njnt, 3), ``qpos0`` (nq,), ``site_pos`` (nsite, 3), ``site_quat`` (nsite, 4): the model
