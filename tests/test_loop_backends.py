@@ -412,7 +412,8 @@ def test_control_does_not_import_sim():
 
 @pytest.fixture(scope="module")
 def panda_cell():
-    from bt_assembly.sim.cell import Geometry, make_cell
+    from bt_assembly.sim.cell import make_cell
+    from bt_assembly.sim.cell_spec import Geometry
 
     return make_cell(Geometry(robot="panda"))
 

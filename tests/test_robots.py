@@ -16,7 +16,8 @@ from bt_assembly.control.hybrid import HybridGains
 from bt_assembly.control.loop import ControlLoop, Redundancy
 from bt_assembly.errors import ConfigError
 from bt_assembly.paths import resource
-from bt_assembly.sim.cell import Geometry, make_cell
+from bt_assembly.sim.cell import make_cell
+from bt_assembly.sim.cell_spec import Geometry
 from bt_assembly.sim.episode import setup_episode
 from bt_assembly.sim.scenario import default_scenario
 

@@ -12,9 +12,11 @@ import mujoco
 import numpy as np
 
 from bt_assembly.control.ik import dls_step
-from bt_assembly.sim.cell import HOME_Q, Cell, Geometry, make_cell
+from bt_assembly.sim.cell import Cell, make_cell
+from bt_assembly.sim.cell_spec import Geometry, entrance_height
 from bt_assembly.sim.faults import GraspLoosen
 from bt_assembly.sim.plant import SimPlant
+from bt_assembly.sim.robots import HOME_Q
 from bt_assembly.sim.rotations import rot_z
 from bt_assembly.sim.scenario import EpisodeParams, Scenario
 from bt_assembly.sim.sensors import Faults, Sensors
@@ -55,7 +57,7 @@ class Episode:
     @property
     def grasp_dims(self) -> dict[str, float]:
         """Grasp dimensions along the gripper mount's z [m] (``peg_top``, ``peg_centre``,
-        ``tcp``, ``pad_mid``; see :func:`~bt_assembly.sim.cell.build_spec`)."""
+        ``tcp``, ``pad_mid``; see :func:`~bt_assembly.sim.cell_spec.build_spec`)."""
         return self.cell.grasp_dims
 
     def peg_in_mount(self) -> tuple[np.ndarray, np.ndarray]:
@@ -123,8 +125,6 @@ def setup_episode(scenario: Scenario, rng: np.random.Generator,
     cell.set_grip_force_loss(0.0)  # a cached cell may carry the last episode's grasp fault
     cell.set_materials(ep.friction_peg, ep.friction_hole)
     cell.set_hole_pose(ep.hole_xy[0], ep.hole_xy[1], ep.hole_yaw, ep.beta)
-    from bt_assembly.sim.cell import entrance_height
-
     det_pos = np.array([ep.hole_xy[0] + ep.detector_xy_err[0],
                         ep.hole_xy[1] + ep.detector_xy_err[1], entrance_height(ep.depth)])
     det_rot = rot_z(ep.hole_yaw + ep.detector_yaw_err)

@@ -103,7 +103,7 @@ _PARAMS_BY_NAME = {p.name: p for p in SCENARIO_PARAMS}
 
 GRASPED_LENGTH_M = 0.042
 """How much of the peg the 2F-85 holds, from the peg's top: the pads' length (37.6 mm) plus
-:data:`~bt_assembly.sim.cell.PEG_TOP_ABOVE_PADS`, rounded up (``tests/test_cell.py`` checks it
+:data:`~bt_assembly.sim.cell_spec.PEG_TOP_ABOVE_PADS`, rounded up (``tests/test_cell.py`` checks it
 against the model)."""
 FINGER_CLEARANCE_M = 0.018  # the free peg length beyond the goal depth (fingertips clear)
 FLOOR_CLEARANCE_M = 0.002  # the depth goal stays this far above the bore's floor
