@@ -29,8 +29,9 @@ def main() -> int:
         ap.error("--episodes and --workers must be positive")
     os.environ.setdefault("MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..",
                                                          "shared", "menagerie"))
+    from bt_assembly.suites.controllers import parse_controllers
     from bt_assembly.suites.evaluate import build_tasks, precheck, run_tasks
-    from bt_assembly.suites.suite import find_suite, load_suite, parse_controllers
+    from bt_assembly.suites.suite import find_suite, load_suite
 
     suite = load_suite(find_suite(a.suite))
     sc = suite.get(a.scenario) if a.scenario else suite.scenarios[0]

@@ -41,8 +41,9 @@ MODES = ("1", "spawn", "fork", "ray")
 
 
 def build(a: argparse.Namespace) -> list[Any]:
+    from bt_assembly.suites.controllers import parse_controllers
     from bt_assembly.suites.evaluate import build_tasks, precheck
-    from bt_assembly.suites.suite import find_suite, load_suite, parse_controllers
+    from bt_assembly.suites.suite import find_suite, load_suite
 
     suite = load_suite(find_suite(a.suite))
     sc = suite.get(a.scenario) if a.scenario else suite.scenarios[0]

@@ -22,6 +22,7 @@ from bt_assembly.skills import runner as runner_mod
 from bt_assembly.skills.actions import check_policy_keys, residual_leaves
 from bt_assembly.skills.loader import load_tree
 from bt_assembly.suites import evaluate as ev
+from bt_assembly.suites.controllers import ControllerSpec, parse_controllers
 from bt_assembly.suites.paired import (
     MIN_PAIRS,
     bootstrap_mean_ci,
@@ -29,7 +30,7 @@ from bt_assembly.suites.paired import (
     sign_test_p,
     summary_line,
 )
-from bt_assembly.suites.suite import ControllerSpec, load_suite, parse_controllers
+from bt_assembly.suites.suite import load_suite
 
 SHARED_TREE = os.fspath(resource("trees", "assembly.yaml"))
 PER_SKILL_TREE = os.fspath(resource("trees", "per_skill", "assembly.yaml"))

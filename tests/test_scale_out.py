@@ -20,8 +20,9 @@ from typing import Any
 import pytest
 
 from bt_assembly.suites import backends
+from bt_assembly.suites.controllers import parse_controllers
 from bt_assembly.suites.evaluate import build_tasks, precheck, run_episode
-from bt_assembly.suites.suite import load_suite, parse_controllers
+from bt_assembly.suites.suite import load_suite
 
 SUITE = """\
 suite: scale

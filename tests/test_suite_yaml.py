@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from bt_assembly.errors import ConfigError
-from bt_assembly.suites.suite import load_suite, parse_controllers
+from bt_assembly.suites.controllers import parse_controllers
+from bt_assembly.suites.suite import load_suite
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 

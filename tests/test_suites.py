@@ -24,12 +24,8 @@ from bt_assembly.learn import faults as lf
 from bt_assembly.paths import resource
 from bt_assembly.sim.scenario import default_scenario
 from bt_assembly.suites import evaluate as ev
-from bt_assembly.suites.suite import (
-    PAIRED_EXPECTATIONS,
-    given,
-    load_suite,
-    parse_controllers,
-)
+from bt_assembly.suites.controllers import parse_controllers
+from bt_assembly.suites.suite import PAIRED_EXPECTATIONS, given, load_suite
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 SUITE_FILES = sorted(SCENARIOS_DIR.glob("*.yaml"))

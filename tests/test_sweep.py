@@ -11,8 +11,9 @@ from pathlib import Path
 import pytest
 
 from bt_assembly.errors import ConfigError
+from bt_assembly.suites.controllers import parse_controllers
 from bt_assembly.suites.evaluate import evaluate
-from bt_assembly.suites.suite import load_suite, parse_controllers
+from bt_assembly.suites.suite import load_suite
 from bt_assembly.suites.sweep import (
     cells,
     csv_text,

@@ -4,6 +4,8 @@
 (:mod:`~bt_assembly.suites.report`) by ``bt-assembly eval`` (:mod:`~bt_assembly.suites.cli`).
 """
 
-from bt_assembly.suites.suite import CONTROLLERS, Suite, SuiteScenario, load_suite
+from bt_assembly.suites.controllers import CONTROLLERS
+from bt_assembly.suites.suite import load_suite
+from bt_assembly.suites.suite_model import Suite, SuiteScenario
 
 __all__ = ["CONTROLLERS", "Suite", "SuiteScenario", "load_suite"]

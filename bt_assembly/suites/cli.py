@@ -57,15 +57,11 @@ def resolve_workers(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
+    from bt_assembly.suites.controllers import parse_controllers
     from bt_assembly.suites.evaluate import episode_count, evaluate
     from bt_assembly.suites.report import report_json, write_report
-    from bt_assembly.suites.suite import (
-        find_suite,
-        given,
-        load_suite,
-        parse_controllers,
-        seeds_text,
-    )
+    from bt_assembly.suites.suite import find_suite, given, load_suite
+    from bt_assembly.suites.suite_model import seeds_text
 
     suite = load_suite(find_suite(args.suite))
     controllers = parse_controllers(args.controllers) if args.controllers else None

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from bt_assembly.suites.evaluate import TRACES_KEPT, EvalResult
-from bt_assembly.suites.suite import seeds_text
+from bt_assembly.suites.suite_model import seeds_text
 
 
 def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> None:

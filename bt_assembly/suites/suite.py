@@ -43,23 +43,8 @@ explicit seed list must hold at least ``episodes`` distinct seeds; the first ``n
 when ``n`` episodes run (``--episodes``, the CI selection). ``episodes_ci`` may not exceed
 ``episodes``.
 
-Controllers (every controller runs the same seeds):
-
-* ``nominal``: the hybrid controller alone (policy ``none``);
-* ``residual``: the shipped shared policy ``policies/shipped/policy.npz`` on the tree it was
-  trained on, ``trees/probe/assembly.yaml``;
-* ``per_skill``: the shipped per-skill manifest ``policies/shipped/per_skill.yaml`` on
-  ``trees/per_skill/assembly.yaml`` (whose leaves say ``residual: skill``);
-* ``NAME=POLICY[@TREE]``: any policy file (a compact ``.npz`` or a per-skill ``.yaml``
-  manifest), on ``TREE`` if given, else on the suite's tree, reported as ``NAME``. In a suite
-  file relative paths are under the resource root; on the command line, under the working
-  directory. Expectations may then name ``NAME``. ``NAME=none@TREE`` is the nominal controller
-  on another tree (a strategy variant, e.g. ``probe=none@trees/probe/assembly.yaml``).
-
-A shipped policy that is absent makes its rows skipped with a note (not counted as passes); a
-declared ``POLICY`` or ``TREE`` that does not exist is an error. A policy whose models do not
-cover the tree's residual leaves (a per-skill manifest on a ``residual: shared`` tree) is an
-error before anything runs, not a silent nominal run.
+Controllers: :mod:`bt_assembly.suites.controllers` (every controller runs the same seeds).
+The parsed suite: :mod:`bt_assembly.suites.suite_model`.
 
 ``stops_safely: true`` holds when, in every episode: nothing raised, the physics stayed
 healthy, the tree ended (SUCCESS with the depth reached, or a clean FAILURE: not still
@@ -74,26 +59,26 @@ unknown keys, scenario fields and controller names.
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
 from bt_assembly.errors import ConfigError
 from bt_assembly.paths import resource, resource_root
-from bt_assembly.sim.scenario import SCENARIO_PARAMS, Scenario, default_scenario
+from bt_assembly.sim.scenario import SCENARIO_PARAMS
+from bt_assembly.suites.controllers import (
+    BUILTIN_CONTROLLERS,
+    CONTROLLERS,
+    NAME_RE,
+    ControllerSpec,
+    parse_controllers,
+    path_under,
+)
 from bt_assembly.suites.paired import MIN_PAIRS
-
-CONTROLLERS: tuple[str, ...] = ("nominal", "residual")
-"""The controllers a suite runs when it names none."""
-
-BUILTIN_CONTROLLERS: tuple[str, ...] = ("nominal", "residual", "per_skill")
-"""Built-in controller names; others are declared as ``NAME=POLICY[@TREE]``."""
+from bt_assembly.suites.suite_model import Seeds, Suite, SuiteScenario
 
 DEFAULT_EPISODES = 20
-NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
 
 SUITE_KEYS = ("suite", "description", "tree", "gains", "controllers", "episodes",
               "episodes_ci", "seeds", "conditions", "scenarios")
@@ -126,182 +111,6 @@ _RESERVED_FIELDS = {"seed": "the suite's 'seeds' decide the episode seeds",
 _EPISODES = Param("episodes", "int", None, lo=1, hi=100000)
 _EPISODES_CI = Param("episodes_ci", "int", None, lo=0, hi=100000)
 _SEED = Param("seed", "int", None, lo=0, hi=2**63 - 1)
-
-
-@dataclass(frozen=True)
-class Seeds:
-    """``base + i`` for episode ``i`` (``explicit`` is None), or an explicit list."""
-
-    base: int = 0
-    explicit: tuple[int, ...] | None = None
-
-    def first(self, n: int) -> list[int]:
-        if self.explicit is not None:
-            if n > len(self.explicit):
-                raise ConfigError(f"{n} episodes need {n} seeds; the list holds "
-                                  f"{len(self.explicit)}", field="seeds")
-            return list(self.explicit[:n])
-        return [self.base + i for i in range(n)]
-
-    def as_json(self) -> Any:
-        return list(self.explicit) if self.explicit is not None else {"base": self.base}
-
-
-@dataclass(frozen=True)
-class SuiteScenario:
-    """One named scenario of a suite: conditions (validated scenario fields), episode counts,
-    seeds and expectations per controller (validated :data:`EXPECT_PARAMS` dicts)."""
-
-    name: str
-    description: str
-    conditions: dict[str, Any]
-    episodes: int
-    episodes_ci: int
-    seeds: Seeds
-    expect: dict[str, dict[str, Any]]
-    suite_name: str = ""
-    file: str = ""
-    line: int | None = None
-
-    def scenario(self) -> Scenario:
-        """The scenario (defaults = the paper's conditions) with this scenario's conditions."""
-        sc = default_scenario().with_overrides({**self.conditions, "name": self.name},
-                                               where=f"{self.file}: {self.name}")
-        return Scenario(sc.values, f"{self.file}#{self.name}")
-
-    def seed_list(self, n: int | None = None) -> list[int]:
-        return self.seeds.first(self.episodes if n is None else n)
-
-    def conditions_json(self) -> dict[str, Any]:
-        """The conditions for JSON: a range as ``[lo, hi]``, a fixed value as the number."""
-        out: dict[str, Any] = {}
-        for k, v in self.conditions.items():
-            if isinstance(v, tuple):
-                out[k] = v[0] if v[0] == v[1] else list(v)
-            else:
-                out[k] = v
-        return out
-
-
-@dataclass(frozen=True)
-class Suite:
-    name: str
-    file: str
-    description: str
-    tree: str
-    gains: str
-    controllers: tuple[ControllerSpec, ...]
-    scenarios: tuple[SuiteScenario, ...] = field(default_factory=tuple)
-
-    def names(self) -> list[str]:
-        return [s.name for s in self.scenarios]
-
-    def get(self, name: str) -> SuiteScenario:
-        for s in self.scenarios:
-            if s.name == name:
-                return s
-        raise ConfigError(f"no scenario {name!r} in suite {self.name!r}"
-                          f"{did_you_mean(name, self.names())}", file=self.file)
-
-    def select(self, names: Sequence[str] | None) -> list[SuiteScenario]:
-        """The named scenarios in the order given (all, in file order, when None/empty)."""
-        if not names:
-            return list(self.scenarios)
-        return [self.get(n) for n in names]
-
-
-@dataclass(frozen=True)
-class ControllerSpec:
-    """One controller of a suite run: a built-in name (``policy`` None) or a declared
-    ``NAME=POLICY[@TREE]`` with absolute paths (``tree`` None: the suite's tree)."""
-
-    name: str
-    policy: str | None = None
-    tree: str | None = None
-
-    def __str__(self) -> str:
-        if self.policy is None:
-            return self.name
-        return f"{self.name}={self.policy}" + (f"@{self.tree}" if self.tree else "")
-
-
-def _controller_path(value: str, what: str, base: str | os.PathLike[str] | None, where: str,
-                     file: str | None, line: int | None) -> str:
-    if not value:
-        raise ConfigError(f"{what}: empty path", file=file, line=line, field=where)
-    path = _under(value, base)
-    if not path.is_file():
-        raise ConfigError(f"{what}: file not found: {os.fspath(path)}", file=file, line=line,
-                          field=where)
-    return os.fspath(path.resolve())
-
-
-def _under(value: str, base: str | os.PathLike[str] | None) -> Path:
-    path = Path(value).expanduser()
-    if not path.is_absolute():
-        path = Path(base if base is not None else os.getcwd()) / path
-    return path
-
-
-def _declared(text: str, base: str | os.PathLike[str] | None, where: str, file: str | None,
-              line: int | None) -> ControllerSpec:
-    name, _, rest = text.partition("=")
-    name, rest = name.strip(), rest.strip()
-    if not NAME_RE.match(name):
-        raise ConfigError(f"{text!r}: a controller name holds letters, digits, '_' and '-' "
-                          "only", file=file, line=line, field=where)
-    if name in BUILTIN_CONTROLLERS:
-        raise ConfigError(f"{text!r}: {name!r} is a built-in controller; give the policy "
-                          "another name", file=file, line=line, field=where)
-    # POLICY@TREE: the whole text when it names a file, else the split at the right-most '@'
-    # with a file on both sides (paths may hold '@', e.g. a CI workspace 'proj@2').
-    policy, at, tree = rest, "", ""
-    if rest == "none" or rest.startswith("none@"):  # the nominal controller on another tree
-        tree = rest[5:].strip()
-        return ControllerSpec(name, "none", _controller_path(
-            tree, f"{name} tree", base, where, file, line) if tree else None)
-    if "@" in rest and not _under(rest, base).is_file():
-        cuts = [i for i, ch in enumerate(rest) if ch == "@"]
-        both = [i for i in reversed(cuts) if _under(rest[:i].strip(), base).is_file()
-                and _under(rest[i + 1:].strip(), base).is_file()]
-        i = both[0] if both else cuts[-1]  # none: the errors name the last split's files
-        policy, at, tree = rest[:i], "@", rest[i + 1:]
-    return ControllerSpec(name, _controller_path(policy.strip(), name, base, where, file, line),
-                          _controller_path(tree.strip(), f"{name} tree", base, where, file,
-                                           line) if at else None)
-
-
-def parse_controllers(text: str | Sequence[str | ControllerSpec], where: str = "--controllers",
-                      file: str | None = None, line: int | None = None,
-                      base: str | os.PathLike[str] | None = None) -> tuple[ControllerSpec, ...]:
-    """Validates controllers (a comma-separated string, or a list of strings or already
-    parsed specs) and keeps the order.
-
-    Each string is a built-in name (:data:`BUILTIN_CONTROLLERS`) or ``NAME=POLICY[@TREE]``,
-    whose paths must exist and are made absolute (relative ones are taken under ``base``, by
-    default the working directory)."""
-    items = [t.strip() for t in text.split(",")] if isinstance(text, str) else list(text)
-    if not items or any(not isinstance(t, (str, ControllerSpec)) or not t for t in items):
-        raise ConfigError(f"{text!r}: expected controller names "
-                          f"({', '.join(BUILTIN_CONTROLLERS)} or NAME=POLICY[@TREE])",
-                          file=file, line=line, field=where)
-    out = []
-    for t in items:
-        if isinstance(t, ControllerSpec):
-            out.append(t)
-        elif "=" in t:
-            out.append(_declared(t, base, where, file, line))
-        elif t in BUILTIN_CONTROLLERS:
-            out.append(ControllerSpec(t))
-        else:
-            raise ConfigError(f"unknown controller {t!r}{did_you_mean(t, BUILTIN_CONTROLLERS)} "
-                              "(or declare one as NAME=POLICY[@TREE])", file=file, line=line,
-                              field=where)
-    names = [c.name for c in out]
-    if len(set(names)) != len(names):
-        raise ConfigError(f"{text!r}: a controller is named twice", file=file, line=line,
-                          field=where)
-    return tuple(out)
 
 
 def given(value: Any) -> bool:
@@ -400,7 +209,7 @@ def _expect(data: Any, where: str, file: str, line: int | None,
 
 
 def _resource_file(value: str, where: str, file: str, line: int | None) -> str:
-    path = _under(value, resource_root())
+    path = path_under(value, resource_root())
     if not path.is_file():
         raise ConfigError(f"file not found: {os.fspath(path)}", file=file, line=line,
                           field=where)
@@ -428,7 +237,7 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
     if "gains" in data:
         gains = _resource_file(_str(data, "gains", "gains", file), "gains", file,
                                line_of(data, "gains"))
-    controllers = parse_controllers(CONTROLLERS)
+    controllers: tuple[ControllerSpec, ...] = parse_controllers(CONTROLLERS)
     if "controllers" in data:
         value = data["controllers"]
         if not isinstance(value, (str, Sequence)) or isinstance(value, Mapping):
@@ -487,16 +296,6 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
             suite_name=name, file=file, line=bline))
     return Suite(name=name, file=file, description=description, tree=tree, gains=gains,
                  controllers=controllers, scenarios=tuple(scenarios))
-
-
-def seeds_text(seeds: Sequence[int]) -> str:
-    """``100-139`` for a consecutive run, else the seeds joined by commas."""
-    s = list(seeds)
-    if not s:
-        return "-"
-    if len(s) > 2 and s == list(range(s[0], s[0] + len(s))):
-        return f"{s[0]}-{s[-1]}"
-    return ", ".join(str(x) for x in s)
 
 
 def load_suite(path: str | os.PathLike[str]) -> Suite:

@@ -42,7 +42,8 @@ import numpy as np
 
 from bt_assembly.errors import ConfigError
 from bt_assembly.sim.scenario import SCENARIO_PARAMS, default_scenario
-from bt_assembly.suites.suite import ControllerSpec, Suite, SuiteScenario
+from bt_assembly.suites.controllers import ControllerSpec
+from bt_assembly.suites.suite_model import Suite, SuiteScenario
 
 MAX_AXES = 2
 MAX_STEPS = 1000
@@ -404,7 +405,8 @@ def write_sweep(result: SweepResult, out_dir: str | os.PathLike[str],
 def cmd_sweep(args: argparse.Namespace) -> int:
     from bt_assembly.reader import check_writable
     from bt_assembly.suites.cli import resolve_workers
-    from bt_assembly.suites.suite import find_suite, load_suite, parse_controllers
+    from bt_assembly.suites.controllers import parse_controllers
+    from bt_assembly.suites.suite import find_suite, load_suite
 
     suite = load_suite(find_suite(args.suite))
     axes = parse_grid(args.grid)
