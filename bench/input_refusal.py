@@ -31,12 +31,12 @@ def main() -> int:
     if a.repeat < 1:
         ap.error("--repeat must be positive")
     os.environ.setdefault("MENAGERIE_ROOT", str(REPO.parent / "shared" / "menagerie"))
-    from bt_assembly import reader
+    from bt_assembly import reader, yaml_reader
     from bt_assembly.cli import main as cli
 
     tmp = Path(tempfile.mkdtemp(prefix="bt-refusal-"))
     lim = reader.YAML_MAX_BYTES
-    small = reader.PY_MESSAGE_MAX_BYTES
+    small = yaml_reader.PY_MESSAGE_MAX_BYTES
 
     def put(name: str, data: bytes | str) -> str:
         p = tmp / name

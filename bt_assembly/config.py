@@ -16,14 +16,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from bt_assembly.errors import ConfigError
-from bt_assembly.reader import LineDict, LineList, parse_yaml, read_yaml
+from bt_assembly.yaml_reader import LineDict, LineList, parse_yaml, read_yaml
 
 __all__ = ["LineDict", "LineList", "Param", "as_range", "check_params", "did_you_mean",
            "line_of", "load_yaml", "parse_override", "parse_yaml"]
 
 
 def load_yaml(path: str | os.PathLike[str], what: str = "YAML file") -> Any:
-    """Reads and parses a YAML file through :mod:`bt_assembly.reader` (size, UTF-8,
+    """Reads and parses a YAML file through :mod:`bt_assembly.yaml_reader` (size, UTF-8,
     nesting and alias limits, YAML 1.2 floats); any problem raises :class:`ConfigError`."""
     return read_yaml(path, what)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from bt_assembly import reader
+from bt_assembly import reader, yaml_reader
 from bt_assembly.cli import main
 from bt_assembly.config import parse_override, parse_yaml
 from bt_assembly.errors import ConfigError
@@ -271,6 +271,6 @@ def test_python_parser_message_for_small_files() -> None:
     with pytest.raises(ConfigError, match=r"^f\.yaml:2: YAML syntax error: found character "
                                           r"'@' that cannot start any token$"):
         parse_yaml("a: 1\nb: @x\n", file="f.yaml")
-    big = "a: 1\n" + "#" * (reader.PY_MESSAGE_MAX_BYTES + 10) + "\nb: @x\n"
+    big = "a: 1\n" + "#" * (yaml_reader.PY_MESSAGE_MAX_BYTES + 10) + "\nb: @x\n"
     with pytest.raises(ConfigError, match=r"^f\.yaml:3: YAML syntax error: "):
         parse_yaml(big, file="f.yaml")
