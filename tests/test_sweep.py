@@ -14,14 +14,8 @@ from bt_assembly.errors import ConfigError
 from bt_assembly.suites.controllers import parse_controllers
 from bt_assembly.suites.evaluate import evaluate
 from bt_assembly.suites.suite import load_suite
-from bt_assembly.suites.sweep import (
-    cells,
-    csv_text,
-    parse_grid,
-    sweep,
-    training_region,
-    write_sweep,
-)
+from bt_assembly.suites.sweep import cells, parse_grid, sweep, training_region
+from bt_assembly.suites.sweep_report import csv_text, write_sweep
 
 SUITE = """\
 suite: grid

@@ -23,6 +23,9 @@ for any policy file, ``NAME=POLICY@TREE`` to run it on another tree.
 
 Exit codes: 0 every expectation holds, 1 an expectation failed, 2 bad input (malformed suite,
 unknown scenario or controller, unloadable tree or policy).
+
+``bt-assembly sweep`` (its usage and outputs: :mod:`bt_assembly.suites.sweep`) is registered
+here too; the two share the suite, worker and Ray options and the run's last line.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import Any
 
 from bt_assembly.argtypes import int_range
 from bt_assembly.errors import BtAssemblyError
@@ -59,7 +63,7 @@ def resolve_workers(args: argparse.Namespace) -> int:
 def cmd_eval(args: argparse.Namespace) -> int:
     from bt_assembly.suites.controllers import parse_controllers
     from bt_assembly.suites.evaluate import episode_count, evaluate
-    from bt_assembly.suites.report import report_json, write_report
+    from bt_assembly.suites.report import write_report
     from bt_assembly.suites.suite import find_suite, given, load_suite
     from bt_assembly.suites.suite_model import seeds_text
 
@@ -78,39 +82,102 @@ def cmd_eval(args: argparse.Namespace) -> int:
         return EXIT_OK
     out = args.out or os.path.join("runs", f"eval-{suite.name}")
     check_writable(out, "--out", folder=True)
-    if args.ray is not None:
-        from bt_assembly.suites.backends import import_ray
-
-        import_ray()  # a missing extra is a one-line error before anything runs
+    _start_ray(args)
     workers = resolve_workers(args)
     result = evaluate(suite, controllers=controllers, scenarios=names, episodes=args.episodes,
                       ci=args.ci, workers=workers, progress=not args.quiet, ray=args.ray)
     paths = write_report(result, out, plots=not args.no_plots)
     rep = result.report
-    if args.json:
+    _show(rep, args.json, _eval_lines(rep), paths)
+    for line in rep["failed"]:
+        print(f"FAILED {line}", file=sys.stderr)
+    print(_run_line(result.episodes_run, result.wall_s, workers, args.ray), file=sys.stderr)
+    return EXIT_OK if rep["ok"] else EXIT_FAILED
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from bt_assembly.suites.controllers import parse_controllers
+    from bt_assembly.suites.suite import find_suite, load_suite
+    from bt_assembly.suites.sweep import parse_grid, sweep
+    from bt_assembly.suites.sweep_report import write_sweep
+
+    suite = load_suite(find_suite(args.suite))
+    axes = parse_grid(args.grid)
+    controllers = parse_controllers(args.controllers) if args.controllers else None
+    if args.scenario:
+        suite.get(args.scenario)
+    _start_ray(args)
+    workers = resolve_workers(args)
+    out = args.out or os.path.join("runs", f"sweep-{suite.name}")
+    check_writable(out, "--out", folder=True)
+    result = sweep(suite, axes, scenario=args.scenario, controllers=controllers,
+                   episodes=args.episodes, workers=workers, ray=args.ray,
+                   progress=not args.quiet)
+    paths = write_sweep(result, out, plots=not args.no_plots)
+    rep = result.report
+    _show(rep, args.json, _sweep_lines(rep), paths)
+    print(_run_line(result.episodes_run, result.wall_s, workers, args.ray), file=sys.stderr)
+    return EXIT_OK
+
+
+def _eval_lines(rep: dict[str, Any]) -> list[str]:
+    """One line per scenario and controller of an eval report, then its paired comparisons."""
+    lines = []
+    for sc in rep["scenarios"]:
+        for ctrl, row in sc["results"].items():
+            if row["status"] == "skipped":
+                lines.append(f"{sc['name']:>22s} {ctrl:>8s}: skipped")
+                continue
+            lines.append(f"{sc['name']:>22s} {ctrl:>8s}: success {row['success_rate']:.0%} "
+                         f"({row['successes']}/{row['episodes']}), p95 peak force "
+                         f"{row['p95_peak_force_n']:.1f} N, unsafe {row['unsafe_episodes']}: "
+                         f"{row['status']}")
+        for ctrl, cmp in sc.get("paired", {}).items():
+            lines.append(f"{sc['name']:>22s} {ctrl:>8s}: {cmp['summary']}")
+    return lines
+
+
+def _sweep_lines(rep: dict[str, Any]) -> list[str]:
+    """One line per controller and cell of a sweep report."""
+    lines = []
+    for row in rep["cells"]:
+        t = row["median_time_to_insert_s"]
+        lines.append(f"{row['controller']:>10s} {row['cell']}: success "
+                     f"{row['successes']}/{row['episodes']}, median time "
+                     f"{'–' if t is None else format(t, '.2f')} s, p95 peak force "
+                     f"{row['p95_peak_force_n']:.1f} N")
+    return lines
+
+
+def _show(rep: dict[str, Any], as_json: bool, lines: list[str], paths: list[str]) -> None:
+    """The JSON report on stdout (``--json``), else ``lines`` and the files written; then the
+    report's notes on stderr."""
+    from bt_assembly.suites.report import report_json
+
+    if as_json:
         sys.stdout.write(report_json(rep))
     else:
-        for sc in rep["scenarios"]:
-            for ctrl, row in sc["results"].items():
-                if row["status"] == "skipped":
-                    print(f"{sc['name']:>22s} {ctrl:>8s}: skipped")
-                    continue
-                print(f"{sc['name']:>22s} {ctrl:>8s}: success {row['success_rate']:.0%} "
-                      f"({row['successes']}/{row['episodes']}), p95 peak force "
-                      f"{row['p95_peak_force_n']:.1f} N, unsafe {row['unsafe_episodes']}: "
-                      f"{row['status']}")
-            for ctrl, cmp in sc.get("paired", {}).items():
-                print(f"{sc['name']:>22s} {ctrl:>8s}: {cmp['summary']}")
+        for line in lines:
+            print(line)
         print(f"wrote {', '.join(paths)}")
     for note in rep["notes"]:
         print(f"note: {note}", file=sys.stderr)
-    for line in rep["failed"]:
-        print(f"FAILED {line}", file=sys.stderr)
-    where = (f"{workers} worker(s)" if args.ray is None
-             else f"Ray {args.ray}" + (f", {workers} CPUs" if args.ray == "local" else ""))
-    print(f"{result.episodes_run} episodes in {result.wall_s:.1f} s ({where})",
-          file=sys.stderr)
-    return EXIT_OK if rep["ok"] else EXIT_FAILED
+
+
+def _start_ray(args: argparse.Namespace) -> None:
+    """With ``--ray``, imports Ray now: a missing extra is a one-line error before anything
+    runs."""
+    if args.ray is not None:
+        from bt_assembly.suites.backends import import_ray
+
+        import_ray()
+
+
+def _run_line(episodes_run: int, wall_s: float, workers: int, ray: str | None) -> str:
+    """The run's last line (stderr): how many episodes, in how long [s], on what."""
+    where = (f"{workers} worker(s)" if ray is None
+             else f"Ray {ray}" + (f", {workers} CPUs" if ray == "local" else ""))
+    return f"{episodes_run} episodes in {wall_s:.1f} s ({where})"
 
 
 def add_ray_option(p: argparse.ArgumentParser) -> None:
@@ -121,16 +188,50 @@ def add_ray_option(p: argparse.ArgumentParser) -> None:
                    "auto); needs pip install -e '.[ray]'")
 
 
+def _add_suite_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--suite", required=True, metavar="FILE",
+                   help="suite YAML, or the name of a shipped suite (tests/scenarios/NAME.yaml)")
+
+
+def _add_workers_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int_range(1, MAX_WORKERS), default=None,
+                   metavar="K", help=f"worker processes, 1 to {MAX_WORKERS} (default: CPU "
+                   "count, at most 8); with --ray and no address, the local Ray instance's "
+                   "CPUs (default: all of the machine's)")
+
+
+def _add_sweep_subcommand(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    from bt_assembly.suites import sweep
+
+    doc = sweep.__doc__ or ""
+    p = subparsers.add_parser(
+        "sweep", help="run a grid of scenario overrides; CSV, heat maps and a summary",
+        description=doc.split("\n\n")[2].replace("\n", " ").replace("``", ""))
+    _add_suite_option(p)
+    p.add_argument("--grid", nargs="+", action="extend", required=True, metavar="KEY=LO:HI:N",
+                   help="a numeric scenario field and its N values from LO to HI (one or two)")
+    p.add_argument("--scenario", metavar="NAME",
+                   help="the suite scenario the grid overrides (default: the first)")
+    p.add_argument("--controllers", metavar="LIST",
+                   help="comma-separated controllers (default: the suite's)")
+    p.add_argument("--episodes", type=int_range(1, MAX_EPISODES), metavar="N",
+                   help="episodes per cell (default: the scenario's)")
+    _add_workers_option(p)
+    add_ray_option(p)
+    p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<suite>)")
+    p.add_argument("--json", action="store_true", help="print the JSON report on stdout")
+    p.add_argument("--no-plots", action="store_true", help="skip the heat maps")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
+
+
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Registers ``eval`` and ``sweep`` (sets ``func``)."""
-    from bt_assembly.suites.sweep import add_sweep_subcommand
-
-    add_sweep_subcommand(subparsers)
+    _add_sweep_subcommand(subparsers)
     p = subparsers.add_parser(
         "eval", help="run a scenario suite for each controller and write a report",
         description=__doc__.split("\n\n")[2].replace("\n", " ").replace("``", ""))
-    p.add_argument("--suite", required=True, metavar="FILE",
-                   help="suite YAML, or the name of a shipped suite (tests/scenarios/NAME.yaml)")
+    _add_suite_option(p)
     p.add_argument("--controllers", metavar="LIST",
                    help="comma-separated controllers: nominal, residual, per_skill or "
                    "NAME=POLICY[@TREE] (default: the suite's; nominal,residual)")
@@ -138,10 +239,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
                    help="episodes per scenario (default: the suite's)")
     p.add_argument("--ci", action="store_true",
                    help="the CI selection: each scenario's episodes_ci")
-    p.add_argument("--workers", type=int_range(1, MAX_WORKERS), default=None,
-                   metavar="K", help=f"worker processes, 1 to {MAX_WORKERS} (default: CPU "
-                   "count, at most 8); with --ray and no address, the local Ray instance's "
-                   "CPUs (default: all of the machine's)")
+    _add_workers_option(p)
     add_ray_option(p)
     p.add_argument("--json", action="store_true", help="print the JSON report on stdout")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/eval-<suite>)")
