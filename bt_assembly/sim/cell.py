@@ -199,8 +199,9 @@ class Cell:
 
     def place_peg_in_grasp(self, alpha: float = 0.0) -> None:
         """Restores the cached grasp relative to the current mount pose, with the peg
-        rotated by ``alpha`` about the pad normal (:attr:`Robot.pad_axis` of the mount)
-        through the pads' middle."""
+        rotated by ``alpha`` about the pad normal
+        (:attr:`~bt_assembly.sim.robots.Robot.pad_axis` of the mount) through the pads'
+        middle."""
         if self.grasp is None:
             raise RuntimeError("no settled grasp cached: call settle_grasp() first")
         d, m = self.data, self.model

@@ -57,7 +57,7 @@ class PlannedMove:
                   rot: np.ndarray, speed: float | None = None) -> None:
         """Plans a fast move from ``(start_pos, start_rot)`` (the measured pose, or where a
         blend starts) to ``(pos, rot)`` (task frame) under the
-        controller's free-space limits; :meth:`step` then drives the plan with servo-lag
+        controller's free-space limits; the leaf's ``step`` then drives the plan with servo-lag
         feed-forward and the free-space lead limit until it ends, and the fixed goal
         ``(pos, rot)`` with the contact limits after. Only for moves where no contact is
         possible: the target must keep a clearance from every surface.
