@@ -25,6 +25,7 @@ from bt_assembly.paths import resource
 from bt_assembly.sim.scenario import default_scenario
 from bt_assembly.suites import controllers
 from bt_assembly.suites import evaluate as ev
+from bt_assembly.suites.controllers import parse_controllers
 from bt_assembly.suites.episode import (
     EpisodeTask,
     overlimit_run,
@@ -33,12 +34,7 @@ from bt_assembly.suites.episode import (
     violation_name,
 )
 from bt_assembly.suites.expectations import failure_lines
-from bt_assembly.suites.suite import (
-    PAIRED_EXPECTATIONS,
-    given,
-    load_suite,
-    parse_controllers,
-)
+from bt_assembly.suites.suite import PAIRED_EXPECTATIONS, given, load_suite
 from bt_assembly.suites.summary import failure_key, summarize, wilson_interval
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"

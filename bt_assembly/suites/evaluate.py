@@ -24,11 +24,17 @@ from typing import Any
 
 from bt_assembly.errors import ConfigError
 from bt_assembly.paths import resource
-from bt_assembly.suites.controllers import cached_policies, per_skill_tree_path, resolve_controller
+from bt_assembly.suites.controllers import (
+    ControllerSpec,
+    cached_policies,
+    parse_controllers,
+    per_skill_tree_path,
+    resolve_controller,
+)
 from bt_assembly.suites.episode import EpisodeTask, run_episode
 from bt_assembly.suites.expectations import BASELINE, check_paired_expectations, failure_lines
 from bt_assembly.suites.paired import paired_comparison
-from bt_assembly.suites.suite import ControllerSpec, Suite, SuiteScenario, parse_controllers
+from bt_assembly.suites.suite_model import Suite, SuiteScenario
 from bt_assembly.suites.summary import skipped_row, summarize
 
 TRACES_KEPT = 3
