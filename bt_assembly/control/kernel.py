@@ -84,7 +84,7 @@ W_SIZE = 243
 @njit(cache=True, error_model="numpy")
 def _frames(w: np.ndarray, task_pos: np.ndarray, task_rot: np.ndarray, tool_offset: np.ndarray,
             tool_rot: np.ndarray, buf: np.ndarray, n: int) -> None:
-    """The task-frame observation (``ControlLoop._observe_numpy`` from ``site_xpos``,
+    """The task-frame observation (``bt_assembly.control.reference.observe`` from ``site_xpos``,
     ``site_xmat`` and the Jacobian on) from the kinematics in ``w`` (modified). The tool
     correction applies when ``tool_offset`` is not zero (``tool_offset.any()``)."""
     px, py, pz = w[W_TCP_POS], w[W_TCP_POS + 1], w[W_TCP_POS + 2]
@@ -177,8 +177,8 @@ def _rotation_error(r_goal: np.ndarray, buf: np.ndarray,
 def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
              residual: np.ndarray | None, f_int: np.ndarray, q_ref: np.ndarray,
              p: np.ndarray, red: np.ndarray, ctrl: np.ndarray, w: np.ndarray) -> int:
-    """``ControlLoop._command_numpy`` for the observation in ``buf``; ``f_int``, ``q_ref``
-    (n,) are the state before the tick (read only); ``red`` (3, n): the posture and the lower
+    """``bt_assembly.control.reference.command`` for the observation in ``buf``; ``f_int``,
+    ``q_ref`` (n,) are the state before the tick (read only); ``red`` (3, n): the posture and the lower
     and upper joint-reference bounds, used when ``p[P_RED]`` is 1. Writes ``buf[FINT]``,
     ``buf[U]``, ``buf[QREF]`` and ``ctrl[:n]``; returns :data:`OK`, :data:`HELD` (non-finite command
     replaced by a hold) or :data:`FALLBACK` (nothing written: an orientation error near pi or

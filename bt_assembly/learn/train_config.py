@@ -22,11 +22,14 @@ import yaml
 from bt_assembly.atomic import atomic_write
 from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
 from bt_assembly.errors import ConfigError
+from bt_assembly.learn.action_map import ACTION_DIM
+from bt_assembly.skills.obs import SCALE
 
-OBS_PER_STEP = 18
-"""Numbers per history entry ``S_t = [X_e, Xdot, F_e]``; observations are (18 * l,)."""
+OBS_PER_STEP = len(SCALE)
+"""Numbers per history entry ``S_t = [X_e, Xdot, F_e]`` (18); observations are (18 * l,)."""
 
-ACT_DIM = 24
+ACT_DIM = ACTION_DIM
+"""Numbers per residual action (:data:`bt_assembly.learn.action_map.ACTION_DIM`)."""
 
 ALGOS = ("sac", "crossq")
 

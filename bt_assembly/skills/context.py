@@ -19,7 +19,8 @@ import numpy as np
 
 from bt_assembly.control.gains import GainTable
 from bt_assembly.control.hybrid import HybridGains
-from bt_assembly.control.loop import ControlLoop, Observation
+from bt_assembly.control.loop import ControlLoop
+from bt_assembly.control.reference import Observation
 from bt_assembly.errors import SimulationError
 from bt_assembly.sim.episode import Episode
 from bt_assembly.sim.rotations import rot_x

@@ -149,8 +149,10 @@ def sweep(suite: Suite, axes: list[GridAxis], *, scenario: str | None = None,
           controllers: tuple[ControllerSpec, ...] | None = None, episodes: int | None = None,
           workers: int = 1, ray: str | None = None, progress: bool = False) -> SweepResult:
     """Runs every cell of the grid for each controller (one batch of tasks) and summarises
-    each cell (:func:`bt_assembly.suites.evaluate.summarize`)."""
-    from bt_assembly.suites.evaluate import EpisodeTask, precheck, run_tasks, summarize
+    each cell (:func:`bt_assembly.suites.summary.summarize`)."""
+    from bt_assembly.suites.episode import EpisodeTask
+    from bt_assembly.suites.evaluate import precheck, run_tasks
+    from bt_assembly.suites.summary import summarize
 
     t0 = time.perf_counter()
     sc: SuiteScenario = suite.get(scenario) if scenario else suite.scenarios[0]
