@@ -178,8 +178,8 @@ def _command(buf: np.ndarray, goal_pos: np.ndarray, goal_rot: np.ndarray,
              residual: np.ndarray | None, f_int: np.ndarray, q_ref: np.ndarray,
              p: np.ndarray, red: np.ndarray, ctrl: np.ndarray, w: np.ndarray) -> int:
     """``bt_assembly.control.reference.command`` for the observation in ``buf``; ``f_int``,
-    ``q_ref`` (n,) are the state before the tick (read only); ``red`` (3, n): the posture and the lower
-    and upper joint-reference bounds, used when ``p[P_RED]`` is 1. Writes ``buf[FINT]``,
+    ``q_ref`` (n,) are the state before the tick (read only); ``red`` (3, n): the posture and
+    the lower and upper joint-reference bounds, used when ``p[P_RED]`` is 1. Writes ``buf[FINT]``,
     ``buf[U]``, ``buf[QREF]`` and ``ctrl[:n]``; returns :data:`OK`, :data:`HELD` (non-finite command
     replaced by a hold) or :data:`FALLBACK` (nothing written: an orientation error near pi or
     a DLS system that is not positive definite; the caller runs the reference instead)."""
