@@ -250,3 +250,41 @@ def test_local_pool_forks_where_it_is_safe_and_spawns_otherwise() -> None:
                              text=True, timeout=120, check=True)
         got[mode] = out.stdout.split()[-1]
     assert got == {"plain": "fork", "thread": "spawn", "jax": "spawn"}
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+@pytest.mark.parametrize("method", ["fork", "spawn"])
+def test_pool_workers_end_with_a_killed_parent(method: str) -> None:
+    """A run killed outright (SIGKILL, no clean-up) leaves no worker process behind."""
+    import subprocess
+
+    prog = ("import sys, time\n"
+            "from bt_assembly.suites.backends import LocalPool\n"
+            f"pool = LocalPool(2, start_method={method!r})\n"
+            "for f in [pool._executor.submit(time.sleep, 0.5) for _ in range(4)]:\n"
+            "    f.result()\n"
+            "print(' '.join(str(p) for p in pool.pids()), flush=True)\n"
+            "time.sleep(120)\n")
+    proc = subprocess.Popen([sys.executable, "-c", prog], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        pids = [int(p) for p in proc.stdout.readline().split()]
+        assert len(pids) == 2 and all(_alive(p) for p in pids)
+        proc.kill()
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(p) for p in pids), pids
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, dead but not yet reaped, counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False

@@ -75,7 +75,27 @@ def warm(tasks: Sequence[EpisodeTask]) -> None:
         runner.tick()
 
 
-def _warm_worker(tasks: Sequence[EpisodeTask]) -> None:
+def die_with_parent(parent_pid: int) -> None:
+    """Linux: asks the kernel to kill this process when its parent ends
+    (``prctl(PR_SET_PDEATHSIG, SIGKILL)``), so that a run stopped with SIGTERM or SIGKILL
+    leaves no worker running its queued episodes; exits now if ``parent_pid`` has already
+    gone. Elsewhere a no-op."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent_pid:  # the parent ended before the request took effect
+        os._exit(1)
+
+
+def _warm_worker(tasks: Sequence[EpisodeTask], parent_pid: int) -> None:
+    die_with_parent(parent_pid)
     try:
         warm(tasks)
     except Exception:  # noqa: BLE001 - the episode itself reports the error as a crash
@@ -135,9 +155,9 @@ class LocalPool:
         if self.start_method == "fork":
             if self.warm_tasks:
                 warm(self.warm_tasks)  # the forked workers inherit it
-            initargs: tuple[Any, ...] = ((),)
+            initargs: tuple[Any, ...] = ((), os.getpid())
         else:
-            initargs = (self.warm_tasks,)
+            initargs = (self.warm_tasks, os.getpid())
         self._executor = ProcessPoolExecutor(
             self.workers, mp_context=mp.get_context(self.start_method),
             initializer=_warm_worker, initargs=initargs)
