@@ -288,3 +288,21 @@ def _alive(pid: int) -> bool:
             return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_a_local_ray_instance_runs_its_workers_at_the_callers_niceness() -> None:
+    """Ray's default worker niceness is 15; the instance RaySession starts uses the
+    caller's, as the local pool's workers do (checked in a fresh interpreter at niceness 3)."""
+    import subprocess
+
+    pytest.importorskip("ray")
+    prog = ("import os\n"
+            "os.nice(3)\n"
+            "import ray\n"
+            "from bt_assembly.suites.backends import RaySession\n"
+            "with RaySession('local', num_cpus=1):\n"
+            "    task = ray.remote(num_cpus=1)(lambda: os.nice(0))\n"
+            "    print('niceness', ray.get(task.remote()))\n")
+    out = subprocess.run([sys.executable, "-c", prog], capture_output=True, text=True,
+                         timeout=180, check=True)
+    assert "niceness 3" in out.stdout, out.stdout[-500:] + out.stderr[-2000:]

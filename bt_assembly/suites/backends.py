@@ -243,7 +243,8 @@ def import_ray() -> Any:
 class RaySession:
     """Ray for the duration of a run: joins ``address`` (a cluster's ``host:port``,
     ``auto`` or ``ray://...``) or, for ``local``/None, starts a local instance with
-    ``num_cpus`` CPUs (None: the machine's). One already initialised in this process (a test,
+    ``num_cpus`` CPUs (None: the machine's) whose workers run at this process's niceness
+    (Ray's default adds 15; a cluster started with ``ray start`` keeps its own setting). One already initialised in this process (a test,
     a notebook) is used as it is and left running."""
 
     def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
@@ -256,6 +257,11 @@ class RaySession:
                                       "configure_logging": False}
             if address in (None, "", "local"):
                 kwargs["address"] = "local"
+                # Ray starts its workers 15 niceness steps below its daemons (which inherit
+                # this process's), so every other process on the machine (the daemons, this
+                # driver, other jobs) runs before them; the local pool's workers run at this
+                # process's niceness, and with 0 so do these.
+                kwargs["_system_config"] = {"worker_niceness": 0}
                 if num_cpus is not None:
                     kwargs["num_cpus"] = num_cpus
             else:
