@@ -189,8 +189,8 @@ def json_depth_error(value: Any, max_depth: int = MAX_DEPTH) -> str | None:
 def json_loads(text: str | bytes, file: str, line: int | None = None,
                max_depth: int = MAX_DEPTH) -> Any:
     """``json.loads`` with a nesting limit (a :class:`ConfigError` naming file and line);
-    malformed JSON raises ``json.JSONDecodeError`` as before, so callers keep their own
-    torn-line handling. A tick log's header nests two levels per tree level, so its reader
+    malformed JSON raises ``json.JSONDecodeError`` as ``json.loads`` does, so callers keep their
+    own torn-line handling. A tick log's header nests two levels per tree level, so its reader
     passes a larger ``max_depth``."""
     try:
         value = json.loads(text)

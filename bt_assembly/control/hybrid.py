@@ -22,8 +22,8 @@ Limits. The integral is anti-windup clamped to ``|int F_e| <= int_limit`` per ax
 integrates where ``S > 0`` (weighted by ``S``). The command is saturated by magnitude, keeping
 its direction: the linear part is scaled down to a norm of at most ``v_max``, the angular part
 to at most ``w_max`` (:func:`saturate`). Clipping each axis instead would bend a long motion
-towards the diagonal: a move 40 mm across and 13 mm down finished the descent first and then
-slid across at the final height, which over a tilted fixture scraped the peg along its top.
+towards the diagonal: a move 40 mm across and 13 mm down finishes the descent first and then
+slides across at the final height, which over a tilted fixture scrapes the peg along its top.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ unknown keys get "did you mean"). :func:`train` runs one training into an output
       tb/                   TensorBoard logs (``log_dir``)
 
 Experience collection: ``n_envs`` envs. With 1 (the default, and the presets') the env runs
-in this process, as it always did, so existing runs give the same results. With more, each
+in this process, stepped by the learner itself (no worker process). With more, each
 runs in its own spawned process (SB3's ``SubprocVecEnv``,
 :func:`~bt_assembly.learn.train_envs.build_vec_env`) and sbx's SAC/CrossQ steps them together:
 one vec step stores ``n_envs`` transitions. Env ``i`` is seeded ``seed + i``. Every count is

@@ -4,7 +4,7 @@
   :class:`~bt_assembly.skills.context.SkillContext` given to ``setup(context=...)``:
   SUCCESS when it holds, FAILURE otherwise; ``feedback_message`` says actual vs expected.
 * :class:`ActionBehaviour` -- a leaf that drives the robot; each tick runs one policy period
-  of control ticks (see :mod:`bt_assembly.skills.timing`).
+  of control ticks (see :func:`bt_assembly.skills.context.ticks_for_period`).
 
 Every node class declares ``PARAMS`` (a tuple of :class:`~bt_assembly.config.Param`) which the
 YAML loader validates before calling ``__init__(name, **params)``.
