@@ -148,6 +148,10 @@ class ControlLoop:
     def reset(self) -> None:
         self.q_ref = self.plant.servo_positions()
         self.set_posture(self.q_ref)
+        self.f_int[:] = 0.0
+        self.last_u[:] = 0.0
+        self.ticks = 0
+        self.last_obs = None
 
     @property
     def posture(self) -> np.ndarray:
@@ -159,10 +163,6 @@ class ControlLoop:
         self._posture = np.array(q, dtype=float)
         if self._compiled is not None and self._redundant:
             self._compiled.set_posture(self._posture)
-        self.f_int[:] = 0.0
-        self.last_u[:] = 0.0
-        self.ticks = 0
-        self.last_obs = None
 
     def reset_integral(self) -> None:
         self.f_int[:] = 0.0
