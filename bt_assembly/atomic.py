@@ -26,5 +26,6 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], Any])
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Writes ``text`` as UTF-8 to ``path`` atomically (:func:`atomic_write`); returns ``path``."""
     data = text.encode("utf-8")
     return atomic_write(path, lambda fh: fh.write(data))

@@ -85,6 +85,10 @@ def load_policies(spec: str, tree_file: str) -> tuple[dict[str, Any], str]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """``bt-assembly run``: one episode of ``--tree`` on the scenario (``--scenario``, ``--set``,
+    ``--seed``) with the controller's gains and policies; optionally a tick log, the live monitor, a
+    terminal tree, a video or the viewer. Prints the record (``--json``) or a summary; returns 0 on
+    a successful insertion, 1 otherwise."""
     from bt_assembly.sim.scenario import default_scenario, load_scenario
     from bt_assembly.skills.runner import Runner
 
@@ -218,6 +222,8 @@ def _start_monitor(runner: Any, args: argparse.Namespace) -> Any:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``bt-assembly`` argument parser: ``run`` and the subcommands of the tree, training, suite
+    and monitor modules (a module whose optional dependencies are missing is left out)."""
     parser = argparse.ArgumentParser(prog="bt-assembly", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     _add_run(sub)
@@ -233,6 +239,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Runs the ``bt-assembly`` command on ``argv`` (default ``sys.argv[1:]``) and returns its exit
+    code: a :class:`~bt_assembly.errors.BtAssemblyError` is one ``bt-assembly: error:`` line and
+    exit 2, Ctrl-C exit 130."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -35,6 +35,8 @@ RENDER_FORMATS = {".dot": "raw", ".svg": "svg", ".png": "png"}
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    """``bt-assembly validate FILE...``: ``ok: FILE (KIND)`` per valid file, the one-line error per
+    invalid one; 0 when all are valid, else 2."""
     from bt_assembly.validate import validate_any
 
     rc = EXIT_OK
@@ -58,6 +60,9 @@ def _text_tree(root: Any) -> str:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    """``bt-assembly render TREE``: the tree as text, ``.dot``, ``.svg`` or ``.png`` (module
+    docstring); 0 when written, 2 for a bad tree, an unknown format, ``--engine graphviz``
+    without Graphviz, an output that cannot be written or a failed rendering."""
     import py_trees
 
     from bt_assembly.skills.loader import load_tree
@@ -115,6 +120,8 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
+    """``bt-assembly replay RUN.jsonl``: prints the tick log tick by tick; 2 for a file that is not
+    a tick log."""
     from bt_assembly.skills.ticklog import replay
 
     try:

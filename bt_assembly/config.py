@@ -38,6 +38,8 @@ def did_you_mean(word: str, options: Iterable[str]) -> str:
 
 
 def line_of(container: Any, key: Any) -> int | None:
+    """The line of ``key`` in a YAML mapping or list (:class:`LineDict`/:class:`LineList`), or
+    ``None`` for plain data."""
     if isinstance(container, (LineDict, LineList)):
         return container.line_of(key)
     return None
@@ -69,6 +71,8 @@ class Param:
     required: bool = False
 
     def range_text(self) -> str:
+        """The allowed values for a message: ``one of 'a', 'b'`` or ``[lo, hi]`` (``-inf``/``inf``
+        when unbounded)."""
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         lo = "-inf" if self.lo is None else f"{self.lo:g}"

@@ -14,6 +14,9 @@ _PKG = Path(__file__).resolve().parent
 
 
 def resource_root() -> Path:
+    """The folder holding ``trees/``, ``controllers/``, ``policies/`` and ``assets/``:
+    ``$BT_ASSEMBLY_HOME`` if set, else the checkout when the package runs from one, else the
+    wheel's ``bt_assembly/data``."""
     env = os.environ.get("BT_ASSEMBLY_HOME")
     if env:
         return Path(env)

@@ -105,9 +105,11 @@ class Layout:
 
     @property
     def nodes(self) -> list[LayoutNode]:
+        """Every node, parents first in child order (:meth:`LayoutNode.walk`)."""
         return list(self.root.walk())
 
     def edges(self) -> list[tuple[LayoutNode, LayoutNode]]:
+        """``(parent, child)`` for every edge, in :attr:`nodes` order."""
         return [(n, c) for n in self.root.walk() for c in n.children]
 
     def to_dict(self) -> dict[str, Any]:

@@ -42,6 +42,7 @@ class LineDict(dict):  # type: ignore[type-arg]
     key_lines: dict[Any, int]
 
     def line_of(self, key: Any) -> int | None:
+        """The 1-based line of ``key``, else the mapping's own line."""
         return getattr(self, "key_lines", {}).get(key, self.line)
 
 
@@ -52,6 +53,7 @@ class LineList(list):  # type: ignore[type-arg]
     item_lines: list[int]
 
     def line_of(self, index: int) -> int | None:
+        """The 1-based line of item ``index``, else the list's own line."""
         lines = getattr(self, "item_lines", [])
         return lines[index] if 0 <= index < len(lines) else self.line
 

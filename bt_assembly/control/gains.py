@@ -91,6 +91,8 @@ class GainTable:
                              max_rot_lead=f.max_rot_lead)
 
     def get(self, name: str, where: str = "") -> HybridGains:
+        """The gain set ``name``; an unknown name is a :class:`ConfigError` with a did-you-mean
+        (``where`` is its field)."""
         if name not in self.gains:
             from bt_assembly.config import did_you_mean
             raise ConfigError(f"no gain set {name!r} in {self.file}"
@@ -99,6 +101,8 @@ class GainTable:
 
 
 def load_gains(path: str | os.PathLike[str]) -> GainTable:
+    """Loads and validates a controller gain file (module docstring); errors name file, line and
+    field."""
     path = os.fspath(path)
     data = load_yaml(path)
     top = check_params(data, (Param("robot", "str", "ur5e", "the arm the gains are for",

@@ -146,6 +146,9 @@ class ControlLoop:
         self.task_rot = np.asarray(rot, float).copy()
 
     def reset(self) -> None:
+        """Starts a run from the plant's current state: the joint reference (and the posture) at the
+        servos' positions, the force integral, last command, tick count and last observation
+        cleared."""
         self.q_ref = self.plant.servo_positions()
         self.set_posture(self.q_ref)
         self.f_int[:] = 0.0
@@ -165,6 +168,7 @@ class ControlLoop:
             self._compiled.set_posture(self._posture)
 
     def reset_integral(self) -> None:
+        """Clears the force-error integral (6,) [N s]."""
         self.f_int[:] = 0.0
 
     # -- public steps (both backends) ------------------------------------------------------

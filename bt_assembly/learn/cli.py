@@ -25,10 +25,13 @@ class ZeroPolicy:
     """The nominal controller as a 'model': the zero residual action (relative mode)."""
 
     def predict(self, obs: Any, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """The zero action (24,) for any observation, with no recurrent state (sb3's ``predict``
+        signature)."""
         return np.zeros(24, np.float32), None
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Registers ``train`` and ``curves`` (each sets ``func``)."""
     p = sub.add_parser("train", help="train a residual policy with sbx (SAC or CrossQ)")
     p.add_argument("--config", required=True,
                    help="preset name or YAML (policies/paper.yaml, policies/fast.yaml)")

@@ -154,6 +154,11 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
     # -- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Starts an episode (gymnasium ``reset``): seeded ``seed`` (else drawn from the env's
+        generator), its tree run in a worker thread up to the first residual decision; returns
+        that decision's observation and ``info`` (``seed``). An episode that ends before any
+        decision is replaced by the one of seed ``seed + 7919 k``, ``k = 1, 2, ...``, 20 tries
+        in all (then ``RuntimeError``)."""
         super().reset(seed=seed)
         from bt_assembly.skills.runner import Runner
 
@@ -199,6 +204,11 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
                             r.context.force_limit)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One residual decision (gymnasium ``step``): ``action`` (24,) in [-1, 1] drives one policy
+        period; the tree then runs to the next decision or the end. Returns the next observation,
+        the paper's reward (module docstring), ``terminated`` (the tree ended in SUCCESS or
+        FAILURE), ``truncated`` (the time budget ran out) and ``info`` (``seed``, ``collision``; at
+        the end ``is_success`` and ``failure``)."""
         if self._thread is None:
             raise RuntimeError("call reset() before step()")
         self._to_tree.put(np.asarray(action, dtype=float))
@@ -229,6 +239,7 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         return obs, float(rew), terminated, truncated, info
 
     def close(self) -> None:
+        """Stops the episode's worker thread, if one runs."""
         self._stop_worker()
 
 

@@ -111,6 +111,8 @@ class AsyncEvaluator:
                                             initargs=(config, make_env))
 
     def submit(self, model: Any, step: int) -> None:
+        """Starts the evaluation of ``model`` at env step ``step``: its snapshot is written
+        (atomically) and queued for the evaluation process."""
         snap = self.dir / f"step_{step:09d}.zip"
         atomic_write(snap, model.save)
         self.pending.append((step, snap, self.executor.submit(_eval_worker_run, str(snap))))
@@ -131,6 +133,8 @@ class AsyncEvaluator:
             yield step, res, eval_s, snap
 
     def close(self) -> None:
+        """Stops the evaluation process (cancelling evaluations not yet started) and deletes the
+        snapshot folder."""
         import shutil
 
         self.executor.shutdown(wait=True, cancel_futures=True)

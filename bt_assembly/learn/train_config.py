@@ -206,6 +206,7 @@ class TrainConfig:
         return dataclasses.replace(self, **changes)
 
     def to_yaml(self) -> str:
+        """The config as YAML text (:meth:`to_dict`, fields in declaration order)."""
         return yaml.safe_dump(self.to_dict(), sort_keys=False)
 
     def save_yaml(self, path: str | os.PathLike[str]) -> Path:

@@ -22,6 +22,9 @@ EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
 
 def cmd_view(args: argparse.Namespace) -> int:
+    """``bt-assembly view RUN.jsonl``: writes the page (``-o``) or serves it until Ctrl-C (module
+    docstring); 0, or 2 for a log that is not a tick log, an output that cannot be written or a port
+    that cannot be bound."""
     from bt_assembly.atomic import atomic_write_text
     from bt_assembly.monitor.model import read_log
     from bt_assembly.monitor.page import build_page, error_page

@@ -80,10 +80,12 @@ class MonitorServer:
 
     @property
     def url(self) -> str:
+        """``http://HOST:PORT/`` of the page (the bound port, also when 0 was asked for)."""
         host, port = self._httpd.server_address[:2]
         return f"http://{host!s}:{port}/"
 
     def start(self) -> MonitorServer:
+        """Starts serving on a daemon thread; returns the server."""
         self._thread.start()
         return self
 
@@ -242,9 +244,11 @@ class LiveMonitor:
 
     @property
     def url(self) -> str:
+        """The page's address (:attr:`MonitorServer.url`)."""
         return self.server.url
 
     def start(self) -> LiveMonitor:
+        """Starts serving; returns the monitor."""
         self.server.start()
         return self
 
@@ -289,7 +293,10 @@ class LiveMonitor:
                           stacklevel=2)
 
     def finish(self, record: Mapping[str, Any] | None) -> None:
+        """Ends the live stream with the episode ``record`` (made JSON-safe; ``None``: no
+        record)."""
         self.server.end(jsonable(dict(record)) if record is not None else None)
 
     def close(self) -> None:
+        """Stops the server (:meth:`MonitorServer.close`)."""
         self.server.close()

@@ -107,6 +107,8 @@ class Cell:
 
     # -- poses ------------------------------------------------------------------------------
     def mount_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """True pose of the gripper mount (the tool flange) in the world: position (3,) [m] and
+        rotation (3, 3), copies."""
         d = self.data
         return d.xpos[self.mount_body].copy(), d.xmat[self.mount_body].reshape(3, 3).copy()
 
@@ -158,9 +160,11 @@ class Cell:
         return d.xpos[self.hole_body].copy(), d.xmat[self.hole_body].reshape(3, 3).copy()
 
     def peg_tip(self) -> np.ndarray:
+        """True peg tip position (3,) [m] in the world (the ``peg_tip`` site), a copy."""
         return self.data.site_xpos[self.peg_tip_site].copy()
 
     def peg_axis(self) -> np.ndarray:
+        """The peg's true long axis in the world, unit (3,), pointing from its centre to its tip."""
         return self.data.xmat[self.peg_body].reshape(3, 3)[:, 2].copy()
 
     def insertion_depth(self) -> float:
@@ -176,6 +180,7 @@ class Cell:
 
     # -- setting the scene ------------------------------------------------------------------
     def set_materials(self, friction_peg: float, friction_hole: float) -> None:
+        """Sets the sliding friction coefficients of the peg and of every hole fixture geom."""
         m = self.model
         m.geom_friction[self.peg_geom, 0] = friction_peg
         for g in self.hole_geoms:
@@ -192,6 +197,8 @@ class Cell:
         self.model.body_quat[self.hole_body] = q
 
     def set_arm(self, q: np.ndarray) -> None:
+        """Puts the arm at joint positions ``q`` (n,) [rad] at rest, with the position servos'
+        targets there too; the kinematics are not recomputed here."""
         d = self.data
         d.qpos[self.arm_qpos_adr] = q
         d.qvel[self.arm_dof_adr] = 0.0

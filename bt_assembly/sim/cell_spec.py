@@ -60,6 +60,7 @@ class Geometry:
 
     @staticmethod
     def of(ep: EpisodeParams, robot: str = "ur5e") -> Geometry:
+        """The model-shaping values of one sampled episode ``ep`` on ``robot``."""
         return Geometry(ep.peg_side, ep.peg_length, ep.peg_mass, ep.clearance, ep.depth,
                         ep.chamfer, robot)
 

@@ -160,6 +160,8 @@ class SimPlant:
 
     # -- the simulation's own readings (records and checks) ------------------------------
     def reset_peak(self) -> None:
+        """Clears :attr:`peak_force` [N] and :attr:`peak_force_t` [s] (at the start of an
+        episode)."""
         self.peak_force = 0.0
         self.peak_force_t = 0.0
 

@@ -63,6 +63,7 @@ class Robot:
 
     @property
     def n_joints(self) -> int:
+        """Number of arm joints (6 for the UR5e, 7 for the Panda)."""
         return len(self.arm_joints)
 
 

@@ -245,6 +245,7 @@ class EpisodeParams:
                 round(self.clearance, 7), round(self.depth, 7), round(self.chamfer, 7))
 
     def as_dict(self) -> dict[str, Any]:
+        """The values as a JSON-ready mapping (tuples as lists)."""
         return {k: (list(x) if isinstance(x, tuple) else x)
                 for k, x in dataclasses.asdict(self).items()}
 
@@ -255,6 +256,8 @@ def default_scenario() -> Scenario:
 
 
 def scenario_from_mapping(data: Any, file: str | None = None, where: str = "") -> Scenario:
+    """A :class:`Scenario` from a mapping of :data:`SCENARIO_PARAMS` fields, validated and
+    cross-checked (:func:`check_consistency`); errors name ``file``, the line and the field."""
     values = check_params(data, SCENARIO_PARAMS, where=where, file=file)
     check_consistency(values, file=file, where=where, lines=data)
     return Scenario(values, file or "<mapping>")

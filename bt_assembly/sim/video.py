@@ -31,10 +31,13 @@ class VideoRecorder:
         self.frames: list = []  # type: ignore[type-arg]
 
     def capture(self) -> None:
+        """Renders the cell's current state from the fixed camera and keeps the frame."""
         self.renderer.update_scene(self.cell.data, self.camera)
         self.frames.append(self.renderer.render().copy())
 
     def close(self) -> None:
+        """Writes the captured frames as an MP4 at 40 fps (to a temporary file, then renamed to the
+        path) and releases the renderer."""
         import imageio.v2 as imageio
 
         self.renderer.close()

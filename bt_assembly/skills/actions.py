@@ -94,6 +94,8 @@ class ControlAction(PlannedMove, ActionBehaviour):
         return self._gains
 
     def initialise(self) -> None:
+        """Starts the leaf (py_trees ``initialise``): sets the context's phase, the start time and
+        no planned move, then latches the goal from a fresh observation (:meth:`start`)."""
         ctx = self.context
         ctx.phase = self.PHASE
         self.t0 = ctx.sim_time
@@ -102,13 +104,19 @@ class ControlAction(PlannedMove, ActionBehaviour):
         self.start(obs)
 
     def start(self, obs: Any) -> None:
+        """Latches the goal from the observation ``obs`` (task frame); the base holds the current
+        pose. Subclasses set their goal (and plan) here."""
         self.goal_pos = obs.pos.copy()
         self.goal_rot = obs.rot.copy()
 
     def progress(self, obs: Any) -> Status:
+        """The leaf's status after a period, from the period's last observation ``obs``; the base
+        never finishes (RUNNING)."""
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
+        """On a halt while RUNNING (``new_status`` INVALID) freezes the joint reference at the last
+        measured joints, so the robot holds; finished leaves reaching INVALID are left alone."""
         # Halted while moving (py_trees also calls terminate(INVALID) on finished leaves).
         if (new_status == Status.INVALID and self.status == Status.RUNNING
                 and self.context is not None):
@@ -183,6 +191,10 @@ class ControlAction(PlannedMove, ActionBehaviour):
         return new_gains, np.asarray(twist, float)
 
     def step(self) -> Status:
+        """One policy period (one tick): runs the controller with the leaf's gains, residual, plan
+        and guard (:meth:`period_plan`), records the period's sample and depth in the context, then
+        returns :meth:`progress`; FAILURE on a physics failure, a blocked move or the time-out
+        (:meth:`time_allowed`)."""
         ctx = self.context
         if ctx.sim_error is not None:
             self.feedback_message = f"simulation failed: {ctx.sim_error}"

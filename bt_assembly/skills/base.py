@@ -38,6 +38,8 @@ class ConditionBehaviour(py_trees.behaviour.Behaviour):
         self.context: Any = None
 
     def setup(self, **kwargs: Any) -> None:
+        """Keeps the ``context`` keyword (the run's
+        :class:`~bt_assembly.skills.context.SkillContext`)."""
         self.context = kwargs.get("context")
 
     def evaluate(self) -> tuple[bool, str]:
@@ -45,6 +47,8 @@ class ConditionBehaviour(py_trees.behaviour.Behaviour):
         raise NotImplementedError  # abstract: every registered subclass overrides it
 
     def update(self) -> py_trees.common.Status:
+        """SUCCESS when :meth:`evaluate` holds, else FAILURE; its message becomes the
+        ``feedback_message``."""
         ok, msg = self.evaluate()
         self.feedback_message = msg
         return py_trees.common.Status.SUCCESS if ok else py_trees.common.Status.FAILURE
@@ -63,9 +67,12 @@ class ActionBehaviour(py_trees.behaviour.Behaviour):
         self.tick_count = 0
 
     def setup(self, **kwargs: Any) -> None:
+        """Keeps the ``context`` keyword (the run's
+        :class:`~bt_assembly.skills.context.SkillContext`)."""
         self.context = kwargs.get("context")
 
     def update(self) -> py_trees.common.Status:
+        """Counts the tick and runs :meth:`step`."""
         self.tick_count += 1
         return self.step()
 

@@ -93,10 +93,13 @@ class RecoverAndRetry(py_trees.composites.Composite):
     @classmethod
     def from_children(cls, name: str, children: Seq[Behaviour],
                       **params: Any) -> RecoverAndRetry:
+        """Builds it from the loader's ``children: [main, recovery]``."""
         main, recovery = children
         return cls(main, recovery, name=name, **params)
 
     def tick(self) -> Iterator[Behaviour]:
+        """One tick (module docstring): ticks ``main`` or ``recovery``, switching between them
+        within the tick; yields the nodes ticked, itself last."""
         if self.status != Status.RUNNING:
             self.attempts = 0
             self.recoveries = 0
@@ -175,11 +178,14 @@ class Choose(py_trees.composites.Composite):
         self.chosen: str | None = None  # "when <cond>" or "else"
 
     def setup(self, **kwargs: Any) -> None:
+        """Keeps the ``context`` keyword and sets up the ``when`` conditions (they are not
+        children)."""
         self.context = kwargs.get("context")
         for cond, _ in self.branches:
             cond.setup(**kwargs)
 
     def shutdown(self) -> None:
+        """Shuts the ``when`` conditions down."""
         for cond, _ in self.branches:
             cond.shutdown()
 
@@ -196,6 +202,9 @@ class Choose(py_trees.composites.Composite):
         return None, "no branch condition holds (" + "; ".join(reasons) + ")"
 
     def tick(self) -> Iterator[Behaviour]:
+        """One tick (module docstring): chooses the branch on a fresh start (every tick with
+        ``memory: false``, halting a branch that loses the choice), ticks it and takes its status;
+        FAILURE when no branch applies. Yields the nodes ticked, itself last."""
         fresh = self.status != Status.RUNNING
         if fresh:
             self.initialise()

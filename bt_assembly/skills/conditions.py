@@ -38,6 +38,8 @@ class PegGrasped(ConditionBehaviour):
     )
 
     def evaluate(self) -> tuple[bool, str]:
+        """The in-hand peg pose against its pose when the run started: position slip [m] and
+        rotation [rad], each within its limit."""
         ctx = self.context
         pos, rot = ctx.episode.peg_in_mount()
         p0, r0 = ctx.grasp_ref
@@ -60,6 +62,8 @@ class AboveHole(ConditionBehaviour):
     )
 
     def evaluate(self) -> tuple[bool, str]:
+        """The tip's distance from the detected axis and its height above the entrance (task
+        frame)."""
         o = _obs(self.context)
         ok, r = _above_entrance(o, self.params["radius_m"], self.params["min_height_m"])
         return ok, (f"tip {r * 1e3:.2f} mm off axis (max {self.params['radius_m'] * 1e3:.2f}), "
@@ -84,6 +88,8 @@ class ClearToAlign(ConditionBehaviour):
     )
 
     def evaluate(self) -> tuple[bool, str]:
+        """Above the entrance as :class:`AboveHole`, or ``in_bore_m`` deep within ``radius_m`` of
+        the axis."""
         o = _obs(self.context)
         p = self.params
         above, r = _above_entrance(o, p["radius_m"], p["min_height_m"])
@@ -112,6 +118,8 @@ class Aligned(ConditionBehaviour):
     )
 
     def evaluate(self) -> tuple[bool, str]:
+        """Depth, distance from the axis, lateral force and tilting torque of the observation (task
+        frame) against their limits."""
         o = _obs(self.context)
         depth = -float(o.pos[2])
         off = float(np.hypot(o.pos[0], o.pos[1]))
@@ -144,6 +152,7 @@ class FlatContact(ConditionBehaviour):
     )
 
     def evaluate(self) -> tuple[bool, str]:
+        """The tip height (task z) against ``peg_side sin(max_tilt_rad) + margin_m``."""
         ctx = self.context
         o = _obs(ctx)
         side = float(ctx.episode.params.peg_side)
@@ -171,10 +180,13 @@ class Inserted(ConditionBehaviour):
     )
 
     def goal(self) -> float:
+        """The depth goal [m]: ``depth_m`` when set, else the episode's sampled insertion depth."""
         d = self.params["depth_m"]
         return float(d) if d > 0 else float(self.context.episode.params.insert_depth)
 
     def evaluate(self) -> tuple[bool, str]:
+        """The slip-corrected tip depth (or the kinematic one) against :meth:`goal` less
+        ``tol_m``."""
         o = _obs(self.context)
         kin = -float(o.pos[2])
         depth = self.context.tip_depth(o) if self.params["correct_slip"] else kin
@@ -197,6 +209,8 @@ class ForceBelowLimit(ConditionBehaviour):
                     "force_limit_n", lo=0.0, hi=500.0),)
 
     def evaluate(self) -> tuple[bool, str]:
+        """The last period's median contact force against ``limit_n`` (0: the scenario's
+        ``force_limit_n``)."""
         ctx = self.context
         lim = self.params["limit_n"] or ctx.force_limit
         f = ctx.period_force_median
@@ -215,6 +229,8 @@ class InWorkspace(ConditionBehaviour):
     )
 
     def evaluate(self) -> tuple[bool, str]:
+        """The tip (task frame) inside the box of ``lateral_m``, ``above_m`` and ``below_m`` (0: the
+        deepest insertion goal plus 25 mm)."""
         o = _obs(self.context)
         p = dict(self.params)
         if not p["below_m"]:
@@ -237,6 +253,7 @@ class WithinTimeBudget(ConditionBehaviour):
                     "time_budget_s", lo=0.0, hi=3600.0),)
 
     def evaluate(self) -> tuple[bool, str]:
+        """Simulated time against ``budget_s`` (0: the scenario's ``time_budget_s``)."""
         ctx = self.context
         b = self.params["budget_s"] or ctx.time_budget
         return ctx.sim_time <= b, f"time {ctx.sim_time:.2f} s (budget {b:.2f} s)"
@@ -247,6 +264,7 @@ class SimHealthy(ConditionBehaviour):
     """No NaN/Inf or MuJoCo instability in the physics, and finite observations."""
 
     def evaluate(self) -> tuple[bool, str]:
+        """No recorded physics failure and a finite last observation (pose and wrench)."""
         ctx = self.context
         if ctx.sim_error is not None:
             return False, f"simulation unhealthy: {ctx.sim_error} (expected healthy)"
@@ -268,6 +286,8 @@ class NotJammed(ConditionBehaviour):
     )
 
     def evaluate(self) -> tuple[bool, str]:
+        """The depth gained over the last ``window_s`` of the depth trace against
+        ``min_progress_m``; holds while the trace is shorter than the window."""
         ctx = self.context
         trace = getattr(ctx, "depth_trace", [])
         if not trace or trace[-1][0] - trace[0][0] < self.params["window_s"]:

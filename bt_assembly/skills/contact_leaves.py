@@ -57,6 +57,8 @@ class MakeContact(ControlAction):
     )
 
     def start(self, obs: Any) -> None:
+        """Holds the pose and, with ``speed_m_s``, plans the descent of ``travel_m`` along task z at
+        that speed (slowed for a fragile part)."""
         super().start(obs)
         self.above = 0
         self.touched = False
@@ -75,6 +77,9 @@ class MakeContact(ControlAction):
                 or -float(obs.pos[2]) >= self.params["drop_depth_m"])
 
     def guard(self, obs: Any) -> bool:
+        """The 500 Hz contact test of a planned descent: on ``confirm_ticks`` consecutive ticks of
+        contact the joint reference is snapped to the measured joints and the goal to the measured
+        pose, and the period ends. Never true for the force law's descent."""
         if not self.params["speed_m_s"]:
             return False  # the force law's descent: contact is tested once per period
         self.above = self.above + 1 if self._contact(obs) else 0
@@ -86,6 +91,7 @@ class MakeContact(ControlAction):
         return self.touched
 
     def progress(self, obs: Any) -> Status:
+        """SUCCESS once contact was felt (by the guard, or at the period's end), else RUNNING."""
         push = -float(obs.wrench[2])
         depth = -float(obs.pos[2])
         self.feedback_message = (f"push {push:.1f} N (contact at {self.detect_n():.1f}), "
@@ -127,6 +133,8 @@ class ProbeTilt(ControlAction):
         return min(base.w_max, land / float(self.context.episode.params.peg_side))
 
     def initialise(self) -> None:
+        """Clears the tip model's tilt correction and the context's tilt estimate, so the probe
+        reads the whole tilt, then starts as every leaf does."""
         self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
         self.context.tilt_estimate = None
         self.window: deque[tuple[np.ndarray, float, float]] = deque(
@@ -134,6 +142,9 @@ class ProbeTilt(ControlAction):
         super().initialise()
 
     def progress(self, obs: Any) -> Status:
+        """SUCCESS once the face lies flat over a full window (mean tilting torque, tilting rate and
+        push within their limits): the rotation read from kinematics is split into the two tilts and
+        applied as the tip model's correction. Else RUNNING."""
         # Settled = over the last ``settle_periods`` policy periods the mean tilting torque
         # and the mean tilting rate (the rotation between the window's ends over its
         # duration) are small. Means over a window, not one period: with 3x the paper's
@@ -183,11 +194,14 @@ class Engage(ControlAction):
     )
 
     def start(self, obs: Any) -> None:
+        """Goal: the current position with the peg along the estimated bore axis."""
         self.goal_rot = bore_rotation(self.context)
         self.goal_pos = obs.pos.copy()
         self.touched = False
 
     def contact_limits(self, base: CommandLimits) -> CommandLimits:
+        """The leaf's own lead limits until the chamfer is touched (``touch_n``), the controller's
+        ``base`` limits after."""
         if self.touched:
             return base
         return super().contact_limits(base)
@@ -198,6 +212,7 @@ class Engage(ControlAction):
         return float(self.params["timeout_s"]) / self.fragile_factor()
 
     def progress(self, obs: Any) -> Status:
+        """SUCCESS at ``engage_depth_m`` (latching the align goal in the context), else RUNNING."""
         if self.params["touch_n"] and -float(obs.wrench[2]) >= threshold_for_limit(
                 self.params["touch_n"], self.context.force_limit, 0.6):
             self.touched = True
@@ -232,6 +247,7 @@ class SpiralSearch(ControlAction):
     )
 
     def start(self, obs: Any) -> None:
+        """Starts the spiral one turn out (radius ``pitch_m``), along the estimated bore axis."""
         self.goal_rot = bore_rotation(self.context)
         self.theta = 2 * math.pi  # one turn out: r = pitch
         self.goal_pos = self._point(obs.pos[2])
@@ -242,9 +258,12 @@ class SpiralSearch(ControlAction):
                                          0.0]) + np.array([0.0, 0.0, z])
 
     def guard(self, obs: Any) -> bool:
+        """True once the tip has dropped ``drop_m`` below the entrance (checked at 500 Hz)."""
         return -float(obs.pos[2]) >= self.params["drop_m"]
 
     def progress(self, obs: Any) -> Status:
+        """SUCCESS when the tip has dropped ``drop_m``, FAILURE past ``max_radius_m``, else RUNNING
+        with the goal advanced one period along the spiral at the path speed."""
         from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
 
         p = self.params
@@ -291,10 +310,15 @@ class Push(ControlAction):
     )
 
     def depth_goal(self) -> float:
+        """The depth goal [m]: ``depth_m`` when set, else the episode's sampled insertion depth."""
         d = self.params["depth_m"]
         return float(d) if d > 0 else float(self.context.episode.params.insert_depth)
 
     def start(self, obs: Any) -> None:
+        """Latches ``x_g^align`` (the context's align goal, else the current pose) and
+        ``x_g^insert`` (the depth goal plus ``overshoot_m``, on the detected axis), and plans the
+        blend between them, or, with ``planned: false``, starts the stepped blend at
+        ``x_g^align``."""
         ctx = self.context
         if ctx.align_goal is not None:
             self.x_align, self.goal_rot = ctx.align_goal[0].copy(), ctx.align_goal[1].copy()
@@ -324,6 +348,8 @@ class Push(ControlAction):
         return float(np.linalg.norm(pos - move.p0) / move.dist)
 
     def progress(self, obs: Any) -> Status:
+        """Pauses the blend for a period while the axial force is at or above the jam threshold;
+        SUCCESS once the slip-corrected tip depth reaches the goal less ``tol_m``, else RUNNING."""
         from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
 
         axial = -float(obs.wrench[2])

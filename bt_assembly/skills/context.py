@@ -37,6 +37,7 @@ def ticks_for_period(k: int) -> int:
 
 @dataclass
 class Violation:
+    """An invariant violation (``kind``, ``message``) at simulated time ``sim_time`` [s]."""
     kind: str
     message: str
     sim_time: float
@@ -98,23 +99,30 @@ class SkillContext:
     # -- time -------------------------------------------------------------------------------
     @property
     def sim_time(self) -> float:
+        """Simulated time [s]."""
         return self.episode.time
 
     @property
     def time_budget(self) -> float:
+        """The scenario's ``time_budget_s`` [s]."""
         return float(self.episode.scenario["time_budget_s"])
 
     @property
     def force_limit(self) -> float:
+        """The scenario's ``force_limit_n`` [N]."""
         return float(self.episode.scenario["force_limit_n"])
 
     # -- observation history ----------------------------------------------------------------
     def reset_history(self) -> None:
+        """Fills the observation history with ``history_len`` zero samples."""
         self.history.clear()
         for _ in range(self.history_len):
             self.history.append(np.zeros(18))
 
     def push_sample(self, x_err: np.ndarray, twist: np.ndarray, f_err: np.ndarray) -> None:
+        """Appends one sample ``S_t = [X_e, Xdot_e, F_e]`` (18,) to the history: pose error
+        ``x_err`` (6,) [m, rad], twist error ``-twist`` (the goal twist is zero) [m/s, rad/s] and
+        wrench error ``f_err`` (6,) [N, N m], task frame, unscaled."""
         self.history.append(np.concatenate([x_err, -twist, f_err]))
 
     def stacked_observation(self) -> np.ndarray:
@@ -235,6 +243,7 @@ class SkillContext:
             self._end_period()
 
     def record_violation(self, kind: str, message: str) -> None:
+        """Records a :class:`Violation` of ``kind`` with ``message`` at the current time."""
         self.violations.append(Violation(kind, message, self.sim_time))
 
     # -- the controller's tip model -----------------------------------------------------------

@@ -55,11 +55,13 @@ class Invariant(py_trees.decorators.Decorator):
         self.violations = 0
 
     def setup(self, **kwargs: Any) -> None:
+        """Keeps the ``context`` keyword and sets up the conditions (they are not children)."""
         self.context = kwargs.get("context")
         for cond in self.conditions:
             cond.setup(**kwargs)
 
     def shutdown(self) -> None:
+        """Shuts the conditions down."""
         for cond in self.conditions:
             cond.shutdown()
 
@@ -85,6 +87,8 @@ class Invariant(py_trees.decorators.Decorator):
         self.stop(Status.FAILURE)
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        """One tick: the conditions, the child, the conditions again (class docstring); a violation
+        fails the decorator at once. Yields the nodes ticked, itself last."""
         if self.status != Status.RUNNING:
             self.initialise()
         self.violation = None
@@ -106,6 +110,7 @@ class Invariant(py_trees.decorators.Decorator):
         yield self
 
     def update(self) -> Status:
+        """The child's status (no violation this tick)."""
         self.feedback_message = ""
         return self.decorated.status
 
@@ -128,9 +133,12 @@ class TickLimit(py_trees.decorators.Decorator):
         self.ticks = 0
 
     def initialise(self) -> None:
+        """Starts the tick count of a new activation."""
         self.ticks = 0
 
     def update(self) -> Status:
+        """The child's status, or FAILURE when it is still RUNNING at ``max_ticks`` ticks (the
+        decorator then halts it)."""
         self.ticks += 1
         status = self.decorated.status
         if status == Status.RUNNING and self.ticks >= self.max_ticks:

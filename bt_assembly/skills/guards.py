@@ -124,6 +124,7 @@ class PreGuard(_ConditionSequence):
     """``C_pre``: SUCCESS iff every condition holds; FAILURE names the first that does not."""
 
     def explain(self) -> str:
+        """Which precondition failed and why, or ``preconditions hold``."""
         failed = self._failed_child()
         if self.status == Status.FAILURE and failed is not None:
             return f"precondition {failed.name} does not hold: {failed.feedback_message}"
@@ -137,6 +138,7 @@ class PostGuard(_ConditionSequence):
     """
 
     def tick(self) -> Iterator[Behaviour]:
+        """One tick; with no conditions FAILURE at once (the skill then always runs)."""
         if not self.children:
             self.current_child = None
             self.stop(Status.FAILURE)
@@ -146,6 +148,7 @@ class PostGuard(_ConditionSequence):
         yield from super().tick()
 
     def explain(self) -> str:
+        """``not yet:`` the first postcondition that does not hold, or ``postcondition holds``."""
         failed = self._failed_child()
         if self.status == Status.FAILURE and failed is not None:
             return f"not yet: {failed.name}: {failed.feedback_message}"
@@ -156,6 +159,8 @@ class PostCheck(_ConditionSequence):
     """``C_post`` after the action: FAILURE if the action claimed SUCCESS too early."""
 
     def explain(self) -> str:
+        """The postcondition that does not hold although the action returned SUCCESS, or
+        ``postcondition holds``."""
         failed = self._failed_child()
         if self.status == Status.FAILURE and failed is not None:
             return (f"action returned SUCCESS but postcondition {failed.name} does not hold: "
@@ -185,6 +190,8 @@ class Skill(py_trees.composites.Selector):
         self._ran = False
 
     def tick(self) -> Iterator[Behaviour]:
+        """One tick of the skill subtree (module docstring); afterwards :attr:`phase` and
+        ``feedback_message`` say which step decided."""
         if self.status != Status.RUNNING:
             self._ran = False
         for node in super().tick():
@@ -195,6 +202,7 @@ class Skill(py_trees.composites.Selector):
             yield node
 
     def terminate(self, new_status: Status) -> None:
+        """On INVALID: :attr:`phase` becomes ``halted`` (stopped while RUNNING) or ``idle``."""
         if new_status == Status.INVALID:
             self.phase = "halted" if self.status == Status.RUNNING else "idle"
             self.feedback_message = ""

@@ -109,6 +109,7 @@ class LoadedTree:
         return context
 
     def behaviour_tree(self) -> py_trees.trees.BehaviourTree:
+        """A py_trees ``BehaviourTree`` over :attr:`root` (not set up)."""
         return py_trees.trees.BehaviourTree(self.root)
 
 

@@ -41,6 +41,8 @@ class ReachPose(ControlAction):
     FRAGILE_LEAD = False
 
     def progress(self, obs: Any) -> Status:
+        """SUCCESS once the position and rotation errors to the goal are within ``tol_m`` and
+        ``rot_tol_rad``, else RUNNING."""
         ok, e, r = _reached(obs, self.goal_pos, self.goal_rot, self.params["tol_m"],
                             self.params["rot_tol_rad"])
         self.feedback_message = (f"position error {e * 1e3:.2f} mm (tol "
@@ -70,12 +72,17 @@ class Approach(ReachPose):
     )
 
     def initialise(self) -> None:
+        """With ``reset_tip_model``: clears the tip model's tilt correction and the tilt estimate
+        first; then starts as every leaf does."""
         if self.params["reset_tip_model"] and self.context is not None:
             self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
             self.context.tilt_estimate = None
         super().initialise()
 
     def start(self, obs: Any) -> None:
+        """Goal: ``offset_m`` off the detected axis at ``height_m`` (raised by
+        ``tilt_clearance_rad``), tool aligned with the detected hole frame; planned unless
+        ``planned: false``."""
         off = self.params["offset_m"]
         height = self.params["height_m"]
         if self.params["tilt_clearance_rad"]:
@@ -100,12 +107,15 @@ class Retract(ControlAction):
     )
 
     def start(self, obs: Any) -> None:
+        """Goal: ``lift_m`` up task z with the current orientation; planned unless ``planned:
+        false`` or no lift."""
         self.goal_pos = obs.pos + np.array([0.0, 0.0, self.params["lift_m"]])
         self.goal_rot = obs.rot.copy()
         if self.params["planned"] and self.params["lift_m"] > 0:
             self.plan_move(obs.pos, obs.rot, self.goal_pos, self.goal_rot)
 
     def progress(self, obs: Any) -> Status:
+        """SUCCESS once the position error is within ``tol_m``, else RUNNING."""
         e = float(np.linalg.norm(self.goal_pos - obs.pos))
         tol = self.params["tol_m"]
         self.feedback_message = f"lift error {e * 1e3:.2f} mm (tol {tol * 1e3:.2f})"
@@ -128,6 +138,8 @@ class CenterOverHole(ReachPose):
     )
 
     def start(self, obs: Any) -> None:
+        """Goal: ``height_m`` above the entrance on the estimated bore axis, the peg along it; a
+        planned move ends ``clearance_m`` higher, the rest runs under the contact lead limit."""
         r = bore_rotation(self.context)
         goal = r @ np.array([0.0, 0.0, self.params["height_m"]])
         if self.params["planned"]:

@@ -16,4 +16,5 @@ SCALE = np.array([0.005] * 3 + [0.05] * 3 + [0.02] * 3 + [0.2] * 3 + [20.0] * 3 
 
 
 def scale_sample(sample: np.ndarray) -> np.ndarray:
+    """One sample ``S_t`` (18,) divided by :data:`SCALE` and clipped to ``[-CLIP, CLIP]``."""
     return np.clip(sample / SCALE, -CLIP, CLIP)

@@ -119,6 +119,7 @@ def get(type_name: Any, file: str | None = None, path: str | None = None,
 
 
 def is_registered(type_name: str) -> bool:
+    """Whether a node type is registered as ``type_name``."""
     return type_name in _TYPES
 
 
@@ -130,6 +131,8 @@ def types(role: str | None = None) -> list[str]:
 
 
 def role_of(type_name: str) -> str:
+    """The ``ROLE`` of the type registered as ``type_name`` (:data:`ROLES`); an unknown name is
+    :func:`get`'s :class:`ConfigError`."""
     return str(get(type_name).ROLE)  # type: ignore[attr-defined]
 
 

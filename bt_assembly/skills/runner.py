@@ -43,6 +43,8 @@ class SkillTickCounter(py_trees.visitors.VisitorBase):
         self.ticks: dict[str, int] = {}
 
     def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
+        """Visitor step: counts one tick of ``behaviour`` if it is one of the counted skill
+        nodes."""
         if getattr(behaviour, "is_skill", False) and behaviour.name in self.skill_names:
             self.ticks[behaviour.name] = self.ticks.get(behaviour.name, 0) + 1
 
@@ -121,9 +123,12 @@ class Runner:
 
     @property
     def root(self) -> py_trees.behaviour.Behaviour:
+        """The tree's root behaviour."""
         return self.loaded.root
 
     def tick(self) -> Status:
+        """One tree tick (one policy period): counts it, records the first status and action ticks
+        of each skill in this activation, calls :attr:`on_tick`; returns the root's status."""
         # Only skills not yet seen in this activation need their action ticks counted.
         pending = [s for s in self.loaded.skills if s.name not in self.first_statuses]
         before = {s.name: action_ticks(s) for s in pending}
@@ -154,6 +159,9 @@ class Runner:
                 "period_index": ctx.period_index}
 
     def run(self, max_ticks: int | None = None) -> Status:
+        """Ticks until the root succeeds or fails, the simulated time passes the time budget by 1 s,
+        or ``max_ticks`` (default: the budget's periods at 40 Hz plus 80) ticks ran; returns the
+        root's status."""
         budget = self.context.time_budget
         limit = max_ticks if max_ticks is not None else int(budget * 40) + 80
         status = self.root.status
@@ -166,6 +174,9 @@ class Runner:
         return status
 
     def failure_reason(self) -> str | None:
+        """Why the episode did not succeed (``None`` when it did): the physics failure, else the
+        last invariant violation, else the feedback of the node where the tree ended, else the time
+        budget or the final status."""
         if self.root.status == Status.SUCCESS and self.success():
             return None
         if self.context.sim_error:
@@ -181,12 +192,15 @@ class Runner:
         return f"tree ended {self.root.status.name}"
 
     def success(self) -> bool:
+        """Whether the tree ended in SUCCESS with the true tip at least the depth goal less
+        1 mm deep."""
         ep = self.episode
         assert ep is not None
         return bool(self.root.status == Status.SUCCESS
                     and ep.insertion_depth() >= ep.params.insert_depth - 0.001)
 
     def record(self) -> dict[str, Any]:
+        """The episode's record (module docstring), JSON-ready."""
         ep = self.episode
         assert ep is not None
         ctx = self.context

@@ -162,6 +162,7 @@ class TickLogger:
 
     @property
     def closed(self) -> bool:
+        """Whether the log file is closed (:meth:`close` ran)."""
         return self._fh is None
 
     def _write(self, record: Mapping[str, Any]) -> None:

@@ -53,6 +53,10 @@ class Builder:
     def node(self, data: Any, file: str, path: str, slot: str, container: Any = None,
              key: Any = None, line: int | None = None,
              default_name: str | None = None) -> Behaviour:
+        """The behaviour of one node mapping ``data`` at ``path`` of ``file``: checks its keys and
+        that it has exactly one head (``type``, ``ref`` or ``skill``), then builds it for ``slot``.
+        ``container``/``key`` or ``line`` give the line for messages; ``default_name`` names a node
+        that has no ``name:``."""
         if isinstance(data, LineDict) and data.line is not None:
             line = data.line
         elif line is None:
@@ -127,6 +131,8 @@ class Builder:
 
     def ref(self, data: Mapping[str, Any], file: str, path: str, slot: str,
             name: str | None) -> Behaviour:
+        """A fresh instance of the named condition of a ``ref:`` node (refused where an action is
+        needed)."""
         ref, line = self._named(data, "ref", file, path)
         if slot == "action":
             raise ConfigError(f"ref {ref!r} names a condition; an action is needed here "
@@ -135,6 +141,8 @@ class Builder:
         return self.condition_def(self._lookup(ref, "ref", file, line, path), name)
 
     def condition_def(self, d: Definition, name: str | None = None) -> Behaviour:
+        """A fresh instance of the condition definition ``d`` (a ``type:`` node), named ``name``
+        when given, else after the definition."""
         path = f"conditions/{d.name}"
         data = d.data
         if isinstance(data, Mapping) and "type" not in data and ("ref" in data or
@@ -149,6 +157,8 @@ class Builder:
 
     def skill_ref(self, data: Mapping[str, Any], file: str, path: str, slot: str,
                   name: str | None) -> Behaviour:
+        """The expansion of the named skill of a ``skill:`` node (refused where a condition is
+        needed; a skill that expands itself is a cycle error)."""
         skill, line = self._named(data, "skill", file, path)
         if slot == "condition":
             raise ConfigError(f"skill {skill!r} cannot be used as a condition (a condition is "
@@ -162,6 +172,9 @@ class Builder:
         return self.skill(d, f"{path}/skill {skill}", name)
 
     def skill(self, d: Definition, path: str, name: str | None = None) -> Skill:
+        """The guarded subtree of skill definition ``d`` (:func:`~.guards.build_skill`): its
+        ``pre``, ``post`` (twice: the guard and the check), ``invariants`` and ``action``, built
+        from the definition; named ``name`` when given."""
         data, file = d.data, d.file
         if not isinstance(data, Mapping):
             raise ConfigError(f"skill {d.name!r} must be a mapping with "
@@ -190,6 +203,8 @@ class Builder:
 
     def conditions(self, data: Mapping[str, Any], key: str, file: str,
                    path: str) -> list[Behaviour]:
+        """The condition nodes of the list ``data[key]`` (``pre``, ``post`` or ``invariants``); none
+        when it is absent."""
         items = data.get(key)
         if items is None:
             return []
@@ -203,6 +218,8 @@ class Builder:
     # -- typed nodes ---------------------------------------------------------------------
     def typed(self, data: Mapping[str, Any], file: str, path: str, slot: str,
               name: str | None) -> Behaviour:
+        """A registered ``type:`` node: its role checked against ``slot``, its ``params`` validated,
+        then constructed as its role says (with children, child or branches)."""
         type_name = data["type"]
         tline = line_of(data, "type")
         cls = registry.get(type_name, file=file, path=path, line=tline)

@@ -199,6 +199,7 @@ class LocalPool:
         return [r for r in results if r is not None]
 
     def close(self) -> None:
+        """Shuts the worker processes down (waiting for them; tasks not started are cancelled)."""
         if self._executor is not None:
             self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None
@@ -249,9 +250,11 @@ class RaySession:
             self.owned = True
 
     def cpus(self) -> int:
+        """CPUs of the Ray cluster this session is connected to."""
         return int(self.ray.cluster_resources().get("CPU", 0))
 
     def close(self) -> None:
+        """Shuts down a Ray instance this session started; one it joined is left running."""
         if self.owned and self.ray.is_initialized():
             self.ray.shutdown()
             self.owned = False

@@ -47,6 +47,7 @@ MAX_WORKERS = 256
 
 
 def default_workers() -> int:
+    """The default local pool size: the CPU count, at most 8."""
     return max(1, min(8, os.cpu_count() or 1))
 
 
@@ -61,6 +62,9 @@ def resolve_workers(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
+    """``bt-assembly eval``: runs the suite (module docstring), writes the report and prints its
+    lines; with ``--list`` only prints the selected scenarios. Returns 0 when every expectation
+    holds, else 1."""
     from bt_assembly.suites.controllers import parse_controllers
     from bt_assembly.suites.evaluate import episode_count, evaluate
     from bt_assembly.suites.report import write_report
@@ -96,6 +100,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    """``bt-assembly sweep``: runs the grid (:mod:`bt_assembly.suites.sweep`), writes its outputs
+    and prints one line per controller and cell; returns 0."""
     from bt_assembly.suites.controllers import parse_controllers
     from bt_assembly.suites.suite import find_suite, load_suite
     from bt_assembly.suites.sweep import parse_grid, sweep

@@ -54,10 +54,13 @@ class EvalResult:
 
     @property
     def ok(self) -> bool:
+        """Whether every checked expectation of the report holds."""
         return bool(self.report["ok"])
 
 
 def episode_count(sc: SuiteScenario, episodes: int | None, ci: bool) -> int:
+    """Episodes of ``sc`` to run: ``episodes`` when given, else its ``episodes_ci`` with ``ci``,
+    else its ``episodes``."""
     if episodes is not None:
         return episodes
     return sc.episodes_ci if ci else sc.episodes

@@ -43,6 +43,7 @@ def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> None:
 
 
 def report_json(report: dict[str, Any]) -> str:
+    """``report.json``'s text: the report indented one space per level, keys in their order."""
     return json.dumps(report, indent=1, sort_keys=False) + "\n"
 
 
@@ -80,6 +81,7 @@ def _spec_lines(rep: dict[str, Any]) -> list[str]:
 
 
 def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
+    """``report.md``'s text for ``result`` (module docstring), linking the plot files ``images``."""
     rep = result.report
     lines = [f"# Evaluation: suite `{rep['suite']}`", "",
              f"Suite file `{rep['file']}`; tree `{rep['tree']}`; controllers "

@@ -22,6 +22,8 @@ class Seeds:
     explicit: tuple[int, ...] | None = None
 
     def first(self, n: int) -> list[int]:
+        """The seeds of the first ``n`` episodes; more than an explicit list holds is a
+        :class:`ConfigError`."""
         if self.explicit is not None:
             if n > len(self.explicit):
                 raise ConfigError(f"{n} episodes need {n} seeds; the list holds "
@@ -30,6 +32,7 @@ class Seeds:
         return [self.base + i for i in range(n)]
 
     def as_json(self) -> Any:
+        """The seeds as a suite file writes them: the explicit list, or ``{"base": N}``."""
         return list(self.explicit) if self.explicit is not None else {"base": self.base}
 
 
@@ -57,6 +60,7 @@ class SuiteScenario:
         return Scenario(sc.values, f"{self.file}#{self.name}")
 
     def seed_list(self, n: int | None = None) -> list[int]:
+        """The seeds of ``n`` episodes (default: the scenario's ``episodes``)."""
         return self.seeds.first(self.episodes if n is None else n)
 
     def conditions_json(self) -> dict[str, Any]:
@@ -83,9 +87,11 @@ class Suite:
     scenarios: tuple[SuiteScenario, ...] = field(default_factory=tuple)
 
     def names(self) -> list[str]:
+        """The scenario names, in file order."""
         return [s.name for s in self.scenarios]
 
     def get(self, name: str) -> SuiteScenario:
+        """The scenario ``name``; an unknown name is a :class:`ConfigError` with a did-you-mean."""
         for s in self.scenarios:
             if s.name == name:
                 return s

@@ -108,6 +108,8 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
 
 
 def skipped_row(note: str) -> dict[str, Any]:
+    """The report entry of a scenario and controller that did not run: status ``skipped`` and the
+    ``note`` saying why."""
     return {"status": "skipped", "note": note, "episodes": 0, "expectations": []}
 
 

@@ -54,6 +54,7 @@ class GridAxis:
     values: tuple[float, ...]
 
     def label(self) -> str:
+        """The axis label with its display unit (:func:`axis_unit`), e.g. ``clearance [mm]``."""
         return axis_unit(self.key)[0]
 
 
@@ -132,6 +133,7 @@ def cells(axes: list[GridAxis]) -> list[dict[str, float]]:
 
 
 def cell_name(cell: dict[str, float]) -> str:
+    """A grid cell's name, ``key=value`` per axis joined by commas (``%g`` values)."""
     return ",".join(f"{k}={v:g}" for k, v in cell.items())
 
 

@@ -22,6 +22,8 @@ CSV_COLUMNS = ("controller", "episodes", "successes", "success_rate", "success_c
 
 
 def csv_text(report: dict[str, Any]) -> str:
+    """``sweep.csv``'s text: a header, then one row per controller and cell (the grid values as
+    Python ``repr``, a missing value empty)."""
     keys = [g["key"] for g in report["grid"]]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -150,6 +152,8 @@ def _table(report: dict[str, Any], ctrl: str, metric: str, fmt: str) -> list[str
 
 
 def markdown(report: dict[str, Any], images: dict[str, str]) -> str:
+    """``summary.md``'s text for the sweep ``report``, embedding the heat maps ``images``
+    (``{controller: file name}``)."""
     reg = ", ".join(f"{k} ∈ [{lo:g}, {hi:g}]" for k, (lo, hi)
                     in report["training_region"].items())
     grid = "; ".join(f"{g['key']}: " + ", ".join(f"{v:g}" for v in g["values"])
