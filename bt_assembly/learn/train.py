@@ -112,6 +112,18 @@ class TrainResult:
     """The signal (``SIGINT``, ``SIGTERM``) that stopped the run early, else ``None``."""
 
 
+def _open_two(first: Callable[[], Any], second: Callable[[], Any]) -> tuple[Any, Any]:
+    """``(first(), second())`` for two env factories, in that order; when ``second`` raises,
+    the env ``first`` made is closed before the error goes on."""
+    a = first()
+    try:
+        b = second()
+    except BaseException:
+        a.close()
+        raise
+    return a, b
+
+
 def _new_model(config: TrainConfig, env: Any, tb_dir: Path) -> Any:
     kwargs: dict[str, Any] = dict(
         learning_rate=config.learning_rate, buffer_size=config.buffer_size,
@@ -179,19 +191,11 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     tb_dir = out / cfg.log_dir if not os.path.isabs(cfg.log_dir) else Path(cfg.log_dir)
 
     if cfg.n_envs == 1:
-        env = build_env(cfg, make_env)
-        try:
-            eval_env = build_env(cfg, make_env)
-        except BaseException:
-            env.close()
-            raise
+        env, eval_env = _open_two(lambda: build_env(cfg, make_env),
+                                  lambda: build_env(cfg, make_env))
     else:  # the in-process eval env first: a bad env id or shape fails before any spawn
-        eval_env = build_env(cfg, make_env)
-        try:
-            env = build_vec_env(cfg, make_env)
-        except BaseException:
-            eval_env.close()
-            raise
+        eval_env, env = _open_two(lambda: build_env(cfg, make_env),
+                                  lambda: build_vec_env(cfg, make_env))
     state: dict[str, Any] = {"t_start": t_start, "evals": [], "config": cfg,
                              "on_eval": on_eval, "stop": None, "logged_steps": logged_steps}
     if (out / "best.json").exists():

@@ -138,23 +138,21 @@ def read_log(path: str | os.PathLike[str]) -> dict[str, Any]:
 
     A log cut off (no footer, or a torn last line) loads with a note; a line that is not a
     tick log's raises :class:`ConfigError` (``file:line: field: reason``)."""
-    from bt_assembly.skills.ticklog import read_records
+    from bt_assembly.skills.ticklog import log_file, log_lines
 
-    path = os.fspath(path)
-    if not os.path.exists(path) and os.path.exists(path + ".part"):
-        path = path + ".part"
+    path = log_file(path)
     enc: Encoder | None = None
     meta: Any = {}
     ticks: list[dict[str, Any]] = []
     record = None
     notes: list[str] = []
     finished = False
-    for lineno, rec, _ in read_records(path):
-        if rec is None:
+    for kind, lineno, rec in log_lines(path):
+        if kind == "torn":
             notes.append(f"the log ends mid-line at line {lineno}: the run was cut off")
             break
-        if "header" in rec:
-            header = rec["header"]
+        if kind == "header":
+            header = rec
             if enc is not None:
                 raise ConfigError("a second header line", file=path, line=lineno)
             if not isinstance(header, Mapping) or not isinstance(header.get("tree"), Mapping):
@@ -163,16 +161,13 @@ def read_log(path: str | os.PathLike[str]) -> dict[str, Any]:
             enc = Encoder(header["tree"], file=path, line=lineno)
             meta = header.get("meta") or {}
             continue
-        if "footer" in rec:
-            foot = rec["footer"]
+        if kind == "footer":
+            foot = rec
             if isinstance(foot, Mapping) and isinstance(foot.get("record"), Mapping):
                 record = foot["record"]
             finished = True
             continue
-        if "tick" not in rec:
-            raise ConfigError("expected a header, tick or footer line", file=path, line=lineno)
-        if enc is None:
-            raise ConfigError("tick before the header: not a tick log", file=path, line=lineno)
+        assert enc is not None  # log_lines refuses a tick before the header
         ticks.append(enc.encode(rec, lineno))
     if enc is None:
         raise ConfigError("no header line: not a tick log", file=path)

@@ -100,6 +100,12 @@ class _ConditionSequence(py_trees.composites.Sequence):
     ROLE: ClassVar[str] = "composite"
     PARAMS: ClassVar[tuple[Param, ...]] = ()
 
+    FAILED: ClassVar[str] = ""
+    """The message of a FAILURE, formatted with ``name`` and ``why`` (the name and feedback
+    of the first condition that does not hold); each guard class below sets its wording."""
+    HOLDS: ClassVar[str] = ""
+    """The message of a SUCCESS."""
+
     def __init__(self, name: str, conditions: Sequence[Behaviour] = ()) -> None:
         super().__init__(name=name, memory=False, children=list(conditions))
 
@@ -110,8 +116,12 @@ class _ConditionSequence(py_trees.composites.Sequence):
         return None
 
     def explain(self) -> str:
-        """The feedback message for the status just reached."""
-        raise NotImplementedError  # each guard class below defines its wording
+        """The feedback message for the status just reached: :attr:`FAILED` naming the first
+        condition that does not hold, :attr:`HOLDS`, or nothing (still running or invalid)."""
+        failed = self._failed_child()
+        if self.status == Status.FAILURE and failed is not None:
+            return self.FAILED.format(name=failed.name, why=failed.feedback_message)
+        return self.HOLDS if self.status == Status.SUCCESS else ""
 
     def tick(self) -> Iterator[Behaviour]:
         for node in super().tick():
@@ -123,12 +133,8 @@ class _ConditionSequence(py_trees.composites.Sequence):
 class PreGuard(_ConditionSequence):
     """``C_pre``: SUCCESS iff every condition holds; FAILURE names the first that does not."""
 
-    def explain(self) -> str:
-        """Which precondition failed and why, or ``preconditions hold``."""
-        failed = self._failed_child()
-        if self.status == Status.FAILURE and failed is not None:
-            return f"precondition {failed.name} does not hold: {failed.feedback_message}"
-        return "preconditions hold" if self.status == Status.SUCCESS else ""
+    FAILED = "precondition {name} does not hold: {why}"
+    HOLDS = "preconditions hold"
 
 
 class PostGuard(_ConditionSequence):
@@ -136,6 +142,9 @@ class PostGuard(_ConditionSequence):
 
     With no conditions it returns FAILURE, so that a skill without a postcondition runs.
     """
+
+    FAILED = "not yet: {name}: {why}"
+    HOLDS = "postcondition holds"
 
     def tick(self) -> Iterator[Behaviour]:
         """One tick; with no conditions FAILURE at once (the skill then always runs)."""
@@ -147,25 +156,12 @@ class PostGuard(_ConditionSequence):
             return
         yield from super().tick()
 
-    def explain(self) -> str:
-        """``not yet:`` the first postcondition that does not hold, or ``postcondition holds``."""
-        failed = self._failed_child()
-        if self.status == Status.FAILURE and failed is not None:
-            return f"not yet: {failed.name}: {failed.feedback_message}"
-        return "postcondition holds" if self.status == Status.SUCCESS else ""
-
 
 class PostCheck(_ConditionSequence):
     """``C_post`` after the action: FAILURE if the action claimed SUCCESS too early."""
 
-    def explain(self) -> str:
-        """The postcondition that does not hold although the action returned SUCCESS, or
-        ``postcondition holds``."""
-        failed = self._failed_child()
-        if self.status == Status.FAILURE and failed is not None:
-            return (f"action returned SUCCESS but postcondition {failed.name} does not hold: "
-                    f"{failed.feedback_message}")
-        return "postcondition holds" if self.status == Status.SUCCESS else ""
+    FAILED = "action returned SUCCESS but postcondition {name} does not hold: {why}"
+    HOLDS = "postcondition holds"
 
 
 class Skill(py_trees.composites.Selector):

@@ -251,6 +251,38 @@ def read_records(path: str) -> Iterator[tuple[int, dict[str, Any] | None, str]]:
         yield i, rec, raw
 
 
+def log_file(path: str | os.PathLike[str]) -> str:
+    """``path``, or ``<path>.part`` when only that exists (a run still logging, or cut off)."""
+    path = os.fspath(path)
+    if not os.path.exists(path) and os.path.exists(path + ".part"):
+        path = path + ".part"
+    return path
+
+
+def log_lines(path: str) -> Iterator[tuple[str, int, Any]]:
+    """The lines of the tick log at ``path`` by kind, as ``(kind, line number, value)``:
+    ``("header", i, header)``, ``("tick", i, record)``, ``("footer", i, footer)`` and, for a
+    last line cut off mid-write, ``("torn", i, None)`` (the last item). A line that is no
+    header, tick or footer, or a tick before any header, raises :class:`ConfigError`."""
+    header_seen = False
+    for lineno, rec, _ in read_records(path):
+        if rec is None:
+            yield "torn", lineno, None
+            return
+        if "header" in rec:
+            header_seen = True
+            yield "header", lineno, rec["header"]
+            continue
+        if "footer" in rec:
+            yield "footer", lineno, rec["footer"]
+            continue
+        if "tick" not in rec:
+            raise ConfigError("expected a header, tick or footer line", file=path, line=lineno)
+        if not header_seen:
+            raise ConfigError("tick before the header: not a tick log", file=path, line=lineno)
+        yield "tick", lineno, rec
+
+
 def render_tick(tree: Mapping[str, Any], record: Mapping[str, Any]) -> str:
     """One tick as an ASCII tree: ``<kind> name [status] -- feedback`` per node (status
     ``*`` RUNNING, ``o`` SUCCESS, ``x`` FAILURE, ``-`` INVALID), then the values line."""
@@ -284,32 +316,27 @@ def replay(path: str | os.PathLike[str], out: TextIO | None = None, delay: float
     exists. Returns the number of ticks printed; raises :class:`ConfigError` for a file that
     is not a tick log."""
     out = sys.stdout if out is None else out
-    path = os.fspath(path)
-    if not os.path.exists(path) and os.path.exists(path + ".part"):
-        path = path + ".part"
+    path = log_file(path)
     tree: Mapping[str, Any] | None = None
     n = 0
     finished = False
-    for lineno, rec, _ in read_records(path):
-        if rec is None:
+    for kind, lineno, rec in log_lines(path):
+        if kind == "torn":
             out.write(f"(log ends mid-line at line {lineno}: the run was cut off)\n")
             break
-        if "header" in rec:
-            header = rec["header"]
+        if kind == "header":
+            header = rec
             if not isinstance(header, dict) or not isinstance(header.get("tree"), dict):
                 raise ConfigError("header has no tree structure", file=path, line=lineno)
             _check_header_tree(header["tree"], path, lineno)
             tree = header["tree"]
             continue
-        if "footer" in rec:
-            foot = rec["footer"] if isinstance(rec["footer"], dict) else {}
+        if kind == "footer":
+            foot = rec if isinstance(rec, dict) else {}
             out.write(f"--- end: {foot.get('ticks')} ticks, root {foot.get('status')} ---\n")
             finished = True
             continue
-        if "tick" not in rec:
-            raise ConfigError("expected a header, tick or footer line", file=path, line=lineno)
-        if tree is None:
-            raise ConfigError("tick before the header: not a tick log", file=path, line=lineno)
+        assert tree is not None  # log_lines refuses a tick before the header
         for key in ("statuses", "feedback", "values"):
             if not isinstance(rec.get(key) or {}, dict):
                 raise ConfigError(f"{key!r} is not an object", file=path, line=lineno)
