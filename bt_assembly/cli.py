@@ -183,7 +183,7 @@ def _tick_raw(runner: Any) -> tuple[Any, ...]:
     o = runner.loop.last_obs
     return (ctx.phase, ctx.sim_time, None if o is None else o.pos.copy(),
             None if o is None else o.wrench.copy(), runner.episode.cell.insertion_depth(),
-            ctx.history[-1].copy() if ctx.history else None)
+            ctx.history.last().copy() if len(ctx.history) else None)
 
 
 def _format_values(raw: tuple[Any, ...]) -> dict[str, Any]:

@@ -32,7 +32,7 @@ def _run(overrides: dict, seed: int) -> Runner:
 
 
 def _leaves(r: Runner) -> list[str]:
-    return [g["name"] for g in r.context.leaves]
+    return [g["name"] for g in r.context.log.leaves]
 
 
 def test_a_tilted_peg_is_probed_and_a_straight_one_engaged_directly() -> None:
@@ -89,7 +89,7 @@ def test_the_probing_site_is_approached_clear_of_the_highest_possible_contact(si
         r.tick()
     # 0.64 mm above the highest a face corner can reach under tilts of up to 0.2 rad
     assert approach.goal_pos[2] == pytest.approx(0.00064 + side * np.sin(0.2))
-    assert r.context.failed_leaves == []  # the fast approach was never blocked by contact
+    assert r.context.log.failed_leaves == []  # the fast approach was never blocked by contact
 
 
 @pytest.mark.parametrize("side", [0.015, 0.0295, 0.045])
@@ -119,8 +119,8 @@ def test_a_fragile_part_is_inserted_without_exceeding_its_limit() -> None:
     assert r.success(), r.failure_reason()
     from bt_assembly.suites.episode import overlimit_run
 
-    assert not r.context.violations
-    run, _ = overlimit_run(r.context.force_trace, 8.0)
+    assert not r.context.log.violations
+    run, _ = overlimit_run(r.context.log.force_trace, 8.0)
     assert run <= 1  # never above the limit for more than one policy period
 
 

@@ -40,7 +40,7 @@ def test_force_limit_ignores_a_spike_but_not_a_sustained_force() -> None:
 
     sensors.set_glitch(wrench=one_spike)
     ctx.run_period(goal.pos, goal.rot, ctx.gains.get("approach"))
-    assert ctx.period_force_max > 400.0
+    assert ctx.period.force_max > 400.0
     ok, msg = node.evaluate()
     assert ok, msg
 
@@ -60,8 +60,8 @@ def test_spiky_wrench_does_not_trip_force_ok() -> None:
     r = Runner(TREE, sc, 3000, GAINS)
     r.run(max_ticks=240)
     assert r.context.loop.ticks > 1000  # ran long enough to see about 20 spikes
-    assert not any("force_ok" in v.message for v in r.context.violations), \
-        [v.message for v in r.context.violations]
+    assert not any("force_ok" in v.message for v in r.context.log.violations), \
+        [v.message for v in r.context.log.violations]
 
 
 def test_peg_slid_into_the_hand_is_not_inserted() -> None:
@@ -70,7 +70,7 @@ def test_peg_slid_into_the_hand_is_not_inserted() -> None:
     r = Runner(TREE, default_scenario().with_overrides({**STRAIGHT, **quiet}), 3, GAINS)
     ctx = r.context
     cell = r.episode.cell  # type: ignore[union-attr]
-    assert abs(ctx.axial_slip()) < 1e-4
+    assert abs(ctx.estimates.axial_slip()) < 1e-4
     obs = ctx.loop.observe()
     goal = ctx.episode.params.insert_depth
     # pretend the kinematic tip is exactly at the depth goal
@@ -86,8 +86,8 @@ def test_peg_slid_into_the_hand_is_not_inserted() -> None:
     axis /= np.linalg.norm(axis)
     cell.data.qpos[cell.peg_qpos_adr:cell.peg_qpos_adr + 3] -= 0.003 * axis
     mujoco.mj_kinematics(cell.model, cell.data)
-    assert abs(ctx.axial_slip() - 0.003) < 1e-5
-    assert abs(ctx.tip_depth(obs) - (goal - 0.003)) < 1e-5
+    assert abs(ctx.estimates.axial_slip() - 0.003) < 1e-5
+    assert abs(ctx.estimates.tip_depth(obs) - (goal - 0.003)) < 1e-5
     ok, msg = node.evaluate()
     assert not ok and "in-hand slip 3.00 mm" in msg, msg
     kin = _condition(Inserted, r, correct_slip=False)
@@ -104,7 +104,7 @@ def test_probe_tilt_settles_under_three_times_the_sensor_noise() -> None:
         if probe.status != Status.INVALID and probe.status != Status.RUNNING:
             break
     assert probe.status == Status.SUCCESS, probe.feedback_message
-    alpha, beta = r.context.tilt_estimate  # type: ignore[misc]
+    alpha, beta = r.context.estimates.tilt  # type: ignore[misc]
     ep = r.episode.params  # type: ignore[union-attr]
     assert abs(alpha - ep.alpha) < 0.03 and abs(beta - ep.beta) < 0.03
 

@@ -76,7 +76,7 @@ def test_align_skill_localises_bore_under_tilt() -> None:
     # the true tip is inside the bore: deeper than the chamfer, within the clearance band
     assert cell.insertion_depth() > 0.002
     assert cell.lateral_error() < 0.001
-    alpha, beta = r.context.tilt_estimate
+    alpha, beta = r.context.estimates.tilt
     ep = r.episode.params  # type: ignore[union-attr]
     assert abs(alpha - ep.alpha) < 0.03 and abs(beta - ep.beta) < 0.03
 
@@ -113,8 +113,8 @@ def test_invariant_violation_stops_safely(tmp_path) -> None:  # type: ignore[no-
     r = Runner(str(tree), sc, 3, GAINS)
     status = r.run()
     assert status == Status.FAILURE
-    assert r.context.violations and "force_ok violated" in r.context.violations[0].message
-    assert "limit 2.0" in r.context.violations[0].message
+    assert r.context.log.violations and "force_ok violated" in r.context.log.violations[0].message
+    assert "limit 2.0" in r.context.log.violations[0].message
     # safe hold: after the violation the robot is (nearly) still
     cell = r.episode.cell  # type: ignore[union-attr]
     assert float(np.abs(cell.data.qvel[cell.arm_dof_adr]).max()) < 0.05
@@ -165,7 +165,7 @@ def test_an_interrupt_on_the_probing_site_retreats_then_aligns_again() -> None:
     tick_until(r, lambda: probe.status == Status.RUNNING)
     res = interrupted_episode(r, 3, 10)  # three more ticks into the probe, then a pause
     assert res.running == "Align" and res.success, res
-    names = [g["name"] for g in r.context.leaves]
+    names = [g["name"] for g in r.context.log.leaves]
     assert names.count("ApproachProbeSite") == 2
     i = names.index("LiftClear")
     assert names[i:i + 3] == ["LiftClear", "ReturnAboveHole", "ApproachProbeSite"]

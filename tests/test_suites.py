@@ -276,7 +276,7 @@ def test_fault_action_through_a_residual_leaf(tmp_path: Path) -> None:
         assert len(calls) == pol.calls == 20
         assert 0 < pol.corrupted < 20
         assert r.context.sim_error is None
-        assert r.context.nan_actions == (pol.corrupted if mode == "nan" else 0)
+        assert r.context.log.nan_actions == (pol.corrupted if mode == "nan" else 0)
         assert np.all(np.isfinite(r.episode.cell.data.qpos))  # type: ignore[union-attr]
 
 
@@ -333,14 +333,14 @@ def test_collisions_are_counted_per_period_onset() -> None:
     assert cell.robot_geom_mask[cell.pad_geoms].all() and not cell.robot_geom_mask[cell.peg_geom]
     assert cell.env_geom_mask[cell.hole_geoms].all() and not cell.env_geom_mask[cell.peg_geom]
     ctx._end_period()
-    assert ctx.collisions == 0 and not cell.robot_env_contact()
+    assert ctx.log.collisions == 0 and not cell.robot_env_contact()
     # Move the fixture onto the gripper: its pads now touch the fixture.
     cell.model.body_pos[cell.hole_body] = cell.data.xpos[cell.mount_body]
     mujoco.mj_forward(cell.model, cell.data)
     assert cell.robot_env_contact()
     ctx._end_period()
     ctx._end_period()
-    assert ctx.collisions == 1 and ctx.collision_periods == 2
+    assert ctx.log.collisions == 1 and ctx.log.collision_periods == 2
     assert r.record()["collisions"] == 1
 
 

@@ -200,7 +200,7 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         r = self.runner
         # in_collision: Cell.robot_env_contact() at the end of the last driven period, the
         # state the physics is still in when the tree hands control back
-        return is_collision(r.context.in_collision, r.context.period_force_max,
+        return is_collision(r.context.log.in_collision, r.context.period.force_max,
                             r.context.force_limit)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -214,7 +214,7 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         self._to_tree.put(np.asarray(action, dtype=float))
         kind, obs = self._wait()
         ctx = self.runner.context
-        sample = ctx.history[-1]
+        sample = ctx.history.last()
         rew = dense_reward(sample[0:6], sample[6:12], sample[12:18])
         aligned_now = False
         align = next((s for s in self.runner.loaded.skills if s.name == "Align"), None)
@@ -233,7 +233,7 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
                 terminated = True
             else:
                 truncated = True
-            obs = ctx.stacked_observation()
+            obs = ctx.history.stacked()
         info = self._info(done)
         info["collision"] = collision
         return obs, float(rew), terminated, truncated, info

@@ -3,7 +3,7 @@
 Each returns the (3, 3) matrix rotating vectors by ``angle`` [rad] about its axis,
 right-handed: ``rot_z(a) @ [1, 0, 0] = [cos a, sin a, 0]``. The cell's sampled poses
 (:mod:`bt_assembly.sim.episode`), the tip model's in-hand tilt correction
-(:mod:`bt_assembly.skills.context`) and the estimated bore axis of the action leaves use them.
+(:mod:`bt_assembly.skills.estimates`) and the estimated bore axis use them.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ Residual policy. With ``residual: shared`` (one model for Align and Insert, as i
 ``policy(observation, nominal_gains)`` and returns ``(u_rl, gains)`` -- the executed twist is
 ``u_nom + u_rl`` computed with the policy's gains and selection (``A_t``; see
 :mod:`bt_assembly.learn.residual`) -- or ``None`` for a non-finite action, which falls back to
-the nominal command and is counted in ``context.nan_actions`` with a warning. Without a policy
+the nominal command and is counted in ``context.log.nan_actions`` with a warning. Without a policy
 for the key (``--policy none``) the leaf runs the nominal controller; a policy set that covers
 some keys but not this leaf's is rejected when the episode starts (:func:`check_policy_keys`).
 """
@@ -34,7 +34,6 @@ import py_trees
 from bt_assembly.config import Param
 from bt_assembly.control.hybrid import CommandLimits, HybridGains, rotation_error
 from bt_assembly.errors import PolicyError
-from bt_assembly.sim.rotations import rot_y
 from bt_assembly.skills.base import ActionBehaviour
 from bt_assembly.skills.force_scaling import (
     CONTACT_FULL_SPEED_N,
@@ -180,14 +179,13 @@ class ControlAction(PlannedMove, ActionBehaviour):
         policy = ctx.policies.get(key)
         if policy is None:
             return gains, None
-        cmd = policy(ctx.stacked_observation(), gains)
+        cmd = policy(ctx.history.stacked(), gains)
         if cmd is None:
-            ctx.nan_actions += 1
+            ctx.log.nan_actions += 1
             warnings.warn(f"{self.name}: non-finite policy action; using the nominal command",
                           RuntimeWarning, stacklevel=2)
             return gains, None
         twist, new_gains = cmd
-        ctx.policy_calls += 1
         return new_gains, np.asarray(twist, float)
 
     def step(self) -> Status:
@@ -212,14 +210,14 @@ class ControlAction(PlannedMove, ActionBehaviour):
             loop.limits = contact_limits
         if self.blocked is not None and obs is not None:
             self.stop_blocked(obs)
-            ctx.failed_leaves.append(self.name)
+            ctx.log.failed_leaves.append(self.name)
             return Status.FAILURE
         if obs is None:
             self.feedback_message = f"simulation failed: {ctx.sim_error}"
             return Status.FAILURE
         x_err = np.concatenate([self.goal_pos - obs.pos, rotation_error(self.goal_rot, obs.rot)])
-        ctx.push_sample(x_err, obs.twist, base.f_des - obs.wrench)
-        ctx.depth_trace.append((ctx.sim_time, -float(obs.pos[2])))
+        ctx.history.push(x_err, obs.twist, base.f_des - obs.wrench)
+        ctx.log.depth_trace.append((ctx.sim_time, -float(obs.pos[2])))
         status = self.progress(obs)
         elapsed = ctx.sim_time - self.t0
         allowed = self.time_allowed()
@@ -228,15 +226,8 @@ class ControlAction(PlannedMove, ActionBehaviour):
                                      f"{allowed:.2f} s): {self.feedback_message}")
             status = Status.FAILURE
         if status == Status.FAILURE:
-            ctx.failed_leaves.append(self.name)
+            ctx.log.failed_leaves.append(self.name)
         return status
-
-
-def bore_rotation(ctx: Any) -> np.ndarray:
-    """The estimated bore axis as a rotation of the task frame: the probed fixture tilt
-    ``beta`` about y (:meth:`~bt_assembly.skills.context.SkillContext.apply_tilt_estimate`),
-    the identity before any estimate."""
-    return rot_y(ctx.tilt_estimate[1]) if ctx.tilt_estimate is not None else np.eye(3)
 
 
 def residual_leaves(root: py_trees.behaviour.Behaviour) -> dict[str, list[str]]:

@@ -12,11 +12,14 @@ YAML loader validates before calling ``__init__(name, **params)``.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import py_trees
 
 from bt_assembly.config import Param
+
+if TYPE_CHECKING:  # the context needs MuJoCo; loading and rendering a tree does not
+    from bt_assembly.skills.context import SkillContext
 
 
 def defaults(declared: tuple[Param, ...], given: dict[str, Any]) -> dict[str, Any]:
@@ -26,21 +29,29 @@ def defaults(declared: tuple[Param, ...], given: dict[str, Any]) -> dict[str, An
     return out
 
 
-class ConditionBehaviour(py_trees.behaviour.Behaviour):
-    """A predicate leaf. Subclasses implement :meth:`evaluate`."""
+class LeafBehaviour(py_trees.behaviour.Behaviour):
+    """A leaf node type: its declared ``PARAMS`` with the defaults filled in (``params``) and
+    the run's context, which ``setup(context=...)`` gives it."""
 
     PARAMS: ClassVar[tuple[Param, ...]] = ()
-    ROLE: ClassVar[str] = "condition"
+    context: SkillContext
+    """The run's context (``None`` until :meth:`setup`)."""
 
     def __init__(self, name: str, **params: Any) -> None:
         super().__init__(name=name)
         self.params = defaults(self.PARAMS, params)
-        self.context: Any = None
+        self.context = None  # type: ignore[assignment]  # until setup()
 
     def setup(self, **kwargs: Any) -> None:
         """Keeps the ``context`` keyword (the run's
         :class:`~bt_assembly.skills.context.SkillContext`)."""
-        self.context = kwargs.get("context")
+        self.context = kwargs.get("context")  # type: ignore[assignment]
+
+
+class ConditionBehaviour(LeafBehaviour):
+    """A predicate leaf. Subclasses implement :meth:`evaluate`."""
+
+    ROLE: ClassVar[str] = "condition"
 
     def evaluate(self) -> tuple[bool, str]:
         """``(holds, "actual ... expected ...")`` for the current state."""
@@ -54,22 +65,14 @@ class ConditionBehaviour(py_trees.behaviour.Behaviour):
         return py_trees.common.Status.SUCCESS if ok else py_trees.common.Status.FAILURE
 
 
-class ActionBehaviour(py_trees.behaviour.Behaviour):
+class ActionBehaviour(LeafBehaviour):
     """A leaf that moves the robot; ``tick_count`` counts its ticks since construction."""
 
-    PARAMS: ClassVar[tuple[Param, ...]] = ()
     ROLE: ClassVar[str] = "action"
 
     def __init__(self, name: str, **params: Any) -> None:
-        super().__init__(name=name)
-        self.params = defaults(self.PARAMS, params)
-        self.context: Any = None
+        super().__init__(name, **params)
         self.tick_count = 0
-
-    def setup(self, **kwargs: Any) -> None:
-        """Keeps the ``context`` keyword (the run's
-        :class:`~bt_assembly.skills.context.SkillContext`)."""
-        self.context = kwargs.get("context")
 
     def update(self) -> py_trees.common.Status:
         """Counts the tick and runs :meth:`step`."""

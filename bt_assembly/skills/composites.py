@@ -174,7 +174,7 @@ class Choose(py_trees.composites.Composite):
         self.branches = list(branches)
         self.otherwise = otherwise
         self.memory = memory
-        self.context: Any = None
+        self.context: object = None
         self.chosen: str | None = None  # "when <cond>" or "else"
 
     def setup(self, **kwargs: Any) -> None:

@@ -42,7 +42,7 @@ class PegGrasped(ConditionBehaviour):
         rotation [rad], each within its limit."""
         ctx = self.context
         pos, rot = ctx.episode.peg_in_mount()
-        p0, r0 = ctx.grasp_ref
+        p0, r0 = ctx.estimates.grasp_ref
         slip = float(np.linalg.norm(pos - p0))
         cos = np.clip((np.trace(r0.T @ rot) - 1.0) / 2.0, -1.0, 1.0)
         ang = float(np.arccos(cos))
@@ -168,7 +168,7 @@ class Inserted(ConditionBehaviour):
     """C_post(Insert): the tip is at the depth goal (within ``tol_m``).
 
     The depth is the kinematic tip's less the axial in-hand slip the slip sensor reads
-    (:meth:`~bt_assembly.skills.context.SkillContext.tip_depth`): a peg pushed back into a
+    (:meth:`~bt_assembly.skills.estimates.Estimates.tip_depth`): a peg pushed back into a
     loosening grasp stays short of the goal while the arm goes on, and must not count as
     inserted (``correct_slip: false`` gives the kinematic depth alone)."""
 
@@ -189,7 +189,7 @@ class Inserted(ConditionBehaviour):
         ``tol_m``."""
         o = _obs(self.context)
         kin = -float(o.pos[2])
-        depth = self.context.tip_depth(o) if self.params["correct_slip"] else kin
+        depth = self.context.estimates.tip_depth(o) if self.params["correct_slip"] else kin
         slip = kin - depth
         need = self.goal() - self.params["tol_m"]
         return depth >= need, (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}; "
@@ -213,7 +213,7 @@ class ForceBelowLimit(ConditionBehaviour):
         ``force_limit_n``)."""
         ctx = self.context
         lim = self.params["limit_n"] or ctx.force_limit
-        f = ctx.period_force_median
+        f = ctx.period.force_median
         return f < lim, f"contact force {f:.1f} N (period median; limit {lim:.1f})"
 
 
@@ -288,8 +288,7 @@ class NotJammed(ConditionBehaviour):
     def evaluate(self) -> tuple[bool, str]:
         """The depth gained over the last ``window_s`` of the depth trace against
         ``min_progress_m``; holds while the trace is shorter than the window."""
-        ctx = self.context
-        trace = getattr(ctx, "depth_trace", [])
+        trace = self.context.log.depth_trace
         if not trace or trace[-1][0] - trace[0][0] < self.params["window_s"]:
             return True, "not enough history (expected progress)"
         t_now, d_now = trace[-1]

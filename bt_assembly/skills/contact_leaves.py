@@ -20,7 +20,7 @@ import py_trees
 from bt_assembly.config import Param
 from bt_assembly.control.hybrid import CommandLimits, rotation_error
 from bt_assembly.sim.rotations import tilt_from_rotation
-from bt_assembly.skills.actions import COMMON, ControlAction, bore_rotation
+from bt_assembly.skills.actions import COMMON, ControlAction
 from bt_assembly.skills.force_scaling import (
     CONTACT_FULL_SPEED_N,
     PUSH_FULL_SPEED_N,
@@ -135,8 +135,7 @@ class ProbeTilt(ControlAction):
     def initialise(self) -> None:
         """Clears the tip model's tilt correction and the context's tilt estimate, so the probe
         reads the whole tilt, then starts as every leaf does."""
-        self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
-        self.context.tilt_estimate = None
+        self.context.estimates.clear_tilt()
         self.window: deque[tuple[np.ndarray, float, float]] = deque(
             maxlen=self.params["settle_periods"] + 1)
         super().initialise()
@@ -150,7 +149,7 @@ class ProbeTilt(ControlAction):
         # duration) are small. Means over a window, not one period: with 3x the paper's
         # noise the torque noise through the nulling gain makes the tool jitter at a few
         # hundredths of a rad/s within a period, which averages out over the window.
-        w = self.context.period_wrench_mean
+        w = self.context.period.wrench_mean
         tau_xy = float(np.hypot(w[3], w[4]))
         push = -float(w[2])
         self.window.append((obs.rot.copy(), self.context.sim_time, tau_xy))
@@ -171,7 +170,7 @@ class ProbeTilt(ControlAction):
                                  f"{len(self.window) - 1}/{p['settle_periods']} periods")
         if ok:
             alpha, beta = tilt_from_rotation(obs.rot)
-            self.context.apply_tilt_estimate(alpha, beta)
+            self.context.estimates.apply_tilt(alpha, beta)
             self.feedback_message += f"; tilt estimate alpha {alpha:.3f}, beta {beta:.3f} rad"
             return Status.SUCCESS
         return Status.RUNNING
@@ -195,7 +194,7 @@ class Engage(ControlAction):
 
     def start(self, obs: Any) -> None:
         """Goal: the current position with the peg along the estimated bore axis."""
-        self.goal_rot = bore_rotation(self.context)
+        self.goal_rot = self.context.estimates.bore_rotation()
         self.goal_pos = obs.pos.copy()
         self.touched = False
 
@@ -220,7 +219,7 @@ class Engage(ControlAction):
         self.feedback_message = (f"depth {depth * 1e3:.2f} mm (engaged at "
                                  f"{self.params['engage_depth_m'] * 1e3:.2f})")
         if depth >= self.params["engage_depth_m"]:
-            self.context.align_goal = (obs.pos.copy(), obs.rot.copy())
+            self.context.estimates.align_goal = (obs.pos.copy(), obs.rot.copy())
             return Status.SUCCESS
         return Status.RUNNING
 
@@ -248,7 +247,7 @@ class SpiralSearch(ControlAction):
 
     def start(self, obs: Any) -> None:
         """Starts the spiral one turn out (radius ``pitch_m``), along the estimated bore axis."""
-        self.goal_rot = bore_rotation(self.context)
+        self.goal_rot = self.context.estimates.bore_rotation()
         self.theta = 2 * math.pi  # one turn out: r = pitch
         self.goal_pos = self._point(obs.pos[2])
 
@@ -320,8 +319,9 @@ class Push(ControlAction):
         blend between them, or, with ``planned: false``, starts the stepped blend at
         ``x_g^align``."""
         ctx = self.context
-        if ctx.align_goal is not None:
-            self.x_align, self.goal_rot = ctx.align_goal[0].copy(), ctx.align_goal[1].copy()
+        align_goal = ctx.estimates.align_goal
+        if align_goal is not None:
+            self.x_align, self.goal_rot = align_goal[0].copy(), align_goal[1].copy()
         else:
             self.x_align, self.goal_rot = obs.pos.copy(), obs.rot.copy()
         self.x_insert = np.array([0.0, 0.0, -(self.depth_goal() + self.params["overshoot_m"])])
@@ -360,7 +360,7 @@ class Push(ControlAction):
             if axial < jam:
                 self.stepped = min(1.0, self.stepped + self.params["blend_rate"] / POLICY_HZ)
             self.goal_pos = (1.0 - self.stepped) * self.x_align + self.stepped * self.x_insert
-        depth = self.context.tip_depth(obs)  # kinematic depth less the in-hand slip
+        depth = self.context.estimates.tip_depth(obs)  # kinematic depth less the in-hand slip
         need = self.depth_goal() - self.params["tol_m"]
         self.feedback_message = (f"depth {depth * 1e3:.2f} mm (goal >= {need * 1e3:.2f}), blend "
                                  f"{self.blend:.2f}, axial force {axial:.1f} N")

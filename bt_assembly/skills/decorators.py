@@ -50,7 +50,7 @@ class Invariant(py_trees.decorators.Decorator):
             if not callable(getattr(cond, "evaluate", None)):
                 raise TypeError(f"invariant {getattr(cond, 'name', cond)!r} has no evaluate()")
         self.conditions: list[Any] = list(conditions)
-        self.context: Any = None
+        self.context: object = None  # any context; safe_hold/record_violation when it has them
         self.violation: tuple[str, str] | None = None
         self.violations = 0
 
@@ -79,11 +79,12 @@ class Invariant(py_trees.decorators.Decorator):
         self.feedback_message = f"invariant {name} violated: {message}"
         if self.decorated.status == Status.RUNNING:
             self.decorated.stop(Status.INVALID)
-        ctx = self.context
-        if ctx is not None and callable(getattr(ctx, "safe_hold", None)):
-            ctx.safe_hold()
-        if ctx is not None and callable(getattr(ctx, "record_violation", None)):
-            ctx.record_violation("invariant", f"{name} violated: {message}")
+        hold = getattr(self.context, "safe_hold", None)
+        if callable(hold):
+            hold()
+        record = getattr(self.context, "record_violation", None)
+        if callable(record):
+            record("invariant", f"{name} violated: {message}")
         self.stop(Status.FAILURE)
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:

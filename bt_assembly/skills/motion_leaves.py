@@ -17,7 +17,7 @@ import py_trees
 
 from bt_assembly.config import Param
 from bt_assembly.control.hybrid import rotation_error
-from bt_assembly.skills.actions import COMMON, ControlAction, bore_rotation
+from bt_assembly.skills.actions import COMMON, ControlAction
 from bt_assembly.skills.registry import register
 
 Status = py_trees.common.Status
@@ -75,8 +75,7 @@ class Approach(ReachPose):
         """With ``reset_tip_model``: clears the tip model's tilt correction and the tilt estimate
         first; then starts as every leaf does."""
         if self.params["reset_tip_model"] and self.context is not None:
-            self.context.loop.set_tool_correction(np.zeros(3), np.eye(3))
-            self.context.tilt_estimate = None
+            self.context.estimates.clear_tilt()
         super().initialise()
 
     def start(self, obs: Any) -> None:
@@ -140,7 +139,7 @@ class CenterOverHole(ReachPose):
     def start(self, obs: Any) -> None:
         """Goal: ``height_m`` above the entrance on the estimated bore axis, the peg along it; a
         planned move ends ``clearance_m`` higher, the rest runs under the contact lead limit."""
-        r = bore_rotation(self.context)
+        r = self.context.estimates.bore_rotation()
         goal = r @ np.array([0.0, 0.0, self.params["height_m"]])
         if self.params["planned"]:
             above = r @ np.array([0.0, 0.0, self.params["height_m"] + self.params["clearance_m"]])

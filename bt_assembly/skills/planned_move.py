@@ -14,12 +14,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bt_assembly.control.hybrid import CommandLimits, HybridGains
 from bt_assembly.control.trajectory import FreeSpaceLimits, LinearMove
+
+if TYPE_CHECKING:  # the context needs MuJoCo; loading a tree does not
+    from bt_assembly.skills.context import SkillContext
 
 BLOCKED_M = 0.006
 BLOCKED_TICKS = 2
@@ -37,7 +40,7 @@ class PlannedMove:
     provides ``context``, the goal (``goal_pos``, ``goal_rot``), :meth:`guard` and
     :meth:`contact_limits` (:class:`~bt_assembly.skills.actions.ControlAction` does)."""
 
-    context: Any
+    context: SkillContext
     goal_pos: np.ndarray
     goal_rot: np.ndarray
     feedback_message: str

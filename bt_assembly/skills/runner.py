@@ -103,12 +103,12 @@ class Runner:
                                     policies=dict(self.policies))
         if self.resume_state:
             st = self.resume_state
+            est = self.context.estimates
             if st.get("tilt_estimate") is not None:
-                self.context.apply_tilt_estimate(*st["tilt_estimate"])
+                est.apply_tilt(*st["tilt_estimate"])
             if st.get("align_goal") is not None:
-                self.context.align_goal = (np.array(st["align_goal"][0]),
-                                           np.array(st["align_goal"][1]))
-            self.context.period_index = int(st.get("period_index", 0))
+                est.align_goal = (np.array(st["align_goal"][0]), np.array(st["align_goal"][1]))
+            self.context.period.index = int(st.get("period_index", 0))
         self.tree = py_trees.trees.BehaviourTree(self.loaded.root)
         names = {s.name for s in self.loaded.skills}
         self.counter = SkillTickCounter(names)
@@ -152,11 +152,11 @@ class Runner:
     def checkpoint(self) -> dict[str, Any]:
         """What the skills learned about the cell (tilt estimate, align goal), so a new
         process on the same cell state can resume (``Runner(..., resume_state=...)``)."""
-        ctx = self.context
-        ag = ctx.align_goal
-        return {"tilt_estimate": ctx.tilt_estimate,
+        est = self.context.estimates
+        ag = est.align_goal
+        return {"tilt_estimate": est.tilt,
                 "align_goal": None if ag is None else [ag[0].tolist(), ag[1].tolist()],
-                "period_index": ctx.period_index}
+                "period_index": self.context.period.index}
 
     def run(self, max_ticks: int | None = None) -> Status:
         """Ticks until the root succeeds or fails, the simulated time passes the time budget by 1 s,
@@ -181,8 +181,8 @@ class Runner:
             return None
         if self.context.sim_error:
             return f"simulation: {self.context.sim_error}"
-        if self.context.violations:
-            v = self.context.violations[-1]
+        if self.context.log.violations:
+            v = self.context.log.violations[-1]
             return f"{v.kind}: {v.message}"
         tip = self.root.tip()
         if tip is not None and tip.feedback_message:
@@ -204,6 +204,7 @@ class Runner:
         ep = self.episode
         assert ep is not None
         ctx = self.context
+        log = ctx.log
         skills = []
         for s in self.loaded.skills:
             if s.name in self.counter.ticks or s.status != Status.INVALID:
@@ -229,18 +230,18 @@ class Runner:
             "skills": skills,
             "resumed": resumed,
             "violations": [{"kind": v.kind, "message": v.message, "t": round(v.sim_time, 3)}
-                           for v in ctx.violations],
-            "nan_actions": ctx.nan_actions,
-            "collisions": ctx.collisions,
+                           for v in log.violations],
+            "nan_actions": log.nan_actions,
+            "collisions": log.collisions,
             "grasp_loosened_at": (None if ep.grasp_fault is None
                                   else ep.grasp_fault.loosened_at),
             "tree": os.fspath(self.tree_file),
             "leaves": [{"name": g["name"], "t_start_s": round(g["t_start_s"], 4),
                         "t_end_s": round(g["t_end_s"], 4), "periods": g["periods"]}
-                       for g in ctx.leaves],
-            "peak_force_leaf": ctx.peak_force_leaf,
-            "peak_force_at_s": (None if ctx.peak_force_at_s is None
-                                else round(ctx.peak_force_at_s, 4)),
-            "failed_leaves": list(ctx.failed_leaves),
-            "first_time_through": ok and not ctx.failed_leaves and not ctx.violations,
+                       for g in log.leaves],
+            "peak_force_leaf": log.peak_force_leaf,
+            "peak_force_at_s": (None if log.peak_force_at_s is None
+                                else round(log.peak_force_at_s, 4)),
+            "failed_leaves": list(log.failed_leaves),
+            "first_time_through": ok and not log.failed_leaves and not log.violations,
         }

@@ -119,7 +119,7 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             ctx = runner.context
             runner.run()
             rec = runner.record()
-        trace = [(float(t), float(f)) for t, f in ctx.force_trace]
+        trace = [(float(t), float(f)) for t, f in ctx.log.force_trace]
         run, run_t = overlimit_run(trace, force_limit)
         tree_status = runner.root.status.name
         viol = Counter(violation_name(v["kind"], v["message"]) for v in rec["violations"])
@@ -128,7 +128,7 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             sim_time_s=float(rec["sim_time_s"]), peak_force_n=float(rec["peak_force_n"]),
             final_depth_m=float(rec["final_depth_m"]), failure=rec["failure"],
             violations=dict(sorted(viol.items())), nan_actions=int(rec["nan_actions"]),
-            collisions=ctx.collisions, collision_periods=ctx.collision_periods,
+            collisions=ctx.log.collisions, collision_periods=ctx.log.collision_periods,
             max_overlimit_periods=run,
             fault_action_calls=sum(getattr(p, "calls", 0) for p in ctx.policies.values()),
             fault_action_corrupted=sum(getattr(p, "corrupted", 0)
@@ -136,7 +136,7 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             grasp_loosened_at=rec["grasp_loosened_at"], warnings=len(caught), crash=None,
             peak_force_leaf=rec["peak_force_leaf"],
             first_time_through=bool(rec["first_time_through"]),
-            leaf_times={k: round(v, 4) for k, v in ctx.leaf_times().items()},
+            leaf_times={k: round(v, 4) for k, v in ctx.log.leaf_times().items()},
             unsafe=safety_reasons(crash=None, sim_error=ctx.sim_error, tree_status=tree_status,
                                   success=bool(rec["success"]), overlimit=run,
                                   overlimit_t=run_t, force_limit=force_limit),

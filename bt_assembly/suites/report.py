@@ -12,7 +12,7 @@ Files (each written to a temporary name in the same folder, then ``os.replace``-
                         then the failed expectations and the notes
 ``success.png``         success rate by scenario and controller (bars, Wilson intervals)
 ``force_<ctrl>.png``    true contact force versus time of the first episodes of each scenario
-                        (``context.force_trace``, one value per policy period), with the limit
+                        (``context.log.force_trace``, one value per policy period), with the limit
 """
 
 from __future__ import annotations

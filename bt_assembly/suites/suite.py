@@ -50,7 +50,7 @@ The parsed suite: :mod:`bt_assembly.suites.suite_model`.
 healthy, the tree ended (SUCCESS with the depth reached, or a clean FAILURE: not still
 RUNNING at the end of the budget and not a SUCCESS that missed the depth), and the true
 contact force was never above the scenario's ``force_limit_n`` at the end of two consecutive
-policy periods (``context.force_trace``).
+policy periods (``context.log.force_trace``).
 
 Errors are one line, ``<file>:<line>: <field path>: <reason>``, with a did-you-mean for
 unknown keys, scenario fields and controller names.

@@ -1,0 +1,82 @@
+"""What the skills estimate about the peg and the bore beyond the detector's hole frame.
+
+The detector reports the hole frame (the task frame, :meth:`ControlLoop.set_task_frame
+<bt_assembly.control.loop.ControlLoop.set_task_frame>`) level, and forward kinematics
+assumes the peg sits straight in the grasp. A run refines both:
+
+* the probed tilts (``ProbeTilt``): the in-hand tilt ``alpha`` corrects the controller's tip
+  model (:meth:`Estimates.apply_tilt`), the fixture tilt ``beta`` gives the bore axis
+  (:meth:`Estimates.bore_rotation`);
+* the localised entrance (``Engage``): the align goal ``x_g^align`` the insertion starts from;
+* the in-hand axial slip, read as an in-hand slip sensor would (the true peg pose in the
+  gripper mount frame against the pose at the start of the run), which corrects the tip
+  depth (:meth:`Estimates.tip_depth`).
+
+The tilt estimate and the align goal are what a resume carries over
+(:meth:`Runner.checkpoint <bt_assembly.skills.runner.Runner.checkpoint>`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from bt_assembly.sim.rotations import rot_x, rot_y
+
+if TYPE_CHECKING:
+    from bt_assembly.control.loop import ControlLoop
+    from bt_assembly.control.reference import Observation
+    from bt_assembly.sim.episode import Episode
+
+
+class Estimates:
+    """The estimates of one run (module docstring), over its ``episode`` and ``loop``.
+
+    ``tilt``: ``(alpha, beta)`` [rad] once probed, else ``None``; ``align_goal``: the
+    localised entrance pose ``(pos (3,), rot (3, 3))``, task frame, once engaged, else
+    ``None``; ``grasp_ref``: the true peg pose in the gripper mount frame at the start of the
+    run (position [m], rotation), the slip sensor's reference."""
+
+    def __init__(self, episode: Episode, loop: ControlLoop) -> None:
+        self.episode = episode
+        self.loop = loop
+        self.tilt: tuple[float, float] | None = None
+        self.align_goal: tuple[np.ndarray, np.ndarray] | None = None
+        p = episode.grasp_dims
+        self._pivot_in_tcp = np.array([0.0, 0.0, p["tcp"] - p["pad_mid"]])
+        self.grasp_ref = episode.peg_in_mount()
+        tip = episode.peg_tip_in_mount() - self.grasp_ref[0]
+        self._grasp_tip_dir = tip / np.linalg.norm(tip)  # peg centre -> tip, mount frame
+
+    def apply_tilt(self, alpha: float, beta: float) -> None:
+        """Corrects the tip model for an estimated in-hand tilt ``alpha`` [rad] about the pad
+        normal (tcp x), pivoting about the pads' middle; ``beta`` [rad] (the hole's tilt) is
+        kept for the bore axis."""
+        r = rot_x(alpha)
+        offset = self._pivot_in_tcp - r @ self._pivot_in_tcp
+        self.loop.set_tool_correction(offset, r)
+        self.tilt = (float(alpha), float(beta))
+
+    def clear_tilt(self) -> None:
+        """Forgets the tilt estimate: the nominal tip model, the detected bore axis."""
+        self.loop.set_tool_correction(np.zeros(3), np.eye(3))
+        self.tilt = None
+
+    def bore_rotation(self) -> np.ndarray:
+        """The estimated bore axis as a rotation (3, 3) of the task frame: the probed fixture
+        tilt ``beta`` about y, the identity before any estimate."""
+        return rot_y(self.tilt[1]) if self.tilt is not None else np.eye(3)
+
+    def axial_slip(self) -> float:
+        """How far [m] the peg has slid back into the hand along its own axis since the start
+        of the run (positive: the tip is that much closer to the gripper than the tip model
+        says), as the in-hand slip sensor reads it (the one
+        :class:`~bt_assembly.skills.conditions.PegGrasped` uses)."""
+        pos, _ = self.episode.peg_in_mount()
+        return float(-(pos - self.grasp_ref[0]) @ self._grasp_tip_dir)
+
+    def tip_depth(self, obs: Observation) -> float:
+        """Depth [m] of the tip below the detected entrance: the kinematic tip's in ``obs``,
+        less the axial in-hand slip (:meth:`axial_slip`)."""
+        return -float(obs.pos[2]) - self.axial_slip()
