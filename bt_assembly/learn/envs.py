@@ -154,6 +154,11 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
     # -- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Starts an episode (gymnasium ``reset``): seeded ``seed`` (else drawn from the env's
+        generator), its tree run in a worker thread up to the first residual decision; returns
+        that decision's observation and ``info`` (``seed``). An episode that ends before any
+        decision is replaced by the one of seed ``seed + 7919 k``, ``k = 1, 2, ...``, 20 tries
+        in all (then ``RuntimeError``)."""
         super().reset(seed=seed)
         from bt_assembly.skills.runner import Runner
 
@@ -195,16 +200,21 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         r = self.runner
         # in_collision: Cell.robot_env_contact() at the end of the last driven period, the
         # state the physics is still in when the tree hands control back
-        return is_collision(r.context.in_collision, r.context.period_force_max,
+        return is_collision(r.context.log.in_collision, r.context.period.force_max,
                             r.context.force_limit)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One residual decision (gymnasium ``step``): ``action`` (24,) in [-1, 1] drives one policy
+        period; the tree then runs to the next decision or the end. Returns the next observation,
+        the paper's reward (module docstring), ``terminated`` (the tree ended in SUCCESS or
+        FAILURE), ``truncated`` (the time budget ran out) and ``info`` (``seed``, ``collision``; at
+        the end ``is_success`` and ``failure``)."""
         if self._thread is None:
             raise RuntimeError("call reset() before step()")
         self._to_tree.put(np.asarray(action, dtype=float))
         kind, obs = self._wait()
         ctx = self.runner.context
-        sample = ctx.history[-1]
+        sample = ctx.history.last()
         rew = dense_reward(sample[0:6], sample[6:12], sample[12:18])
         aligned_now = False
         align = next((s for s in self.runner.loaded.skills if s.name == "Align"), None)
@@ -223,12 +233,13 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
                 terminated = True
             else:
                 truncated = True
-            obs = ctx.stacked_observation()
+            obs = ctx.history.stacked()
         info = self._info(done)
         info["collision"] = collision
         return obs, float(rew), terminated, truncated, info
 
     def close(self) -> None:
+        """Stops the episode's worker thread, if one runs."""
         self._stop_worker()
 
 
