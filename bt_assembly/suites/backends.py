@@ -245,8 +245,9 @@ class RaySession:
     """Ray for the duration of a run: joins ``address`` (a cluster's ``host:port``,
     ``auto`` or ``ray://...``) or, for ``local``/None, starts a local instance with
     ``num_cpus`` CPUs (None: the machine's) whose workers run at this process's niceness
-    (Ray's default adds 15; a cluster started with ``ray start`` keeps its own setting). One already initialised in this process (a test,
-    a notebook) is used as it is and left running."""
+    (Ray's default adds 15; a cluster started with ``ray start`` keeps its own setting).
+    One already initialised in this process (a test, a notebook) is used as it is and left
+    running."""
 
     def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
         self.ray = import_ray()
