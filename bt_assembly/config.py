@@ -9,7 +9,6 @@ Every user-edited file (trees, scenarios, controller gains, policy configs) goes
 from __future__ import annotations
 
 import difflib
-import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -43,10 +42,6 @@ def line_of(container: Any, key: Any) -> int | None:
     return None
 
 
-_TYPE_NAMES = {float: "a number", int: "an integer", bool: "true or false", str: "a string",
-               list: "a list", dict: "a mapping"}
-
-
 @dataclass(frozen=True)
 class Param:
     """A declared parameter: name, type, default, range and a one-line description.
@@ -56,6 +51,11 @@ class Param:
     :func:`as_range`), or ``any``. ``lo``/``hi`` bound numbers and every element of vectors
     and ranges; ``choices`` restricts strings. ``default`` of ``None`` with ``required`` set
     means the key must be given.
+
+    A declaration is turned into a pydantic type (:func:`bt_assembly.param_schema.annotation`)
+    and a table of them into a pydantic model with ``extra="forbid"``
+    (:func:`bt_assembly.param_schema.model_of`); both validate, and pydantic's errors are
+    translated into this project's one-line messages.
     """
 
     name: str
@@ -75,96 +75,29 @@ class Param:
         hi = "inf" if self.hi is None else f"{self.hi:g}"
         return f"[{lo}, {hi}]"
 
-    def _number(self, value: Any, where: str, file: str | None, line: int | None) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{value!r} is not a number (expected a number in "
-                              f"{self.range_text()})", file=file, line=line, field=where)
-        v = float(value)
-        if not math.isfinite(v):
-            raise ConfigError(f"{value!r} is not finite", file=file, line=line, field=where)
-        if (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
-            raise ConfigError(f"{value!r} is out of range {self.range_text()}", file=file,
-                              line=line, field=where)
-        return v
-
     def check(self, value: Any, where: str, file: str | None = None,
               line: int | None = None) -> Any:
         """Returns the validated (and normalised) value or raises :class:`ConfigError`."""
-        k = self.kind
-        if k == "any":
-            return value
-        if k == "float":
-            return self._number(value, where, file, line)
-        if k == "int":
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ConfigError(f"{value!r} is not an integer (expected an integer in "
-                                  f"{self.range_text()})", file=file, line=line, field=where)
-            return int(self._number(value, where, file, line))
-        if k == "bool":
-            if not isinstance(value, bool):
-                raise ConfigError(f"{value!r} is not true or false", file=file, line=line,
-                                  field=where)
-            return value
-        if k == "str":
-            if not isinstance(value, str):
-                raise ConfigError(f"{value!r} is not a string", file=file, line=line,
-                                  field=where)
-            if self.choices and value not in self.choices:
-                raise ConfigError(f"{value!r} is not {self.range_text()}"
-                                  f"{did_you_mean(value, self.choices)}", file=file, line=line,
-                                  field=where)
-            return value
-        if k == "vec":
-            n = self.size or 1
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                value = [value] * n
-            if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != n:
-                raise ConfigError(f"{value!r} is not a list of {n} numbers (or one number)",
-                                  file=file, line=line, field=where)
-            return tuple(self._number(v, f"{where}[{i}]", file, line)
-                         for i, v in enumerate(value))
-        if k == "range":
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                v = self._number(value, where, file, line)
-                return (v, v)
-            if (not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2):
-                raise ConfigError(f"{value!r} is neither a number nor a [lo, hi] pair",
-                                  file=file, line=line, field=where)
-            lo = self._number(value[0], f"{where}[0]", file, line)
-            hi = self._number(value[1], f"{where}[1]", file, line)
-            if lo > hi:
-                raise ConfigError(f"range [{lo:g}, {hi:g}] has lo > hi", file=file, line=line,
-                                  field=where)
-            return (lo, hi)
-        raise ConfigError(f"internal: unknown parameter kind {k!r}", field=where)
+        from bt_assembly.param_schema import check_value
+
+        return check_value(self, value, where, file, line)
 
 
 def check_params(values: Mapping[str, Any] | None, params: Sequence[Param], *, where: str,
                  file: str | None = None) -> dict[str, Any]:
     """Validates ``values`` against ``params``: unknown keys, missing keys, types and ranges.
 
-    Returns a dict holding every declared parameter (defaults filled in).
+    Returns a dict holding every declared parameter (defaults filled in). The first problem
+    (unknown keys in file order first, then the parameters in declared order) raises
+    :class:`ConfigError` naming ``file``, the line and ``where.<name>``.
     """
+    from bt_assembly.param_schema import check_mapping
+
     values = values if values is not None else {}
     if not isinstance(values, Mapping):
         raise ConfigError(f"expected a mapping, got {type(values).__name__}", file=file,
                           line=line_of(values, 0), field=where)
-    by_name = {p.name: p for p in params}
-    for key in values:
-        if key not in by_name:
-            raise ConfigError(f"unknown key {key!r}{did_you_mean(str(key), by_name)}", file=file,
-                              line=line_of(values, key), field=where)
-    out: dict[str, Any] = {}
-    for p in params:
-        sub = f"{where}.{p.name}" if where else p.name
-        if p.name in values:
-            out[p.name] = p.check(values[p.name], sub, file, line_of(values, p.name))
-        elif p.required:
-            raise ConfigError(f"missing required key {p.name!r}", file=file,
-                              line=getattr(values, "line", None), field=where or None)
-        else:
-            out[p.name] = p.default
-    return out
+    return check_mapping(values, params, where, file)
 
 
 def as_range(value: tuple[float, float] | float) -> tuple[float, float]:

@@ -1,0 +1,256 @@
+"""Pydantic models of :class:`~bt_assembly.config.Param` tables, and their errors as one line.
+
+A :class:`~bt_assembly.config.Param` is this project's declaration syntax; validation is
+pydantic v2's. :func:`annotation` gives one parameter's type (strict numbers, finite, with
+``ge``/``le`` bounds; ``Literal`` choices; a fixed-length tuple for ``vec`` and ``range``, where
+one number stands for all elements), :func:`model_of` a table's model (``extra="forbid"``,
+one field per parameter with its default and description; cached per table). The same model
+gives the table's JSON Schema (:func:`json_schema`).
+
+A :class:`pydantic.ValidationError` is translated back into the
+``<file>:<line>: <path>: <reason>`` of :class:`~bt_assembly.errors.ConfigError`: pydantic's
+error location names the key (and the element), the YAML loader's
+:class:`~bt_assembly.yaml_reader.LineDict` the line. Only the first problem is reported:
+unknown keys in file order first, then the parameters in declared order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Annotated, Any, Literal
+
+import annotated_types as at
+from pydantic import (
+    AfterValidator,
+    AllowInfNan,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    Strict,
+    TypeAdapter,
+    ValidationError,
+    WithJsonSchema,
+    create_model,
+)
+from pydantic_core import ErrorDetails, PydanticCustomError
+
+from bt_assembly.config import Param, did_you_mean, line_of
+from bt_assembly.errors import ConfigError
+
+_NUMBER_ERRORS = ("float_type", "int_type", "int_from_float", "float_parsing", "int_parsing")
+_BOUND_ERRORS = ("greater_than_equal", "less_than_equal", "greater_than", "less_than")
+_SHAPE_ERRORS = ("shape",)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _bounds(p: Param) -> list[Any]:
+    out: list[Any] = []
+    if p.lo is not None:
+        out.append(at.Ge(p.lo))
+    if p.hi is not None:
+        out.append(at.Le(p.hi))
+    return out
+
+
+def _number_schema(p: Param, integer: bool = False) -> dict[str, Any]:
+    out: dict[str, Any] = {"type": "integer" if integer else "number"}
+    if p.lo is not None:
+        out["minimum"] = p.lo
+    if p.hi is not None:
+        out["maximum"] = p.hi
+    return out
+
+
+def _float(p: Param) -> Any:
+    return Annotated[(float, Strict(), AllowInfNan(False), *_bounds(p), AfterValidator(float))]
+
+
+def _elements(n: int) -> Any:
+    """A before-validator: one number stands for ``n`` of it; a sequence of ``n`` (not a
+    string) passes as a list; anything else is a ``shape`` error."""
+    def shape(value: Any) -> Any:
+        if _is_number(value):
+            return [value] * n
+        if isinstance(value, Sequence) and not isinstance(value, str) and len(value) == n:
+            return list(value)
+        raise PydanticCustomError("shape", "not a sequence of {n}", {"n": n})
+    return BeforeValidator(shape)
+
+
+def _ordered(pair: tuple[float, float]) -> tuple[float, float]:
+    if pair[0] > pair[1]:
+        raise PydanticCustomError("range_order", "lo > hi", {"lo": pair[0], "hi": pair[1]})
+    return pair
+
+
+def annotation(p: Param) -> Any:
+    """The pydantic type of one value of ``p`` (its JSON Schema included)."""
+    k = p.kind
+    if k == "any":
+        return Any
+    if k == "float":
+        return _float(p)
+    if k == "int":
+        return Annotated[(int, Strict(), *_bounds(p), AfterValidator(int))]
+    if k == "bool":
+        return Annotated[bool, Strict()]
+    if k == "str":
+        if p.choices:
+            return Literal[p.choices]  # type: ignore[valid-type]
+        return Annotated[str, Strict()]
+    if k in ("vec", "range"):
+        n = 2 if k == "range" else (p.size or 1)
+        item = _float(p)
+        array = {"type": "array", "items": _number_schema(p), "minItems": n, "maxItems": n}
+        schema = {"anyOf": [_number_schema(p), array]}
+        tup: Any = tuple[(item,) * n]  # type: ignore[misc,valid-type]  # n elements of item
+        checks: list[Any] = [_elements(n), WithJsonSchema(schema)]
+        if k == "range":
+            checks.append(AfterValidator(_ordered))
+        return Annotated[(tup, *checks)]
+    raise ValueError(f"internal: unknown parameter kind {k!r} of {p.name!r}")
+
+
+def _field(p: Param) -> Any:
+    default: Any = ... if p.required else p.default
+    return (annotation(p), Field(default, alias=p.name, description=p.doc or None))
+
+
+def _key(params: Sequence[Param]) -> tuple[Any, ...]:
+    return tuple((p.name, p.kind, repr(p.default), p.doc, p.lo, p.hi, p.choices, p.size,
+                  p.required) for p in params)
+
+
+_MODELS: dict[tuple[Any, ...], type[BaseModel]] = {}
+_ADAPTERS: dict[tuple[Any, ...], TypeAdapter[Any]] = {}
+
+
+def model_of(params: Sequence[Param], title: str = "Params") -> type[BaseModel]:
+    """The pydantic model of a parameter table (cached per table and title): ``extra="forbid"``;
+    each parameter a field aliased to its name (so no name can clash with the model's own
+    attributes), with its default and its description."""
+    key = (title, *_key(params))
+    model = _MODELS.get(key)
+    if model is None:
+        fields = {f"p{i}": _field(p) for i, p in enumerate(params)}
+        model = create_model(title, __config__=ConfigDict(extra="forbid"),  # type: ignore[call-overload]
+                             **fields)
+        _MODELS[key] = model
+    return model
+
+
+def _adapter(p: Param) -> TypeAdapter[Any]:
+    key = _key((p,))
+    adapter = _ADAPTERS.get(key)
+    if adapter is None:
+        adapter = _ADAPTERS[key] = TypeAdapter(annotation(p))
+    return adapter
+
+
+def json_schema(params: Sequence[Param], title: str = "Params") -> dict[str, Any]:
+    """The JSON Schema of a table's model (the YAML keys, their types, bounds, defaults and
+    descriptions; no other key allowed)."""
+    return model_of(params, title).model_json_schema(by_alias=True)
+
+
+def _reason(p: Param, err: ErrorDetails, raw: Any) -> tuple[str, bool]:
+    """The message of one pydantic error on parameter ``p`` (``raw``: the value given), and
+    whether it concerns one element (so the path gets ``[i]``)."""
+    kind, value = err["type"], err.get("input")
+    if kind in _SHAPE_ERRORS:
+        if p.kind == "vec":
+            return f"{raw!r} is not a list of {p.size or 1} numbers (or one number)", False
+        return f"{raw!r} is neither a number nor a [lo, hi] pair", False
+    if kind == "range_order":
+        ctx = err.get("ctx") or {}
+        return f"range [{ctx['lo']:g}, {ctx['hi']:g}] has lo > hi", False
+    # A vector's element is named even when one number stood for all; a range's is not.
+    element = p.kind == "vec" or (p.kind == "range" and not _is_number(raw))
+    if kind in _NUMBER_ERRORS:
+        if p.kind == "int":
+            return (f"{value!r} is not an integer (expected an integer in {p.range_text()})",
+                    element)
+        return f"{value!r} is not a number (expected a number in {p.range_text()})", element
+    if kind == "finite_number":
+        return f"{value!r} is not finite", element
+    if kind in _BOUND_ERRORS:
+        return f"{value!r} is out of range {p.range_text()}", element
+    if kind == "bool_type":
+        return f"{value!r} is not true or false", False
+    if kind == "string_type" or (kind == "literal_error" and not isinstance(value, str)):
+        return f"{value!r} is not a string", False
+    if kind == "literal_error":
+        return f"{value!r} is not {p.range_text()}{did_you_mean(value, p.choices or ())}", False
+    return f"{value!r}: {err['msg']}", element
+
+
+def _config_error(p: Param, err: ErrorDetails, raw: Any, where: str, file: str | None,
+                  line: int | None, loc: tuple[Any, ...]) -> ConfigError:
+    reason, element = _reason(p, err, raw)
+    if element and loc and isinstance(loc[0], int):
+        where = f"{where}[{loc[0]}]"
+    return ConfigError(reason, file=file, line=line, field=where)
+
+
+def _first(errors: list[ErrorDetails], order: dict[Any, int]) -> ErrorDetails:
+    def rank(err: ErrorDetails) -> tuple[Any, ...]:
+        loc = err["loc"]
+        return (order.get(loc[0], len(order)) if loc else -1,
+                tuple(x for x in loc[1:] if isinstance(x, int)))
+    return min(errors, key=rank)
+
+
+def check_value(p: Param, value: Any, where: str, file: str | None = None,
+                line: int | None = None) -> Any:
+    """One value of ``p`` validated (and normalised: floats, ints, tuples), or
+    :class:`ConfigError` at ``where``."""
+    try:
+        return _adapter(p).validate_python(value)
+    except ValidationError as exc:
+        errors = exc.errors()
+        err = min(errors, key=lambda e: tuple(x for x in e["loc"] if isinstance(x, int)))
+        raise _config_error(p, err, value, where, file, line, err["loc"]) from None
+
+
+def check_mapping(values: Mapping[Any, Any], params: Sequence[Param], where: str,
+                  file: str | None) -> dict[str, Any]:
+    """``values`` validated by the model of ``params`` (see
+    :func:`bt_assembly.config.check_params`)."""
+    try:
+        checked = model_of(params).model_validate(values)
+    except ValidationError as exc:
+        raise _mapping_error(exc.errors(), values, params, where, file) from None
+    return {p.name: getattr(checked, f"p{i}") for i, p in enumerate(params)}
+
+
+def _mapping_error(errors: list[ErrorDetails], values: Mapping[Any, Any],
+                   params: Sequence[Param], where: str, file: str | None) -> ConfigError:
+    unknown = [e for e in errors if e["type"] in ("extra_forbidden", "invalid_key")]
+    if unknown:
+        keys = list(values)
+
+        def position(err: ErrorDetails) -> int:
+            key = err["input"] if err["type"] == "invalid_key" else err["loc"][0]
+            return next((i for i, k in enumerate(keys) if k == key and type(k) is type(key)),
+                        len(keys))
+        key = keys[min(position(e) for e in unknown)]
+        names = [p.name for p in params]
+        return ConfigError(f"unknown key {key!r}{did_you_mean(str(key), names)}", file=file,
+                           line=line_of(values, key), field=where)
+    order = {p.name: i for i, p in enumerate(params)}
+    err = _first(errors, order)
+    name = err["loc"][0]
+    p = params[order[name]]  # type: ignore[index]
+    if err["type"] == "missing" and len(err["loc"]) == 1:
+        return ConfigError(f"missing required key {p.name!r}", file=file,
+                           line=getattr(values, "line", None), field=where or None)
+    sub = f"{where}.{p.name}" if where else p.name
+    return _config_error(p, err, values[p.name], sub, file, line_of(values, p.name),
+                         tuple(err["loc"][1:]))
+
+
+__all__ = ["annotation", "check_mapping", "check_value", "json_schema", "model_of"]
