@@ -8,17 +8,18 @@ Every user-edited file (trees, scenarios, controller gains, policy configs) goes
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from bt_assembly.errors import ConfigError
 from bt_assembly.yaml_reader import LineDict, LineList, parse_yaml, read_yaml
 
-__all__ = ["LineDict", "LineList", "Param", "as_range", "check_params", "did_you_mean",
-           "line_of", "load_yaml", "parse_override", "parse_yaml"]
+__all__ = ["LineDict", "LineList", "Param", "as_range", "check_params", "declared",
+           "did_you_mean", "line_of", "load_yaml", "params_of", "parse_override", "parse_yaml"]
 
 
 def load_yaml(path: str | os.PathLike[str], what: str = "YAML file") -> Any:
@@ -81,6 +82,27 @@ class Param:
         from bt_assembly.param_schema import check_value
 
         return check_value(self, value, where, file, line)
+
+
+def declared(kind: str, default: Any = None, doc: str = "", *, lo: float | None = None,
+             hi: float | None = None, choices: tuple[str, ...] | None = None,
+             size: int | None = None, factory: Callable[[], Any] | None = None) -> Any:
+    """A dataclass field declared as a :class:`Param` (the field's name is the parameter's):
+    ``default`` is the field's default, or ``factory`` makes it for each instance (a mutable
+    default; the parameter's default is then ``factory()``). :func:`params_of` reads the table
+    back, so a dataclass and its YAML table are one declaration."""
+    value = factory() if factory is not None else default
+    param = Param("", kind, value, doc, lo=lo, hi=hi, choices=choices, size=size)
+    if factory is not None:
+        return dataclasses.field(default_factory=factory, metadata={"param": param})
+    return dataclasses.field(default=default, metadata={"param": param})
+
+
+def params_of(cls: type) -> tuple[Param, ...]:
+    """The :class:`Param` table of a dataclass whose fields are :func:`declared`, in field
+    order."""
+    return tuple(dataclasses.replace(f.metadata["param"], name=f.name)
+                 for f in dataclasses.fields(cls) if "param" in f.metadata)
 
 
 def check_params(values: Mapping[str, Any] | None, params: Sequence[Param], *, where: str,

@@ -22,19 +22,11 @@ import os
 from dataclasses import dataclass
 
 from bt_assembly.config import Param, check_params, line_of, load_yaml
-from bt_assembly.control.hybrid import CommandLimits, HybridGains
+from bt_assembly.control.hybrid import GAIN_PARAMS, CommandLimits, HybridGains
 from bt_assembly.control.loop import Redundancy
 from bt_assembly.control.trajectory import FreeSpaceLimits
 from bt_assembly.errors import ConfigError
 
-GAIN_PARAMS = (
-    Param("kp_x", "vec", (20.0,) * 6, "motion stiffness [1/s]", lo=0.0, hi=500.0, size=6),
-    Param("kp_f", "vec", (0.0,) * 6, "force gain [m/(N s)], [rad/(N m s)]", lo=0.0, hi=10.0,
-          size=6),
-    Param("sigma", "vec", (0.0,) * 6, "selection: 1 force, 0 motion", lo=0.0, hi=1.0, size=6),
-    Param("f_des", "vec", (0.0,) * 6, "desired wrench applied by the tool [N, N m]",
-          lo=-100.0, hi=100.0, size=6),
-)
 LIMIT_PARAMS = (
     Param("v_max", "float", 0.05, "translational speed limit [m/s]", lo=1e-6, hi=1.0),
     Param("w_max", "float", 0.5, "rotational speed limit [rad/s]", lo=1e-6, hi=5.0),
@@ -118,7 +110,7 @@ def load_gains(path: str | os.PathLike[str]) -> GainTable:
     table = {}
     for name, entry in raw.items():
         vals = check_params(entry, GAIN_PARAMS, where=f"gains.{name}", file=path)
-        table[str(name)] = HybridGains(vals["kp_x"], vals["kp_f"], vals["sigma"], vals["f_des"])
+        table[str(name)] = HybridGains(**vals)
     red = Redundancy(**check_params(top["redundancy"], REDUNDANCY_PARAMS, where="redundancy",
                                     file=path))
     return GainTable(table, limits, path, free, str(top["robot"]), red)

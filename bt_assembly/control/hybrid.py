@@ -33,7 +33,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bt_assembly.config import Param
 from bt_assembly.errors import ConfigError
+
+GAIN_PARAMS: tuple[Param, ...] = (
+    Param("kp_x", "vec", (20.0,) * 6, "motion stiffness [1/s]", lo=0.0, hi=500.0, size=6),
+    Param("kp_f", "vec", (0.0,) * 6, "force gain [m/(N s)], [rad/(N m s)]", lo=0.0, hi=10.0,
+          size=6),
+    Param("sigma", "vec", (0.0,) * 6, "selection: 1 force, 0 motion", lo=0.0, hi=1.0, size=6),
+    Param("f_des", "vec", (0.0,) * 6, "desired wrench applied by the tool [N, N m]",
+          lo=-100.0, hi=100.0, size=6),
+)
+"""The fields of :class:`HybridGains` with their bounds: one gain set of a controller YAML
+(:mod:`bt_assembly.control.gains`), and the bounds the class itself enforces."""
+_BOUNDS: dict[str, tuple[float, float]] = {p.name: (p.lo, p.hi)  # type: ignore[misc]
+                                           for p in GAIN_PARAMS}
 
 
 def _vec6(name: str, value: object, lo: float, hi: float) -> np.ndarray:
@@ -58,10 +72,12 @@ class HybridGains:
     """Gains and selection of one skill. ``kd_x`` and ``ki_f`` are derived properties.
 
     Args:
-        kp_x: motion stiffness per task axis [1/s], each in [0, 500].
-        kp_f: force gain per task axis [m/(N s)] or [rad/(N m s)], each in [0, 10].
-        sigma: selection per axis in [0, 1]: 1 = force control, 0 = motion control.
-        f_des: desired wrench applied by the tool [N, N m], each in [-100, 100].
+        kp_x: motion stiffness per task axis [1/s].
+        kp_f: force gain per task axis [m/(N s)] or [rad/(N m s)].
+        sigma: selection per axis: 1 = force control, 0 = motion control.
+        f_des: desired wrench applied by the tool [N, N m].
+
+    Each is 6 values or one for all axes, within the bounds of :data:`GAIN_PARAMS`.
     """
 
     kp_x: np.ndarray
@@ -70,10 +86,8 @@ class HybridGains:
     f_des: np.ndarray
 
     def __init__(self, kp_x: object, kp_f: object, sigma: object, f_des: object = 0.0):
-        object.__setattr__(self, "kp_x", _vec6("kp_x", kp_x, 0.0, 500.0))
-        object.__setattr__(self, "kp_f", _vec6("kp_f", kp_f, 0.0, 10.0))
-        object.__setattr__(self, "sigma", _vec6("sigma", sigma, 0.0, 1.0))
-        object.__setattr__(self, "f_des", _vec6("f_des", f_des, -100.0, 100.0))
+        for name, value in (("kp_x", kp_x), ("kp_f", kp_f), ("sigma", sigma), ("f_des", f_des)):
+            object.__setattr__(self, name, _vec6(name, value, *_BOUNDS[name]))
 
     @property
     def kd_x(self) -> np.ndarray:

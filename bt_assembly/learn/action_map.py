@@ -38,34 +38,50 @@ ACTION_DIM = 24
 _KP_X_MAX = 500.0
 _KP_F_MAX = 1.0
 
+ACTION_RANGE_PARAMS: tuple[Param, ...] = (
+    Param("twist_lin", "float", 0.01, "residual translational speed limit [m/s]", lo=1e-9,
+          hi=1.0),
+    Param("twist_rot", "float", 0.05, "residual rotational speed limit [rad/s]", lo=1e-9,
+          hi=5.0),
+    Param("kp_x", "range", (5.0, 60.0), "Kp^X range [1/s]", lo=0.0, hi=_KP_X_MAX),
+    Param("kp_f_lin", "range", (0.0005, 0.004), "Kp^F range, force axes [m/(N s)]", lo=0.0,
+          hi=_KP_F_MAX),
+    Param("kp_f_rot", "range", (0.005, 0.05), "Kp^F range, torque axes [rad/(N m s)]", lo=0.0,
+          hi=_KP_F_MAX),
+    Param("sigma", "range", (0.0, 1.0), "selection range", lo=0.0, hi=1.0),
+)
+"""The YAML form of :class:`ActionRanges` (``kp_x: [5, 60]`` etc.), for env configs, and the
+one declaration of its defaults and bounds."""
+_DECL = {p.name: p for p in ACTION_RANGE_PARAMS}
+_PAIRS = ("kp_x", "kp_f_lin", "kp_f_rot", "sigma")
+
 
 @dataclass(frozen=True)
 class ActionRanges:
     """Physical ranges of the 24 action components (see the module docstring).
 
     Args:
-        twist_lin: residual translational speed limit [m/s] (``X_a`` axes x, y, z), > 0.
-        twist_rot: residual rotational speed limit [rad/s] (``X_a`` axes rx, ry, rz), > 0.
-        kp_x_lo, kp_x_hi: ``Kp^X`` range [1/s], within [0, 500].
-        kp_f_lin_lo, kp_f_lin_hi: ``Kp^F`` range of the force axes [m/(N s)], within [0, 1].
-        kp_f_rot_lo, kp_f_rot_hi: ``Kp^F`` range of the torque axes [rad/(N m s)], within
-            [0, 1].
-        sigma_lo, sigma_hi: selection range, within [0, 1].
+        twist_lin: residual translational speed limit [m/s] (``X_a`` axes x, y, z).
+        twist_rot: residual rotational speed limit [rad/s] (``X_a`` axes rx, ry, rz).
+        kp_x_lo, kp_x_hi: ``Kp^X`` range [1/s].
+        kp_f_lin_lo, kp_f_lin_hi: ``Kp^F`` range of the force axes [m/(N s)].
+        kp_f_rot_lo, kp_f_rot_hi: ``Kp^F`` range of the torque axes [rad/(N m s)].
+        sigma_lo, sigma_hi: selection range.
 
     Each ``lo`` must be <= its ``hi``; ``lo == hi`` fixes that component (the policy's value
-    for it is ignored).
+    for it is ignored). Defaults and bounds are those of :data:`ACTION_RANGE_PARAMS`.
     """
 
-    twist_lin: float = 0.01
-    twist_rot: float = 0.05
-    kp_x_lo: float = 5.0
-    kp_x_hi: float = 60.0
-    kp_f_lin_lo: float = 0.0005
-    kp_f_lin_hi: float = 0.004
-    kp_f_rot_lo: float = 0.005
-    kp_f_rot_hi: float = 0.05
-    sigma_lo: float = 0.0
-    sigma_hi: float = 1.0
+    twist_lin: float = _DECL["twist_lin"].default
+    twist_rot: float = _DECL["twist_rot"].default
+    kp_x_lo: float = _DECL["kp_x"].default[0]
+    kp_x_hi: float = _DECL["kp_x"].default[1]
+    kp_f_lin_lo: float = _DECL["kp_f_lin"].default[0]
+    kp_f_lin_hi: float = _DECL["kp_f_lin"].default[1]
+    kp_f_rot_lo: float = _DECL["kp_f_rot"].default[0]
+    kp_f_rot_hi: float = _DECL["kp_f_rot"].default[1]
+    sigma_lo: float = _DECL["sigma"].default[0]
+    sigma_hi: float = _DECL["sigma"].default[1]
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -74,13 +90,14 @@ class ActionRanges:
                 raise ConfigError(f"{v!r} is not a finite number", field=f.name)
             object.__setattr__(self, f.name, float(v))
         for name in ("twist_lin", "twist_rot"):
-            if getattr(self, name) <= 0.0:
-                raise ConfigError(f"{getattr(self, name)!r} must be > 0", field=name)
-        for stem, lo_lim, hi_lim in (("kp_x", 0.0, _KP_X_MAX), ("kp_f_lin", 0.0, _KP_F_MAX),
-                                     ("kp_f_rot", 0.0, _KP_F_MAX), ("sigma", 0.0, 1.0)):
+            p, v = _DECL[name], getattr(self, name)
+            if not p.lo <= v <= p.hi:  # type: ignore[operator]  # both bounds declared
+                raise ConfigError(f"{v!r} is out of range {p.range_text()}", field=name)
+        for stem in _PAIRS:
+            p = _DECL[stem]
             lo, hi = getattr(self, f"{stem}_lo"), getattr(self, f"{stem}_hi")
-            if lo < lo_lim or hi > hi_lim:
-                raise ConfigError(f"range [{lo:g}, {hi:g}] is outside [{lo_lim:g}, {hi_lim:g}]",
+            if lo < p.lo or hi > p.hi:  # type: ignore[operator]  # both bounds declared
+                raise ConfigError(f"range [{lo:g}, {hi:g}] is outside {p.range_text()}",
                                   field=stem)
             if lo > hi:
                 raise ConfigError(f"range [{lo:g}, {hi:g}] has lo > hi", field=stem)
@@ -97,30 +114,12 @@ class ActionRanges:
         return lo, hi
 
 
-ACTION_RANGE_PARAMS: tuple[Param, ...] = (
-    Param("twist_lin", "float", 0.01, "residual translational speed limit [m/s]", lo=1e-9,
-          hi=1.0),
-    Param("twist_rot", "float", 0.05, "residual rotational speed limit [rad/s]", lo=1e-9,
-          hi=5.0),
-    Param("kp_x", "range", (5.0, 60.0), "Kp^X range [1/s]", lo=0.0, hi=_KP_X_MAX),
-    Param("kp_f_lin", "range", (0.0005, 0.004), "Kp^F range, force axes [m/(N s)]", lo=0.0,
-          hi=_KP_F_MAX),
-    Param("kp_f_rot", "range", (0.005, 0.05), "Kp^F range, torque axes [rad/(N m s)]", lo=0.0,
-          hi=_KP_F_MAX),
-    Param("sigma", "range", (0.0, 1.0), "selection range", lo=0.0, hi=1.0),
-)
-"""The YAML form of :class:`ActionRanges` (``kp_x: [5, 60]`` etc.), for env configs."""
-
-
 def ranges_from_mapping(values: Mapping[str, Any] | None, *, where: str = "action_ranges",
                         file: str | None = None) -> ActionRanges:
     """:class:`ActionRanges` from a YAML mapping validated by :data:`ACTION_RANGE_PARAMS`."""
     v = check_params(values, ACTION_RANGE_PARAMS, where=where, file=file)
-    return ActionRanges(twist_lin=v["twist_lin"], twist_rot=v["twist_rot"],
-                        kp_x_lo=v["kp_x"][0], kp_x_hi=v["kp_x"][1],
-                        kp_f_lin_lo=v["kp_f_lin"][0], kp_f_lin_hi=v["kp_f_lin"][1],
-                        kp_f_rot_lo=v["kp_f_rot"][0], kp_f_rot_hi=v["kp_f_rot"][1],
-                        sigma_lo=v["sigma"][0], sigma_hi=v["sigma"][1])
+    pairs = {f"{stem}_{end}": v[stem][i] for stem in _PAIRS for i, end in enumerate(("lo", "hi"))}
+    return ActionRanges(twist_lin=v["twist_lin"], twist_rot=v["twist_rot"], **pairs)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""The hyperparameters of one training: :class:`TrainConfig`, declared in :data:`TRAIN_PARAMS`.
+"""The hyperparameters of one training: :class:`TrainConfig`, whose fields are its YAML table
+:data:`TRAIN_PARAMS` (each declared once, with type, default, range and description).
 
 Every hyperparameter is a flat typed field, loaded from YAML through :mod:`bt_assembly.config`
 (errors name file, line and field; unknown keys get "did you mean"); the ``any``-kind fields
@@ -13,14 +14,22 @@ import dataclasses
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from bt_assembly.atomic import atomic_write
-from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
+from bt_assembly.config import (
+    Param,
+    check_params,
+    declared,
+    did_you_mean,
+    line_of,
+    load_yaml,
+    params_of,
+)
 from bt_assembly.errors import ConfigError
 from bt_assembly.learn.action_map import ACTION_DIM
 from bt_assembly.skills.obs import SCALE
@@ -35,43 +44,6 @@ ALGOS = ("sac", "crossq")
 
 MAX_ENVS = 256
 """Most training env processes ``n_envs`` takes."""
-
-TRAIN_PARAMS: tuple[Param, ...] = (
-    Param("algo", "str", "sac", "learning algorithm (sbx)", choices=ALGOS),
-    Param("env_id", "str", "bt_assembly/Assembly-v0", "gymnasium id of the training env"),
-    Param("env_kwargs", "any", None, "keyword arguments of gymnasium.make (a mapping)"),
-    Param("total_steps", "int", 250_000, "env steps to train for", lo=1),
-    Param("learning_rate", "float", 1e-4, "Adam learning rate (actor, critics, entropy)",
-          lo=1e-12, hi=1.0),
-    Param("batch_size", "int", 400, "minibatch size", lo=1),
-    Param("buffer_size", "int", 1_000_000, "replay buffer capacity [transitions]", lo=1),
-    Param("net_arch", "any", [400, 400, 200], "hidden layer sizes of actor and critics"),
-    Param("gamma", "float", 0.99, "discount factor", lo=0.0, hi=1.0),
-    Param("tau", "float", 0.005, "target network soft-update rate (SAC only)", lo=0.0, hi=1.0),
-    Param("train_freq", "int", 1, "env steps between update phases", lo=1),
-    Param("gradient_steps", "int", 1, "updates per phase (-1: one per env step collected in "
-          "the phase, all envs counted)", lo=-1),
-    Param("policy_delay", "int", 1, "critic updates per actor update", lo=1),
-    Param("learning_starts", "int", 1000, "env steps of random actions before learning",
-          lo=0),
-    Param("ent_coef", "any", "auto", "entropy coefficient: 'auto', 'auto_<initial>' or a "
-          "number > 0"),
-    Param("seed", "int", 0, "seed of the networks, the replay sampling and the env (env i "
-          "of n_envs: seed + i)", lo=0),
-    Param("n_envs", "int", 1, "envs collecting experience: 1 in this process, more each in "
-          "its own process (SubprocVecEnv, spawn)", lo=1, hi=MAX_ENVS),
-    Param("eval_every", "int", 5000, "env steps between evaluations", lo=1),
-    Param("eval_episodes", "int", 20, "episodes per evaluation", lo=1),
-    Param("eval_async", "bool", False, "evaluate in a separate process on a snapshot of the "
-          "model while learning goes on (the same evaluations, later)"),
-    Param("eval_seeds_base", "int", 1_000_000, "evaluation episode i uses seed base + i",
-          lo=0),
-    Param("checkpoint_every", "int", 25_000, "env steps between checkpoints", lo=1),
-    Param("history_len", "int", 4, "observation history length l (obs = 18 * l)", lo=1),
-    Param("log_dir", "str", "tb", "TensorBoard directory (relative to the output dir)"),
-    Param("save_replay_buffer", "bool", True, "keep the replay buffer with the newest "
-          "checkpoint (needed for an exact resume)"),
-)
 
 MODEL_FIELDS = ("algo", "env_id", "env_kwargs", "learning_rate", "batch_size", "buffer_size",
                 "net_arch", "gamma", "tau", "train_freq", "gradient_steps", "policy_delay",
@@ -133,38 +105,52 @@ def _check_extra(v: dict[str, Any], raw: Mapping[str, Any] | None, file: str | N
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Hyperparameters of one training (see :data:`TRAIN_PARAMS` for ranges and meaning).
+    """Hyperparameters of one training (each field declared with its range and meaning; the
+    table of them is :data:`TRAIN_PARAMS`).
 
     Defaults are the paper's: SAC, [400, 400, 200], lr 1e-4, batch 400, buffer 1e6, 2.5e5
     steps. ``net_arch`` is shared by the actor and both critics. ``tau`` is unused by CrossQ
     (it has no target networks); ``policy_delay`` is CrossQ's/SAC's actor update delay.
     """
 
-    algo: str = "sac"
-    env_id: str = "bt_assembly/Assembly-v0"
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    total_steps: int = 250_000
-    learning_rate: float = 1e-4
-    batch_size: int = 400
-    buffer_size: int = 1_000_000
-    net_arch: tuple[int, ...] = (400, 400, 200)
-    gamma: float = 0.99
-    tau: float = 0.005
-    train_freq: int = 1
-    gradient_steps: int = 1
-    policy_delay: int = 1
-    learning_starts: int = 1000
-    ent_coef: str | float = "auto"
-    seed: int = 0
-    n_envs: int = 1
-    eval_every: int = 5000
-    eval_episodes: int = 20
-    eval_async: bool = False
-    eval_seeds_base: int = 1_000_000
-    checkpoint_every: int = 25_000
-    history_len: int = 4
-    log_dir: str = "tb"
-    save_replay_buffer: bool = True
+    algo: str = declared("str", "sac", "learning algorithm (sbx)", choices=ALGOS)
+    env_id: str = declared("str", "bt_assembly/Assembly-v0", "gymnasium id of the training env")
+    env_kwargs: dict[str, Any] = declared("any", doc="keyword arguments of gymnasium.make (a "
+                                          "mapping)", factory=dict)
+    total_steps: int = declared("int", 250_000, "env steps to train for", lo=1)
+    learning_rate: float = declared("float", 1e-4, "Adam learning rate (actor, critics, "
+                                    "entropy)", lo=1e-12, hi=1.0)
+    batch_size: int = declared("int", 400, "minibatch size", lo=1)
+    buffer_size: int = declared("int", 1_000_000, "replay buffer capacity [transitions]", lo=1)
+    net_arch: tuple[int, ...] = declared("any", (400, 400, 200), "hidden layer sizes of actor "
+                                         "and critics")
+    gamma: float = declared("float", 0.99, "discount factor", lo=0.0, hi=1.0)
+    tau: float = declared("float", 0.005, "target network soft-update rate (SAC only)", lo=0.0,
+                          hi=1.0)
+    train_freq: int = declared("int", 1, "env steps between update phases", lo=1)
+    gradient_steps: int = declared("int", 1, "updates per phase (-1: one per env step "
+                                   "collected in the phase, all envs counted)", lo=-1)
+    policy_delay: int = declared("int", 1, "critic updates per actor update", lo=1)
+    learning_starts: int = declared("int", 1000, "env steps of random actions before "
+                                    "learning", lo=0)
+    ent_coef: str | float = declared("any", "auto", "entropy coefficient: 'auto', "
+                                     "'auto_<initial>' or a number > 0")
+    seed: int = declared("int", 0, "seed of the networks, the replay sampling and the env (env "
+                         "i of n_envs: seed + i)", lo=0)
+    n_envs: int = declared("int", 1, "envs collecting experience: 1 in this process, more each "
+                           "in its own process (SubprocVecEnv, spawn)", lo=1, hi=MAX_ENVS)
+    eval_every: int = declared("int", 5000, "env steps between evaluations", lo=1)
+    eval_episodes: int = declared("int", 20, "episodes per evaluation", lo=1)
+    eval_async: bool = declared("bool", False, "evaluate in a separate process on a snapshot of "
+                                "the model while learning goes on (the same evaluations, "
+                                "later)")
+    eval_seeds_base: int = declared("int", 1_000_000, "evaluation episode i uses seed base + i",
+                                    lo=0)
+    checkpoint_every: int = declared("int", 25_000, "env steps between checkpoints", lo=1)
+    history_len: int = declared("int", 4, "observation history length l (obs = 18 * l)", lo=1)
+    log_dir: str = declared("str", "tb", "TensorBoard directory (relative to the output dir)")
+    save_replay_buffer: bool = declared("bool", True, "keep the replay buffer with the newest "
+                                        "checkpoint (needed for an exact resume)")
 
     def __post_init__(self) -> None:
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -212,6 +198,11 @@ class TrainConfig:
         """Writes :meth:`to_yaml` atomically."""
         text = self.to_yaml().encode("utf-8")
         return atomic_write(Path(path), lambda fh: fh.write(text))
+
+
+TRAIN_PARAMS: tuple[Param, ...] = params_of(TrainConfig)
+"""The YAML table of :class:`TrainConfig`: its fields, with their types, defaults, ranges and
+descriptions."""
 
 
 def algo_class(algo: str) -> Any:
