@@ -222,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_run(sub)
     for extra in ("bt_assembly.cli_trees", "bt_assembly.learn.cli", "bt_assembly.suites.cli",
-                  "bt_assembly.monitor.cli"):
+                  "bt_assembly.monitor.cli", "bt_assembly.cli_schema"):
         try:
             mod = __import__(extra, fromlist=["add_subcommands"])
         except ImportError:

@@ -51,7 +51,8 @@ class Param:
     floats, or one float broadcast), ``range`` (a number or a ``[lo, hi]`` pair; see
     :func:`as_range`), or ``any``. ``lo``/``hi`` bound numbers and every element of vectors
     and ranges; ``choices`` restricts strings. ``default`` of ``None`` with ``required`` set
-    means the key must be given.
+    means the key must be given. ``schema`` is the JSON Schema of an ``any`` value (what the
+    module that checks it accepts), for editors.
 
     A declaration is turned into a pydantic type (:func:`bt_assembly.param_schema.annotation`)
     and a table of them into a pydantic model with ``extra="forbid"``
@@ -68,6 +69,7 @@ class Param:
     choices: tuple[str, ...] | None = None
     size: int | None = None
     required: bool = False
+    schema: Mapping[str, Any] | None = None
 
     def range_text(self) -> str:
         if self.choices:
@@ -86,13 +88,15 @@ class Param:
 
 def declared(kind: str, default: Any = None, doc: str = "", *, lo: float | None = None,
              hi: float | None = None, choices: tuple[str, ...] | None = None,
-             size: int | None = None, factory: Callable[[], Any] | None = None) -> Any:
+             size: int | None = None, factory: Callable[[], Any] | None = None,
+             schema: Mapping[str, Any] | None = None) -> Any:
     """A dataclass field declared as a :class:`Param` (the field's name is the parameter's):
     ``default`` is the field's default, or ``factory`` makes it for each instance (a mutable
     default; the parameter's default is then ``factory()``). :func:`params_of` reads the table
     back, so a dataclass and its YAML table are one declaration."""
     value = factory() if factory is not None else default
-    param = Param("", kind, value, doc, lo=lo, hi=hi, choices=choices, size=size)
+    param = Param("", kind, value, doc, lo=lo, hi=hi, choices=choices, size=size,
+                  schema=schema)
     if factory is not None:
         return dataclasses.field(default_factory=factory, metadata={"param": param})
     return dataclasses.field(default=default, metadata={"param": param})

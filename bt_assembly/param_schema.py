@@ -47,21 +47,31 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def _bounds(p: Param) -> list[Any]:
+def _limits(p: Param, integer: bool = False) -> tuple[Any, Any]:
+    """``p.lo`` and ``p.hi`` as floats (as ints for an integer parameter), so that equal
+    bounds are also of one type: ``typing`` caches ``Annotated[...]`` by equality, and a
+    ``Ge(0)`` would otherwise stand for a ``Ge(0.0)`` in a later table's JSON Schema."""
+    cast = int if integer else float
+    return (None if p.lo is None else cast(p.lo)), (None if p.hi is None else cast(p.hi))
+
+
+def _bounds(p: Param, integer: bool = False) -> list[Any]:
+    lo, hi = _limits(p, integer)
     out: list[Any] = []
-    if p.lo is not None:
-        out.append(at.Ge(p.lo))
-    if p.hi is not None:
-        out.append(at.Le(p.hi))
+    if lo is not None:
+        out.append(at.Ge(lo))
+    if hi is not None:
+        out.append(at.Le(hi))
     return out
 
 
-def _number_schema(p: Param, integer: bool = False) -> dict[str, Any]:
-    out: dict[str, Any] = {"type": "integer" if integer else "number"}
-    if p.lo is not None:
-        out["minimum"] = p.lo
-    if p.hi is not None:
-        out["maximum"] = p.hi
+def _number_schema(p: Param) -> dict[str, Any]:
+    lo, hi = _limits(p)
+    out: dict[str, Any] = {"type": "number"}
+    if lo is not None:
+        out["minimum"] = lo
+    if hi is not None:
+        out["maximum"] = hi
     return out
 
 
@@ -91,11 +101,11 @@ def annotation(p: Param) -> Any:
     """The pydantic type of one value of ``p`` (its JSON Schema included)."""
     k = p.kind
     if k == "any":
-        return Any
+        return Annotated[Any, WithJsonSchema(dict(p.schema))] if p.schema else Any
     if k == "float":
         return _float(p)
     if k == "int":
-        return Annotated[(int, Strict(), *_bounds(p), AfterValidator(int))]
+        return Annotated[(int, Strict(), *_bounds(p, integer=True), AfterValidator(int))]
     if k == "bool":
         return Annotated[bool, Strict()]
     if k == "str":
@@ -105,7 +115,9 @@ def annotation(p: Param) -> Any:
     if k in ("vec", "range"):
         n = 2 if k == "range" else (p.size or 1)
         item = _float(p)
-        array = {"type": "array", "items": _number_schema(p), "minItems": n, "maxItems": n}
+        title = "[lo, hi]" if k == "range" else f"list of {n} numbers"
+        array = {"type": "array", "title": title, "items": _number_schema(p), "minItems": n,
+                 "maxItems": n}
         schema = {"anyOf": [_number_schema(p), array]}
         tup: Any = tuple[(item,) * n]  # type: ignore[misc,valid-type]  # n elements of item
         checks: list[Any] = [_elements(n), WithJsonSchema(schema)]
@@ -122,7 +134,7 @@ def _field(p: Param) -> Any:
 
 def _key(params: Sequence[Param]) -> tuple[Any, ...]:
     return tuple((p.name, p.kind, repr(p.default), p.doc, p.lo, p.hi, p.choices, p.size,
-                  p.required) for p in params)
+                  p.required, repr(p.schema)) for p in params)
 
 
 _MODELS: dict[tuple[Any, ...], type[BaseModel]] = {}

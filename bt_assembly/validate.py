@@ -120,10 +120,10 @@ def detect_kind(data: Any, path: str) -> str:
 def _validate_manifest(path: str, data: Mapping[str, Any]) -> None:
     """A per-skill policy manifest: known keys with string values, each model present and
     loadable with the observation shape of the default history length."""
-    from bt_assembly.config import Param, check_params, line_of
-    from bt_assembly.learn.runtime import KEYS, _check_shape, _load_one
+    from bt_assembly.config import check_params, line_of
+    from bt_assembly.learn.runtime import KEYS, MANIFEST_PARAMS, _check_shape, _load_one
 
-    spec = check_params(data, tuple(Param(k, "str", "") for k in KEYS), where="", file=path)
+    spec = check_params(data, MANIFEST_PARAMS, where="", file=path)
     named = 0
     base = os.path.dirname(path)
     for key, rel in spec.items():

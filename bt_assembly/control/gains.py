@@ -56,6 +56,18 @@ REDUNDANCY_PARAMS = (
           "[rad]", lo=0.0, hi=0.5),
 )
 ROBOTS = ("ur5e", "panda")
+GAINS_FILE_PARAMS: tuple[Param, ...] = (
+    Param("robot", "str", "ur5e", "the arm the gains are for", choices=ROBOTS),
+    Param("limits", "any", None, "command limits wherever contact is possible",
+          schema={"type": "object"}),
+    Param("free_space", "any", None, "command limits during planned moves in free space",
+          schema={"type": "object"}),
+    Param("redundancy", "any", None, "the null-space posture task of an arm with more than "
+          "six joints", schema={"type": "object"}),
+    Param("gains", "any", None, "named gain sets (a non-empty mapping)", required=True,
+          schema={"type": "object", "minProperties": 1}),
+)
+"""The top-level keys of a controller YAML (each ``any`` one is checked by its own table)."""
 
 
 @dataclass(frozen=True)
@@ -93,12 +105,7 @@ class GainTable:
 def load_gains(path: str | os.PathLike[str]) -> GainTable:
     path = os.fspath(path)
     data = load_yaml(path)
-    top = check_params(data, (Param("robot", "str", "ur5e", "the arm the gains are for",
-                                    choices=ROBOTS),
-                              Param("limits", "any", None), Param("free_space", "any", None),
-                              Param("redundancy", "any", None),
-                              Param("gains", "any", None, required=True)),
-                       where="", file=path)
+    top = check_params(data, GAINS_FILE_PARAMS, where="", file=path)
     limits = CommandLimits(**check_params(top["limits"], LIMIT_PARAMS, where="limits",
                                           file=path))
     free = FreeSpaceLimits(**check_params(top["free_space"], FREE_SPACE_PARAMS,

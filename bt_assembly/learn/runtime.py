@@ -25,6 +25,15 @@ from bt_assembly.learn.artefact import CompactPolicy
 from bt_assembly.learn.residual import ACTION_MODES, Policy, make_policy
 
 KEYS = ("shared", "align", "insert")
+MANIFEST_PARAMS: tuple[Param, ...] = (
+    Param("shared", "str", "", "the model of residual: shared leaves (and of residual: skill "
+          "leaves without their own); a path relative to the manifest, or none"),
+    Param("align", "str", "", "the model of the align skill's residual: skill leaves (a path "
+          "relative to the manifest, or none: the nominal controller)"),
+    Param("insert", "str", "", "the model of the insert skill's residual: skill leaves (a path "
+          "relative to the manifest, or none: the nominal controller)"),
+)
+"""The keys of a per-skill policy manifest (:data:`KEYS`), each a model file or ``none``."""
 
 
 def _load_one(path: str) -> tuple[Policy, CompactPolicy]:
@@ -45,8 +54,7 @@ def policies_from_file(path: str | os.PathLike[str],
     want = (18 * history_len,)
     out: dict[str, Any] = {}
     if path.endswith((".yaml", ".yml")):
-        spec = check_params(load_yaml(path), tuple(Param(k, "str", "") for k in KEYS),
-                            where="", file=path)
+        spec = check_params(load_yaml(path), MANIFEST_PARAMS, where="", file=path)
         base = os.path.dirname(path)
         for key, rel in spec.items():
             if rel.strip().lower() == "none":

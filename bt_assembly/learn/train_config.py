@@ -116,14 +116,17 @@ class TrainConfig:
     algo: str = declared("str", "sac", "learning algorithm (sbx)", choices=ALGOS)
     env_id: str = declared("str", "bt_assembly/Assembly-v0", "gymnasium id of the training env")
     env_kwargs: dict[str, Any] = declared("any", doc="keyword arguments of gymnasium.make (a "
-                                          "mapping)", factory=dict)
+                                          "mapping)", factory=dict,
+                                          schema={"type": "object"})
     total_steps: int = declared("int", 250_000, "env steps to train for", lo=1)
     learning_rate: float = declared("float", 1e-4, "Adam learning rate (actor, critics, "
                                     "entropy)", lo=1e-12, hi=1.0)
     batch_size: int = declared("int", 400, "minibatch size", lo=1)
     buffer_size: int = declared("int", 1_000_000, "replay buffer capacity [transitions]", lo=1)
     net_arch: tuple[int, ...] = declared("any", (400, 400, 200), "hidden layer sizes of actor "
-                                         "and critics")
+                                         "and critics", schema={
+                                             "type": "array", "minItems": 1,
+                                             "items": {"type": "integer", "minimum": 1}})
     gamma: float = declared("float", 0.99, "discount factor", lo=0.0, hi=1.0)
     tau: float = declared("float", 0.005, "target network soft-update rate (SAC only)", lo=0.0,
                           hi=1.0)
@@ -134,7 +137,9 @@ class TrainConfig:
     learning_starts: int = declared("int", 1000, "env steps of random actions before "
                                     "learning", lo=0)
     ent_coef: str | float = declared("any", "auto", "entropy coefficient: 'auto', "
-                                     "'auto_<initial>' or a number > 0")
+                                     "'auto_<initial>' or a number > 0", schema={"anyOf": [
+                                         {"type": "string", "pattern": "^auto(_.+)?$"},
+                                         {"type": "number", "exclusiveMinimum": 0}]})
     seed: int = declared("int", 0, "seed of the networks, the replay sampling and the env (env "
                          "i of n_envs: seed + i)", lo=0)
     n_envs: int = declared("int", 1, "envs collecting experience: 1 in this process, more each "

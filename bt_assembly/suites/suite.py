@@ -108,9 +108,10 @@ PAIRED_EXPECTATIONS = {"max_paired_force_delta_n": "peak_force_delta_n",
 _SCENARIO_FIELDS = {p.name: p for p in SCENARIO_PARAMS}
 _RESERVED_FIELDS = {"seed": "the suite's 'seeds' decide the episode seeds",
                     "name": "the scenario's key is its name"}
-_EPISODES = Param("episodes", "int", None, lo=1, hi=100000)
-_EPISODES_CI = Param("episodes_ci", "int", None, lo=0, hi=100000)
-_SEED = Param("seed", "int", None, lo=0, hi=2**63 - 1)
+_EPISODES = Param("episodes", "int", DEFAULT_EPISODES, "episodes per scenario", lo=1, hi=100000)
+_EPISODES_CI = Param("episodes_ci", "int", 0, "episodes of the CI selection (0: not in CI; at "
+                     "most episodes)", lo=0, hi=100000)
+_SEED = Param("seed", "int", None, "an episode seed", lo=0, hi=2**63 - 1)
 
 
 def given(value: Any) -> bool:

@@ -1,0 +1,265 @@
+"""JSON Schema files of the project's YAML kinds, generated from their declarations.
+
+One document per kind of :data:`bt_assembly.validate.KINDS` (:data:`FILES`), built from the
+same :class:`~bt_assembly.config.Param` tables the loaders validate with (through their
+pydantic models, :func:`bt_assembly.param_schema.json_schema`):
+
+``tree``             the top-level keys and the nodes: one definition per registered node type
+                     (``type`` as the discriminator, its ``params``, children or child by role),
+                     plus ``ref:`` and ``skill:`` nodes; conditions where conditions go
+``scenario``         :data:`bt_assembly.sim.scenario.SCENARIO_PARAMS`
+``suite``            the suite's keys, each scenario's, conditions as scenario fields and the
+                     expectations of :data:`bt_assembly.suites.suite.EXPECT_PARAMS`
+``gains``            :data:`bt_assembly.control.gains.GAINS_FILE_PARAMS` and its tables
+``training config``  :data:`bt_assembly.learn.train_config.TRAIN_PARAMS`
+``policy manifest``  :data:`bt_assembly.learn.runtime.MANIFEST_PARAMS`
+
+The schemas describe what each loader accepts key by key (types, bounds, choices, defaults,
+descriptions); a few checks across keys stay with the loaders (a scenario's depth against its
+bore, a suite's files and seed counts, a tree's names). ``bt-assembly schema`` writes them
+(:func:`write_schemas`); editors that speak the YAML language server's
+``# yaml-language-server: $schema=...`` line then complete and check while one types.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from bt_assembly.config import Param
+from bt_assembly.param_schema import json_schema
+
+DIALECT = "https://json-schema.org/draft/2020-12/schema"
+
+FILES: dict[str, str] = {
+    "tree": "tree.schema.json",
+    "scenario": "scenario.schema.json",
+    "suite": "suite.schema.json",
+    "gains": "gains.schema.json",
+    "training config": "training-config.schema.json",
+    "policy manifest": "policy-manifest.schema.json",
+}
+"""The file name of each kind's schema (in ``schemas/`` of the checkout)."""
+
+
+def table(params: Sequence[Param], title: str, description: str = "") -> dict[str, Any]:
+    """The JSON Schema object of a parameter table (its pydantic model's), without the
+    per-property titles pydantic adds."""
+    out = json_schema(params, title)
+    for prop in out.get("properties", {}).values():
+        prop.pop("title", None)
+    if description:
+        out["description"] = description
+    return out
+
+
+def _document(kind: str, body: dict[str, Any]) -> dict[str, Any]:
+    head = {"$schema": DIALECT, "$id": FILES[kind],
+            "title": f"bt-assembly {kind}"}
+    return head | {k: v for k, v in body.items() if k != "title"}
+
+
+def _string(description: str) -> dict[str, Any]:
+    return {"type": "string", "description": description}
+
+
+def scenario_schema() -> dict[str, Any]:
+    from bt_assembly.sim.scenario import SCENARIO_PARAMS
+
+    return _document("scenario", table(SCENARIO_PARAMS, "scenario",
+                                       "A scenario: a flat mapping of its fields; a range field "
+                                       "takes a number or [lo, hi], sampled per episode."))
+
+
+def training_schema() -> dict[str, Any]:
+    from bt_assembly.learn.train_config import TRAIN_PARAMS
+
+    return _document("training config", table(TRAIN_PARAMS, "training config",
+                                              "The hyperparameters of one training (a flat "
+                                              "mapping)."))
+
+
+def manifest_schema() -> dict[str, Any]:
+    from bt_assembly.learn.runtime import MANIFEST_PARAMS
+
+    return _document("policy manifest", table(MANIFEST_PARAMS, "policy manifest",
+                                              "Per-skill residual models, each a .npz path "
+                                              "relative to the manifest or none."))
+
+
+def gains_schema() -> dict[str, Any]:
+    from bt_assembly.control.gains import (
+        FREE_SPACE_PARAMS,
+        GAIN_PARAMS,
+        GAINS_FILE_PARAMS,
+        LIMIT_PARAMS,
+        REDUNDANCY_PARAMS,
+    )
+
+    out = table(GAINS_FILE_PARAMS, "gains", "A controller gain table: named gain sets and "
+                "the command limits.")
+    props = out["properties"]
+    for key, params in (("limits", LIMIT_PARAMS), ("free_space", FREE_SPACE_PARAMS),
+                        ("redundancy", REDUNDANCY_PARAMS)):
+        props[key] = table(params, key, props[key]["description"])
+    props["gains"] = {**props["gains"], "additionalProperties": table(GAIN_PARAMS, "gain set")}
+    return _document("gains", out)
+
+
+def suite_schema() -> dict[str, Any]:
+    from bt_assembly.sim.scenario import SCENARIO_PARAMS
+    from bt_assembly.suites import suite as s
+    from bt_assembly.suites.controllers import BUILTIN_CONTROLLERS, NAME_RE
+
+    name = NAME_RE.pattern
+    fields = table([p for p in SCENARIO_PARAMS if p.name not in s._RESERVED_FIELDS],
+                   "conditions", "scenario fields (any but seed and name): a number or a "
+                   "[lo, hi] range")
+    seed = table([s._SEED], "seed")["properties"]["seed"]
+    seeds = {"description": "{base: N} (episode i gets seed N + i) or a list of distinct seeds",
+             "anyOf": [{"type": "object", "properties": {"base": seed}, "required": ["base"],
+                        "additionalProperties": False},
+                       {"type": "array", "items": seed, "minItems": 1, "uniqueItems": True}]}
+    counts = table([s._EPISODES, s._EPISODES_CI], "counts")["properties"]
+    expect = {"type": "object", "description": "expectations per controller (a built-in or "
+              f"one declared in controllers: {', '.join(BUILTIN_CONTROLLERS)}, ...)",
+              "additionalProperties": table(s.EXPECT_PARAMS, "expectations")}
+    scenario: dict[str, Any] = {
+        "type": "object", "additionalProperties": False,
+        "properties": {"description": _string("what the scenario is"),
+                       "conditions": {"$ref": "#/$defs/conditions"},
+                       "episodes": counts["episodes"], "episodes_ci": counts["episodes_ci"],
+                       "seeds": {"$ref": "#/$defs/seeds"}, "expect": expect}}
+    controllers = {"description": "the controllers eval runs by default: names "
+                   f"({', '.join(BUILTIN_CONTROLLERS)}) or NAME=POLICY[@TREE]",
+                   "anyOf": [{"type": "string"},
+                             {"type": "array", "items": {"type": "string"}, "minItems": 1}]}
+    props: dict[str, Any] = {
+        "suite": {**_string("the suite's name (default: the file name)"), "pattern": name},
+        "description": _string("what the suite is"),
+        "tree": _string("tree file (relative paths are under the checkout)"),
+        "gains": _string("controller gain file (relative paths are under the checkout)"),
+        "controllers": controllers,
+        "episodes": counts["episodes"], "episodes_ci": counts["episodes_ci"],
+        "seeds": {"$ref": "#/$defs/seeds"},
+        "conditions": {"$ref": "#/$defs/conditions"},
+        "scenarios": {"type": "object", "minProperties": 1, "propertyNames": {"pattern": name},
+                      "additionalProperties": {"$ref": "#/$defs/scenario"},
+                      "description": "the scenarios by name"},
+    }
+    return _document("suite", {
+        "type": "object", "description": "A scenario suite (format: bt_assembly/suites/suite.py).",
+        "properties": props, "required": ["scenarios"], "additionalProperties": False,
+        "$defs": {"conditions": fields, "seeds": seeds, "scenario": scenario}})
+
+
+def _node_ref(slot: str) -> dict[str, Any]:
+    return {"$ref": f"#/$defs/{slot}"}
+
+
+def _typed_node(type_name: str) -> dict[str, Any]:
+    """One registered node type: ``type`` (its const), ``name``, ``params`` and, by role,
+    ``children`` or ``child``."""
+    from bt_assembly.skills import registry
+
+    cls = registry.get(type_name)
+    role = cls.ROLE  # type: ignore[attr-defined]
+    doc = (cls.__doc__ or "").strip().splitlines()
+    props: dict[str, Any] = {
+        "type": {"const": type_name},
+        "name": {"type": "string", "minLength": 1},
+        "params": table(cls.PARAMS, f"{type_name} params"),  # type: ignore[attr-defined]
+    }
+    if role == "composite":
+        lo, hi = getattr(cls, "CHILDREN", (1, None))
+        item = _node_ref("branch") if getattr(cls, "BRANCHES", False) else _node_ref("node")
+        children: dict[str, Any] = {"type": "array", "items": item, "minItems": lo}
+        if hi is not None:
+            children["maxItems"] = hi
+        props["children"] = children
+    elif role == "decorator":
+        props["child"] = _node_ref("node")
+        props["children"] = {"type": "array", "items": _node_ref("node"), "minItems": 1,
+                             "maxItems": 1}
+    out: dict[str, Any] = {"type": "object", "properties": props, "required": ["type"],
+                           "additionalProperties": False}
+    if doc:
+        out["description"] = f"{doc[0]} ({role})"
+    return out
+
+
+def tree_schema() -> dict[str, Any]:
+    from bt_assembly.skills import registry
+
+    registry.load_builtin_types()
+    names = registry.types()
+    conditions = registry.types("condition")
+    defs: dict[str, Any] = {f"type.{t}": _typed_node(t) for t in names}
+    named = {"type": "string", "minLength": 1}
+    defs["ref"] = {"type": "object", "description": "an instance of a named condition",
+                   "properties": {"ref": named, "name": named}, "required": ["ref"],
+                   "additionalProperties": False}
+    defs["skill"] = {"type": "object", "description": "an expansion of a named skill",
+                     "properties": {"skill": named, "name": named}, "required": ["skill"],
+                     "additionalProperties": False}
+    refs = [{"$ref": f"#/$defs/type.{t}"} for t in names]
+    defs["node"] = {"oneOf": [*refs, _node_ref("ref"), _node_ref("skill")]}
+    defs["condition"] = {"oneOf": [*({"$ref": f"#/$defs/type.{t}"} for t in conditions),
+                                   _node_ref("ref")]}
+    defs["action"] = {"oneOf": [*({"$ref": f"#/$defs/type.{t}"} for t in names
+                                  if t not in conditions), _node_ref("skill")]}
+    cond_list = {"type": "array", "items": _node_ref("condition")}
+    defs["definition"] = {"type": "object", "additionalProperties": False,
+                          "properties": {"pre": cond_list, "post": cond_list,
+                                         "invariants": cond_list,
+                                         "action": _node_ref("action")},
+                          "required": ["action"]}
+    defs["branch"] = {"oneOf": [
+        {"type": "object", "properties": {"when": _node_ref("condition"),
+                                          "do": _node_ref("action")},
+         "required": ["when", "do"], "additionalProperties": False},
+        {"type": "object", "properties": {"else": _node_ref("action")}, "required": ["else"],
+         "additionalProperties": False}]}
+    props = {
+        "conditions": {"type": "object", "description": "named condition definitions",
+                       "additionalProperties": _node_ref("condition")},
+        "include": {"type": "array", "description": "files whose conditions and skills are "
+                    "merged in (relative to this file)",
+                    "items": {"type": "string", "minLength": 1}},
+        "skills": {"type": "object", "description": "named skills",
+                   "additionalProperties": _node_ref("definition")},
+        "root": {**_node_ref("action"), "description": "the tree's root node"},
+    }
+    return _document("tree", {"type": "object", "description": "A behaviour-tree file "
+                              "(format: bt_assembly/skills/loader.py).", "properties": props,
+                              "additionalProperties": False, "$defs": defs})
+
+
+BUILDERS: dict[str, Callable[[], dict[str, Any]]] = {
+    "tree": tree_schema, "scenario": scenario_schema, "suite": suite_schema,
+    "gains": gains_schema, "training config": training_schema,
+    "policy manifest": manifest_schema,
+}
+
+
+def schema_texts() -> dict[str, str]:
+    """``{file name: JSON text}`` of every kind's schema (2-space indent, final newline)."""
+    return {FILES[kind]: json.dumps(build(), indent=2, ensure_ascii=False) + "\n"
+            for kind, build in BUILDERS.items()}
+
+
+def write_schemas(out: str | os.PathLike[str]) -> list[Path]:
+    """Writes every schema file into the folder ``out`` (created if missing); returns the
+    paths."""
+    from bt_assembly.atomic import atomic_write_text
+
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in schema_texts().items():
+        atomic_write_text(folder / name, text)
+        paths.append(folder / name)
+    return paths
