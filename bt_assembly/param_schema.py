@@ -163,10 +163,28 @@ def _adapter(p: Param) -> TypeAdapter[Any]:
     return adapter
 
 
+def def_ref(name: str) -> dict[str, Any]:
+    """A reference to the definition ``name`` of the JSON Schema document a table is put in,
+    for a :attr:`~bt_assembly.config.Param.schema` (pydantic would resolve a ``$ref`` itself;
+    :func:`json_schema` writes this one as ``$ref``)."""
+    return {_REF: f"#/$defs/{name}"}
+
+
+_REF = "x-bt-ref"
+
+
+def _refs(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {("$ref" if k == _REF else k): _refs(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_refs(v) for v in value]
+    return value
+
+
 def json_schema(params: Sequence[Param], title: str = "Params") -> dict[str, Any]:
     """The JSON Schema of a table's model (the YAML keys, their types, bounds, defaults and
     descriptions; no other key allowed)."""
-    return model_of(params, title).model_json_schema(by_alias=True)
+    return _refs(model_of(params, title).model_json_schema(by_alias=True))  # type: ignore[no-any-return]
 
 
 def _reason(p: Param, err: ErrorDetails, raw: Any) -> tuple[str, bool]:
@@ -265,4 +283,4 @@ def _mapping_error(errors: list[ErrorDetails], values: Mapping[Any, Any],
                          tuple(err["loc"][1:]))
 
 
-__all__ = ["annotation", "check_mapping", "check_value", "json_schema", "model_of"]
+__all__ = ["annotation", "check_mapping", "check_value", "def_ref", "json_schema", "model_of"]

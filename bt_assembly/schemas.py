@@ -112,48 +112,18 @@ def gains_schema() -> dict[str, Any]:
 def suite_schema() -> dict[str, Any]:
     from bt_assembly.sim.scenario import SCENARIO_PARAMS
     from bt_assembly.suites import suite as s
-    from bt_assembly.suites.controllers import BUILTIN_CONTROLLERS, NAME_RE
 
-    name = NAME_RE.pattern
-    fields = table([p for p in SCENARIO_PARAMS if p.name not in s._RESERVED_FIELDS],
-                   "conditions", "scenario fields (any but seed and name): a number or a "
-                   "[lo, hi] range")
+    fields = [p for p in SCENARIO_PARAMS if p.name not in s._RESERVED_FIELDS]
     seed = table([s._SEED], "seed")["properties"]["seed"]
-    seeds = {"description": "{base: N} (episode i gets seed N + i) or a list of distinct seeds",
-             "anyOf": [{"type": "object", "properties": {"base": seed}, "required": ["base"],
+    seeds = {"anyOf": [{"type": "object", "properties": {"base": seed}, "required": ["base"],
                         "additionalProperties": False},
                        {"type": "array", "items": seed, "minItems": 1, "uniqueItems": True}]}
-    counts = table([s._EPISODES, s._EPISODES_CI], "counts")["properties"]
-    expect = {"type": "object", "description": "expectations per controller (a built-in or "
-              f"one declared in controllers: {', '.join(BUILTIN_CONTROLLERS)}, ...)",
-              "additionalProperties": table(s.EXPECT_PARAMS, "expectations")}
-    scenario: dict[str, Any] = {
-        "type": "object", "additionalProperties": False,
-        "properties": {"description": _string("what the scenario is"),
-                       "conditions": {"$ref": "#/$defs/conditions"},
-                       "episodes": counts["episodes"], "episodes_ci": counts["episodes_ci"],
-                       "seeds": {"$ref": "#/$defs/seeds"}, "expect": expect}}
-    controllers = {"description": "the controllers eval runs by default: names "
-                   f"({', '.join(BUILTIN_CONTROLLERS)}) or NAME=POLICY[@TREE]",
-                   "anyOf": [{"type": "string"},
-                             {"type": "array", "items": {"type": "string"}, "minItems": 1}]}
-    props: dict[str, Any] = {
-        "suite": {**_string("the suite's name (default: the file name)"), "pattern": name},
-        "description": _string("what the suite is"),
-        "tree": _string("tree file (relative paths are under the checkout)"),
-        "gains": _string("controller gain file (relative paths are under the checkout)"),
-        "controllers": controllers,
-        "episodes": counts["episodes"], "episodes_ci": counts["episodes_ci"],
-        "seeds": {"$ref": "#/$defs/seeds"},
-        "conditions": {"$ref": "#/$defs/conditions"},
-        "scenarios": {"type": "object", "minProperties": 1, "propertyNames": {"pattern": name},
-                      "additionalProperties": {"$ref": "#/$defs/scenario"},
-                      "description": "the scenarios by name"},
-    }
-    return _document("suite", {
-        "type": "object", "description": "A scenario suite (format: bt_assembly/suites/suite.py).",
-        "properties": props, "required": ["scenarios"], "additionalProperties": False,
-        "$defs": {"conditions": fields, "seeds": seeds, "scenario": scenario}})
+    out = table(s.SUITE_PARAMS, "suite", "A scenario suite (format: "
+                "bt_assembly/suites/suite.py).")
+    out["$defs"] = {"conditions": table(fields, "conditions"), "seeds": seeds,
+                    "scenario": table(s.SUITE_SCENARIO_PARAMS, "scenario"),
+                    "expectations": table(s.EXPECT_PARAMS, "expectations")}
+    return _document("suite", out)
 
 
 def _node_ref(slot: str) -> dict[str, Any]:

@@ -65,6 +65,7 @@ from typing import Any
 
 from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml
 from bt_assembly.errors import ConfigError
+from bt_assembly.param_schema import def_ref
 from bt_assembly.paths import resource, resource_root
 from bt_assembly.sim.scenario import SCENARIO_PARAMS
 from bt_assembly.suites.controllers import (
@@ -80,9 +81,6 @@ from bt_assembly.suites.suite_model import Seeds, Suite, SuiteScenario
 
 DEFAULT_EPISODES = 20
 
-SUITE_KEYS = ("suite", "description", "tree", "gains", "controllers", "episodes",
-              "episodes_ci", "seeds", "conditions", "scenarios")
-SCENARIO_KEYS = ("description", "conditions", "episodes", "episodes_ci", "seeds", "expect")
 
 EXPECT_PARAMS: tuple[Param, ...] = (
     Param("min_success_rate", "float", None, "lowest allowed success rate", lo=0.0, hi=1.0),
@@ -108,10 +106,57 @@ PAIRED_EXPECTATIONS = {"max_paired_force_delta_n": "peak_force_delta_n",
 _SCENARIO_FIELDS = {p.name: p for p in SCENARIO_PARAMS}
 _RESERVED_FIELDS = {"seed": "the suite's 'seeds' decide the episode seeds",
                     "name": "the scenario's key is its name"}
-_EPISODES = Param("episodes", "int", DEFAULT_EPISODES, "episodes per scenario", lo=1, hi=100000)
-_EPISODES_CI = Param("episodes_ci", "int", 0, "episodes of the CI selection (0: not in CI; at "
-                     "most episodes)", lo=0, hi=100000)
 _SEED = Param("seed", "int", None, "an episode seed", lo=0, hi=2**63 - 1)
+_MAX_EPISODES = 100000
+_SEEDS_DOC = "{base: N} (episode i gets seed N + i) or a list of distinct seeds"
+_CONDITIONS_DOC = "scenario fields (any but seed and name): a number or a [lo, hi] range"
+# The JSON Schemas of seeds, conditions, a scenario and the expectations are definitions of
+# the suite's schema document (bt_assembly.schemas.suite_schema).
+_DEF_SEEDS = def_ref("seeds")
+_DEF_CONDITIONS = def_ref("conditions")
+
+SUITE_PARAMS: tuple[Param, ...] = (
+    Param("suite", "str", None, "the suite's name: letters, digits, _ and - (default: the file "
+          "name)", schema={"type": "string", "pattern": NAME_RE.pattern}),
+    Param("description", "str", "", "what the suite is"),
+    Param("tree", "str", None, "tree file (relative paths are under the checkout; default "
+          "trees/assembly.yaml)"),
+    Param("gains", "str", None, "controller gain file (relative paths are under the checkout; "
+          "default controllers/nominal.yaml)"),
+    Param("controllers", "any", None, "the controllers eval runs by default: "
+          f"{', '.join(BUILTIN_CONTROLLERS)} or NAME=POLICY[@TREE] (a list, or one string "
+          "separated by commas)", schema={"anyOf": [
+              {"type": "string"}, {"type": "array", "items": {"type": "string"}, "minItems": 1}]}),
+    Param("episodes", "int", DEFAULT_EPISODES, "episodes per scenario", lo=1, hi=_MAX_EPISODES),
+    Param("episodes_ci", "int", 0, "episodes of the CI selection (0: not in CI)", lo=0,
+          hi=_MAX_EPISODES),
+    Param("seeds", "any", None, _SEEDS_DOC, schema=_DEF_SEEDS),
+    Param("conditions", "any", None, _CONDITIONS_DOC, schema=_DEF_CONDITIONS),
+    Param("scenarios", "any", None, "the scenarios by name (at least one)", required=True,
+          schema={"type": "object", "minProperties": 1,
+                  "propertyNames": {"pattern": NAME_RE.pattern},
+                  "additionalProperties": def_ref("scenario")}),
+)
+"""The top-level keys of a suite file (see the module docstring)."""
+SUITE_KEYS = tuple(p.name for p in SUITE_PARAMS)
+
+SUITE_SCENARIO_PARAMS: tuple[Param, ...] = (
+    Param("description", "str", "", "what the scenario is"),
+    Param("conditions", "any", None, _CONDITIONS_DOC + ", over the suite's",
+          schema=_DEF_CONDITIONS),
+    Param("episodes", "int", None, "episodes (default: the suite's)", lo=1, hi=_MAX_EPISODES),
+    Param("episodes_ci", "int", None, "episodes of the CI selection, at most episodes "
+          "(default: the suite's, capped at episodes)", lo=0, hi=_MAX_EPISODES),
+    Param("seeds", "any", None, _SEEDS_DOC + " (default: the suite's)",
+          schema=_DEF_SEEDS),
+    Param("expect", "any", None, "expectations per controller (a built-in one or one declared "
+          "in the suite's controllers)", schema={
+              "type": "object", "additionalProperties": def_ref("expectations")}),
+)
+"""The keys of one scenario of a suite."""
+SCENARIO_KEYS = tuple(p.name for p in SUITE_SCENARIO_PARAMS)
+_TOP = {p.name: p for p in SUITE_PARAMS}
+_ENTRY = {p.name: p for p in SUITE_SCENARIO_PARAMS}
 
 
 def given(value: Any) -> bool:
@@ -136,10 +181,14 @@ def _check_keys(data: Mapping[str, Any], allowed: Sequence[str], where: str, fil
                               file=file, line=line_of(data, key), field=where or None)
 
 
-def _str(data: Mapping[str, Any], key: str, where: str, file: str, default: str = "") -> str:
+def _value(data: Mapping[str, Any], params: Mapping[str, Param], key: str, where: str,
+           file: str) -> Any:
+    """``data[key]`` checked by its declared parameter (errors at ``where``), or the
+    parameter's default when the key is absent. The keys are checked one at a time, in the
+    order the suite is read, so a file with two problems names the same one first."""
     if key not in data:
-        return default
-    return Param(key, "str").check(data[key], where, file, line_of(data, key))
+        return params[key].default
+    return params[key].check(data[key], where, file, line_of(data, key))
 
 
 def _conditions(data: Any, where: str, file: str, line: int | None) -> dict[str, Any]:
@@ -225,18 +274,19 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
                           line=getattr(data, "line", None))
     _check_keys(data, SUITE_KEYS, "", file)
     stem = Path(file).stem if file and not file.startswith("<") else "suite"
-    name = _str(data, "suite", "suite", file, default=stem)
+    name = _value(data, _TOP, "suite", "suite", file)
+    name = stem if name is None else name
     if not NAME_RE.match(name):
         raise ConfigError(f"{name!r}: a name holds letters, digits, '_' and '-' only",
                           file=file, line=line_of(data, "suite"), field="suite")
-    description = _str(data, "description", "description", file)
+    description = _value(data, _TOP, "description", "description", file)
     tree = os.fspath(resource("trees", "assembly.yaml"))
     if "tree" in data:
-        tree = _resource_file(_str(data, "tree", "tree", file), "tree", file,
+        tree = _resource_file(_value(data, _TOP, "tree", "tree", file), "tree", file,
                               line_of(data, "tree"))
     gains = os.fspath(resource("controllers", "nominal.yaml"))
     if "gains" in data:
-        gains = _resource_file(_str(data, "gains", "gains", file), "gains", file,
+        gains = _resource_file(_value(data, _TOP, "gains", "gains", file), "gains", file,
                                line_of(data, "gains"))
     controllers: tuple[ControllerSpec, ...] = parse_controllers(CONTROLLERS)
     if "controllers" in data:
@@ -246,11 +296,8 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
                               line=line_of(data, "controllers"), field="controllers")
         controllers = parse_controllers(value, "controllers", file, line_of(data, "controllers"),
                                         base=resource_root())
-    episodes = (_EPISODES.check(data["episodes"], "episodes", file, line_of(data, "episodes"))
-                if "episodes" in data else DEFAULT_EPISODES)
-    episodes_ci = (_EPISODES_CI.check(data["episodes_ci"], "episodes_ci", file,
-                                      line_of(data, "episodes_ci"))
-                   if "episodes_ci" in data else 0)
+    episodes = _value(data, _TOP, "episodes", "episodes", file)
+    episodes_ci = _value(data, _TOP, "episodes_ci", "episodes_ci", file)
     seeds = (_seeds(data["seeds"], "seeds", file, line_of(data, "seeds"))
              if "seeds" in data else Seeds())
     shared = _conditions(data.get("conditions"), "conditions", file, line_of(data, "conditions"))
@@ -271,11 +318,10 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
                               "only", file=file, line=bline, field="scenarios")
         body = _mapping(body, where, file, bline)
         _check_keys(body, SCENARIO_KEYS, where, file)
-        n = (_EPISODES.check(body["episodes"], f"{where}.episodes", file,
-                             line_of(body, "episodes")) if "episodes" in body else episodes)
-        n_ci = (_EPISODES_CI.check(body["episodes_ci"], f"{where}.episodes_ci", file,
-                                   line_of(body, "episodes_ci"))
-                if "episodes_ci" in body else min(episodes_ci, n))
+        n = _value(body, _ENTRY, "episodes", f"{where}.episodes", file)
+        n = episodes if n is None else n
+        n_ci = _value(body, _ENTRY, "episodes_ci", f"{where}.episodes_ci", file)
+        n_ci = min(episodes_ci, n) if n_ci is None else n_ci
         if n_ci > n:
             raise ConfigError(f"episodes_ci {n_ci} exceeds episodes {n}", file=file,
                               line=line_of(body, "episodes_ci"), field=where)
@@ -292,7 +338,8 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
         expect = _expect(body.get("expect"), f"{where}.expect", file, line_of(body, "expect"),
                          [c.name for c in controllers])
         scenarios.append(SuiteScenario(
-            name=sname, description=_str(body, "description", f"{where}.description", file),
+            name=sname, description=_value(body, _ENTRY, "description", f"{where}.description",
+                                           file),
             conditions=conds, episodes=n, episodes_ci=n_ci, seeds=sc_seeds, expect=expect,
             suite_name=name, file=file, line=bline))
     return Suite(name=name, file=file, description=description, tree=tree, gains=gains,
