@@ -8,7 +8,7 @@ import argparse
 from pathlib import Path
 
 from bt_assembly.errors import ConfigError
-from bt_assembly.reader import MiB, read_text
+from bt_assembly.reader import MiB, check_writable, read_text
 
 EXIT_OK = 0
 
@@ -18,16 +18,20 @@ def cmd_schema(args: argparse.Namespace) -> int:
     from bt_assembly.schema_docs import update_readme
     from bt_assembly.schemas import write_schemas
 
+    check_writable(args.out, "--out", folder=True)
+    text = new = ""
+    if args.readme:
+        check_writable(args.readme, "--readme")
+        text = read_text(args.readme, "README", limit=4 * MiB)
+        new = update_readme(text, args.readme)  # refuses a README without the blocks first
     try:
         paths = write_schemas(args.out)
     except OSError as exc:
-        raise ConfigError(f"cannot write the schemas: {exc.strerror or exc}",
+        raise ConfigError(f"cannot write the schemas: {exc.strerror or exc}", file=args.out,
                           field="--out") from None
     for path in paths:
         print(f"wrote {path}")
     if args.readme:
-        text = read_text(args.readme, "README", limit=4 * MiB)
-        new = update_readme(text, args.readme)
         if new != text:
             atomic_write_text(Path(args.readme), new)
             print(f"updated {args.readme}")

@@ -109,8 +109,16 @@ def test_schema_command_writes_the_files(tmp_path: Path, capsys) -> None:
     readme = tmp_path / "R.md"
     readme.write_text("x\n<!-- generated: scenario-fields -->\nold\n"
                       "<!-- end generated: scenario-fields -->\n")
-    assert main(["schema", "--out", str(tmp_path / "s"), "--readme", str(readme)]) == 2
+    assert main(["schema", "--out", str(tmp_path / "t"), "--readme", str(readme)]) == 2
     assert "no block <!-- generated: node-params" in capsys.readouterr().err
+    assert not (tmp_path / "t").exists()  # refused before anything is written
+    readme.write_text(readme.read_text() + "<!-- generated: node-params -->\n"
+                      "<!-- end generated: node-params -->\n")
+    assert main(["schema", "--out", str(tmp_path / "s"), "--readme", str(readme)]) == 0
+    assert readme_block(readme.read_text(), "node-params") == BLOCKS["node-params"]()
+    assert capsys.readouterr().out.endswith(f"updated {readme}\n")
+    assert main(["schema", "--out", str(readme)]) == 2
+    assert f"{readme}: --out: is a file, not a folder" in capsys.readouterr().err
 
 
 def test_schema_keys_are_the_loaders() -> None:
