@@ -81,7 +81,7 @@ class Param:
     def check(self, value: Any, where: str, file: str | None = None,
               line: int | None = None) -> Any:
         """Returns the validated (and normalised) value or raises :class:`ConfigError`."""
-        from bt_assembly.param_schema import check_value
+        from bt_assembly.param_schema import check_value  # it imports this module
 
         return check_value(self, value, where, file, line)
 
@@ -117,7 +117,7 @@ def check_params(values: Mapping[str, Any] | None, params: Sequence[Param], *, w
     (unknown keys in file order first, then the parameters in declared order) raises
     :class:`ConfigError` naming ``file``, the line and ``where.<name>``.
     """
-    from bt_assembly.param_schema import check_mapping
+    from bt_assembly.param_schema import check_mapping  # it imports this module
 
     values = values if values is not None else {}
     if not isinstance(values, Mapping):
