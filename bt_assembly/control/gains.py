@@ -21,40 +21,18 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from bt_assembly.config import Param, check_params, line_of, load_yaml
+from bt_assembly.config import Param, check_params, line_of, load_yaml, params_of
 from bt_assembly.control.hybrid import GAIN_PARAMS, CommandLimits, HybridGains
 from bt_assembly.control.loop import Redundancy
 from bt_assembly.control.trajectory import FreeSpaceLimits
 from bt_assembly.errors import ConfigError
 
-LIMIT_PARAMS = (
-    Param("v_max", "float", 0.05, "translational speed limit [m/s]", lo=1e-6, hi=1.0),
-    Param("w_max", "float", 0.5, "rotational speed limit [rad/s]", lo=1e-6, hi=5.0),
-    Param("int_limit", "float", 20.0, "force integral clamp [N s]", lo=1e-6, hi=1e4),
-    Param("max_pose_lead", "float", 0.002, "pose reference lead limit [m]", lo=1e-6, hi=0.05),
-    Param("max_rot_lead", "float", 0.02, "orientation reference lead limit [rad]", lo=1e-6,
-          hi=0.5),
-)
-
-FREE_SPACE_PARAMS = (
-    Param("v_max", "float", 0.25, "planned move speed [m/s]", lo=1e-3, hi=1.0),
-    Param("w_max", "float", 1.5, "planned move rotational speed [rad/s]", lo=1e-3, hi=5.0),
-    Param("a_max", "float", 2.0, "planned move acceleration [m/s^2]", lo=1e-3, hi=50.0),
-    Param("dw_max", "float", 10.0, "planned move rotational acceleration [rad/s^2]", lo=1e-3,
-          hi=500.0),
-    Param("max_pose_lead", "float", 0.08, "reference lead limit during a planned move [m]",
-          lo=1e-6, hi=0.1),
-    Param("max_rot_lead", "float", 0.4, "orientation lead limit during a planned move [rad]",
-          lo=1e-6, hi=0.5),
-    Param("servo_lag_s", "float", 0.2, "servo time constant kv/kp [s]", lo=0.0, hi=2.0),
-)
-
-REDUNDANCY_PARAMS = (
-    Param("null_space_gain", "float", 1.0, "posture task rate in the null space [1/s]",
-          lo=0.0, hi=100.0),
-    Param("joint_margin", "float", 0.05, "joint reference margin inside the joint limits "
-          "[rad]", lo=0.0, hi=0.5),
-)
+LIMIT_PARAMS: tuple[Param, ...] = params_of(CommandLimits)
+"""``limits:``, the fields of :class:`~bt_assembly.control.hybrid.CommandLimits`."""
+FREE_SPACE_PARAMS: tuple[Param, ...] = params_of(FreeSpaceLimits)
+"""``free_space:``, the fields of :class:`~bt_assembly.control.trajectory.FreeSpaceLimits`."""
+REDUNDANCY_PARAMS: tuple[Param, ...] = params_of(Redundancy)
+"""``redundancy:``, the fields of :class:`~bt_assembly.control.loop.Redundancy`."""
 ROBOTS = ("ur5e", "panda")
 GAINS_FILE_PARAMS: tuple[Param, ...] = (
     Param("robot", "str", "ur5e", "the arm the gains are for", choices=ROBOTS),

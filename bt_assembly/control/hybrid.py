@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bt_assembly.config import Param
+from bt_assembly.config import Param, declared
 from bt_assembly.errors import ConfigError
 
 GAIN_PARAMS: tuple[Param, ...] = (
@@ -114,11 +114,16 @@ class CommandLimits:
         max_rot_lead: the same for orientation [rad], in (0, 0.5].
     """
 
-    v_max: float = 0.05
-    w_max: float = 0.5
-    int_limit: float = 20.0
-    max_pose_lead: float = 0.002
-    max_rot_lead: float = 0.02
+    # Each field with its default and the bounds of the controller YAML's ``limits:``
+    # (:data:`bt_assembly.control.gains.LIMIT_PARAMS`); __post_init__ holds the looser bounds
+    # the loop runs with (planned moves lead by more than a file may set for contact).
+    v_max: float = declared("float", 0.05, "translational speed limit [m/s]", lo=1e-6, hi=1.0)
+    w_max: float = declared("float", 0.5, "rotational speed limit [rad/s]", lo=1e-6, hi=5.0)
+    int_limit: float = declared("float", 20.0, "force integral clamp [N s]", lo=1e-6, hi=1e4)
+    max_pose_lead: float = declared("float", 0.002, "pose reference lead limit [m]", lo=1e-6,
+                                    hi=0.05)
+    max_rot_lead: float = declared("float", 0.02, "orientation reference lead limit [rad]",
+                                   lo=1e-6, hi=0.5)
 
     def __post_init__(self) -> None:
         for name, lo, hi in (("v_max", 0.0, 1.0), ("w_max", 0.0, 5.0),

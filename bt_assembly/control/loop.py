@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from bt_assembly.config import declared
 from bt_assembly.control import reference
 from bt_assembly.control.hybrid import CommandLimits, HybridGains
 from bt_assembly.control.plant import Plant
@@ -70,8 +71,12 @@ class Redundancy:
             [rad], >= 0.
     """
 
-    null_space_gain: float = 1.0
-    joint_margin: float = 0.05
+    # Each field with its default and the bounds of the controller YAML's ``redundancy:``
+    # (:data:`bt_assembly.control.gains.REDUNDANCY_PARAMS`).
+    null_space_gain: float = declared("float", 1.0, "posture task rate in the null space [1/s]",
+                                      lo=0.0, hi=100.0)
+    joint_margin: float = declared("float", 0.05, "joint reference margin inside the joint "
+                                   "limits [rad]", lo=0.0, hi=0.5)
 
     def __post_init__(self) -> None:
         for name in ("null_space_gain", "joint_margin"):

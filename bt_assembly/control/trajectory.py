@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bt_assembly.config import declared
 from bt_assembly.control.hybrid import rotation_error
 
 
@@ -40,13 +41,20 @@ class FreeSpaceLimits:
         servo_lag_s: time constant of the position servos (``kv/kp``) [s], >= 0.
     """
 
-    v_max: float = 0.25
-    w_max: float = 1.5
-    a_max: float = 2.0
-    dw_max: float = 10.0
-    max_pose_lead: float = 0.08
-    max_rot_lead: float = 0.4
-    servo_lag_s: float = 0.2
+    # Each field with its default and the bounds of the controller YAML's ``free_space:``
+    # (:data:`bt_assembly.control.gains.FREE_SPACE_PARAMS`); __post_init__ holds what the
+    # planner itself needs.
+    v_max: float = declared("float", 0.25, "planned move speed [m/s]", lo=1e-3, hi=1.0)
+    w_max: float = declared("float", 1.5, "planned move rotational speed [rad/s]", lo=1e-3,
+                            hi=5.0)
+    a_max: float = declared("float", 2.0, "planned move acceleration [m/s^2]", lo=1e-3, hi=50.0)
+    dw_max: float = declared("float", 10.0, "planned move rotational acceleration [rad/s^2]",
+                             lo=1e-3, hi=500.0)
+    max_pose_lead: float = declared("float", 0.08, "reference lead limit during a planned move "
+                                    "[m]", lo=1e-6, hi=0.1)
+    max_rot_lead: float = declared("float", 0.4, "orientation lead limit during a planned move "
+                                   "[rad]", lo=1e-6, hi=0.5)
+    servo_lag_s: float = declared("float", 0.2, "servo time constant kv/kp [s]", lo=0.0, hi=2.0)
 
     def __post_init__(self) -> None:
         for name in ("v_max", "w_max", "a_max", "dw_max", "max_pose_lead", "max_rot_lead"):
