@@ -50,16 +50,18 @@ class Invariant(py_trees.decorators.Decorator):
             if not callable(getattr(cond, "evaluate", None)):
                 raise TypeError(f"invariant {getattr(cond, 'name', cond)!r} has no evaluate()")
         self.conditions: list[Any] = list(conditions)
-        self.context: Any = None
+        self.context: object = None  # any context; safe_hold/record_violation when it has them
         self.violation: tuple[str, str] | None = None
         self.violations = 0
 
     def setup(self, **kwargs: Any) -> None:
+        """Keeps the ``context`` keyword and sets up the conditions (they are not children)."""
         self.context = kwargs.get("context")
         for cond in self.conditions:
             cond.setup(**kwargs)
 
     def shutdown(self) -> None:
+        """Shuts the conditions down."""
         for cond in self.conditions:
             cond.shutdown()
 
@@ -77,14 +79,17 @@ class Invariant(py_trees.decorators.Decorator):
         self.feedback_message = f"invariant {name} violated: {message}"
         if self.decorated.status == Status.RUNNING:
             self.decorated.stop(Status.INVALID)
-        ctx = self.context
-        if ctx is not None and callable(getattr(ctx, "safe_hold", None)):
-            ctx.safe_hold()
-        if ctx is not None and callable(getattr(ctx, "record_violation", None)):
-            ctx.record_violation("invariant", f"{name} violated: {message}")
+        hold = getattr(self.context, "safe_hold", None)
+        if callable(hold):
+            hold()
+        record = getattr(self.context, "record_violation", None)
+        if callable(record):
+            record("invariant", f"{name} violated: {message}")
         self.stop(Status.FAILURE)
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        """One tick: the conditions, the child, the conditions again (class docstring); a violation
+        fails the decorator at once. Yields the nodes ticked, itself last."""
         if self.status != Status.RUNNING:
             self.initialise()
         self.violation = None
@@ -106,6 +111,7 @@ class Invariant(py_trees.decorators.Decorator):
         yield self
 
     def update(self) -> Status:
+        """The child's status (no violation this tick)."""
         self.feedback_message = ""
         return self.decorated.status
 
@@ -128,9 +134,12 @@ class TickLimit(py_trees.decorators.Decorator):
         self.ticks = 0
 
     def initialise(self) -> None:
+        """Starts the tick count of a new activation."""
         self.ticks = 0
 
     def update(self) -> Status:
+        """The child's status, or FAILURE when it is still RUNNING at ``max_ticks`` ticks (the
+        decorator then halts it)."""
         self.ticks += 1
         status = self.decorated.status
         if status == Status.RUNNING and self.ticks >= self.max_ticks:

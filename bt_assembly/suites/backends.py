@@ -75,7 +75,27 @@ def warm(tasks: Sequence[EpisodeTask]) -> None:
         runner.tick()
 
 
-def _warm_worker(tasks: Sequence[EpisodeTask]) -> None:
+def die_with_parent(parent_pid: int) -> None:
+    """Linux: asks the kernel to kill this process when its parent ends
+    (``prctl(PR_SET_PDEATHSIG, SIGKILL)``), so that a run stopped with SIGTERM or SIGKILL
+    leaves no worker running its queued episodes; exits now if ``parent_pid`` has already
+    gone. Elsewhere a no-op."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent_pid:  # the parent ended before the request took effect
+        os._exit(1)
+
+
+def _warm_worker(tasks: Sequence[EpisodeTask], parent_pid: int) -> None:
+    die_with_parent(parent_pid)
     try:
         warm(tasks)
     except Exception:  # noqa: BLE001 - the episode itself reports the error as a crash
@@ -135,9 +155,9 @@ class LocalPool:
         if self.start_method == "fork":
             if self.warm_tasks:
                 warm(self.warm_tasks)  # the forked workers inherit it
-            initargs: tuple[Any, ...] = ((),)
+            initargs: tuple[Any, ...] = ((), os.getpid())
         else:
-            initargs = (self.warm_tasks,)
+            initargs = (self.warm_tasks, os.getpid())
         self._executor = ProcessPoolExecutor(
             self.workers, mp_context=mp.get_context(self.start_method),
             initializer=_warm_worker, initargs=initargs)
@@ -199,6 +219,7 @@ class LocalPool:
         return [r for r in results if r is not None]
 
     def close(self) -> None:
+        """Shuts the worker processes down (waiting for them; tasks not started are cancelled)."""
         if self._executor is not None:
             self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None
@@ -223,8 +244,10 @@ def import_ray() -> Any:
 class RaySession:
     """Ray for the duration of a run: joins ``address`` (a cluster's ``host:port``,
     ``auto`` or ``ray://...``) or, for ``local``/None, starts a local instance with
-    ``num_cpus`` CPUs (None: the machine's). One already initialised in this process (a test,
-    a notebook) is used as it is and left running."""
+    ``num_cpus`` CPUs (None: the machine's) whose workers run at this process's niceness
+    (Ray's default adds 15; a cluster started with ``ray start`` keeps its own setting).
+    One already initialised in this process (a test, a notebook) is used as it is and left
+    running."""
 
     def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
         self.ray = import_ray()
@@ -236,6 +259,11 @@ class RaySession:
                                       "configure_logging": False}
             if address in (None, "", "local"):
                 kwargs["address"] = "local"
+                # Ray starts its workers 15 niceness steps below its daemons (which inherit
+                # this process's), so every other process on the machine (the daemons, this
+                # driver, other jobs) runs before them; the local pool's workers run at this
+                # process's niceness, and with 0 so do these.
+                kwargs["_system_config"] = {"worker_niceness": 0}
                 if num_cpus is not None:
                     kwargs["num_cpus"] = num_cpus
             else:
@@ -249,9 +277,11 @@ class RaySession:
             self.owned = True
 
     def cpus(self) -> int:
+        """CPUs of the Ray cluster this session is connected to."""
         return int(self.ray.cluster_resources().get("CPU", 0))
 
     def close(self) -> None:
+        """Shuts down a Ray instance this session started; one it joined is left running."""
         if self.owned and self.ray.is_initialized():
             self.ray.shutdown()
             self.owned = False

@@ -12,7 +12,7 @@ Files (each written to a temporary name in the same folder, then ``os.replace``-
                         then the failed expectations and the notes
 ``success.png``         success rate by scenario and controller (bars, Wilson intervals)
 ``force_<ctrl>.png``    true contact force versus time of the first episodes of each scenario
-                        (``context.force_trace``, one value per policy period), with the limit
+                        (``context.log.force_trace``, one value per policy period), with the limit
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> None:
 
 
 def report_json(report: dict[str, Any]) -> str:
+    """``report.json``'s text: the report indented one space per level, keys in their order."""
     return json.dumps(report, indent=1, sort_keys=False) + "\n"
 
 
@@ -80,6 +81,7 @@ def _spec_lines(rep: dict[str, Any]) -> list[str]:
 
 
 def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
+    """``report.md``'s text for ``result`` (module docstring), linking the plot files ``images``."""
     rep = result.report
     lines = [f"# Evaluation: suite `{rep['suite']}`", "",
              f"Suite file `{rep['file']}`; tree `{rep['tree']}`; controllers "
