@@ -14,6 +14,9 @@ EXIT_OK = 0
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
+    """Writes the schema files into ``--out`` (and regenerates ``--readme``'s tables), printing
+    each path; exit 0, or a one-line :class:`ConfigError` (exit 2) before anything is written
+    when an output cannot be written or the README lacks a block."""
     from bt_assembly.atomic import atomic_write_text
     from bt_assembly.schema_docs import update_readme
     from bt_assembly.schemas import write_schemas

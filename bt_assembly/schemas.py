@@ -67,6 +67,7 @@ def _string(description: str) -> dict[str, Any]:
 
 
 def scenario_schema() -> dict[str, Any]:
+    """The scenario file's JSON Schema document (:data:`SCENARIO_PARAMS`)."""
     from bt_assembly.sim.scenario import SCENARIO_PARAMS
 
     return _document("scenario", table(SCENARIO_PARAMS, "scenario",
@@ -75,6 +76,7 @@ def scenario_schema() -> dict[str, Any]:
 
 
 def training_schema() -> dict[str, Any]:
+    """The training config's JSON Schema document (:data:`TRAIN_PARAMS`)."""
     from bt_assembly.learn.train_config import TRAIN_PARAMS
 
     return _document("training config", table(TRAIN_PARAMS, "training config",
@@ -83,6 +85,7 @@ def training_schema() -> dict[str, Any]:
 
 
 def manifest_schema() -> dict[str, Any]:
+    """The policy manifest's JSON Schema document (:data:`MANIFEST_PARAMS`)."""
     from bt_assembly.learn.runtime import MANIFEST_PARAMS
 
     return _document("policy manifest", table(MANIFEST_PARAMS, "policy manifest",
@@ -91,6 +94,8 @@ def manifest_schema() -> dict[str, Any]:
 
 
 def gains_schema() -> dict[str, Any]:
+    """The controller gain file's JSON Schema document: its top-level table with the
+    ``limits``, ``free_space`` and ``redundancy`` tables and the gain sets in place."""
     from bt_assembly.control.gains import (
         FREE_SPACE_PARAMS,
         GAIN_PARAMS,
@@ -110,6 +115,8 @@ def gains_schema() -> dict[str, Any]:
 
 
 def suite_schema() -> dict[str, Any]:
+    """The suite file's JSON Schema document: :data:`SUITE_PARAMS`, with the definitions its
+    fields refer to (conditions, seeds, one scenario, the expectations)."""
     from bt_assembly.sim.scenario import SCENARIO_PARAMS
     from bt_assembly.suites import suite as s
 
@@ -162,6 +169,9 @@ def _typed_node(type_name: str) -> dict[str, Any]:
 
 
 def tree_schema() -> dict[str, Any]:
+    """The tree file's JSON Schema document: the top-level keys, a definition per registered
+    node type (``type.NAME``), the ``ref``/``skill`` nodes, and ``node``/``condition``/
+    ``action`` unions for the places that take any node, a condition, or anything else."""
     from bt_assembly.skills import registry
 
     registry.load_builtin_types()
