@@ -21,49 +21,31 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from bt_assembly.config import Param, check_params, line_of, load_yaml
-from bt_assembly.control.hybrid import CommandLimits, HybridGains
+from bt_assembly.config import Param, check_params, line_of, load_yaml, params_of
+from bt_assembly.control.hybrid import GAIN_PARAMS, CommandLimits, HybridGains
 from bt_assembly.control.loop import Redundancy
 from bt_assembly.control.trajectory import FreeSpaceLimits
 from bt_assembly.errors import ConfigError
 
-GAIN_PARAMS = (
-    Param("kp_x", "vec", (20.0,) * 6, "motion stiffness [1/s]", lo=0.0, hi=500.0, size=6),
-    Param("kp_f", "vec", (0.0,) * 6, "force gain [m/(N s)], [rad/(N m s)]", lo=0.0, hi=10.0,
-          size=6),
-    Param("sigma", "vec", (0.0,) * 6, "selection: 1 force, 0 motion", lo=0.0, hi=1.0, size=6),
-    Param("f_des", "vec", (0.0,) * 6, "desired wrench applied by the tool [N, N m]",
-          lo=-100.0, hi=100.0, size=6),
-)
-LIMIT_PARAMS = (
-    Param("v_max", "float", 0.05, "translational speed limit [m/s]", lo=1e-6, hi=1.0),
-    Param("w_max", "float", 0.5, "rotational speed limit [rad/s]", lo=1e-6, hi=5.0),
-    Param("int_limit", "float", 20.0, "force integral clamp [N s]", lo=1e-6, hi=1e4),
-    Param("max_pose_lead", "float", 0.002, "pose reference lead limit [m]", lo=1e-6, hi=0.05),
-    Param("max_rot_lead", "float", 0.02, "orientation reference lead limit [rad]", lo=1e-6,
-          hi=0.5),
-)
-
-FREE_SPACE_PARAMS = (
-    Param("v_max", "float", 0.25, "planned move speed [m/s]", lo=1e-3, hi=1.0),
-    Param("w_max", "float", 1.5, "planned move rotational speed [rad/s]", lo=1e-3, hi=5.0),
-    Param("a_max", "float", 2.0, "planned move acceleration [m/s^2]", lo=1e-3, hi=50.0),
-    Param("dw_max", "float", 10.0, "planned move rotational acceleration [rad/s^2]", lo=1e-3,
-          hi=500.0),
-    Param("max_pose_lead", "float", 0.08, "reference lead limit during a planned move [m]",
-          lo=1e-6, hi=0.1),
-    Param("max_rot_lead", "float", 0.4, "orientation lead limit during a planned move [rad]",
-          lo=1e-6, hi=0.5),
-    Param("servo_lag_s", "float", 0.2, "servo time constant kv/kp [s]", lo=0.0, hi=2.0),
-)
-
-REDUNDANCY_PARAMS = (
-    Param("null_space_gain", "float", 1.0, "posture task rate in the null space [1/s]",
-          lo=0.0, hi=100.0),
-    Param("joint_margin", "float", 0.05, "joint reference margin inside the joint limits "
-          "[rad]", lo=0.0, hi=0.5),
-)
+LIMIT_PARAMS: tuple[Param, ...] = params_of(CommandLimits)
+"""``limits:``, the fields of :class:`~bt_assembly.control.hybrid.CommandLimits`."""
+FREE_SPACE_PARAMS: tuple[Param, ...] = params_of(FreeSpaceLimits)
+"""``free_space:``, the fields of :class:`~bt_assembly.control.trajectory.FreeSpaceLimits`."""
+REDUNDANCY_PARAMS: tuple[Param, ...] = params_of(Redundancy)
+"""``redundancy:``, the fields of :class:`~bt_assembly.control.loop.Redundancy`."""
 ROBOTS = ("ur5e", "panda")
+GAINS_FILE_PARAMS: tuple[Param, ...] = (
+    Param("robot", "str", "ur5e", "the arm the gains are for", choices=ROBOTS),
+    Param("limits", "any", None, "command limits wherever contact is possible",
+          schema={"type": "object"}),
+    Param("free_space", "any", None, "command limits during planned moves in free space",
+          schema={"type": "object"}),
+    Param("redundancy", "any", None, "the null-space posture task of an arm with more than "
+          "six joints", schema={"type": "object"}),
+    Param("gains", "any", None, "named gain sets (a non-empty mapping)", required=True,
+          schema={"type": "object", "minProperties": 1}),
+)
+"""The top-level keys of a controller YAML (each ``any`` one is checked by its own table)."""
 
 
 @dataclass(frozen=True)
@@ -105,12 +87,7 @@ def load_gains(path: str | os.PathLike[str]) -> GainTable:
     field."""
     path = os.fspath(path)
     data = load_yaml(path)
-    top = check_params(data, (Param("robot", "str", "ur5e", "the arm the gains are for",
-                                    choices=ROBOTS),
-                              Param("limits", "any", None), Param("free_space", "any", None),
-                              Param("redundancy", "any", None),
-                              Param("gains", "any", None, required=True)),
-                       where="", file=path)
+    top = check_params(data, GAINS_FILE_PARAMS, where="", file=path)
     limits = CommandLimits(**check_params(top["limits"], LIMIT_PARAMS, where="limits",
                                           file=path))
     free = FreeSpaceLimits(**check_params(top["free_space"], FREE_SPACE_PARAMS,
@@ -122,7 +99,7 @@ def load_gains(path: str | os.PathLike[str]) -> GainTable:
     table = {}
     for name, entry in raw.items():
         vals = check_params(entry, GAIN_PARAMS, where=f"gains.{name}", file=path)
-        table[str(name)] = HybridGains(vals["kp_x"], vals["kp_f"], vals["sigma"], vals["f_des"])
+        table[str(name)] = HybridGains(**vals)
     red = Redundancy(**check_params(top["redundancy"], REDUNDANCY_PARAMS, where="redundancy",
                                     file=path))
     return GainTable(table, limits, path, free, str(top["robot"]), red)
