@@ -9,7 +9,8 @@ wall-clock ones (:data:`WALL_CLOCK`: ``wall_s`` and any ``*_wall_s``), which dep
 machine and not on the seeds. An episode in only one report is a difference too. With
 ``--stats`` the rest of each row (success rate, interval, percentiles, expectations, status:
 everything but ``per_episode``), the paired comparisons and the report's ``failed``, ``ok``
-and ``notes`` are compared as well.
+and ``notes`` are compared as well (paths in those relative to each report's checkout, so
+reports made in two checkouts compare equal).
 
 Prints ``identical: N episodes ...`` and exits 0, or one line per difference
 (``<scenario>/<controller>/seed <s>: <field>: <A value> != <B value>``) and exits 1; a file
@@ -108,10 +109,34 @@ def episode_diffs(a: Mapping[str, Any], b: Mapping[str, Any]) -> tuple[int, list
     return len(set(ea) & set(eb)), lines
 
 
+def checkout_root(report: Mapping[str, Any]) -> str | None:
+    """The checkout a report was made in: the part of its tree path before ``/trees/`` (the
+    report names files by absolute path, so two checkouts differ there and nowhere else)."""
+    tree = report.get("tree")
+    if isinstance(tree, str) and "/trees/" in tree:
+        return tree.split("/trees/", 1)[0]
+    return None
+
+
+def _relative(value: Any, root: str | None) -> Any:
+    """``value`` with every occurrence of ``root`` in its strings replaced by ``<root>``."""
+    if root is None:
+        return value
+    if isinstance(value, str):
+        return value.replace(root, "<root>")
+    if isinstance(value, list):
+        return [_relative(v, root) for v in value]
+    if isinstance(value, dict):
+        return {k: _relative(v, root) for k, v in value.items()}
+    return value
+
+
 def stats_diffs(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
-    """Differences of the rows' statistics, the paired comparisons and the verdict."""
-    lines = list(_field_diffs("report", {k: a.get(k) for k in ("failed", "ok", "notes")},
-                              {k: b.get(k) for k in ("failed", "ok", "notes")}))
+    """Differences of the rows' statistics, the paired comparisons and the verdict (file
+    paths in the verdict's notes compared relative to each report's checkout)."""
+    keys = ("failed", "ok", "notes")
+    lines = list(_field_diffs("report", _relative({k: a.get(k) for k in keys}, checkout_root(a)),
+                              _relative({k: b.get(k) for k in keys}, checkout_root(b))))
     sa = {sc["name"]: sc for sc in a["scenarios"]}
     sb = {sc["name"]: sc for sc in b["scenarios"]}
     for name in sorted(set(sa) & set(sb)):

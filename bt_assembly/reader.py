@@ -47,6 +47,9 @@ EVAL_LOG_MAX_BYTES = 1 * MiB
 """Largest training eval log (one line of about 250 bytes per evaluation: 4000 evaluations)."""
 JSON_MAX_BYTES = 1 * MiB
 """Largest single JSON file (``nominal.json``, ``best.json``)."""
+EVAL_REPORT_MAX_BYTES = 64 * MiB
+"""Largest ``bt-assembly eval`` report (about 0.45 KiB per episode: 600 episodes are 0.27 MiB,
+100,000 about 45 MiB)."""
 POLICY_MAX_BYTES = 64 * MiB
 """Largest policy artefact (the shipped ones are 0.35 MiB)."""
 MAX_DEPTH = 64
@@ -56,6 +59,7 @@ LIMITS: dict[str, int] = {
     "tick log": LOG_MAX_BYTES,
     "eval log": EVAL_LOG_MAX_BYTES,
     "JSON file": JSON_MAX_BYTES,
+    "eval report": EVAL_REPORT_MAX_BYTES,
     "policy": POLICY_MAX_BYTES,
 }
 """Size limit by kind of input (``what``); every other kind is YAML (:data:`YAML_MAX_BYTES`)."""

@@ -94,3 +94,26 @@ def test_bad_input_is_one_line_naming_the_file(tmp_path):
     res = subprocess.run([sys.executable, str(SCRIPT), str(good), str(tmp_path / "none")],
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and str(tmp_path / "none") in res.stderr
+
+
+def test_a_suite_sized_report_is_read(cr, tmp_path, capsys):
+    """A 600-episode report (the residual suite's, about 0.27 MiB) is compared, not refused
+    as too large for a YAML file."""
+    a = _report()
+    eps = [_episode(1000 + i, 20.0 + i * 1e-3) for i in range(600)]
+    a["scenarios"][0]["results"]["nominal"]["per_episode"] = eps
+    pa = _write(tmp_path, "a", a)
+    assert (pa / "report.json").stat().st_size > 64 * 1024
+    assert cr.main([str(pa), str(_write(tmp_path, "b", copy.deepcopy(a)))]) == 0
+    assert "identical: 602 episodes" in capsys.readouterr().out
+
+
+def test_notes_compare_relative_to_each_checkout(cr, tmp_path, capsys):
+    a, b = _report(), _report()
+    a["tree"], b["tree"] = "/x/old/trees/assembly.yaml", "/y/new/trees/assembly.yaml"
+    a["notes"] = ["ran /x/old/trees/per_skill/a.yaml"]
+    b["notes"] = ["ran /y/new/trees/per_skill/a.yaml"]
+    assert cr.main([str(_write(tmp_path, "a", a)), str(_write(tmp_path, "b", b)), "--stats"]) == 0
+    b["notes"] = ["ran /y/new/trees/other.yaml"]
+    assert cr.main([str(_write(tmp_path, "c", a)), str(_write(tmp_path, "d", b)), "--stats"]) == 1
+    capsys.readouterr()
