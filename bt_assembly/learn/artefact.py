@@ -354,11 +354,20 @@ class CompactPolicy:
             res += self._low
         return res
 
-    def _act_batch(self, x: np.ndarray) -> np.ndarray:
-        h = x.astype(np.float32)
+    def layer_inputs(self, obs: np.ndarray, dtype: Any = np.float32) -> list[np.ndarray]:
+        """The input of each dense layer (the observations, then each hidden layer's
+        activations) for a batch ``obs`` ``(n, obs_dim)``, computed in ``dtype``: one
+        ``(n, width)`` array per layer, ``len(net_arch) + 1`` in all."""
+        h = np.asarray(obs).reshape(len(obs), self.obs_dim).astype(dtype)
+        out = [h]
         for i in range(self._n_hidden):
-            h = h @ self._w[i] + self._b[i]
-            h = np.maximum(h, self._zero) if self._relu else np.tanh(h)
+            h = h @ self._w[i].astype(dtype, copy=False) + self._b[i].astype(dtype, copy=False)
+            h = np.maximum(h, dtype(0)) if self._relu else np.tanh(h)
+            out.append(h)
+        return out
+
+    def _act_batch(self, x: np.ndarray) -> np.ndarray:
+        h = self.layer_inputs(x)[-1]
         a = np.tanh(h @ self._w[-1] + self._b[-1])
         if self._rescale:
             a = self._low + (np.clip(a, -1.0, 1.0) + 1.0) * self._half_span

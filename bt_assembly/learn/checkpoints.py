@@ -83,11 +83,17 @@ def write_checkpoint(out_dir: Path, model: Any, config: TrainConfig) -> int:
     return int(n)
 
 
+def derived_seed(seed: int, stream: int) -> int:
+    """A seed in [0, 2**31) derived from the config ``seed`` and a ``stream`` number (numpy
+    ``SeedSequence([seed, stream])``): the same pair, the same seed."""
+    return int(np.random.SeedSequence([seed, stream]).generate_state(1)[0] % 2**31)
+
+
 def resume_seed(seed: int, step: int) -> int:
     """The seed a resumed run reseeds its RNGs with (the networks' noise, the replay sampling,
-    env ``i`` with this + i): derived from the config seed and the checkpoint's step count
-    (numpy ``SeedSequence``), so resuming the same checkpoint twice gives the same run."""
-    return int(np.random.SeedSequence([seed, step]).generate_state(1)[0] % 2**31)
+    env ``i`` with this + i): :func:`derived_seed` of the config seed and the checkpoint's
+    step count, so resuming the same checkpoint twice gives the same run."""
+    return derived_seed(seed, step)
 
 
 def check_resume(config: TrainConfig, ckpt: Checkpoint) -> None:

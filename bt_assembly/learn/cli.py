@@ -140,17 +140,13 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     import bt_assembly.learn.envs  # noqa: F401  (registers the env ids)
     from bt_assembly.atomic import atomic_write_text
-    from bt_assembly.errors import ConfigError
     from bt_assembly.learn.curves import plot_training_curve
     from bt_assembly.learn.evaluation import evaluate
     from bt_assembly.learn.presets import load_preset
     from bt_assembly.learn.train import train
     from bt_assembly.learn.train_envs import build_env
 
-    if args.init is not None and args.resume:
-        raise ConfigError("--init starts a new run from a policy, --resume continues one from "
-                          "its checkpoint: give one of them", field="--init")
-    if args.init is not None:
+    if args.init is not None and not args.resume:  # (train refuses --init with --resume)
         from bt_assembly.learn.artefact import CompactPolicy
 
         CompactPolicy.load(args.init)  # a missing or corrupt file fails before any env starts

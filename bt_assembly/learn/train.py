@@ -86,7 +86,12 @@ import numpy as np
 from bt_assembly.atomic import atomic_write
 from bt_assembly.errors import ConfigError
 from bt_assembly.learn.callbacks import StopOnSignal, make_callback
-from bt_assembly.learn.checkpoints import check_resume, latest_checkpoint, resume_seed
+from bt_assembly.learn.checkpoints import (
+    check_resume,
+    derived_seed,
+    latest_checkpoint,
+    resume_seed,
+)
 from bt_assembly.learn.curves import read_eval_log
 from bt_assembly.learn.evaluation import AsyncEvaluator
 from bt_assembly.learn.train_config import TrainConfig, algo_class, to_plain
@@ -168,15 +173,15 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     """
     from bt_assembly.learn.artefact import export_actor
 
+    if resume and init is not None:  # before anything is created or loaded
+        raise ConfigError("--init starts a new run from a policy; --resume continues a run "
+                          "from its checkpoint: give one of them", field="init")
     t_start = time.perf_counter()
     out = Path(out_dir)
     target = int(steps) if steps is not None else config.total_steps
     cfg = config.replace(total_steps=target)
     out.mkdir(parents=True, exist_ok=True)
     ckpt = latest_checkpoint(out)
-    if resume and init is not None:
-        raise ConfigError("--init starts a new run from a policy; --resume continues a run "
-                          "from its checkpoint: give one of them", field="init")
     if resume:
         if ckpt is None:
             raise FileNotFoundError(f"{out}: no checkpoint to resume from "
@@ -273,13 +278,17 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
                        wall_s=time.perf_counter() - t_start, interrupted=stopped)
 
 
+WARM_START_STREAM = 1
+"""The :func:`~bt_assembly.learn.checkpoints.derived_seed` stream of a warm start's episodes."""
+
+
 def _warm_start(model: Any, init: str | os.PathLike[str], cfg: TrainConfig, eval_env: Any,
                 out: Path) -> dict[str, Any]:
     """Starts ``model``'s actor from the artefact ``init`` (its normalisation data collected on
     ``eval_env``, episodes seeded from the config seed) and writes ``out/init.json``."""
     from bt_assembly.learn.warm_start import warm_start
 
-    seed = int(np.random.SeedSequence([cfg.seed, 1]).generate_state(1)[0] % 2**31)
+    seed = derived_seed(cfg.seed, WARM_START_STREAM)
     record = warm_start(model, init, eval_env, history_len=cfg.history_len,
                         observation_scaling=_observation_scaling(eval_env), seed=seed)
     text = json.dumps(record, indent=1).encode()

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from bt_assembly.atomic import atomic_write
@@ -53,11 +54,14 @@ replay buffer is laid out per env, ``buffer_size // n_envs`` rows of ``n_envs``)
 
 
 def to_plain(value: Any) -> Any:
-    """Deep copy of YAML data as plain dicts/lists (LineDict/LineList are not dumpable)."""
+    """Deep copy of YAML or JSON-like data as plain dicts, lists and scalars (LineDict/LineList
+    are not dumpable; tuples and numpy arrays become lists, numpy scalars Python numbers)."""
     if isinstance(value, Mapping):
         return {k: to_plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
+    if isinstance(value, (list, tuple, np.ndarray)):
         return [to_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
     return value
 
 

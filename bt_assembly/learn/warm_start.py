@@ -28,13 +28,13 @@ After a warm start the deterministic actor equals the artefact to float32 roundi
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from bt_assembly.errors import PolicyError
 from bt_assembly.learn.artefact import CompactPolicy, activation_name
+from bt_assembly.learn.train_config import to_plain
 
 DEFAULT_SAMPLES = 256
 """Observations collected with the artefact's actions for CrossQ's normalisation statistics."""
@@ -68,33 +68,8 @@ def check_fits(policy: CompactPolicy, path: str, *, net_arch: list[int], activat
                                            ("observation_scaling", observation_scaling),
                                            ("action_mode", action_mode))
     for key, expected in checks:
-        if expected is not None and key in meta and _plain(meta[key]) != _plain(expected):
+        if expected is not None and key in meta and to_plain(meta[key]) != to_plain(expected):
             raise _mismatch(path, f"meta.{key}", meta[key], expected)
-
-
-def _plain(v: Any) -> Any:
-    """JSON-like form for comparing recorded meta with live values (tuples become lists,
-    numpy scalars and arrays plain numbers and lists)."""
-    if isinstance(v, Mapping):
-        return {str(k): _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return [_plain(x) for x in v]
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
-def hidden_inputs(policy: CompactPolicy, obs: np.ndarray) -> list[np.ndarray]:
-    """The input of each dense layer of ``policy`` (observations, then each hidden layer's
-    activations) for a batch ``obs`` of shape ``(n, obs_dim)``; float64, one ``(n, width)``
-    array per layer, ``len(net_arch) + 1`` in all."""
-    h = np.asarray(obs, np.float64).reshape(len(obs), policy.obs_dim)
-    out = [h]
-    for w, b in zip(policy.weights[:-1], policy.biases[:-1], strict=True):
-        h = h @ np.asarray(w, np.float64) + np.asarray(b, np.float64)
-        h = np.maximum(h, 0.0) if policy.activation == "relu" else np.tanh(h)
-        out.append(h)
-    return out
 
 
 def collect_observations(policy: CompactPolicy, env: Any, n: int, seed: int) -> np.ndarray:
@@ -129,7 +104,7 @@ def load_actor(model: Any, policy: CompactPolicy, obs: np.ndarray | None = None)
         if obs is None:
             raise ValueError("a CrossQ warm start needs observations for its normalisation")
         eps = float(BatchRenorm.epsilon)
-        for i, x in enumerate(hidden_inputs(policy, obs)):
+        for i, x in enumerate(policy.layer_inputs(obs, np.float64)):
             name = f"BatchRenorm_{i}"
             mean, var = x.mean(axis=0), x.var(axis=0)
             like = params[name]["scale"]
