@@ -31,7 +31,7 @@ class ZeroPolicy:
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Registers ``train`` and ``curves`` (each sets ``func``)."""
+    """Registers ``train``, ``curves`` and ``audit`` (each sets ``func``)."""
     p = sub.add_parser("train", help="train a residual policy with sbx (SAC or CrossQ)")
     p.add_argument("--config", required=True,
                    help="preset name or YAML (policies/paper.yaml, policies/fast.yaml)")
@@ -61,7 +61,25 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
     c.add_argument("runs", nargs="+", metavar="[LABEL=]RUN")
     c.add_argument("-o", "--out", required=True, help="output PNG")
     c.add_argument("--nominal", default=None, help="nominal.json of the eval seeds")
+    c.add_argument("--diagnostics", action="store_true",
+                   help="add the entropy coefficient and critic loss of each run (training "
+                        "directories) from its TensorBoard log")
     c.set_defaults(func=cmd_curves)
+    a = sub.add_parser("audit", help="compare a run's critic Q values with the returns in its "
+                       "replay buffer, checkpoint by checkpoint",
+                       description="For every checkpoint of a training directory: the median "
+                       "critic estimate Q(s, a) on transitions collected before it, the median "
+                       "observed discounted return of the same transitions, their difference "
+                       "(over-estimation), Q(s, pi(s)), the share of saturated action "
+                       "components and the entropy coefficient. Needs the replay buffer kept "
+                       "with the newest checkpoint.")
+    a.add_argument("run", help="training directory (bt-assembly train --out)")
+    a.add_argument("--samples", type=int_range(1, 10**6), default=4000,
+                   help="transitions sampled per checkpoint (1 to 10**6, default 4000)")
+    a.add_argument("--seed", type=int_range(0, 2**32 - 1), default=0,
+                   help="seed of the sampling (default 0)")
+    a.add_argument("--json", action="store_true", help="print the rows as JSON")
+    a.set_defaults(func=cmd_audit)
 
 
 def _default_label(path: str) -> str:
@@ -119,15 +137,51 @@ def cmd_curves(args: argparse.Namespace) -> int:
     nominal = None
     if nominal_file is not None:
         nominal = _read_nominal(nominal_file)
+    diagnostics = _diagnostics(runs) if args.diagnostics else None
     try:
         out = plot_training_curves(
             runs, args.out, None if nominal is None else nominal.get("success_rate"),
-            None if nominal is None else nominal.get("mean_return"))
+            None if nominal is None else nominal.get("mean_return"), diagnostics=diagnostics)
     except ConfigError:
         raise  # a malformed log: already names its file and line
     except ValueError as exc:
         raise ConfigError(str(exc), field="runs") from None
     print(f"wrote {out}")
+    return 0
+
+
+def _diagnostics(runs: dict[str, str]) -> dict[str, Any]:
+    """The learner's TensorBoard scalars of each run (``{label: eval.jsonl}``), read from the
+    ``log_dir`` its ``config.yaml`` names."""
+    from bt_assembly.errors import ConfigError
+    from bt_assembly.learn.curves import read_training_scalars
+    from bt_assembly.learn.train_config import TrainConfig
+
+    out = {}
+    for label, log in runs.items():
+        run_dir = os.path.dirname(log) or "."
+        cfg_path = os.path.join(run_dir, "config.yaml")
+        if not os.path.isfile(cfg_path):
+            raise ConfigError(f"{run_dir}: no config.yaml (--diagnostics needs training "
+                              "directories)", field="runs")
+        log_dir = TrainConfig.from_yaml(cfg_path).log_dir
+        out[label] = read_training_scalars(os.path.join(run_dir, log_dir))
+    return out
+
+
+def cmd_audit(args: argparse.Namespace) -> int:
+    """``bt-assembly audit``: exit 0, or 2 (a one-line error) for a run without checkpoints or
+    replay buffer."""
+    from bt_assembly.errors import ConfigError
+    from bt_assembly.learn.critic_audit import audit_run, format_audit
+
+    if not os.path.isdir(args.run):
+        raise ConfigError(f"{args.run}: not a training directory", field="run")
+    rows = audit_run(args.run, samples=args.samples, rng=np.random.default_rng(args.seed))
+    if args.json:
+        print(json.dumps([r.to_dict() for r in rows]))
+    else:
+        print(format_audit(rows))
     return 0
 
 

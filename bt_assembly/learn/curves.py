@@ -3,7 +3,9 @@
 :func:`read_eval_log` reads ``eval.jsonl`` (one JSON row per evaluation, checked; a torn last
 line can be dropped on resume); :func:`plot_training_curve` and :func:`plot_training_curves`
 draw success rate and mean return against env steps, one run or several, with the nominal
-controller's values on the same seeds as reference lines.
+controller's values on the same seeds as reference lines, and optionally the learner's
+diagnostics (entropy coefficient and critic loss, :func:`read_training_scalars` from the run's
+TensorBoard log) below them.
 """
 
 from __future__ import annotations
@@ -59,6 +61,34 @@ def read_eval_log(eval_jsonl: str | os.PathLike[str],
     return rows
 
 
+DIAGNOSTIC_TAGS = {"train/ent_coef": "entropy coefficient", "train/critic_loss": "critic loss"}
+"""TensorBoard scalars of sbx's SAC and CrossQ drawn by ``diagnostics`` (tag: axis label)."""
+
+
+def read_training_scalars(tb_dir: str | os.PathLike[str],
+                          tags: tuple[str, ...] = tuple(DIAGNOSTIC_TAGS)
+                          ) -> dict[str, list[tuple[int, float]]]:
+    """The scalars ``tags`` of every TensorBoard event file under ``tb_dir`` (a resumed run
+    writes one more ``run_<k>`` folder), as ``{tag: [(step, value), ...]}`` sorted by step; a
+    later file's value wins at a repeated step. Raises :class:`ConfigError` when ``tb_dir``
+    holds no event file."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    root = Path(tb_dir)
+    files = sorted(root.rglob("events.out.tfevents.*"), key=lambda f: f.stat().st_mtime)
+    if not files:
+        raise ConfigError(f"{root}: no TensorBoard event file (the run's log_dir)")
+    merged: dict[str, dict[int, float]] = {t: {} for t in tags}
+    for f in files:
+        acc = EventAccumulator(str(f), size_guidance={"scalars": 0})
+        acc.Reload()
+        have = set(acc.Tags().get("scalars", []))
+        for tag in tags:
+            if tag in have:
+                merged[tag].update({int(e.step): float(e.value) for e in acc.Scalars(tag)})
+    return {t: sorted(v.items()) for t, v in merged.items()}
+
+
 def plot_training_curve(eval_jsonl: str | os.PathLike[str], out_png: str | os.PathLike[str],
                         nominal_success: float | None = None,
                         nominal_return: float | None = None) -> Path:
@@ -72,11 +102,15 @@ def plot_training_curve(eval_jsonl: str | os.PathLike[str], out_png: str | os.Pa
 
 def plot_training_curves(runs: Mapping[str, str | os.PathLike[str]],
                          out_png: str | os.PathLike[str], nominal_success: float | None = None,
-                         nominal_return: float | None = None) -> Path:
+                         nominal_return: float | None = None,
+                         diagnostics: Mapping[str, Mapping[str, list[tuple[int, float]]]]
+                         | None = None) -> Path:
     """Several runs' evaluations (``{label: eval.jsonl}``) on one figure: success rate [%] and
     mean return against env steps, with the nominal's values as dashed lines. Compare runs
-    only when they evaluated the same seeds. Uses matplotlib's Agg canvas directly (no
-    pyplot, no backend change); written atomically."""
+    only when they evaluated the same seeds. ``diagnostics`` (``{label: scalars}`` as
+    :func:`read_training_scalars` returns them) adds one log-scale panel per tag of
+    :data:`DIAGNOSTIC_TAGS`. Uses matplotlib's Agg canvas directly (no pyplot, no backend
+    change); written atomically."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -88,9 +122,11 @@ def plot_training_curves(runs: Mapping[str, str | os.PathLike[str]],
         if not rows:
             raise ValueError(f"{os.fspath(path)}: no evaluations to plot")
         logs[label] = rows
-    fig = Figure(figsize=(7, 5.5), dpi=100)
+    tags = list(DIAGNOSTIC_TAGS) if diagnostics else []
+    fig = Figure(figsize=(7, 5.5 + 2.4 * len(tags)), dpi=100)
     FigureCanvasAgg(fig)
-    ax_s, ax_r = fig.subplots(2, 1, sharex=True)
+    axes = fig.subplots(2 + len(tags), 1, sharex=True)
+    ax_s, ax_r = axes[0], axes[1]
     for label, rows in logs.items():
         succ = [(r["step"], 100.0 * r["success_rate"]) for r in rows
                 if r.get("success_rate") is not None]
@@ -108,7 +144,16 @@ def plot_training_curves(runs: Mapping[str, str | os.PathLike[str]],
     ax_s.set_ylabel("success rate [%]")
     ax_s.set_ylim(-2, 102)
     ax_r.set_ylabel("mean return")
-    ax_r.set_xlabel("env steps")
+    for ax, tag in zip(axes[2:], tags, strict=True):
+        assert diagnostics is not None
+        for label, scalars in diagnostics.items():
+            points = [(st, v) for st, v in scalars.get(tag, []) if v > 0]
+            if points:
+                ax.plot(*zip(*points, strict=True), linewidth=1, label=label)
+        ax.set_yscale("log")
+        ax.set_ylabel(DIAGNOSTIC_TAGS[tag])
+        ax.grid(True, alpha=0.3, which="both")
+    axes[-1].set_xlabel("env steps")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
@@ -116,4 +161,5 @@ def plot_training_curves(runs: Mapping[str, str | os.PathLike[str]],
     return atomic_write(Path(out_png), lambda fh: fh.write(data))
 
 
-__all__ = ["plot_training_curve", "plot_training_curves", "read_eval_log"]
+__all__ = ["DIAGNOSTIC_TAGS", "plot_training_curve", "plot_training_curves", "read_eval_log",
+           "read_training_scalars"]

@@ -95,7 +95,7 @@ from bt_assembly.learn.checkpoints import (
 from bt_assembly.learn.curves import read_eval_log
 from bt_assembly.learn.evaluation import AsyncEvaluator
 from bt_assembly.learn.train_config import TrainConfig, algo_class, to_plain
-from bt_assembly.learn.train_envs import build_env, build_vec_env
+from bt_assembly.learn.train_envs import build_env, build_vec_env, learner_env
 from bt_assembly.reader import read_json
 
 
@@ -139,6 +139,8 @@ def _new_model(config: TrainConfig, env: Any, tb_dir: Path) -> Any:
         tensorboard_log=str(tb_dir), seed=config.seed, verbose=0)
     if config.algo == "sac":
         kwargs["tau"] = config.tau
+        if config.critic_layer_norm:
+            kwargs["policy_kwargs"]["layer_norm"] = True
     return algo_class(config.algo)("MlpPolicy", env, **kwargs)
 
 
@@ -196,7 +198,7 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
     tb_dir = out / cfg.log_dir if not os.path.isabs(cfg.log_dir) else Path(cfg.log_dir)
 
     if cfg.n_envs == 1:
-        env, eval_env = _open_two(lambda: build_env(cfg, make_env),
+        env, eval_env = _open_two(lambda: learner_env(build_env(cfg, make_env), cfg),
                                   lambda: build_env(cfg, make_env))
     else:  # the in-process eval env first: a bad env id or shape fails before any spawn
         eval_env, env = _open_two(lambda: build_env(cfg, make_env),

@@ -48,7 +48,8 @@ MAX_ENVS = 256
 
 MODEL_FIELDS = ("algo", "env_id", "env_kwargs", "learning_rate", "batch_size", "buffer_size",
                 "net_arch", "gamma", "tau", "train_freq", "gradient_steps", "policy_delay",
-                "learning_starts", "ent_coef", "seed", "history_len", "n_envs")
+                "learning_starts", "ent_coef", "critic_layer_norm", "reward_scale", "seed",
+                "history_len", "n_envs")
 """Fields that define the model; a resume must not change them (``n_envs`` among them: the
 replay buffer is laid out per env, ``buffer_size // n_envs`` rows of ``n_envs``)."""
 
@@ -101,6 +102,9 @@ def _check_extra(v: dict[str, Any], raw: Mapping[str, Any] | None, file: str | N
         raise err("ent_coef", f"{ent!r} is neither 'auto' nor a number > 0")
     else:
         v["ent_coef"] = float(ent)
+    if v["critic_layer_norm"] and v["algo"] != "sac":
+        raise err("critic_layer_norm", f"applies to algo 'sac' only ({v['algo']!r} normalises "
+                  "its critics with batch renormalisation)")
     if v["gradient_steps"] == 0:
         raise err("gradient_steps", "0 would never update; use >= 1, or -1 for one update per "
                   "env step")
@@ -144,6 +148,13 @@ class TrainConfig:
                                      "'auto_<initial>' or a number > 0", schema={"anyOf": [
                                          {"type": "string", "pattern": "^auto(_.+)?$"},
                                          {"type": "number", "exclusiveMinimum": 0}]})
+    critic_layer_norm: bool = declared("bool", False, "layer normalisation after each hidden "
+                                       "layer of the critics (sbx ``layer_norm``; SAC only): "
+                                       "bounds the critic's features, so its Q values cannot "
+                                       "extrapolate without limit")
+    reward_scale: float = declared("float", 1.0, "factor on the reward the learner stores and "
+                                   "fits (the replay buffer); logged returns and evaluations "
+                                   "stay in the env's units", lo=1e-6, hi=1e6)
     seed: int = declared("int", 0, "seed of the networks, the replay sampling and the env (env "
                          "i of n_envs: seed + i)", lo=0)
     n_envs: int = declared("int", 1, "envs collecting experience: 1 in this process, more each "

@@ -65,11 +65,33 @@ class _EnvFactory:
         self.make_env = make_env
 
     def __call__(self) -> Any:
-        from stable_baselines3.common.monitor import Monitor
-
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_IGN)
-        return Monitor(build_env(self.config, self.make_env))
+        return learner_env(build_env(self.config, self.make_env), self.config)
+
+
+class ScaledReward:
+    """The reward times ``scale``, as a picklable callable for gymnasium's ``TransformReward``."""
+
+    def __init__(self, scale: float) -> None:
+        self.scale = scale
+
+    def __call__(self, reward: Any) -> float:
+        return float(reward) * self.scale
+
+
+def learner_env(env: Any, config: TrainConfig) -> Any:
+    """``env`` as the learner sees it: in a stable-baselines3 ``Monitor`` (episode returns and
+    lengths in the env's own units, for the rollout logs), and with ``config.reward_scale`` != 1
+    its reward multiplied by that factor outside the Monitor, so that the replay buffer holds
+    the scaled reward."""
+    import gymnasium
+    from stable_baselines3.common.monitor import Monitor
+
+    env = Monitor(env)
+    if config.reward_scale != 1.0:
+        env = gymnasium.wrappers.TransformReward(env, ScaledReward(config.reward_scale))
+    return env
 
 
 def build_vec_env(config: TrainConfig, make_env: Callable[[], Any] | None = None) -> Any:
