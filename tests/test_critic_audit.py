@@ -131,6 +131,7 @@ def test_audit_compares_critic_and_returns_in_env_units(scaled_run):
     for r in rows:
         assert np.isfinite([r.q_median, r.q_pi_median, r.overestimate_median]).all()
         assert 0.0 <= r.saturated <= 1.0 and r.ent_coef is not None and r.ent_coef > 0
+        assert np.isfinite(r.entropy)
     again = audit_run(scaled_run, samples=200, rng=np.random.default_rng(1))
     assert again == rows  # same seed, same audit
     text = format_audit(rows)

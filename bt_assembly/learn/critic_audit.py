@@ -14,10 +14,12 @@ evaluations collapse. The audit measures that directly, checkpoint by checkpoint
   (both in the env's reward units: Q is divided by the run's ``reward_scale``). ``Q(s, pi(s))``
   is the value of the deterministic policy's action, which the actor maximises.
 
-Soft Q values (SAC's) also include the entropy bonus, which ``G_t`` leaves out; with the
-entropy below its target it is negative, so ``Q - G`` far above the largest reward of an
-episode is over-estimation, not entropy. :func:`audit_run` returns one :class:`AuditRow` per
-checkpoint; ``bt-assembly audit RUN`` prints them.
+Soft Q values (SAC's) also include the discounted entropy bonus ``alpha * H`` of every later
+step, which ``G_t`` leaves out. The audit estimates the policy's entropy ``H = -log pi(a|s)``
+on the sampled states, so that the bonus per step is known: where ``alpha * H`` is negative,
+the true soft Q lies *below* ``G``, and a positive ``Q - G`` is over-estimation.
+:func:`audit_run` returns one :class:`AuditRow` per checkpoint; ``bt-assembly audit RUN``
+prints them.
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ class AuditRow:
         q_pi_median: median of ``min(Q1, Q2)(s, pi(s))``, pi deterministic.
         saturated: share of the deterministic action's components with ``|a| > 0.99``.
         ent_coef: the entropy coefficient (``None`` where the run fixed it).
+        entropy: mean ``-log pi(a|s)`` [nats] of actions sampled from the policy (squashed,
+            all components together).
     """
 
     step: int
@@ -58,6 +62,7 @@ class AuditRow:
     q_pi_median: float
     saturated: float
     ent_coef: float | None
+    entropy: float
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready values."""
@@ -113,6 +118,22 @@ def _deterministic_actions(model: Any, obs: np.ndarray) -> np.ndarray:
     """The policy's deterministic actions in [-1, 1], shape ``(N, act_dim)``."""
     actions, _ = model.predict(obs, deterministic=True)
     return np.asarray(actions)
+
+
+def _entropy(model: Any, obs: np.ndarray, seed: int) -> float:
+    """Mean ``-log pi(a|s)`` over ``obs`` of one action sampled per state."""
+    import jax
+    import jax.numpy as jnp
+
+    state = model.policy.actor_state
+    o = jnp.asarray(obs)
+    if hasattr(state, "batch_stats"):
+        dist = state.apply_fn({"params": state.params, "batch_stats": state.batch_stats}, o,
+                              train=False)
+    else:
+        dist = state.apply_fn(state.params, o)
+    action = dist.sample(seed=jax.random.PRNGKey(seed))
+    return float(-np.mean(np.asarray(dist.log_prob(action))))
 
 
 def _ent_coef(model: Any) -> float | None:
@@ -179,20 +200,21 @@ def audit_run(out_dir: str | os.PathLike[str], samples: int = 4000,
             step=ck.step, samples=int(pick.size), q_median=float(np.median(q)),
             return_median=float(np.median(g)), overestimate_median=float(np.median(q - g)),
             q_pi_median=float(np.median(q_pi)),
-            saturated=float(np.mean(np.abs(a_pi) > 0.99)), ent_coef=_ent_coef(model)))
+            saturated=float(np.mean(np.abs(a_pi) > 0.99)), ent_coef=_ent_coef(model),
+            entropy=_entropy(model, o, int(gen.integers(2**31)))))
     return result
 
 
 def format_audit(rows: list[AuditRow]) -> str:
     """The audit as a plain-text table."""
     head = (f"{'step':>8} {'n':>5} {'Q(s,a)':>10} {'return':>8} {'Q-return':>10} "
-            f"{'Q(s,pi)':>10} {'sat':>5} {'ent_coef':>9}")
+            f"{'Q(s,pi)':>10} {'sat':>5} {'ent_coef':>9} {'entropy':>8}")
     lines = [head]
     for r in rows:
         ent = "-" if r.ent_coef is None else f"{r.ent_coef:.3g}"
         lines.append(f"{r.step:>8} {r.samples:>5} {r.q_median:>10.1f} {r.return_median:>8.1f} "
                      f"{r.overestimate_median:>10.1f} {r.q_pi_median:>10.1f} "
-                     f"{r.saturated:>5.2f} {ent:>9}")
+                     f"{r.saturated:>5.2f} {ent:>9} {r.entropy:>8.1f}")
     return "\n".join(lines)
 
 
