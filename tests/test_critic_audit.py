@@ -132,6 +132,9 @@ def test_audit_compares_critic_and_returns_in_env_units(scaled_run):
         assert np.isfinite([r.q_median, r.q_pi_median, r.overestimate_median]).all()
         assert 0.0 <= r.saturated <= 1.0 and r.ent_coef is not None and r.ent_coef > 0
         assert np.isfinite(r.entropy)
+    recent = audit_run(scaled_run, samples=1000, window=100, rng=np.random.default_rng(1))
+    assert recent[1].samples == int(seen[600:700].sum())  # only the last 100 steps' transitions
+    assert recent[1].return_median == pytest.approx(np.median((g[600:700] / 0.01)[seen[600:700]]))
     again = audit_run(scaled_run, samples=200, rng=np.random.default_rng(1))
     assert again == rows  # same seed, same audit
     text = format_audit(rows)

@@ -69,13 +69,17 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
                        "replay buffer, checkpoint by checkpoint",
                        description="For every checkpoint of a training directory: the median "
                        "critic estimate Q(s, a) on transitions collected before it, the median "
-                       "observed discounted return of the same transitions, their difference "
+                       "observed discounted return of the same transitions (those of the "
+                       "last --window env steps before it), their difference "
                        "(over-estimation), Q(s, pi(s)), the share of saturated action "
                        "components and the entropy coefficient. Needs the replay buffer kept "
                        "with the newest checkpoint.")
     a.add_argument("run", help="training directory (bt-assembly train --out)")
     a.add_argument("--samples", type=int_range(1, 10**6), default=4000,
                    help="transitions sampled per checkpoint (1 to 10**6, default 4000)")
+    a.add_argument("--window", type=int_range(0, MAX_STEPS), default=5000,
+                   help="sample the transitions of the last N env steps before each "
+                        "checkpoint (default 5000; 0: all before it)")
     a.add_argument("--seed", type=int_range(0, 2**32 - 1), default=0,
                    help="seed of the sampling (default 0)")
     a.add_argument("--json", action="store_true", help="print the rows as JSON")
@@ -177,7 +181,8 @@ def cmd_audit(args: argparse.Namespace) -> int:
 
     if not os.path.isdir(args.run):
         raise ConfigError(f"{args.run}: not a training directory", field="run")
-    rows = audit_run(args.run, samples=args.samples, rng=np.random.default_rng(args.seed))
+    rows = audit_run(args.run, samples=args.samples, window=args.window,
+                     rng=np.random.default_rng(args.seed))
     if args.json:
         print(json.dumps([r.to_dict() for r in rows]))
     else:

@@ -9,7 +9,10 @@ evaluations collapse. The audit measures that directly, checkpoint by checkpoint
   discounted return ``G_t = r_t + gamma * G_{t+1}`` of each transition whose episode ended
   (a time-limit truncation, or the buffer's unfinished tail, has no observed return and is left
   out);
-* for each checkpoint at step ``N``, transitions collected before ``N`` are sampled, and the
+* for each checkpoint at step ``N``, transitions collected in the ``window`` env steps before
+  ``N`` are sampled (recent ones, so that their returns are those of policies close to the
+  checkpoint's; the critic values the checkpoint's policy, which may be better than an old
+  one), and the
   smaller of the two critics' ``Q(s, a)`` on the buffer's own action is compared with ``G_t``
   (both in the env's reward units: Q is divided by the run's ``reward_scale``). ``Q(s, pi(s))``
   is the value of the deterministic policy's action, which the actor maximises.
@@ -43,7 +46,8 @@ class AuditRow:
 
     Attributes:
         step: env steps of the checkpoint.
-        samples: transitions compared (collected before ``step``, with an observed return).
+        samples: transitions compared (collected in the window before ``step``, with an
+            observed return).
         q_median: median of ``min(Q1, Q2)(s, a)`` on the buffer's actions.
         return_median: median observed discounted return ``G_t`` of the same transitions.
         overestimate_median: median of ``Q(s, a) - G_t``.
@@ -146,13 +150,15 @@ def _ent_coef(model: Any) -> float | None:
         return None
 
 
-def audit_run(out_dir: str | os.PathLike[str], samples: int = 4000,
+def audit_run(out_dir: str | os.PathLike[str], samples: int = 4000, window: int = 5000,
               rng: np.random.Generator | None = None) -> list[AuditRow]:
     """Audits every checkpoint of a training directory against its newest replay buffer.
 
     Args:
         out_dir: the training directory (``bt-assembly train --out``).
         samples: transitions sampled per checkpoint (fewer where fewer were collected).
+        window: env steps (all envs counted) before each checkpoint to sample from; 0: every
+            transition collected before it.
         rng: sampling generator; ``numpy.random.default_rng(0)`` if None.
 
     Raises:
@@ -185,7 +191,8 @@ def audit_run(out_dir: str | os.PathLike[str], samples: int = 4000,
     result = []
     for ck in ckpts:
         limit = min(rows, ck.step // n_envs)
-        cand = np.flatnonzero(observed[:limit].reshape(-1))
+        first = max(0, limit - window // n_envs) if window > 0 else 0
+        cand = first * n_envs + np.flatnonzero(observed[first:limit].reshape(-1))
         if cand.size == 0:
             continue
         pick = gen.choice(cand, size=min(samples, cand.size), replace=False)
