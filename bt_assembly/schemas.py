@@ -4,7 +4,8 @@ One document per kind of :data:`bt_assembly.validate.KINDS` (:data:`FILES`), bui
 same :class:`~bt_assembly.config.Param` tables the loaders validate with (through their
 pydantic models, :func:`bt_assembly.param_schema.json_schema`):
 
-``tree``             the top-level keys and the nodes: one definition per registered node type
+``tree``             the forms of :mod:`bt_assembly.skills.tree_format` (the top-level keys,
+                     the nodes, skills and branches): one definition per registered node type
                      (``type`` as the discriminator, its ``params``, children or child by role),
                      plus ``ref:`` and ``skill:`` nodes; conditions where conditions go
 ``scenario``         :data:`bt_assembly.sim.scenario.SCENARIO_PARAMS`
@@ -137,85 +138,93 @@ def _node_ref(slot: str) -> dict[str, Any]:
     return {"$ref": f"#/$defs/{slot}"}
 
 
+_NAMED = {"type": "string", "minLength": 1}
+
+_VALUE_SCHEMAS: dict[str, dict[str, Any]] = {
+    "node": _node_ref("node"),
+    "condition": _node_ref("condition"),
+    "action": _node_ref("action"),
+    "conditions": {"type": "array", "items": _node_ref("condition")},
+    "name": _NAMED,
+    "paths": {"type": "array", "items": _NAMED},
+    "condition definitions": {"type": "object", "additionalProperties": _node_ref("condition")},
+    "skill definitions": {"type": "object", "additionalProperties": _node_ref("definition")},
+    "condition name": _NAMED,
+    "skill name": _NAMED,
+    "child": _node_ref("node"),
+}
+"""The JSON Schema of each :data:`~bt_assembly.skills.tree_format.VALUES` entry that does not
+depend on the node type (``type``, ``params`` and ``children`` do)."""
+
+
+def _form(form: Any, values: dict[str, dict[str, Any]] | None = None,
+          keys: tuple[Any, ...] | None = None) -> dict[str, Any]:
+    """The JSON Schema object of a :class:`~bt_assembly.skills.tree_format.Form` (``keys``: a
+    subset of its keys; ``values``: the schemas of the type-dependent values)."""
+    chosen = form.keys if keys is None else keys
+    props = {k.name: {**((values or {}).get(k.value) or _VALUE_SCHEMAS[k.value]),
+                      "description": k.doc} for k in chosen}
+    out: dict[str, Any] = {"type": "object", "properties": props}
+    required = [k.name for k in chosen if k.required]
+    if required:
+        out["required"] = required
+    out["additionalProperties"] = False
+    return out
+
+
 def _typed_node(type_name: str) -> dict[str, Any]:
-    """One registered node type: ``type`` (its const), ``name``, ``params`` and, by role,
-    ``children`` or ``child``."""
+    """One registered node type: the keys of :data:`~bt_assembly.skills.tree_format.TYPE_NODE`
+    its role takes, with its ``type`` const, its ``params`` table and its children count."""
     from bt_assembly.skills import registry
+    from bt_assembly.skills.tree_format import TYPE_NODE
 
     cls = registry.get(type_name)
     role = cls.ROLE  # type: ignore[attr-defined]
     doc = (cls.__doc__ or "").strip().splitlines()
-    props: dict[str, Any] = {
+    values: dict[str, dict[str, Any]] = {
         "type": {"const": type_name},
-        "name": {"type": "string", "minLength": 1},
         "params": table(cls.PARAMS, f"{type_name} params"),  # type: ignore[attr-defined]
     }
     if role == "composite":
         lo, hi = getattr(cls, "CHILDREN", (1, None))
         item = _node_ref("branch") if getattr(cls, "BRANCHES", False) else _node_ref("node")
-        children: dict[str, Any] = {"type": "array", "items": item, "minItems": lo}
+        values["children"] = {"type": "array", "items": item, "minItems": lo}
         if hi is not None:
-            children["maxItems"] = hi
-        props["children"] = children
-    elif role == "decorator":
-        props["child"] = _node_ref("node")
-        props["children"] = {"type": "array", "items": _node_ref("node"), "minItems": 1,
-                             "maxItems": 1}
-    out: dict[str, Any] = {"type": "object", "properties": props, "required": ["type"],
-                           "additionalProperties": False}
+            values["children"]["maxItems"] = hi
+    else:
+        values["children"] = {"type": "array", "items": _node_ref("node"), "minItems": 1,
+                              "maxItems": 1}
+    out = _form(TYPE_NODE, values, tuple(k for k in TYPE_NODE.keys if k.takes(role)))
     if doc:
         out["description"] = f"{doc[0]} ({role})"
     return out
 
 
 def tree_schema() -> dict[str, Any]:
-    """The tree file's JSON Schema document: the top-level keys, a definition per registered
-    node type (``type.NAME``), the ``ref``/``skill`` nodes, and ``node``/``condition``/
-    ``action`` unions for the places that take any node, a condition, or anything else."""
+    """The tree file's JSON Schema document, generated from the forms of
+    :mod:`bt_assembly.skills.tree_format`: the top-level keys, a definition per registered
+    node type (``type.NAME``), the ``ref``/``skill`` nodes, a skill ``definition``, a
+    ``branch``, and ``node``/``condition``/``action`` unions for the places that take any
+    node, a condition, or anything else."""
     from bt_assembly.skills import registry
+    from bt_assembly.skills import tree_format as tf
 
     registry.load_builtin_types()
     names = registry.types()
     conditions = registry.types("condition")
     defs: dict[str, Any] = {f"type.{t}": _typed_node(t) for t in names}
-    named = {"type": "string", "minLength": 1}
-    defs["ref"] = {"type": "object", "description": "an instance of a named condition",
-                   "properties": {"ref": named, "name": named}, "required": ["ref"],
-                   "additionalProperties": False}
-    defs["skill"] = {"type": "object", "description": "an expansion of a named skill",
-                     "properties": {"skill": named, "name": named}, "required": ["skill"],
-                     "additionalProperties": False}
+    for key, form in (("ref", tf.REF_NODE), ("skill", tf.SKILL_NODE)):
+        defs[key] = {"description": form.doc, **_form(form)}
     refs = [{"$ref": f"#/$defs/type.{t}"} for t in names]
     defs["node"] = {"oneOf": [*refs, _node_ref("ref"), _node_ref("skill")]}
     defs["condition"] = {"oneOf": [*({"$ref": f"#/$defs/type.{t}"} for t in conditions),
                                    _node_ref("ref")]}
     defs["action"] = {"oneOf": [*({"$ref": f"#/$defs/type.{t}"} for t in names
                                   if t not in conditions), _node_ref("skill")]}
-    cond_list = {"type": "array", "items": _node_ref("condition")}
-    defs["definition"] = {"type": "object", "additionalProperties": False,
-                          "properties": {"pre": cond_list, "post": cond_list,
-                                         "invariants": cond_list,
-                                         "action": _node_ref("action")},
-                          "required": ["action"]}
-    defs["branch"] = {"oneOf": [
-        {"type": "object", "properties": {"when": _node_ref("condition"),
-                                          "do": _node_ref("action")},
-         "required": ["when", "do"], "additionalProperties": False},
-        {"type": "object", "properties": {"else": _node_ref("action")}, "required": ["else"],
-         "additionalProperties": False}]}
-    props = {
-        "conditions": {"type": "object", "description": "named condition definitions",
-                       "additionalProperties": _node_ref("condition")},
-        "include": {"type": "array", "description": "files whose conditions and skills are "
-                    "merged in (relative to this file)",
-                    "items": {"type": "string", "minLength": 1}},
-        "skills": {"type": "object", "description": "named skills",
-                   "additionalProperties": _node_ref("definition")},
-        "root": {**_node_ref("action"), "description": "the tree's root node"},
-    }
-    return _document("tree", {"type": "object", "description": "A behaviour-tree file "
-                              "(format: bt_assembly/skills/loader.py).", "properties": props,
-                              "additionalProperties": False, "$defs": defs})
+    defs["definition"] = {"description": tf.SKILL.doc, **_form(tf.SKILL)}
+    defs["branch"] = {"oneOf": [{"description": f.doc, **_form(f)} for f in tf.BRANCH_FORMS]}
+    return _document("tree", {"description": tf.FILE.doc, **_form(tf.FILE),
+                              "$defs": defs})
 
 
 BUILDERS: dict[str, Callable[[], dict[str, Any]]] = {

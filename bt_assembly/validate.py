@@ -46,7 +46,7 @@ def kind_keys() -> dict[str, tuple[str, ...]]:
     from bt_assembly.learn.runtime import KEYS as MANIFEST_KEYS
     from bt_assembly.learn.train_config import TRAIN_PARAMS
     from bt_assembly.sim.scenario import SCENARIO_PARAMS
-    from bt_assembly.skills.tree_library import TOP_KEYS
+    from bt_assembly.skills.tree_format import TOP_KEYS
     from bt_assembly.suites.suite import SUITE_KEYS
 
     return {"tree": tuple(TOP_KEYS), "scenario": tuple(p.name for p in SCENARIO_PARAMS),

@@ -176,3 +176,26 @@ def test_schemas_refuse_what_the_loaders_refuse(kind: str, text: str, fragment: 
     validator = jsonschema.Draft202012Validator(BUILDERS[kind]())
     messages = [e.message for e in validator.iter_errors(to_plain(parse_yaml(text)))]
     assert any(fragment in m for m in messages), messages
+
+
+def test_tree_schema_is_generated_from_the_declared_forms() -> None:
+    from bt_assembly.skills import registry
+    from bt_assembly.skills import tree_format as tf
+
+    tree = BUILDERS["tree"]()
+    assert {k: v["description"] for k, v in tree["properties"].items()} == {
+        k.name: k.doc for k in tf.FILE.keys}
+    defs = tree["$defs"]
+    assert defs["definition"]["required"] == list(tf.SKILL.required) == ["action"]
+    for t in registry.types():
+        role = registry.get(t).ROLE
+        node = defs[f"type.{t}"]
+        assert list(node["properties"]) == [k.name for k in tf.TYPE_NODE.keys if k.takes(role)]
+        assert node["required"] == ["type"]
+    assert [b["required"] for b in defs["branch"]["oneOf"]] == [["when", "do"], ["else"]]
+    # the loader's "must be" phrases are the declaration's
+    with pytest.raises(ConfigError, match=f"include must be {tf.FILE.key('include').expect}"):
+        from bt_assembly.skills.loader import build_tree_from_mapping
+
+        build_tree_from_mapping(parse_yaml("include: 3\nroot: {type: Retract}\n", file="t.yaml"),
+                                "t.yaml")

@@ -63,7 +63,10 @@ includes is read once; an include cycle is an error.
 
 Loading constructs behaviours only (no ``setup()``), so a tree loads, renders and can be
 inspected without a simulator. The definitions and includes are read by
-:mod:`bt_assembly.skills.tree_library`, the nodes built by :mod:`bt_assembly.skills.tree_builder`.
+:mod:`bt_assembly.skills.tree_library`, the nodes built by :mod:`bt_assembly.skills.tree_builder`;
+the keys of every form above (which are required, what each value must be) are declared once in
+:mod:`bt_assembly.skills.tree_format`, which both read and ``schemas/tree.schema.json`` is
+generated from.
 """
 
 from __future__ import annotations
@@ -84,7 +87,8 @@ from bt_assembly.skills import decorators as _decorators  # noqa: F401  (registe
 from bt_assembly.skills import registry
 from bt_assembly.skills.guards import Skill, skills_in
 from bt_assembly.skills.tree_builder import Builder
-from bt_assembly.skills.tree_library import TOP_KEYS, Library, collect
+from bt_assembly.skills.tree_format import TOP_KEYS
+from bt_assembly.skills.tree_library import Library, collect
 
 
 @dataclass

@@ -7,7 +7,8 @@ or branches), a fresh instance of a named condition, or an expansion of a named 
 its guarded subtree (:func:`~bt_assembly.skills.guards.build_skill`). ``slot`` says what a
 place takes: ``condition``, ``action`` (anything but a condition) or ``any``. Every problem is
 a one-line :class:`~bt_assembly.errors.ConfigError` naming the file, the line and the node
-path.
+path. The keys each form takes, which must be given and the "must be" phrases are read from
+:mod:`bt_assembly.skills.tree_format`.
 """
 
 from __future__ import annotations
@@ -21,19 +22,25 @@ from bt_assembly.config import LineDict, check_params, did_you_mean, line_of
 from bt_assembly.errors import ConfigError
 from bt_assembly.skills import registry
 from bt_assembly.skills.guards import Skill, build_skill
-from bt_assembly.skills.tree_library import Definition, Library, what_of
+from bt_assembly.skills.tree_format import (
+    BRANCH_KEYS,
+    ELSE_BRANCH,
+    NODE_HEADS,
+    NODE_KEYS,
+    SKILL,
+    SKILL_KEYS,
+    TYPE_NODE,
+    WHEN_BRANCH,
+    fits,
+    node_form,
+)
+from bt_assembly.skills.tree_library import Definition, Library, must_be, what_of
 
-NODE_KEYS: tuple[str, ...] = ("type", "ref", "skill", "name", "params", "children", "child")
-SKILL_KEYS: tuple[str, ...] = ("pre", "post", "invariants", "action")
-BRANCH_KEYS: tuple[str, ...] = ("when", "do", "else")
-_HEADS = ("type", "ref", "skill")
 _REFERS = {
-    # head: what its value must be, where the definition's keys belong, what an unknown name
-    # is called, the definitions' plural, the other kind and its head
-    "ref": ("a condition name", "the definition conditions/{}", "condition ref", "conditions",
-            "a skill", "skill"),
-    "skill": ("a skill name", "the definition of skill {!r}", "skill", "skills",
-              "a condition", "ref"),
+    # head: where the definition's keys belong, what an unknown name is called, the
+    # definitions' plural, the other kind and its head
+    "ref": ("the definition conditions/{}", "condition ref", "conditions", "a skill", "skill"),
+    "skill": ("the definition of skill {!r}", "skill", "skills", "a condition", "ref"),
 }
 
 
@@ -73,7 +80,7 @@ class Builder:
             if k not in NODE_KEYS:
                 raise ConfigError(f"unknown key {k!r} in a node{did_you_mean(str(k), NODE_KEYS)}",
                                   file=file, line=line_of(data, k), field=path)
-        heads = [h for h in _HEADS if h in data]
+        heads = [h for h in NODE_HEADS if h in data]
         if not heads:
             raise ConfigError("node has no 'type' (give type: T, or ref: NAME for a named "
                               "condition, or skill: NAME for a named skill)", file=file,
@@ -83,9 +90,8 @@ class Builder:
                               f"one of type, ref, skill", file=file,
                               line=line_of(data, heads[1]), field=path)
         name = data.get("name")
-        if name is not None and (not isinstance(name, str) or not name.strip()):
-            raise ConfigError(f"name must be a non-empty string, got {what_of(name)}", file=file,
-                              line=line_of(data, "name"), field=path)
+        if name is not None and not fits(TYPE_NODE.key("name"), name):
+            raise must_be(TYPE_NODE.key("name"), name, file, line_of(data, "name"), path)
         if heads[0] == "ref":
             return self.ref(data, file, path, slot, name)
         if heads[0] == "skill":
@@ -94,9 +100,11 @@ class Builder:
 
     def _only(self, data: Mapping[str, Any], head: str, file: str, path: str,
               where_defined: str) -> None:
+        keys = node_form(head).names
+        others = ", ".join(repr(k) for k in keys if k != head)
         for k in data:
-            if k not in (head, "name"):
-                raise ConfigError(f"a {head!r} node takes only 'name' besides {head!r}; "
+            if k not in keys:
+                raise ConfigError(f"a {head!r} node takes only {others} besides {head!r}; "
                                   f"{k!r} belongs in {where_defined}", file=file,
                                   line=line_of(data, k), field=path)
 
@@ -106,10 +114,10 @@ class Builder:
         it is not a string or the node holds more than it and ``name``."""
         value = data[head]
         line = line_of(data, head)
-        if not isinstance(value, str):
-            raise ConfigError(f"{head} must be {_REFERS[head][0]}, got {what_of(value)}",
-                              file=file, line=line, field=path)
-        self._only(data, head, file, path, _REFERS[head][1].format(value))
+        key = node_form(head).key(head)
+        if not fits(key, value):
+            raise must_be(key, value, file, line, path)
+        self._only(data, head, file, path, _REFERS[head][0].format(value))
         return value, line
 
     def _lookup(self, value: str, head: str, file: str, line: int | None,
@@ -119,7 +127,7 @@ class Builder:
         kind."""
         store, other = ((self.lib.conditions, self.lib.skills) if head == "ref"
                         else (self.lib.skills, self.lib.conditions))
-        _, _, unknown, kinds, other_kind, other_head = _REFERS[head]
+        _, unknown, kinds, other_kind, other_head = _REFERS[head]
         if value not in store:
             if value in other:
                 hint = f" ({value!r} is {other_kind}: use {other_head}: {value})"
@@ -185,9 +193,11 @@ class Builder:
                 raise ConfigError(f"unknown key {k!r} in skill {d.name!r}"
                                   f"{did_you_mean(str(k), SKILL_KEYS)}", file=file,
                                   line=line_of(data, k), field=path)
-        if "action" not in data:
-            raise ConfigError(f"skill {d.name!r} has no 'action' (the node that does the work)",
-                              file=file, line=d.line or getattr(data, "line", None), field=path)
+        for k in SKILL.required:
+            if k not in data:
+                raise ConfigError(f"skill {d.name!r} has no {k!r} ({SKILL.key(k).doc})",
+                                  file=file, line=d.line or getattr(data, "line", None),
+                                  field=path)
         self.expanding.append(d.name)
         try:
             pre = self.conditions(data, "pre", file, path)
@@ -208,10 +218,8 @@ class Builder:
         items = data.get(key)
         if items is None:
             return []
-        if not isinstance(items, list):
-            raise ConfigError(f"{key} must be a list of conditions, e.g. [{{ref: grasped}}], "
-                              f"got {what_of(items)}", file=file, line=line_of(data, key),
-                              field=f"{path}/{key}")
+        if not fits(SKILL.key(key), items):
+            raise must_be(SKILL.key(key), items, file, line_of(data, key), f"{path}/{key}")
         return [self.node(item, file, f"{path}/{key}[{i}]", "condition", items, i)
                 for i, item in enumerate(items)]
 
@@ -237,9 +245,9 @@ class Builder:
             raw = LineDict()
             raw.line = getattr(data, "line", None)
             raw.key_lines = {}
-        elif not isinstance(raw, Mapping):
-            raise ConfigError(f"params must be a mapping, got {what_of(raw)}", file=file,
-                              line=line_of(data, "params"), field=f"{path}/params")
+        elif not fits(TYPE_NODE.key("params"), raw):
+            raise must_be(TYPE_NODE.key("params"), raw, file, line_of(data, "params"),
+                          f"{path}/params")
         values = check_params(raw, cls.PARAMS, where=f"{path}/params",  # type: ignore[attr-defined]
                               file=file)
         name = name or type_name
@@ -255,8 +263,9 @@ class Builder:
                 raise ConfigError(f"cannot build {type_name!r}: {exc}", file=file, line=line,
                                   field=path) from exc
 
+        refused = TYPE_NODE.refused_by(role)
         if role in ("condition", "action", "skill"):
-            for key in ("children", "child"):
+            for key in refused:
                 if key in data:
                     what = "a skill node" if role == "skill" else f"{_article(role)} leaf"
                     raise ConfigError(f"{type_name!r} is {what} and takes no children "
@@ -267,17 +276,17 @@ class Builder:
             child = self._decorated(data, type_name, file, path)
             return build(name=name, child=child, **values)
         # composite
-        if "child" in data:
-            raise ConfigError(f"{type_name!r} is a composite: give its children as 'children:' "
-                              f"(a list), not 'child:'", file=file, line=line_of(data, "child"),
-                              field=path)
+        for key in refused:
+            if key in data:
+                raise ConfigError(f"{type_name!r} is a composite: give its children as "
+                                  f"'children:' (a list), not '{key}:'", file=file,
+                                  line=line_of(data, key), field=path)
         kids = data.get("children")
         if kids is None:
             raise ConfigError(f"composite {type_name!r} needs children: [NODE, ...]", file=file,
                               line=line, field=path)
-        if not isinstance(kids, list):
-            raise ConfigError(f"children must be a list of nodes, got {what_of(kids)}", file=file,
-                              line=line_of(data, "children"), field=path)
+        if not fits(TYPE_NODE.key("children"), kids):
+            raise must_be(TYPE_NODE.key("children"), kids, file, line_of(data, "children"), path)
         lo, hi = getattr(cls, "CHILDREN", (1, None))
         if len(kids) < lo or (hi is not None and len(kids) > hi):
             names = getattr(cls, "CHILD_NAMES", ())
@@ -336,8 +345,8 @@ class Builder:
                     raise ConfigError(f"unknown key {k!r} in a {type_name} branch (a branch "
                                       f"is {{when: COND, do: NODE}} or {{else: NODE}})",
                                       file=file, line=line_of(item, k), field=ipath)
-            if "else" in item:
-                if "when" in item or "do" in item:
+            if ELSE_BRANCH.head in item:
+                if any(k in item for k in WHEN_BRANCH.names):
                     raise ConfigError("an else branch has only 'else:' (no when:/do:)",
                                       file=file, line=line_of(item, "else"), field=ipath)
                 if i != len(kids) - 1:
@@ -347,7 +356,7 @@ class Builder:
                 otherwise = self.node(item["else"], file, f"{ipath}/else", "action", item,
                                       "else")
                 continue
-            for k in ("when", "do"):
+            for k in WHEN_BRANCH.required:
                 if k not in item:
                     raise ConfigError(f"a {type_name} branch needs {k!r} "
                                       f"({{when: COND, do: NODE}})", file=file,

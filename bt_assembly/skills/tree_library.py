@@ -6,7 +6,8 @@ includes, relative paths under the including file) into a :class:`Library` of
 mappings themselves are built later (:mod:`bt_assembly.skills.tree_builder`). Refused with a
 one-line :class:`~bt_assembly.errors.ConfigError`: an unknown top-level key, a malformed
 include list, a missing include, an include cycle, a bad or twice-defined name. The file
-format: :mod:`bt_assembly.skills.loader`.
+format: :mod:`bt_assembly.skills.loader`; its keys are declared in
+:mod:`bt_assembly.skills.tree_format`.
 """
 
 from __future__ import annotations
@@ -18,8 +19,7 @@ from typing import Any
 
 from bt_assembly.config import did_you_mean, line_of, load_yaml
 from bt_assembly.errors import ConfigError
-
-TOP_KEYS: tuple[str, ...] = ("conditions", "include", "skills", "root")
+from bt_assembly.skills.tree_format import FILE, TOP_KEYS, Key, fits
 
 
 def what_of(value: Any) -> str:
@@ -37,6 +37,13 @@ def what_of(value: Any) -> str:
     if isinstance(value, Mapping):
         return "a mapping"
     return type(value).__name__
+
+
+def must_be(key: Key, value: Any, file: str, line: int | None, where: str) -> ConfigError:
+    """The refusal of a value of the wrong shape for ``key``: "<key> must be <expect>, got
+    <what it is>" (:attr:`~bt_assembly.skills.tree_format.Key.expect`)."""
+    return ConfigError(f"{key.name} must be {key.expect}, got {what_of(value)}", file=file,
+                       line=line, field=where)
 
 
 @dataclass
@@ -58,6 +65,10 @@ class Library:
     files: list[str] = field(default_factory=list)
 
 
+def _stores(lib: Library) -> dict[str, dict[str, Definition]]:
+    return {"condition definitions": lib.conditions, "skill definitions": lib.skills}
+
+
 def collect(data: Any, file: str, lib: Library, stack: list[tuple[str, str]],
              seen: set[str]) -> None:
     """Reads the definitions of ``data`` (from ``file``) and of its includes into ``lib``."""
@@ -75,9 +86,9 @@ def collect(data: Any, file: str, lib: Library, stack: list[tuple[str, str]],
                               file=file, line=line_of(data, key))
     includes = data.get("include")
     if includes is not None:
-        if not isinstance(includes, list):
-            raise ConfigError(f"include must be a list of file paths, got {what_of(includes)}",
-                              file=file, line=line_of(data, "include"), field="include")
+        if not fits(FILE.key("include"), includes):
+            raise must_be(FILE.key("include"), includes, file, line_of(data, "include"),
+                          "include")
         chain = stack + [(real, file)]
         for i, item in enumerate(includes):
             where, line = f"include[{i}]", line_of(includes, i)
@@ -97,14 +108,15 @@ def collect(data: Any, file: str, lib: Library, stack: list[tuple[str, str]],
                 raise ConfigError(f"include {item!r}: file not found (looked for {target})",
                                   file=file, line=line, field=where)
             collect(load_yaml(target), target, lib, chain, seen)
-    for section, store in (("conditions", lib.conditions), ("skills", lib.skills)):
+    for key in FILE.keys:
+        if not key.value.endswith(" definitions"):
+            continue
+        section, store = key.name, _stores(lib)[key.value]
         block = data.get(section)
         if block is None:
             continue
-        if not isinstance(block, Mapping):
-            raise ConfigError(f"{section} must be a mapping of name -> definition, got "
-                              f"{what_of(block)}", file=file, line=line_of(data, section),
-                              field=section)
+        if not fits(key, block):
+            raise must_be(key, block, file, line_of(data, section), section)
         for name, node in block.items():
             line = line_of(block, name)
             if not isinstance(name, str) or not name or "/" in name:
