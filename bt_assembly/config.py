@@ -18,8 +18,9 @@ from typing import Any
 from bt_assembly.errors import ConfigError
 from bt_assembly.yaml_reader import LineDict, LineList, parse_yaml, read_yaml
 
-__all__ = ["LineDict", "LineList", "Param", "as_range", "check_params", "declared",
-           "did_you_mean", "line_of", "load_yaml", "params_of", "parse_override", "parse_yaml"]
+__all__ = ["LineDict", "LineList", "Param", "Rule", "RuleBroken", "as_range", "check_params",
+           "declared", "did_you_mean", "line_of", "load_yaml", "params_of", "parse_override",
+           "parse_yaml"]
 
 
 def load_yaml(path: str | os.PathLike[str], what: str = "YAML file") -> Any:
@@ -90,6 +91,34 @@ class Param:
         return check_value(self, value, where, file, line)
 
 
+class RuleBroken(ValueError):
+    """Raised by a :attr:`Rule.check` with the reason of the refusal (the message's last part)."""
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A declared check of a table beyond each parameter's own type and bounds: an ``any``-kind
+    value's shape, or one key against others.
+
+    ``check(value, values)`` gets the validated value of ``key`` and all the table's validated
+    values; it returns the value normalised (stored in its place) or raises
+    :class:`RuleBroken` with the reason, which is reported at ``key`` (its line, ``where.key``).
+    A table's rules run in their declared order, once every parameter is valid (pydantic
+    ``model_validator(mode="after")`` on the table's model,
+    :func:`bt_assembly.param_schema.model_of`). ``doc`` says what the rule requires. What
+    JSON Schema can say of it goes into the table's schema: ``schema`` merged into ``key``'s
+    property (e.g. ``{"not": {"const": 0}}``), ``across`` (a rule across keys, e.g.
+    ``if``/``then``) appended to the table's ``allOf``; ``None`` where it cannot say more than
+    the parameters' own schemas.
+    """
+
+    key: str
+    check: Callable[[Any, Mapping[str, Any]], Any]
+    doc: str = ""
+    schema: Mapping[str, Any] | None = None
+    across: Mapping[str, Any] | None = None
+
+
 def declared(kind: str, default: Any = None, doc: str = "", *, lo: float | None = None,
              hi: float | None = None, choices: tuple[str, ...] | None = None,
              size: int | None = None, factory: Callable[[], Any] | None = None,
@@ -114,12 +143,14 @@ def params_of(cls: type) -> tuple[Param, ...]:
 
 
 def check_params(values: Mapping[str, Any] | None, params: Sequence[Param], *, where: str,
-                 file: str | None = None) -> dict[str, Any]:
-    """Validates ``values`` against ``params``: unknown keys, missing keys, types and ranges.
+                 file: str | None = None, rules: Sequence[Rule] = ()) -> dict[str, Any]:
+    """Validates ``values`` against ``params``: unknown keys, missing keys, types and ranges,
+    then the table's ``rules`` (:class:`Rule`).
 
-    Returns a dict holding every declared parameter (defaults filled in). The first problem
-    (unknown keys in file order first, then the parameters in declared order) raises
-    :class:`ConfigError` naming ``file``, the line and ``where.<name>``.
+    Returns a dict holding every declared parameter (defaults filled in, normalised by the
+    rules). The first problem (unknown keys in file order first, then the parameters in
+    declared order, then the rules in theirs) raises :class:`ConfigError` naming ``file``, the
+    line and ``where.<name>``.
     """
     from bt_assembly.param_schema import check_mapping  # it imports this module
 
@@ -127,7 +158,7 @@ def check_params(values: Mapping[str, Any] | None, params: Sequence[Param], *, w
     if not isinstance(values, Mapping):
         raise ConfigError(f"expected a mapping, got {type(values).__name__}", file=file,
                           line=line_of(values, 0), field=where)
-    return check_mapping(values, params, where, file)
+    return check_mapping(values, params, where, file, rules)
 
 
 def as_range(value: tuple[float, float] | float) -> tuple[float, float]:

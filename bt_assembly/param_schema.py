@@ -4,8 +4,10 @@ A :class:`~bt_assembly.config.Param` is this project's declaration syntax; valid
 pydantic v2's. :func:`annotation` gives one parameter's type (strict numbers, finite, with
 ``ge``/``le`` bounds; ``Literal`` choices; a fixed-length tuple for ``vec`` and ``range``, where
 one number stands for all elements), :func:`model_of` a table's model (``extra="forbid"``,
-one field per parameter with its default and description; cached per table). The same model
-gives the table's JSON Schema (:func:`json_schema`).
+one field per parameter with its default and description; cached per table), with the table's
+:class:`~bt_assembly.config.Rule` list as one ``model_validator(mode="after")`` that applies
+them in order once every field is valid. The same model gives the table's JSON Schema
+(:func:`json_schema`), with what JSON Schema can say of the rules.
 
 A :class:`pydantic.ValidationError` is translated back into the
 ``<file>:<line>: <path>: <reason>`` of :class:`~bt_assembly.errors.ConfigError`: pydantic's
@@ -32,10 +34,11 @@ from pydantic import (
     ValidationError,
     WithJsonSchema,
     create_model,
+    model_validator,
 )
 from pydantic_core import ErrorDetails, PydanticCustomError
 
-from bt_assembly.config import Param, did_you_mean, line_of
+from bt_assembly.config import Param, Rule, RuleBroken, did_you_mean, line_of
 from bt_assembly.errors import ConfigError
 
 _NUMBER_ERRORS = ("float_type", "int_type", "int_from_float", "float_parsing", "int_parsing")
@@ -141,16 +144,39 @@ _MODELS: dict[tuple[Any, ...], type[BaseModel]] = {}
 _ADAPTERS: dict[tuple[Any, ...], TypeAdapter[Any]] = {}
 
 
-def model_of(params: Sequence[Param], title: str = "Params") -> type[BaseModel]:
-    """The pydantic model of a parameter table (cached per table and title): ``extra="forbid"``;
-    each parameter a field aliased to its name (so no name can clash with the model's own
-    attributes), with its default and its description."""
-    key = (title, *_key(params))
+def _rule_validator(params: Sequence[Param], rules: Sequence[Rule]) -> Any:
+    """The model validator (mode ``after``: it runs once every field is valid) that applies
+    ``rules`` in order: each rule's normalised value replaces its key's, and a
+    :class:`~bt_assembly.config.RuleBroken` becomes a ``rule`` error naming the key."""
+    attrs = {p.name: f"p{i}" for i, p in enumerate(params)}
+
+    def apply(model: BaseModel) -> BaseModel:
+        values = {name: getattr(model, attr) for name, attr in attrs.items()}
+        for rule in rules:
+            try:
+                values[rule.key] = rule.check(values[rule.key], values)
+            except RuleBroken as exc:
+                raise PydanticCustomError("rule", "{reason}", {"key": rule.key,
+                                                               "reason": str(exc)}) from None
+            setattr(model, attrs[rule.key], values[rule.key])
+        return model
+    return model_validator(mode="after")(apply)  # type: ignore[arg-type]
+
+
+def model_of(params: Sequence[Param], title: str = "Params",
+             rules: Sequence[Rule] = ()) -> type[BaseModel]:
+    """The pydantic model of a parameter table (cached per table, title and rules):
+    ``extra="forbid"``; each parameter a field aliased to its name (so no name can clash with
+    the model's own attributes), with its default and its description; the ``rules`` applied
+    after the fields (:func:`_rule_validator`)."""
+    key = (title, *_key(params),
+           *((r.key, r.check, repr(r.schema), repr(r.across)) for r in rules))
     model = _MODELS.get(key)
     if model is None:
         fields = {f"p{i}": _field(p) for i, p in enumerate(params)}
+        validators = {"rules": _rule_validator(params, rules)} if rules else {}
         model = create_model(title, __config__=ConfigDict(extra="forbid"),  # type: ignore[call-overload]
-                             **fields)
+                             __validators__=validators, **fields)
         _MODELS[key] = model
     return model
 
@@ -181,10 +207,20 @@ def _refs(value: Any) -> Any:
     return value
 
 
-def json_schema(params: Sequence[Param], title: str = "Params") -> dict[str, Any]:
+def json_schema(params: Sequence[Param], title: str = "Params",
+                rules: Sequence[Rule] = ()) -> dict[str, Any]:
     """The JSON Schema of a table's model (the YAML keys, their types, bounds, defaults and
-    descriptions; no other key allowed)."""
-    return _refs(model_of(params, title).model_json_schema(by_alias=True))  # type: ignore[no-any-return]
+    descriptions; no other key allowed), with what each rule's ``schema`` adds to its key."""
+    out = _refs(model_of(params, title, rules).model_json_schema(by_alias=True))
+    for rule in rules:
+        if rule.schema:
+            prop = out["properties"][rule.key]
+            if set(prop) & set(rule.schema):
+                raise ValueError(f"internal: the rule on {rule.key!r} restates its schema")
+            prop.update(_refs(dict(rule.schema)))
+        if rule.across:
+            out.setdefault("allOf", []).append(_refs(dict(rule.across)))
+    return out  # type: ignore[no-any-return]
 
 
 def _reason(p: Param, err: ErrorDetails, raw: Any) -> tuple[str, bool]:
@@ -247,11 +283,11 @@ def check_value(p: Param, value: Any, where: str, file: str | None = None,
 
 
 def check_mapping(values: Mapping[Any, Any], params: Sequence[Param], where: str,
-                  file: str | None) -> dict[str, Any]:
-    """``values`` validated by the model of ``params`` (see
+                  file: str | None, rules: Sequence[Rule] = ()) -> dict[str, Any]:
+    """``values`` validated by the model of ``params`` and ``rules`` (see
     :func:`bt_assembly.config.check_params`)."""
     try:
-        checked = model_of(params).model_validate(values)
+        checked = model_of(params, rules=rules).model_validate(values)
     except ValidationError as exc:
         raise _mapping_error(exc.errors(), values, params, where, file) from None
     return {p.name: getattr(checked, f"p{i}") for i, p in enumerate(params)}
@@ -271,6 +307,12 @@ def _mapping_error(errors: list[ErrorDetails], values: Mapping[Any, Any],
         names = [p.name for p in params]
         return ConfigError(f"unknown key {key!r}{did_you_mean(str(key), names)}", file=file,
                            line=line_of(values, key), field=where)
+    broken = [e for e in errors if e["type"] == "rule"]
+    if broken:  # the rules run only when every field is valid: this is the only error
+        ctx = broken[0].get("ctx") or {}
+        key = ctx["key"]
+        return ConfigError(ctx["reason"], file=file, line=line_of(values, key),
+                           field=f"{where}.{key}" if where else key)
     order = {p.name: i for i, p in enumerate(params)}
     err = _first(errors, order)
     name = err["loc"][0]

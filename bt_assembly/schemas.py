@@ -12,7 +12,8 @@ pydantic models, :func:`bt_assembly.param_schema.json_schema`):
 ``suite``            the suite's keys, each scenario's, conditions as scenario fields and the
                      expectations of :data:`bt_assembly.suites.suite.EXPECT_PARAMS`
 ``gains``            :data:`bt_assembly.control.gains.GAINS_FILE_PARAMS` and its tables
-``training config``  :data:`bt_assembly.learn.train_config.TRAIN_PARAMS`
+``training config``  :data:`bt_assembly.learn.train_config.TRAIN_PARAMS` and what JSON Schema
+                     can say of its :data:`~bt_assembly.learn.train_config.TRAIN_RULES`
 ``policy manifest``  :data:`bt_assembly.learn.runtime.MANIFEST_PARAMS`
 
 The schemas describe what each loader accepts key by key (types, bounds, choices, defaults,
@@ -30,7 +31,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from bt_assembly.config import Param
+from bt_assembly.config import Param, Rule
 from bt_assembly.param_schema import json_schema
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"
@@ -46,10 +47,11 @@ FILES: dict[str, str] = {
 """The file name of each kind's schema (in ``schemas/`` of the checkout)."""
 
 
-def table(params: Sequence[Param], title: str, description: str = "") -> dict[str, Any]:
-    """The JSON Schema object of a parameter table (its pydantic model's), without the
-    per-property titles pydantic adds."""
-    out = json_schema(params, title)
+def table(params: Sequence[Param], title: str, description: str = "",
+          rules: Sequence[Rule] = ()) -> dict[str, Any]:
+    """The JSON Schema object of a parameter table (its pydantic model's, with what its
+    ``rules`` add), without the per-property titles pydantic adds."""
+    out = json_schema(params, title, rules)
     for prop in out.get("properties", {}).values():
         prop.pop("title", None)
     if description:
@@ -78,11 +80,11 @@ def scenario_schema() -> dict[str, Any]:
 
 def training_schema() -> dict[str, Any]:
     """The training config's JSON Schema document (:data:`TRAIN_PARAMS`)."""
-    from bt_assembly.learn.train_config import TRAIN_PARAMS
+    from bt_assembly.learn.train_config import TRAIN_PARAMS, TRAIN_RULES
 
     return _document("training config", table(TRAIN_PARAMS, "training config",
                                               "The hyperparameters of one training (a flat "
-                                              "mapping)."))
+                                              "mapping).", TRAIN_RULES))
 
 
 def manifest_schema() -> dict[str, Any]:

@@ -169,6 +169,9 @@ def test_every_shipped_file_satisfies_its_schema() -> None:
      "is not valid under any of the given schemas"),
     ("gains", "gains: {a: {kp_x: [1, 2]}}\n", "is not valid under any of the given schemas"),
     ("training config", "net_arch: [64, 0]\n", "0 is less than the minimum of 1"),
+    ("training config", "gradient_steps: 0\n", "should not be valid under {'const': 0}"),
+    ("training config", "env_kwargs: {history_len: 2}\n", "should not be valid under"),
+    ("training config", "algo: crossq\ncritic_layer_norm: true\n", "'sac' was expected"),
     ("suite", "scenarios: {a: {episodes: 0}}\n", "0 is less than the minimum of 1"),
     ("policy manifest", "align: 3\n", "3 is not of type 'string'"),
 ])
@@ -199,3 +202,25 @@ def test_tree_schema_is_generated_from_the_declared_forms() -> None:
 
         build_tree_from_mapping(parse_yaml("include: 3\nroot: {type: Retract}\n", file="t.yaml"),
                                 "t.yaml")
+
+
+def test_training_rules_run_after_the_fields_in_declared_order() -> None:
+    from bt_assembly.learn.train_config import TRAIN_PARAMS, TRAIN_RULES, TrainConfig
+
+    assert [r.key for r in TRAIN_RULES] == ["net_arch", "env_kwargs", "ent_coef",
+                                            "critic_layer_norm", "gradient_steps"]
+    text = "gradient_steps: 0\nnet_arch: [0]\nbatch_size: 0\n"
+    with pytest.raises(ConfigError) as exc:  # a field's own bounds first
+        TrainConfig.from_mapping(parse_yaml(text, file="c.yaml"), file="c.yaml")
+    assert str(exc.value) == "c.yaml:3: batch_size: 0 is out of range [1, inf]"
+    with pytest.raises(ConfigError) as exc:  # then the rules, in their order
+        TrainConfig.from_mapping(parse_yaml(text[:-14], file="c.yaml"), file="c.yaml")
+    assert str(exc.value) == ("c.yaml:2: net_arch: [0] is not a non-empty list of positive "
+                              "integers")
+    got = check_params({"net_arch": [8, 4], "env_kwargs": None, "ent_coef": 2},
+                       TRAIN_PARAMS, where="", rules=TRAIN_RULES)
+    assert got["net_arch"] == (8, 4) and got["env_kwargs"] == {}  # normalised by the rules
+    assert type(got["ent_coef"]) is float
+    with pytest.raises(ConfigError, match="^w.critic_layer_norm: applies to algo 'sac' only"):
+        check_params({"algo": "crossq", "critic_layer_norm": True}, TRAIN_PARAMS, where="w",
+                     rules=TRAIN_RULES)

@@ -3,7 +3,9 @@
 
 Every hyperparameter is a flat typed field, loaded from YAML through :mod:`bt_assembly.config`
 (errors name file, line and field; unknown keys get "did you mean"); the ``any``-kind fields
-(``net_arch``, ``env_kwargs``, ``ent_coef``) and ``gradient_steps: 0`` are checked here.
+(``net_arch``, ``env_kwargs``, ``ent_coef``), ``critic_layer_norm`` against ``algo`` and
+``gradient_steps: 0`` are checked by the declared :data:`TRAIN_RULES`, which the same
+validation applies after the fields.
 :data:`MODEL_FIELDS` are those a resume must not change; :func:`algo_class` is the sbx class
 of ``algo``.
 """
@@ -24,14 +26,14 @@ import yaml
 from bt_assembly.atomic import atomic_write
 from bt_assembly.config import (
     Param,
+    Rule,
+    RuleBroken,
     check_params,
     declared,
     did_you_mean,
-    line_of,
     load_yaml,
     params_of,
 )
-from bt_assembly.errors import ConfigError
 from bt_assembly.learn.action_map import ACTION_DIM
 from bt_assembly.skills.obs import SCALE
 
@@ -66,28 +68,25 @@ def to_plain(value: Any) -> Any:
     return value
 
 
-def _check_extra(v: dict[str, Any], raw: Mapping[str, Any] | None, file: str | None,
-                 where: str) -> dict[str, Any]:
-    """Checks of the ``any``-kind fields; returns the normalised values."""
-    def err(key: str, msg: str) -> ConfigError:
-        return ConfigError(msg, file=file, line=line_of(raw, key) if raw is not None else None,
-                           field=f"{where}.{key}" if where else key)
-
-    arch = v["net_arch"]
+def _net_arch(arch: Any, values: Mapping[str, Any]) -> tuple[int, ...]:
     if (isinstance(arch, (str, bytes)) or not isinstance(arch, (list, tuple)) or not arch
             or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in arch)):
-        raise err("net_arch", f"{to_plain(arch)!r} is not a non-empty list of positive integers")
-    v["net_arch"] = tuple(int(n) for n in arch)
-    kwargs = v["env_kwargs"]
+        raise RuleBroken(f"{to_plain(arch)!r} is not a non-empty list of positive integers")
+    return tuple(int(n) for n in arch)
+
+
+def _env_kwargs(kwargs: Any, values: Mapping[str, Any]) -> dict[str, Any]:
     if kwargs is None:
         kwargs = {}
     if not isinstance(kwargs, Mapping) or not all(isinstance(k, str) for k in kwargs):
-        raise err("env_kwargs", f"{to_plain(kwargs)!r} is not a mapping of names to values")
+        raise RuleBroken(f"{to_plain(kwargs)!r} is not a mapping of names to values")
     if "history_len" in kwargs:
-        raise err("env_kwargs", "set history_len as the top-level key 'history_len' (it is "
-                  "passed to the env), not in env_kwargs")
-    v["env_kwargs"] = to_plain(kwargs)
-    ent = v["ent_coef"]
+        raise RuleBroken("set history_len as the top-level key 'history_len' (it is passed to "
+                         "the env), not in env_kwargs")
+    return to_plain(kwargs)  # type: ignore[no-any-return]
+
+
+def _ent_coef(ent: Any, values: Mapping[str, Any]) -> str | float:
     if isinstance(ent, str):
         init = ent[5:] if ent.startswith("auto_") else ""
         try:
@@ -95,20 +94,43 @@ def _check_extra(v: dict[str, Any], raw: Mapping[str, Any] | None, file: str | N
         except ValueError:
             ok_init = False
         if ent != "auto" and not ok_init:
-            raise err("ent_coef", f"{ent!r} is neither 'auto', 'auto_<initial value>' nor a "
-                      f"number > 0{did_you_mean(ent, ['auto'])}")
-    elif (isinstance(ent, bool) or not isinstance(ent, (int, float)) or not math.isfinite(ent)
-          or ent <= 0):
-        raise err("ent_coef", f"{ent!r} is neither 'auto' nor a number > 0")
-    else:
-        v["ent_coef"] = float(ent)
-    if v["critic_layer_norm"] and v["algo"] != "sac":
-        raise err("critic_layer_norm", f"applies to algo 'sac' only ({v['algo']!r} normalises "
-                  "its critics with batch renormalisation)")
-    if v["gradient_steps"] == 0:
-        raise err("gradient_steps", "0 would never update; use >= 1, or -1 for one update per "
-                  "env step")
-    return v
+            raise RuleBroken(f"{ent!r} is neither 'auto', 'auto_<initial value>' nor a number "
+                             f"> 0{did_you_mean(ent, ['auto'])}")
+        return ent
+    if (isinstance(ent, bool) or not isinstance(ent, (int, float)) or not math.isfinite(ent)
+            or ent <= 0):
+        raise RuleBroken(f"{ent!r} is neither 'auto' nor a number > 0")
+    return float(ent)
+
+
+def _critic_layer_norm(on: bool, values: Mapping[str, Any]) -> bool:
+    if on and values["algo"] != "sac":
+        raise RuleBroken(f"applies to algo 'sac' only ({values['algo']!r} normalises its "
+                         "critics with batch renormalisation)")
+    return on
+
+
+def _gradient_steps(steps: int, values: Mapping[str, Any]) -> int:
+    if steps == 0:
+        raise RuleBroken("0 would never update; use >= 1, or -1 for one update per env step")
+    return steps
+
+
+TRAIN_RULES: tuple[Rule, ...] = (
+    Rule("net_arch", _net_arch, "a non-empty list of positive integers (a tuple once checked)"),
+    Rule("env_kwargs", _env_kwargs, "a mapping of names to values (null: none), without "
+         "history_len (the top-level key sets it)", {"not": {"required": ["history_len"]}}),
+    Rule("ent_coef", _ent_coef, "'auto', 'auto_<initial value > 0>' or a number > 0"),
+    Rule("critic_layer_norm", _critic_layer_norm, "true only with algo 'sac'",
+         across={"if": {"properties": {"critic_layer_norm": {"const": True}},
+                        "required": ["critic_layer_norm"]},
+                 "then": {"properties": {"algo": {"const": "sac"}}}}),
+    Rule("gradient_steps", _gradient_steps, "not 0 (it would never update)",
+         {"not": {"const": 0}}),
+)
+"""The training config's checks beyond each field's own type and bounds (its ``any``-kind
+fields, ``critic_layer_norm`` against ``algo``, and ``gradient_steps: 0``), applied in this
+order once every field is valid."""
 
 
 @dataclass(frozen=True)
@@ -176,7 +198,7 @@ class TrainConfig:
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         if isinstance(values["net_arch"], tuple):
             values["net_arch"] = list(values["net_arch"])
-        checked = _check_extra(check_params(values, TRAIN_PARAMS, where=""), None, None, "")
+        checked = check_params(values, TRAIN_PARAMS, where="", rules=TRAIN_RULES)
         for name, value in checked.items():
             object.__setattr__(self, name, value)
 
@@ -184,8 +206,8 @@ class TrainConfig:
     def from_mapping(cls, values: Mapping[str, Any] | None, *, file: str | None = None,
                      where: str = "") -> TrainConfig:
         """Validates a (YAML) mapping; errors name ``file``, the line and the field."""
-        checked = check_params(values, TRAIN_PARAMS, where=where, file=file)
-        return cls(**_check_extra(checked, values, file, where))
+        return cls(**check_params(values, TRAIN_PARAMS, where=where, file=file,
+                                  rules=TRAIN_RULES))
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike[str],
@@ -234,4 +256,4 @@ def algo_class(algo: str) -> Any:
 
 
 __all__ = ["ACT_DIM", "ALGOS", "MAX_ENVS", "MODEL_FIELDS", "OBS_PER_STEP", "TRAIN_PARAMS",
-           "TrainConfig", "algo_class", "to_plain"]
+           "TRAIN_RULES", "TrainConfig", "algo_class", "to_plain"]
