@@ -9,7 +9,7 @@ Modules (import them directly; this package imports nothing heavy on its own):
 ``train_config``  :class:`~bt_assembly.learn.train_config.TrainConfig`, the hyperparameters.
 ``train_envs``    the training env (checked spaces) and ``n_envs`` worker processes.
 ``evaluation``    deterministic seeded evaluations, in process or asynchronous.
-``callbacks``     the evaluation and checkpoint callback, and the signal stop.
+``callbacks``     the evaluation, checkpoint and stop callbacks (on SB3's), and the signal stop.
 ``checkpoints``   the checkpoint store and resuming from it.
 ``warm_start``    starting the actor from a compact policy (``--init``).
 ``curves``        the evaluation log and the learning curves.

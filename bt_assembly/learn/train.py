@@ -85,7 +85,6 @@ import numpy as np
 
 from bt_assembly.atomic import atomic_write
 from bt_assembly.errors import ConfigError
-from bt_assembly.learn.callbacks import StopOnSignal, make_callback
 from bt_assembly.learn.checkpoints import (
     check_resume,
     derived_seed,
@@ -229,6 +228,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
                 state["init"] = _warm_start(model, init, cfg, eval_env, out)
         if cfg.eval_async:
             evaluator = AsyncEvaluator(cfg, make_env, out)
+        from bt_assembly.learn.callbacks import StopOnSignal, make_callback  # imports sb3
+
         cb = make_callback(cfg, out, eval_env, state, evaluator)
         state["start_step"] = int(model.num_timesteps)
         remaining = target - int(model.num_timesteps)
@@ -248,14 +249,14 @@ def train(config: TrainConfig, out_dir: str | os.PathLike[str], steps: int | Non
         state["stop"] = stopped
         newest = latest_checkpoint(out)
         if stopped is not None and (newest is None or newest.step != n):
-            cb.save_checkpoint()  # first: a SIGKILL may follow a SIGTERM soon
-        cb.collect(block=True)  # the evaluations under way (eval_async)
-        if cb.last_eval_step != n and ((remaining > 0 and stopped is None)
-                                       or "best" not in state):
-            cb.run_eval()
+            cb.checkpoints.save()  # first: a SIGKILL may follow a SIGTERM soon
+        cb.evals.collect(block=True)  # the evaluations under way (eval_async)
+        if cb.evals.last_step != n and ((remaining > 0 and stopped is None)
+                                        or "best" not in state):
+            cb.evals.run()
         newest = latest_checkpoint(out)
         if newest is None or newest.step != n:
-            cb.save_checkpoint()
+            cb.checkpoints.save()
         best = state["best"]
         best_model = algo_class(cfg.algo).load(out / "best_model.zip")
         meta = {"train_config": cfg.to_dict(), "best": best, "env_id": cfg.env_id,
