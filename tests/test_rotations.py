@@ -1,0 +1,37 @@
+"""The axis rotations (through MuJoCo's mju_axisAngle2Quat and mju_quat2Mat) against their
+closed forms, and the tilt extraction as their inverse."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bt_assembly.sim.rotations import rot_x, rot_y, rot_z, tilt_from_rotation
+
+
+def closed_form(axis: int, a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    r = np.eye(3)
+    r[i, i] = r[j, j] = c
+    r[i, j], r[j, i] = -s, s
+    return r
+
+
+@pytest.mark.parametrize("axis, rot", [(0, rot_x), (1, rot_y), (2, rot_z)])
+def test_axis_rotations_are_the_closed_forms(axis, rot) -> None:
+    for a in np.random.default_rng(axis).uniform(-math.pi, math.pi, 2000):
+        r = rot(float(a))
+        assert r.shape == (3, 3)
+        assert np.abs(r - closed_form(axis, float(a))).max() <= 2.3e-16
+        np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(rot_z(0.3) @ [1.0, 0.0, 0.0], [math.cos(0.3), math.sin(0.3), 0.0],
+                               atol=1e-16)
+
+
+def test_tilt_from_rotation_inverts_the_tip_rotation() -> None:
+    for alpha, beta in np.random.default_rng(3).uniform(-0.3, 0.3, (200, 2)):
+        a, b = tilt_from_rotation(rot_y(float(beta)) @ rot_x(float(-alpha)))
+        assert a == pytest.approx(alpha, abs=1e-14) and b == pytest.approx(beta, abs=1e-14)
