@@ -1,15 +1,13 @@
-"""Elementary rotation matrices about the coordinate axes, through MuJoCo's ``mju_*``
-functions, and the tilt angles of a tip rotation.
+"""Elementary rotation matrices about the coordinate axes (numpy only, no MuJoCo).
 
-Each ``rot_*`` returns the (3, 3) matrix rotating vectors by ``angle`` [rad] about its axis,
-right-handed: ``rot_z(a) @ [1, 0, 0] = [cos a, sin a, 0]``, as ``mju_axisAngle2Quat`` then
-``mju_quat2Mat`` give it (MuJoCo is imported at the first call, so that loading a tree does
-not import it). These differ from the closed forms in cos and sin of ``angle`` by at
-most 2.2e-16 per element (in 74 % to 81 % of 100 000 random angles each), which changes no
-episode of the sanity and residual suites. :func:`tilt_from_rotation` stays numpy: MuJoCo has
-no Euler-angle extraction. The cell's sampled poses (:mod:`bt_assembly.sim.episode`), the tip
-model's in-hand tilt correction (:mod:`bt_assembly.skills.estimates`) and the estimated bore
-axis use them.
+Each returns the (3, 3) matrix rotating vectors by ``angle`` [rad] about its axis,
+right-handed: ``rot_z(a) @ [1, 0, 0] = [cos a, sin a, 0]``. The cell's sampled poses
+(:mod:`bt_assembly.sim.episode`), the tip model's in-hand tilt correction
+(:mod:`bt_assembly.skills.estimates`) and the estimated bore axis use them. MuJoCo's
+``mju_axisAngle2Quat`` then ``mju_quat2Mat`` give these matrices only to within 2.2e-16 per
+element (unequal for 74 % to 81 % of 100 000 random angles per axis), which changes
+per-episode results of the residual suite (10 fields of 30 nominal ``paper`` episodes through
+``rot_z``, 1 through ``rot_x``/``rot_y``), so the closed forms stay.
 """
 
 from __future__ import annotations
@@ -19,30 +17,22 @@ import math
 import numpy as np
 
 
-def _axis_angle(axis: tuple[float, float, float], angle: float) -> np.ndarray:
-    """The (3, 3) rotation by ``angle`` [rad] about the unit ``axis``."""
-    import mujoco
-
-    q = np.empty(4)
-    mujoco.mju_axisAngle2Quat(q, np.array(axis), angle)
-    m = np.empty(9)
-    mujoco.mju_quat2Mat(m, q)
-    return m.reshape(3, 3)
-
-
 def rot_x(angle: float) -> np.ndarray:
     """Rotation by ``angle`` [rad] about x."""
-    return _axis_angle((1.0, 0.0, 0.0), angle)
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def rot_y(angle: float) -> np.ndarray:
     """Rotation by ``angle`` [rad] about y."""
-    return _axis_angle((0.0, 1.0, 0.0), angle)
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def rot_z(angle: float) -> np.ndarray:
     """Rotation by ``angle`` [rad] about z."""
-    return _axis_angle((0.0, 0.0, 1.0), angle)
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def tilt_from_rotation(r: np.ndarray) -> tuple[float, float]:
