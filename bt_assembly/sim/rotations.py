@@ -3,7 +3,11 @@
 Each returns the (3, 3) matrix rotating vectors by ``angle`` [rad] about its axis,
 right-handed: ``rot_z(a) @ [1, 0, 0] = [cos a, sin a, 0]``. The cell's sampled poses
 (:mod:`bt_assembly.sim.episode`), the tip model's in-hand tilt correction
-(:mod:`bt_assembly.skills.estimates`) and the estimated bore axis use them.
+(:mod:`bt_assembly.skills.estimates`) and the estimated bore axis use them. MuJoCo's
+``mju_axisAngle2Quat`` then ``mju_quat2Mat`` give these matrices only to within 2.2e-16 per
+element (unequal for 74 % to 81 % of 100 000 random angles per axis), which changes
+per-episode results of the residual suite (10 fields of 30 nominal ``paper`` episodes through
+``rot_z``, 1 through ``rot_x``/``rot_y``), so the closed forms stay.
 """
 
 from __future__ import annotations
