@@ -153,6 +153,11 @@ def test_audit_and_diagnostics_cli(scaled_run, tmp_path, capsys):
     assert scalars["train/critic_loss"] and scalars["train/ent_coef"]
     steps = [s for s, _ in scalars["train/critic_loss"]]
     assert steps == sorted(steps) and steps[-1] <= 700
+    from bt_assembly.learn.cli import _diagnostics
+
+    unscaled = _diagnostics({"s": str(scaled_run / "eval.jsonl")})["s"]["train/critic_loss"]
+    assert [v for _, v in unscaled] == pytest.approx([v * 1e4 for _, v in
+                                                      scalars["train/critic_loss"]])
     png = tmp_path / "d.png"
     assert main(["curves", str(scaled_run), "-o", str(png), "--diagnostics"]) == 0
     plain = tmp_path / "p.png"

@@ -156,7 +156,8 @@ def cmd_curves(args: argparse.Namespace) -> int:
 
 def _diagnostics(runs: dict[str, str]) -> dict[str, Any]:
     """The learner's TensorBoard scalars of each run (``{label: eval.jsonl}``), read from the
-    ``log_dir`` its ``config.yaml`` names."""
+    ``log_dir`` its ``config.yaml`` names; the critic loss in the env's reward units (divided
+    by ``reward_scale`` squared)."""
     from bt_assembly.errors import ConfigError
     from bt_assembly.learn.curves import read_training_scalars
     from bt_assembly.learn.train_config import TrainConfig
@@ -168,8 +169,12 @@ def _diagnostics(runs: dict[str, str]) -> dict[str, Any]:
         if not os.path.isfile(cfg_path):
             raise ConfigError(f"{run_dir}: no config.yaml (--diagnostics needs training "
                               "directories)", field="runs")
-        log_dir = TrainConfig.from_yaml(cfg_path).log_dir
-        out[label] = read_training_scalars(os.path.join(run_dir, log_dir))
+        cfg = TrainConfig.from_yaml(cfg_path)
+        scalars = read_training_scalars(os.path.join(run_dir, cfg.log_dir))
+        # a run with reward_scale fits scaled rewards: its critic loss back in env units
+        k = 1.0 / cfg.reward_scale**2
+        scalars["train/critic_loss"] = [(st, v * k) for st, v in scalars["train/critic_loss"]]
+        out[label] = scalars
     return out
 
 

@@ -61,7 +61,8 @@ def read_eval_log(eval_jsonl: str | os.PathLike[str],
     return rows
 
 
-DIAGNOSTIC_TAGS = {"train/ent_coef": "entropy coefficient", "train/critic_loss": "critic loss"}
+DIAGNOSTIC_TAGS = {"train/ent_coef": "entropy coefficient",
+                   "train/critic_loss": "critic loss (env reward²)"}
 """TensorBoard scalars of sbx's SAC and CrossQ drawn by ``diagnostics`` (tag: axis label)."""
 
 

@@ -1,0 +1,23 @@
+algo: crossq
+env_id: bt_assembly/Assembly-v0
+env_kwargs: {}
+total_steps: 100000
+learning_rate: 1.0e-3
+batch_size: 256
+buffer_size: 300000
+net_arch: [256, 256]
+gamma: 0.99
+tau: 0.005
+train_freq: 1
+gradient_steps: 1
+policy_delay: 3
+learning_starts: 1000
+ent_coef: auto_0.05
+seed: 0
+eval_every: 10000
+eval_episodes: 20
+eval_seeds_base: 1000000
+checkpoint_every: 10000
+history_len: 4
+log_dir: tb
+save_replay_buffer: true

@@ -1,0 +1,24 @@
+algo: sac
+env_id: bt_assembly/Assembly-v0
+env_kwargs: {}
+total_steps: 100000
+learning_rate: 1.0e-4
+batch_size: 400
+buffer_size: 1000000
+net_arch: [400, 400, 200]
+gamma: 0.99
+tau: 0.005
+train_freq: 1
+gradient_steps: 1
+policy_delay: 1
+learning_starts: 1000
+ent_coef: auto
+seed: 0
+eval_every: 10000
+eval_episodes: 20
+eval_seeds_base: 1000000
+checkpoint_every: 10000
+history_len: 4
+log_dir: tb
+save_replay_buffer: true
+critic_layer_norm: true
