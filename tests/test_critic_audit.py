@@ -4,10 +4,9 @@ diagnostic curves, on a toy env with real terminations."""
 import json
 import pickle
 
-import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium import spaces
+from test_train_smoke import HISTORY, Reach, small_config
 
 from bt_assembly.errors import ConfigError
 from bt_assembly.learn.checkpoints import latest_checkpoint
@@ -18,44 +17,31 @@ from bt_assembly.learn.train_config import TrainConfig
 
 pytest.importorskip("sbx")
 
-HISTORY = 2
 BONUS = 10.0
 
 
-class ReachGoal(gym.Env):
-    """Drive a 2-D point (a[0:2]) into a disc of radius 0.3 around the origin: ``-|x|`` per
-    step, ``+BONUS`` and termination on entry, truncation after 15 steps."""
+class ReachGoal(Reach):
+    """test_train_smoke's Reach with real terminations: ``-|x|`` per step, ``+BONUS`` and
+    termination on entering a disc of radius 0.3 around the origin, truncation after 15
+    steps."""
 
     def __init__(self, history_len: int = HISTORY):
-        self.observation_space = spaces.Box(-10.0, 10.0, (18 * history_len,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (24,), np.float32)
-
-    def _obs(self):
-        o = np.zeros(self.observation_space.shape, np.float32)
-        o[:2] = self.x
-        return o
-
-    def reset(self, seed=None, options=None):
-        super().reset(seed=seed)
-        self.x = self.np_random.uniform(-1.0, 1.0, 2)
-        self.t = 0
-        return self._obs(), {}
+        super().__init__(history_len, horizon=15)
 
     def step(self, action):
         self.x = np.clip(self.x + 0.3 * np.asarray(action[:2], float), -2.0, 2.0)
         self.t += 1
         d = float(np.linalg.norm(self.x))
         hit = d < 0.3
-        end = hit or self.t >= 15
+        end = hit or self.t >= self.horizon
         info = {"is_success": hit} if end else {}
         return self._obs(), -d + (BONUS if hit else 0.0), hit, end and not hit, info
 
 
 def config(**kw) -> TrainConfig:
-    base = dict(env_id="toy/ReachGoal-v0", total_steps=700, net_arch=(32, 32), batch_size=32,
-                buffer_size=5000, learning_rate=1e-3, learning_starts=100, eval_every=350,
-                eval_episodes=3, checkpoint_every=350, history_len=HISTORY)
-    return TrainConfig(**(base | kw))
+    return small_config(**({"env_id": "toy/ReachGoal-v0", "total_steps": 700,
+                            "buffer_size": 5000, "eval_every": 350, "checkpoint_every": 350}
+                           | kw))
 
 
 @pytest.fixture(scope="module")
