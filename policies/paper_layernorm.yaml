@@ -7,8 +7,8 @@
 # entropy bonus was negative (so the true soft Q lies below the return), and the evaluations
 # fell from 20/20 to 0/20 (bt-assembly audit; policies/experiments/README.md). Normalised
 # critic features bound how far Q can extrapolate to the actions the actor picks; with them
-# the same run stays 20/20 at every evaluation. The actor, the reward and every other value
-# are the paper's.
+# the same run stays 20/20 at every evaluation to 1e5 env steps, its Q at most 1.8x the return.
+# The actor, the reward and every other value are the paper's.
 algo: sac
 env_id: bt_assembly/Assembly-v0
 env_kwargs: {}
