@@ -135,6 +135,15 @@ def test_audit_and_diagnostics_cli(scaled_run, tmp_path, capsys):
     assert [r["step"] for r in rows] == [350, 700] and rows[0]["samples"] == 50
     assert main(["audit", str(tmp_path)]) == 2
     assert "no checkpoints to audit" in capsys.readouterr().err
+    import shutil
+
+    torn = tmp_path / "torn"
+    shutil.copytree(scaled_run, torn)
+    latest_checkpoint(torn).replay_path.write_bytes(b"\x80\x05not a pickle")
+    assert main(["audit", str(torn)]) == 2
+    err = capsys.readouterr().err
+    assert "replay.pkl" in err and "cannot read the replay buffer" in err
+    assert len(err.strip().splitlines()) == 1
     scalars = read_training_scalars(scaled_run / "tb")
     assert scalars["train/critic_loss"] and scalars["train/ent_coef"]
     steps = [s for s, _ in scalars["train/critic_loss"]]

@@ -104,38 +104,28 @@ def discounted_returns(rewards: np.ndarray, dones: np.ndarray, timeouts: np.ndar
     return ret, observed
 
 
-def _q_values(model: Any, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
-    """``min(Q1, Q2)(obs, act)`` of an sbx SAC or CrossQ model, shape ``(N,)``."""
+def _apply(state: Any, *inputs: Any) -> Any:
+    """A flax train state's network on ``inputs`` in inference mode: with its batch
+    statistics where it keeps them (CrossQ's batch renormalisation), else on its parameters."""
     import jax.numpy as jnp
 
-    state = model.policy.qf_state
-    o, a = jnp.asarray(obs), jnp.asarray(act)
-    if hasattr(state, "batch_stats"):  # CrossQ: batch renormalisation in inference mode
-        q = state.apply_fn({"params": state.params, "batch_stats": state.batch_stats}, o, a,
-                           train=False)
-    else:
-        q = state.apply_fn(state.params, o, a)
-    return np.asarray(q).min(axis=0)[:, 0]
+    args = [jnp.asarray(x) for x in inputs]
+    if hasattr(state, "batch_stats"):
+        return state.apply_fn({"params": state.params, "batch_stats": state.batch_stats},
+                              *args, train=False)
+    return state.apply_fn(state.params, *args)
 
 
-def _deterministic_actions(model: Any, obs: np.ndarray) -> np.ndarray:
-    """The policy's deterministic actions in [-1, 1], shape ``(N, act_dim)``."""
-    actions, _ = model.predict(obs, deterministic=True)
-    return np.asarray(actions)
+def _q_values(model: Any, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
+    """``min(Q1, Q2)(obs, act)`` of an sbx SAC or CrossQ model, shape ``(N,)``."""
+    return np.asarray(_apply(model.policy.qf_state, obs, act)).min(axis=0)[:, 0]
 
 
 def _entropy(model: Any, obs: np.ndarray, seed: int) -> float:
     """Mean ``-log pi(a|s)`` over ``obs`` of one action sampled per state."""
     import jax
-    import jax.numpy as jnp
 
-    state = model.policy.actor_state
-    o = jnp.asarray(obs)
-    if hasattr(state, "batch_stats"):
-        dist = state.apply_fn({"params": state.params, "batch_stats": state.batch_stats}, o,
-                              train=False)
-    else:
-        dist = state.apply_fn(state.params, o)
+    dist = _apply(model.policy.actor_state, obs)
     action = dist.sample(seed=jax.random.PRNGKey(seed))
     return float(-np.mean(np.asarray(dist.log_prob(action))))
 
@@ -162,7 +152,8 @@ def audit_run(out_dir: str | os.PathLike[str], samples: int = 4000, window: int 
         rng: sampling generator; ``numpy.random.default_rng(0)`` if None.
 
     Raises:
-        ConfigError: no checkpoint, or the newest one keeps no replay buffer.
+        ConfigError: no checkpoint, the newest one keeps no replay buffer, or that buffer
+            cannot be read or has wrapped around.
     """
     out = Path(out_dir)
     ckpts = list_checkpoints(out)
@@ -174,10 +165,14 @@ def audit_run(out_dir: str | os.PathLike[str], samples: int = 4000, window: int 
         raise ConfigError(f"{newest.model_path}: no replay buffer beside the newest checkpoint "
                           "(train with save_replay_buffer: true)")
     cfg = TrainConfig.from_yaml(newest.config_path)
-    with open(newest.replay_path, "rb") as fh:
-        buffer = pickle.load(fh)
-    rows = buffer.buffer_size if buffer.full else buffer.pos
-    if buffer.full:
+    try:
+        with open(newest.replay_path, "rb") as fh:
+            buffer = pickle.load(fh)
+        full, rows = bool(buffer.full), int(buffer.pos)
+    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ValueError) as exc:
+        raise ConfigError(f"cannot read the replay buffer ({type(exc).__name__}: {exc})",
+                          file=os.fspath(newest.replay_path)) from None
+    if full:
         raise ConfigError(f"{newest.replay_path}: the buffer has wrapped around; the audit "
                           "needs every transition in collection order")
     obs = buffer.observations[:rows]
@@ -201,7 +196,7 @@ def audit_run(out_dir: str | os.PathLike[str], samples: int = 4000, window: int 
         g = ret[:limit].reshape(-1)[pick]
         model = cls.load(ck.model_path, device="cpu")
         q = _q_values(model, o, a) / cfg.reward_scale
-        a_pi = _deterministic_actions(model, o)
+        a_pi = np.asarray(model.predict(o, deterministic=True)[0])
         q_pi = _q_values(model, o, a_pi) / cfg.reward_scale
         result.append(AuditRow(
             step=ck.step, samples=int(pick.size), q_median=float(np.median(q)),
