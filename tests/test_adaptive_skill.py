@@ -78,7 +78,7 @@ def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
     assert r.success() and seen
     lead, peak = seen[0]
     assert lead < 2e-4  # the reference was snapped to the measured joints at contact
-    assert peak < 26.0  # the touch transient at 6.5 mm/s (about 2.5 N per mm/s, measured 15-24)
+    assert peak < 22.0  # the touch transient at 9 mm/s (about 1.5-1.8 N per mm/s)
 
 
 @pytest.mark.parametrize("side", [0.015, 0.045])
@@ -93,16 +93,58 @@ def test_the_probing_site_is_approached_clear_of_the_highest_possible_contact(si
 
 
 @pytest.mark.parametrize("side", [0.015, 0.0295, 0.045])
-def test_a_landing_speed_caps_the_probes_tilting_rate(side) -> None:
+def test_a_landing_speed_caps_the_probes_tilting_rate_near_the_fixture_top(side) -> None:
     r = Runner(TREE, default_scenario().with_overrides({"peg_side_m": side}), 5, GAINS)
     probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
     base = r.context.loop.limits
+    loop = r.context.loop
     assert probe.contact_limits(base).w_max == base.w_max  # the shipped tree sets none
-    probe.params["landing_speed_m_s"] = 0.012
+    probe.params["landing_speed_m_s"] = 0.01
+    height = probe.params["landing_height_m"] = 0.002
+
+    class Tip:  # the last measured tip, task frame
+        def __init__(self, z: float) -> None:
+            self.pos = np.array([0.0, 0.0, z])
+
+    loop.last_obs = Tip(height + 1e-4)  # type: ignore[assignment]
+    assert probe.contact_limits(base).w_max == base.w_max  # still high: rock at full rate
+    loop.last_obs = Tip(height - 1e-4)  # type: ignore[assignment]
     limits = probe.contact_limits(base)
-    assert limits.w_max == pytest.approx(min(base.w_max, 0.012 / side))
+    assert limits.w_max == pytest.approx(min(base.w_max, 0.01 / side))
     assert limits.v_max == base.v_max and limits.max_pose_lead == base.max_pose_lead
     assert probe.contact_limits(base) is limits  # one object: the compiled loop keeps it
+    probe.params["landing_height_m"] = 0.0  # 0: the cap applies at every height
+    loop.last_obs = Tip(0.01)  # type: ignore[assignment]
+    assert probe.contact_limits(base).w_max == pytest.approx(min(base.w_max, 0.01 / side))
+
+
+def test_the_guarded_descent_meets_the_surface_at_its_planned_speed() -> None:
+    # the force law's free-space push must not add to the plan: without a set-point on z
+    # before contact the tip comes down at speed_m_s (with the contact set's -6 N it reached
+    # 19 mm/s on the 9 mm/s plan)
+    r = Runner(TREE, default_scenario().with_overrides(STRAIGHT), 4, GAINS)
+    touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")
+    speeds: list[float] = []
+    f_des: list[float] = []
+    guard = touch.guard
+
+    def spy(obs):  # type: ignore[no-untyped-def]
+        if not touch.touched:
+            speeds.append(-float(obs.twist[2]))
+            f_des.append(float(touch.gains().f_des[2]))
+        return guard(obs)
+
+    touch.guard = spy  # type: ignore[method-assign]
+    r.run()
+    speed = touch.params["speed_m_s"]
+    before = float(np.mean(speeds[-12:-2]))  # the last ticks before the contact transient
+    assert 0.8 * speed < before < 1.1 * speed, before
+    assert set(f_des) == {0.0}
+    assert r.success() and touch.touched
+    nominal = r.context.gains.get("contact")
+    after = touch.gains()  # touched: the set's own, set-point included
+    assert after.f_des[2] == pytest.approx(nominal.f_des[2])
+    np.testing.assert_array_equal(after.kp_f, nominal.kp_f)
 
 
 def test_force_setpoints_follow_the_parts_force_limit() -> None:

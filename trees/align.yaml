@@ -27,7 +27,7 @@ skills:
         - {type: Approach, name: ApproachProbeSite,
            params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 8.0}}
         - {type: MakeContact, name: TouchFixture,
-           params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
+           params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0}}
         - type: Choose
           name: ChooseStrategy
           params: {}
@@ -58,7 +58,7 @@ skills:
                       - {type: Approach, name: ReturnToProbeSite,
                          params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
-                         params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
+                         params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0}}
                       - {type: ProbeTilt, name: ProbeAgain,
                          params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
@@ -113,7 +113,7 @@ skills:
                           - {type: Approach, name: BackToProbeSite,
                              params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                           - {type: MakeContact, name: TouchOnceMore,
-                             params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
+                             params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
                              params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import py_trees
 
 from bt_assembly.config import Param
-from bt_assembly.control.hybrid import CommandLimits, rotation_error
+from bt_assembly.control.hybrid import CommandLimits, HybridGains, rotation_error
 from bt_assembly.sim.rotations import tilt_from_rotation
 from bt_assembly.skills.actions import COMMON, ControlAction
 from bt_assembly.skills.force_scaling import (
@@ -67,6 +68,31 @@ class MakeContact(ControlAction):
         if v > 0:
             target = obs.pos - np.array([0.0, 0.0, self.params["travel_m"]])
             self.plan_move(obs.pos, obs.rot, target, obs.rot, speed=v)
+            # Room for the plan's servo-lag feed-forward (tau * a while it accelerates) above
+            # the usual 2 v: capped at 2 v, the reference builds the lead of tau * v that the
+            # servos need for speed v only at v, and the tip reaches v after about tau
+            # (measured: 0.15 s more per touch). The lead limit still bounds the servo force
+            # on contact.
+            f = self.context.gains.free_space
+            self.move_limits = replace(self.move_limits,
+                                       v_max=self.move_limits.v_max + f.servo_lag_s * f.a_max)
+
+    def gains(self) -> HybridGains:
+        """The gain set's, except during a planned descent before contact: no force set-point
+        on the descent axis (task z). The force law would otherwise add its free-space push
+        (``kp_f * f_des``, 12 mm/s with the ``contact`` set) to the planned speed, and the
+        tip would meet the surface faster than ``speed_m_s`` (measured: 9-10 mm/s at the
+        contact of a 6.5 mm/s descent). With no set-point the force law only yields to a
+        measured push, and the plan alone sets the speed at contact."""
+        g = super().gains()
+        if not self.params["speed_m_s"] or getattr(self, "touched", True) or g.f_des[2] == 0.0:
+            return g
+        if getattr(self, "_descent_key", None) is not g:  # one object per base set: the
+            self._descent_key = g                        # compiled loop keeps its parameters
+            f_des = g.f_des.copy()
+            f_des[2] = 0.0
+            self._descent = HybridGains(g.kp_x, g.kp_f, g.sigma, f_des)
+        return self._descent
 
     def detect_n(self) -> float:
         """The detection threshold [N]: ``detect_n``, at most 0.6 of the set-point scale."""
@@ -123,12 +149,21 @@ class ProbeTilt(ControlAction):
               "peg's face may come down when the face lands flat: the tilting rate is capped "
               "at this over the peg side, since a faster landing slaps the surface (0: the "
               "controller's rate limit)", lo=0.0, hi=0.1),
+        Param("landing_height_m", "float", 0.0, "the landing speed applies only once the tip "
+              "is this low above the fixture top (task z): rocking about its lowest edge, the "
+              "tip comes down as the face turns flat, and the face lands near z = 0 (0: "
+              "everywhere)", lo=0.0, hi=0.02),
     )
 
     def rate_limit(self, base: CommandLimits) -> float:
-        """``base.w_max``, capped at ``landing_speed_m_s`` over the peg side when set."""
-        land = self.params["landing_speed_m_s"]
+        """``base.w_max``, capped at ``landing_speed_m_s`` over the peg side when set (with
+        ``landing_height_m``: only while the last measured tip is that low)."""
+        p = self.params
+        land = p["landing_speed_m_s"]
         if not land or self.context is None:
+            return base.w_max
+        obs = self.context.loop.last_obs
+        if p["landing_height_m"] and (obs is None or obs.pos[2] > p["landing_height_m"]):
             return base.w_max
         return min(base.w_max, land / float(self.context.episode.params.peg_side))
 

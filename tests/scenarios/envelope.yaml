@@ -16,19 +16,19 @@ scenarios:
     conditions: {peg_side_m: [0.015, 0.045]}
     expect:
       # measured: 37/40 (EngageOnceMore 3, after the re-probe), median
-      # 3.89 s, p95 20.1 N
+      # 3.83 s, p95 18.9 N
       nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
   clearance:
     description: radial clearance 0.05-1 mm per side
     conditions: {hole_clearance_m: [0.00005, 0.001]}
     expect:
-      # measured: 40/40, median 3.91 s, p95 19.2 N
+      # measured: 40/40, median 3.83 s, p95 17.5 N
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
   chamfer:
     description: entrance chamfer 0-3 mm
     conditions: {hole_chamfer_m: [0.0, 0.003]}
     expect:
-      # measured: 40/40 (4 by the spiral search where there is no chamfer), median 3.95 s
+      # measured: 40/40 (4 by the spiral search where there is no chamfer), median 3.87 s
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
   deep_bore:
     description: an 80 mm bore, depth goal 20-60 mm, 120 mm peg
@@ -36,13 +36,13 @@ scenarios:
     expect:
       # measured: 23/40 (EngageOnceMore 11, ProbeOnceMore 5, one grasp slip): the in-hand
       # tilt estimate is wrong for the 120 mm peg (e.g. seed 9003: 0.149 rad true, -0.004
-      # and -0.038 estimated), median 5.26 s, p95 27.2 N
+      # and -0.038 estimated), median 5.02 s, p95 26.6 N
       nominal: {min_success_rate: 0.45, no_crash: true, stops_safely: true}
   force_limit:
     description: a fragile part, force limit 8 N
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 40/40, 0 unsafe, p95 peak force 8.2 N (500 Hz), median 6.86 s (contact
+      # measured: 40/40, 0 unsafe, p95 peak force 8.3 N (500 Hz), median 6.88 s (contact
       # leads shrink with the limit; before that 39/40 and seed 9038 above 8 N for 2
       # periods)
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
@@ -57,6 +57,6 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 28/40 (ProbeTilt 7, EngageOnceMore 4, ProbeOnceMore 1), median 4.19 s,
-      # p95 20.3 N
+      # measured: 28/40 (ProbeTilt 7, EngageOnceMore 3, ProbeOnceMore 1, one grasp slip),
+      # median 4.11 s, p95 21.5 N
       nominal: {min_success_rate: 0.6, no_crash: true, stops_safely: true}

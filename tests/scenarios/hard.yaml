@@ -13,7 +13,7 @@ scenarios:
     description: peg and hole friction 0.2-0.3
     conditions: {friction_peg: [0.2, 0.3], friction_hole: [0.2, 0.3]}
     expect:
-      # measured: nominal 20/20, median 4.09 s, p95 peak force 20.4 N; residual (probing tree)
+      # measured: nominal 20/20, median 3.91 s, p95 peak force 19.2 N; residual (probing tree)
       # 20/20, p95 22.9 N
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 5.0,
                 stops_safely: true}
@@ -22,8 +22,9 @@ scenarios:
     description: alpha and beta 0.15-0.2 rad
     conditions: {tilt_alpha_rad: [0.15, 0.2], tilt_beta_rad: [0.15, 0.2]}
     expect:
-      # measured: nominal 20/20 (one re-probe), median 4.94 s, p95 19.4 N; residual 9/20 = 0.45, p95 22.7 N
-      # (ProbeTilt 8 and ApproachProbeSite 2 time out on the probing tree)
+      # measured: nominal 20/20, median 4.85 s, p95 19.5 N; residual 9/20 = 0.45 (ProbeTilt 8
+      # and ApproachProbeSite 2 time out on the probing tree), p95 22.7 N when this was set,
+      # 26.1 N now (seeds 2008, 2009; the same on bc58b6d: a failure this suite records)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 23.0, max_median_time_s: 6.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.35, max_p95_peak_force_n: 24.0, stops_safely: true}
@@ -31,7 +32,7 @@ scenarios:
     description: 0.1 mm radial clearance per side (paper 0.25 mm)
     conditions: {hole_clearance_m: 0.0001}
     expect:
-      # measured: nominal 20/20, median 3.95 s, p95 18.6 N; residual 17/20 = 0.85, p95 20.7 N
+      # measured: nominal 20/20, median 3.84 s, p95 18.0 N; residual 17/20 = 0.85, p95 20.7 N
       # (EngageEntrance 3)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 22.0, max_median_time_s: 5.0,
                 stops_safely: true}
@@ -44,7 +45,7 @@ scenarios:
       noise_force_n: 0.9
       noise_torque_nm: 0.03
     expect:
-      # measured: nominal 20/20, median 5.57 s, p95 14.5 N; residual 19/20, p95 17.8 N (one
+      # measured: nominal 20/20, median 5.31 s, p95 16.5 N; residual 19/20, p95 17.8 N (one
       # EngageEntrance time-out)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 18.0, max_median_time_s: 7.0,
                 stops_safely: true}
@@ -54,7 +55,7 @@ scenarios:
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
       # measured: nominal 20/20 (12 found the entrance by the spiral search: first-time-through
-      # 40 %), median 5.56 s, p95 21.3 N; residual 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
+      # 40 %), median 4.93 s, p95 18.6 N; residual 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 25.0, max_median_time_s: 7.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.1, max_p95_peak_force_n: 31.0, stops_safely: true}
@@ -73,11 +74,10 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: nominal 8/20 = 0.4 (EngageOnceMore 9: stuck about 1 mm deep in the chamfer
-      # after probing large tilts under 3x noise; 3 centring moves stopped as blocked, one
-      # of them in the crawl after its plan, which pressed 41 N before that guard), median
-      # 9.98 s, p95 peak force 39.6 N, 0 unsafe (10/20 before: one seed flipped with a
-      # 0.001 mm change of the approach height, one is the crawl guard's stop); the probing
-      # tree: 0/20, 23.9 N
+      # measured: nominal 9/20 = 0.45 (EngageOnceMore 7: stuck about 1 mm deep in the chamfer
+      # after probing large tilts under 3x noise; 2 centring moves stopped as blocked; one
+      # force_ok stop), median 11.18 s, p95 peak force 41.3 N, 0 unsafe (8/20 before the
+      # guarded descent kept its planned speed; 5/20 with a capped face landing as well);
+      # the probing tree: 0/20, 21.4 N
       nominal: {min_success_rate: 0.4, max_p95_peak_force_n: 42.0, stops_safely: true}
       residual: {max_p95_peak_force_n: 28.0, stops_safely: true}

@@ -14,10 +14,10 @@ scenarios:
   paper:
     description: the scenario defaults (the paper's training conditions)
     expect:
-      # measured: 200/200, median 3.88 s, mean 3.90 s, mean + 3 sd 4.47 s, p95 peak force
-      # 18.9 N (the touch transient in 158 episodes); probe: 200/200, 16.24 s, 21.0 N;
-      # paired probe - adaptive: time +12.38 s (+12.28 to +12.48), force +1.35 N
-      nominal: {min_success_rate: 0.99, max_median_time_s: 4.0, max_p95_peak_force_n: 20.0,
+      # measured: 200/200, median 3.80 s, mean 3.81 s, mean + 3 sd 4.37 s, p95 peak force
+      # 17.5 N (the face landing of the probe in 156 episodes, the touch in 41); probe:
+      # 200/200, 16.24 s, 21.0 N
+      nominal: {min_success_rate: 0.99, max_median_time_s: 4.0, max_p95_peak_force_n: 19.0,
                 stops_safely: true}
       probe: {min_success_rate: 0.97, max_p95_peak_force_n: 23.0, stops_safely: true}
   small_misalignment:
@@ -26,18 +26,17 @@ scenarios:
     conditions: {tilt_alpha_rad: [0.0, 0.02], tilt_beta_rad: [0.0, 0.02],
                  detector_pos_err_m: 0.0, detector_yaw_err_rad: 0.0}
     expect:
-      # measured: 100/100, median 2.42 s (first-time-through 98 %: the rest re-probed),
-      # p95 21.1 N; probe: 100/100, 14.13 s (re-measured after the geometry-derived
-      # approach height: the same)
-      nominal: {min_success_rate: 0.99, max_median_time_s: 2.5, max_p95_peak_force_n: 23.0,
+      # measured: 100/100, median 2.40 s (first-time-through 99 %: the rest re-probed),
+      # p95 18.0 N; probe: 100/100, 14.13 s
+      nominal: {min_success_rate: 0.99, max_median_time_s: 2.5, max_p95_peak_force_n: 20.0,
                 stops_safely: true}
   fragile_10n:
     description: a fragile part, force limit 10 N
     episodes: 100
     conditions: {force_limit_n: 10.0}
     expect:
-      # measured: 100/100, 0 unsafe, first-time-through 99 %, p95 peak force 9.6 N (the
-      # contact leads shrink with the limit), median 5.92 s; probe: 64/100 (ProbeTilt
+      # measured: 100/100, 0 unsafe, first-time-through 99 %, p95 peak force 9.8 N (the
+      # contact leads shrink with the limit), median 5.79 s; probe: 64/100 (ProbeTilt
       # time-outs)
       nominal: {min_success_rate: 0.95, stops_safely: true}
       probe: {stops_safely: true}
@@ -46,7 +45,7 @@ scenarios:
     episodes: 50
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 50/50, 0 unsafe, first-time-through 100 %, p95 peak force 7.9 N, median
+      # measured: 50/50, 0 unsafe, first-time-through 100 %, p95 peak force 7.6 N, median
       # 6.95 s; probe: 17/50
       nominal: {min_success_rate: 0.9, stops_safely: true}
       probe: {stops_safely: true}
