@@ -21,7 +21,7 @@ SHIPPED = {
     "suite": ["tests/scenarios/hard.yaml", "tests/scenarios/sanity.yaml",
               "tests/scenarios/faults.yaml"],
     "gains": ["controllers/nominal.yaml"],
-    "training config": ["policies/paper.yaml", "policies/fast.yaml",
+    "training config": ["policies/paper.yaml", "policies/fast.yaml", "policies/fast_wide.yaml",
                         "policies/panda_finetune.yaml", "policies/shipped/align.config.yaml"],
     "policy manifest": ["policies/shipped/per_skill.yaml"],
 }

@@ -27,7 +27,7 @@ skills:
         - {type: Approach, name: ApproachProbeSite,
            params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 8.0}}
         - {type: MakeContact, name: TouchFixture,
-           params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
+           params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0, residual: shared}}
         - type: Choose
           name: ChooseStrategy
           params: {}
@@ -58,7 +58,7 @@ skills:
                       - {type: Approach, name: ReturnToProbeSite,
                          params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
-                         params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
+                         params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0, residual: shared}}
                       - {type: ProbeTilt, name: ProbeAgain,
                          params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
@@ -73,7 +73,9 @@ skills:
                 name: Search
                 params: {memory: true}
                 children:
-                  # no residual while probing: it is a measurement (settling of torque and rate)
+                  # no residual while probing: it is a measurement (settling of torque and rate;
+                  # the tilt estimate is the rotation this took, which a residual twist or
+                  # gain would bias)
                   - {type: ProbeTilt, name: ProbeTilt,
                      params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.006}}
@@ -101,7 +103,7 @@ skills:
                             children:
                               - {type: SpiralSearch, name: SpiralSearch,
                                  params: {pitch_m: 0.0008, max_radius_m: 0.004, drop_m: 0.0003,
-                                          timeout_s: 8.0}}
+                                          timeout_s: 8.0, residual: shared}}
                               - {type: Engage, name: EngageFound,
                                  params: {engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
                                       touch_n: 3.0, residual: shared}}
@@ -113,7 +115,7 @@ skills:
                           - {type: Approach, name: BackToProbeSite,
                              params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                           - {type: MakeContact, name: TouchOnceMore,
-                             params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0}}
+                             params: {detect_n: 3.0, speed_m_s: 0.0065, timeout_s: 5.0, residual: shared}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
                              params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}

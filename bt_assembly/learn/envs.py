@@ -37,7 +37,7 @@ import py_trees
 
 from bt_assembly.control.hybrid import HybridGains
 from bt_assembly.learn.action_map import ACTION_DIM
-from bt_assembly.learn.residual import apply_action
+from bt_assembly.learn.residual import apply_action, check_action_mode
 from bt_assembly.learn.rewards import dense_reward, is_collision, sparse_reward
 from bt_assembly.paths import resource
 from bt_assembly.sim.scenario import Scenario, default_scenario, load_scenario
@@ -75,7 +75,8 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         scenario: a :class:`Scenario`, a scenario YAML path, or None (the paper's conditions).
         overrides: scenario fields to override.
         history_len: samples in the observation, 1 to 50.
-        action_mode: ``relative`` or ``absolute`` (:mod:`bt_assembly.learn.residual`).
+        action_mode: ``relative``, ``relative_wide`` or ``absolute``
+            (:mod:`bt_assembly.learn.residual`; another is a one-line ``ValueError``).
         tree: a tree file instead of the task's default; a relative path that is not a file
             under the working directory is taken under the project root (so a preset may say
             ``trees/probe/assembly.yaml`` wherever it is run from).
@@ -90,6 +91,7 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
             raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
         if not 1 <= int(history_len) <= 50:
             raise ValueError(f"history_len must be in [1, 50], got {history_len}")
+        check_action_mode(action_mode, "SkillEnv action_mode")
         if isinstance(scenario, str):
             scenario = load_scenario(scenario)
         self.scenario = (scenario or default_scenario()).with_overrides(overrides or {})

@@ -7,6 +7,8 @@ source checkout, ``bt_assembly/data/policies`` in an installed wheel, or
 ``paper``  the paper's SAC configuration (``policies/paper.yaml``).
 ``fast``   CrossQ, a more sample-efficient alternative (``policies/fast.yaml``; the file
            explains the choice).
+``fast_wide`` ``fast`` with the wide residual authority (``action_mode: relative_wide``;
+           the file names the differences).
 
 A preset name or a path to any YAML file in the same format is accepted by
 :func:`load_preset`.

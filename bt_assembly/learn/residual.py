@@ -1,14 +1,32 @@
 """From a policy action to what the controller runs: ``A_t = [X_a, Kp^X, Kp^F, Sigma]``.
 
-Two action modes (chosen in the env / policy config):
+Three action modes (chosen in the env / policy config, recorded in the artefact's
+``meta.action_mode``, so a policy always runs with the authority it was trained with):
 
 * ``relative`` (default): the action adjusts the skill's nominal gains, so the zero action is
-  exactly the nominal controller -- what makes a *residual* policy start from the nominal
-  behaviour instead of from random gains. ``X_a = a[0:6] * (TWIST_LIN, TWIST_ROT)`` (1 mm/s,
+  the nominal controller -- what makes a *residual* policy start from the nominal behaviour
+  instead of from random gains. ``X_a = a[0:6] * (TWIST_LIN, TWIST_ROT)`` (1 mm/s,
   0.01 rad/s); ``Kp^X = Kp^X_nom * 2**(GAIN_OCTAVES a[6:12])`` and likewise ``Kp^F`` (x0.71 to
-  x1.41); ``Sigma = clip(Sigma_nom + SIGMA_SPAN a[18:24], 0, 1)`` (+-0.3). The authority is
-  deliberately small: SAC explores with near-uniform actions at first, and a residual that
-  can double gains and add 1 cm/s wrecks the episodes it should learn from.
+  x1.41), then clipped to [0, 500] and [0, 1]; ``Sigma = clip(Sigma_nom + SIGMA_SPAN a[18:24],
+  0, 1)`` (+-0.3). The authority is deliberately small: SAC explores with near-uniform actions
+  at first, and a residual that can double gains and add 1 cm/s wrecks the episodes it should
+  learn from. The ``Kp^F`` clip predates the gain sets with torque gains above 1 (``probe``
+  8.0, ``engage`` and ``search`` 2.0 on rz), so in this mode the zero action caps those at 1;
+  kept as it is, since the shipped artefacts were trained with it.
+* ``relative_wide``: the same law with an authority that can change the outcome
+  (:data:`AUTHORITIES`): ``X_a`` up to 10 mm/s and 0.05 rad/s, gains x2^(+-2) (x0.25 to x4),
+  ``Sigma_nom + a`` (any selection in [0, 1] from any nominal), the gains clipped only to
+  the bounds every gain set obeys (:data:`~bt_assembly.control.hybrid.GAIN_PARAMS`: ``Kp^X``
+  500, ``Kp^F`` 10), so the zero action is the nominal command bit for bit in every set.
+  The ranges follow the fast skill's own tip speeds in contact, measured over 10 nominal
+  episodes of the paper's conditions (seeds 0-9, periods with a mean push above 1 N; median /
+  p90 per period): guarded touch 6.3 / 9.9 mm/s, engaging 6.1 / 10.1 mm/s and 0.005 /
+  0.023 rad/s, pushing 60 / 64 mm/s (the planned blend) and 0.007 / 0.014 rad/s, the touch's
+  rotation 0.003 / 0.019 rad/s (the tilt probe, which runs nominal, turns at 0.15 / 0.26
+  rad/s). 10 mm/s can stop, reverse or double the touch and the engagement and change the
+  push by a sixth; 0.05 rad/s is twice the p90 of the contact leaves' rotation. Safety
+  stays where it is for every mode: the tree's invariants, the force limit and the
+  controller's twist and lead limits, never the policy.
 * ``absolute``: the paper's literal reading; the action *sets* gains and selection inside the
   fixed ranges of :class:`bt_assembly.learn.action_map.ActionRanges` (a = 0 is mid-range).
 
@@ -18,18 +36,53 @@ Either way a non-finite action gives ``None`` (the leaf falls back to the nomina
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from bt_assembly.control.hybrid import HybridGains
+from bt_assembly.control.hybrid import GAIN_PARAMS, HybridGains
 from bt_assembly.learn.action_map import ActionRanges, map_action
 
-ACTION_MODES = ("relative", "absolute")
+
+@dataclass(frozen=True)
+class Authority:
+    """How far a relative action moves the nominal command (see the module docstring)."""
+
+    twist_lin: float
+    """``X_a`` linear at ``|a| = 1`` [m/s]."""
+    twist_rot: float
+    """``X_a`` angular at ``|a| = 1`` [rad/s]."""
+    gain_octaves: float
+    """``Kp^X`` and ``Kp^F`` scale by ``2**(gain_octaves a)``."""
+    sigma_span: float
+    """``Sigma`` moves by ``sigma_span a`` (then clipped to [0, 1])."""
+    kp_f_max: float
+    """``Kp^F`` is clipped to [0, kp_f_max] (``Kp^X`` to [0, 500]): 1 in ``relative`` (its
+    law, kept for its artefacts), the gain bound 10 in ``relative_wide``."""
+
+
+_KP_X_MAX = float(next(p.hi for p in GAIN_PARAMS if p.name == "kp_x"))  # type: ignore[arg-type]
+_KP_F_MAX = float(next(p.hi for p in GAIN_PARAMS if p.name == "kp_f"))  # type: ignore[arg-type]
 TWIST_LIN = 0.001  # m/s
 TWIST_ROT = 0.01  # rad/s
 GAIN_OCTAVES = 0.5
 SIGMA_SPAN = 0.3
+AUTHORITIES = {
+    "relative": Authority(TWIST_LIN, TWIST_ROT, GAIN_OCTAVES, SIGMA_SPAN, kp_f_max=1.0),
+    "relative_wide": Authority(0.01, 0.05, 2.0, 1.0, kp_f_max=_KP_F_MAX),
+}
+"""The relative modes' authorities."""
+ACTION_MODES = ("relative", "relative_wide", "absolute")
 Policy = Callable[[np.ndarray, HybridGains], "tuple[np.ndarray, HybridGains] | None"]
+
+
+def check_action_mode(mode: object, where: str = "action_mode") -> str:
+    """``mode`` if it is one of :data:`ACTION_MODES`, else a one-line ``ValueError`` naming
+    ``where``."""
+    if mode not in ACTION_MODES:
+        raise ValueError(f"{where}: action mode must be one of {', '.join(ACTION_MODES)}, "
+                         f"got {mode!r}")
+    return str(mode)
 
 
 def apply_action(a: np.ndarray, nominal: HybridGains, mode: str = "relative",
@@ -40,26 +93,27 @@ def apply_action(a: np.ndarray, nominal: HybridGains, mode: str = "relative",
         raise ValueError(f"action must have 24 values, got {a.shape[0]}")
     if not np.all(np.isfinite(a)):
         return None
-    r = ranges or ActionRanges()
     if mode == "absolute":
-        cmd = map_action(a, r)
+        cmd = map_action(a, ranges or ActionRanges())
         if cmd is None:
             return None
         return (np.asarray(cmd.residual_twist, float),
                 HybridGains(cmd.kp_x, cmd.kp_f, cmd.sigma, nominal.f_des))
-    if mode != "relative":
+    auth = AUTHORITIES.get(mode)
+    if auth is None:
         raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
     a = np.clip(a, -1.0, 1.0)
-    twist = np.concatenate([a[0:3] * TWIST_LIN, a[3:6] * TWIST_ROT])
-    kp_x = np.clip(nominal.kp_x * np.exp2(GAIN_OCTAVES * a[6:12]), 0.0, 500.0)
-    kp_f = np.clip(nominal.kp_f * np.exp2(GAIN_OCTAVES * a[12:18]), 0.0, 1.0)
-    sigma = np.clip(nominal.sigma + SIGMA_SPAN * a[18:24], 0.0, 1.0)
+    twist = np.concatenate([a[0:3] * auth.twist_lin, a[3:6] * auth.twist_rot])
+    kp_x = np.clip(nominal.kp_x * np.exp2(auth.gain_octaves * a[6:12]), 0.0, _KP_X_MAX)
+    kp_f = np.clip(nominal.kp_f * np.exp2(auth.gain_octaves * a[12:18]), 0.0, auth.kp_f_max)
+    sigma = np.clip(nominal.sigma + auth.sigma_span * a[18:24], 0.0, 1.0)
     return twist, HybridGains(kp_x, kp_f, sigma, nominal.f_des)
 
 
 def make_policy(act: Callable[[np.ndarray], np.ndarray], mode: str = "relative",
                 ranges: ActionRanges | None = None) -> Policy:
     """Wraps ``act(observation) -> action`` into the skill leaves' policy protocol."""
+    check_action_mode(mode)
 
     def policy(obs: np.ndarray, nominal: HybridGains) -> tuple[np.ndarray, HybridGains] | None:
         return apply_action(act(obs), nominal, mode, ranges)

@@ -35,6 +35,7 @@ from bt_assembly.config import (
     params_of,
 )
 from bt_assembly.learn.action_map import ACTION_DIM
+from bt_assembly.learn.residual import ACTION_MODES
 from bt_assembly.skills.obs import SCALE
 
 OBS_PER_STEP = len(SCALE)
@@ -83,6 +84,10 @@ def _env_kwargs(kwargs: Any, values: Mapping[str, Any]) -> dict[str, Any]:
     if "history_len" in kwargs:
         raise RuleBroken("set history_len as the top-level key 'history_len' (it is passed to "
                          "the env), not in env_kwargs")
+    mode = kwargs.get("action_mode", "relative")
+    if mode not in ACTION_MODES:
+        raise RuleBroken(f"action_mode {to_plain(mode)!r} is not one of "
+                         f"{', '.join(ACTION_MODES)}{did_you_mean(str(mode), ACTION_MODES)}")
     return to_plain(kwargs)  # type: ignore[no-any-return]
 
 
@@ -119,7 +124,9 @@ def _gradient_steps(steps: int, values: Mapping[str, Any]) -> int:
 TRAIN_RULES: tuple[Rule, ...] = (
     Rule("net_arch", _net_arch, "a non-empty list of positive integers (a tuple once checked)"),
     Rule("env_kwargs", _env_kwargs, "a mapping of names to values (null: none), without "
-         "history_len (the top-level key sets it)", {"not": {"required": ["history_len"]}}),
+         "history_len (the top-level key sets it); an action_mode in it is one of the "
+         "action modes", {"not": {"required": ["history_len"]},
+                          "properties": {"action_mode": {"enum": list(ACTION_MODES)}}}),
     Rule("ent_coef", _ent_coef, "'auto', 'auto_<initial value > 0>' or a number > 0"),
     Rule("critic_layer_norm", _critic_layer_norm, "true only with algo 'sac'",
          across={"if": {"properties": {"critic_layer_norm": {"const": True}},
