@@ -13,6 +13,7 @@ from bt_assembly.errors import ConfigError, PolicyError
 from bt_assembly.learn.residual import (
     ACTION_MODES,
     AUTHORITIES,
+    ResidualPolicy,
     apply_action,
     check_action_mode,
     make_policy,
@@ -206,3 +207,23 @@ def test_the_fast_skill_consults_the_residual_wherever_it_is_in_contact() -> Non
     assert {contact[n] for n in nominal} == {"ProbeTilt"}
     assert {"TouchFixture", "TouchAgain", "TouchOnceMore", "SpiralSearch",
             "PushAlongBore", "EngageEntrance", "EngageFound"} <= asked
+
+
+def test_a_corrupted_decision_gets_the_authority_of_the_policy_it_replaces() -> None:
+    """fault_action huge: saturated in the wrapped policy's own mode (a manifest's models may
+    differ), the wrapper's mode only for a policy that declares none."""
+    from bt_assembly.learn.faults import FaultyPolicy
+
+    obs = np.zeros(72)
+    wide = ResidualPolicy(lambda o: np.zeros(24), "relative_wide")
+    assert wide.action_mode == "relative_wide"
+    huge = FaultyPolicy(wide, "huge", np.random.default_rng(0), prob=1.0)
+    twist, _ = huge(obs, NOMINAL)
+    np.testing.assert_allclose(np.abs(twist), [0.01] * 3 + [0.05] * 3)
+
+    def plain(o: np.ndarray, nominal: HybridGains) -> tuple[np.ndarray, HybridGains]:
+        return np.zeros(6), nominal
+
+    legacy = FaultyPolicy(plain, "huge", np.random.default_rng(0), prob=1.0)
+    twist, _ = legacy(obs, NOMINAL)
+    np.testing.assert_allclose(np.abs(twist), [0.001] * 3 + [0.01] * 3)

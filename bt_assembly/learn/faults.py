@@ -36,7 +36,9 @@ class FaultyPolicy:
     """Wraps one residual policy (the leaves' protocol ``(obs, nominal_gains) -> (twist,
     gains) | None``) and corrupts its decisions (see the module docstring); ``calls`` and
     ``corrupted`` count them. A corrupted action goes through
-    :func:`bt_assembly.learn.residual.apply_action` in the policy's ``action_mode``."""
+    :func:`bt_assembly.learn.residual.apply_action` in the wrapped policy's ``action_mode``
+    (a :class:`~bt_assembly.learn.residual.ResidualPolicy` declares it), else in
+    ``action_mode``."""
 
     def __init__(self, inner: Callable[..., Any], mode: str, rng: np.random.Generator,
                  action_mode: str = "relative", ranges: Any = None,
@@ -58,7 +60,10 @@ class FaultyPolicy:
             action = np.full(ACTION_DIM, np.nan)
         else:
             action = HUGE_ACTION * np.where(self.rng.random(ACTION_DIM) < 0.5, -1.0, 1.0)
-        return apply_action(action, nominal, self.action_mode, self.ranges)
+        # the authority of the wrapped policy where it declares one (a manifest's models may
+        # differ), else the wrapper's
+        mode = getattr(self.inner, "action_mode", self.action_mode)
+        return apply_action(action, nominal, mode, self.ranges)
 
 
 def zero_residual_policies() -> dict[str, Any]:
@@ -87,7 +92,8 @@ def faulty_policies(policies: dict[str, Any], mode: str, seed: int, action_mode:
 @functools.lru_cache(maxsize=8)
 def policy_action_mode(spec: str) -> str:
     """The action mode a policy file's artefact declares (``relative`` unless an ``.npz``
-    says otherwise; a manifest's models are taken as ``relative``)."""
+    says otherwise; a manifest's models are taken as ``relative`` here, but each loaded model
+    declares its own, which :class:`FaultyPolicy` uses)."""
     if spec in ("none", "") or not spec.endswith(".npz"):
         return "relative"
     from bt_assembly.learn.artefact import CompactPolicy

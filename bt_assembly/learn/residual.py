@@ -110,12 +110,22 @@ def apply_action(a: np.ndarray, nominal: HybridGains, mode: str = "relative",
     return twist, HybridGains(kp_x, kp_f, sigma, nominal.f_des)
 
 
+class ResidualPolicy:
+    """``act(observation) -> action`` in the skill leaves' policy protocol ``(obs,
+    nominal_gains) -> (u_rl, gains) | None``, mapped in :attr:`action_mode` (which the fault
+    wrapper reads, so a corrupted decision gets the same authority as a real one)."""
+
+    def __init__(self, act: Callable[[np.ndarray], np.ndarray], mode: str = "relative",
+                 ranges: ActionRanges | None = None) -> None:
+        self.act, self.action_mode, self.ranges = act, check_action_mode(mode), ranges
+
+    def __call__(self, obs: np.ndarray,
+                 nominal: HybridGains) -> tuple[np.ndarray, HybridGains] | None:
+        return apply_action(self.act(obs), nominal, self.action_mode, self.ranges)
+
+
 def make_policy(act: Callable[[np.ndarray], np.ndarray], mode: str = "relative",
                 ranges: ActionRanges | None = None) -> Policy:
-    """Wraps ``act(observation) -> action`` into the skill leaves' policy protocol."""
-    check_action_mode(mode)
-
-    def policy(obs: np.ndarray, nominal: HybridGains) -> tuple[np.ndarray, HybridGains] | None:
-        return apply_action(act(obs), nominal, mode, ranges)
-
-    return policy
+    """Wraps ``act(observation) -> action`` into the skill leaves' policy protocol (a
+    :class:`ResidualPolicy`; an unknown ``mode`` is a one-line ``ValueError``)."""
+    return ResidualPolicy(act, mode, ranges)
