@@ -18,15 +18,18 @@ Three action modes (chosen in the env / policy config, recorded in the artefact'
   ``Sigma_nom + a`` (any selection in [0, 1] from any nominal), the gains clipped only to
   the bounds every gain set obeys (:data:`~bt_assembly.control.hybrid.GAIN_PARAMS`: ``Kp^X``
   500, ``Kp^F`` 10), so the zero action is the nominal command bit for bit in every set.
-  The ranges follow the fast skill's own tip speeds in contact, measured over 10 nominal
-  episodes of the paper's conditions (seeds 0-9, periods with a mean push above 1 N; median /
-  p90 per period): guarded touch 6.3 / 9.9 mm/s, engaging 6.1 / 10.1 mm/s and 0.005 /
-  0.023 rad/s, pushing 60 / 64 mm/s (the planned blend) and 0.007 / 0.014 rad/s, the touch's
-  rotation 0.003 / 0.019 rad/s (the tilt probe, which runs nominal, turns at 0.15 / 0.26
-  rad/s). 10 mm/s can stop, reverse or double the touch and the engagement and change the
-  push by a sixth; 0.05 rad/s is twice the p90 of the contact leaves' rotation. Safety
-  stays where it is for every mode: the tree's invariants, the force limit and the
-  controller's twist and lead limits, never the policy.
+  The ranges follow the fast skill's own tip speeds in contact (the tip twist at the end of
+  each policy period whose mean push exceeds 1 N; median / p90 / p99 over 10 nominal episodes
+  of the paper's conditions, seeds 0-9, and, for the spiral, 10 with the detector error of
+  ``hard/detector_error_large``): guarded touch 6.1 / 7.6 / 8.5 mm/s and 0.019 / 0.025 /
+  0.025 rad/s; engaging 5.1 / 6.8 / 7.5 mm/s and 0.021 / 0.042 / 0.052 rad/s; spiral search
+  5.5 / 7.5 / 9.8 mm/s and 0.013 / 0.036 / 0.055 rad/s; pushing 61 / 64 / 64 mm/s (the
+  planned blend) and 0.007 / 0.014 / 0.017 rad/s; the tilt probe, which runs nominal, turns
+  at 0.15 / 0.26 / 0.28 rad/s. 10 mm/s is above the p99 of touch, engagement and search (it
+  can stop, reverse or double them) and a sixth of the push; 0.05 rad/s is about their p99
+  rotation, twice the touch's and three times the push's p90. Safety stays where it is for
+  every mode: the tree's invariants, the force limit and the controller's twist and lead
+  limits, never the policy.
 * ``absolute``: the paper's literal reading; the action *sets* gains and selection inside the
   fixed ranges of :class:`bt_assembly.learn.action_map.ActionRanges` (a = 0 is mid-range).
 
