@@ -1,11 +1,14 @@
 # Faults on top of the paper's conditions. Every controller must not crash and must stop
 # safely; where a controller still inserts reliably, its measured success is kept as a floor.
 # Measured runs: seeds 3000-3009; residual = policies/shipped/policy.npz (sha256 7c3f3ded...),
-# on the probing tree it was trained on. Re-measured with the adaptive skill as nominal (this
-# commit): every episode of both stops safely; nominal inserts wrench_dropout, action_nan and
-# action_huge 10/10, wrench_spikes 9/10, grasp_loosen 4/10, hole_shifted 5/10; the frozen
-# readings and hole_far 0/10 (the blocked-move guard stops them). The per-row comments below
-# are the earlier probing-recipe runs.
+# on the probing tree it was trained on. Re-measured with the adaptive skill as nominal (its
+# guarded touches at their planned 9 mm/s, and the touches and the spiral search asking the
+# policy, so the action faults reach them too; this commit): every episode of both stops
+# safely; nominal inserts wrench_dropout, action_nan and action_huge 10/10 (action_huge
+# first-time-through 4/10, p95 19.1 N), wrench_spikes 8/10 (2 stopped by force_ok),
+# grasp_loosen 4/10, hole_shifted 7/10; the frozen readings and hole_far 0/10 (the
+# blocked-move guard and force_ok stop them). The per-row comments below are the earlier
+# probing-recipe runs.
 suite: faults
 description: >-
   Faults on top of the paper's conditions. Success is not the point: every episode must stop
