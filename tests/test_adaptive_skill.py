@@ -212,3 +212,73 @@ def test_a_fragile_part_gets_shorter_leads_and_slower_engaging_more_time(limit, 
     # the motion leaves keep their leads (the probing tree crawls under them)
     assert nodes["Lift"].contact_limits(base) is base
     assert nodes["CenterOverEntrance"].contact_limits(base).max_pose_lead == base.max_pose_lead
+
+
+DEEP_BORE = {"hole_depth_m": 0.08, "insert_depth_m": [0.02, 0.06], "peg_length_m": 0.12}
+EDGE_SEED = 9003  # a 120 mm peg whose lowest edge settles under the grasp pivot
+
+
+def _in_hand_tilt(r: Runner) -> float:
+    """The true in-hand tilt now [rad]: the sampled one plus the in-hand rotation about the
+    pad normal since the start (what the probe should read)."""
+    d = r.context.estimates.grasp_ref[1].T @ r.episode.peg_in_mount()[1]
+    return float(r.episode.params.alpha + np.arctan2(d[2, 1], d[1, 1]))
+
+
+def _probe_estimate(flat_check: bool) -> tuple[float, float, object]:
+    r = Runner(TREE, default_scenario().with_overrides(DEEP_BORE), EDGE_SEED, GAINS)
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    if not flat_check:
+        probe.params["max_flat_height_m"] = 0.0
+    seen: list[tuple[float, float]] = []
+    apply = r.context.estimates.apply_tilt
+
+    def record(alpha: float, beta: float, **kw: bool) -> None:
+        seen.append((alpha, _in_hand_tilt(r)))
+        apply(alpha, beta, **kw)
+
+    r.context.estimates.apply_tilt = record  # type: ignore[method-assign]
+    for _ in range(400):  # 10 s of policy periods
+        if seen or r.tick().name != "RUNNING":
+            break
+    return seen[0][0], seen[0][1], probe
+
+
+def test_a_face_settled_on_its_edge_is_not_taken_for_flat() -> None:
+    # Without the check the probe settles where the torque about the tip vanishes on the
+    # edge (L sin(alpha) = (side / 2) cos(alpha)) and reads almost no tilt.
+    est, true, probe = _probe_estimate(flat_check=False)
+    assert abs(est - true) > 0.1, (est, true)
+    assert probe.kick is None
+    # With it, the corrected tip sits above the fixture top, the probe turns the peg on with
+    # the edge kick and reads the tilt once the face lands.
+    est, true, probe = _probe_estimate(flat_check=True)
+    assert probe.kick is not None
+    assert abs(est - true) < 0.02, (est, true)
+    assert float(np.linalg.norm(probe.kick)) == pytest.approx(probe.params["edge_kick_nm"])
+
+
+def test_a_following_tilt_estimate_adds_the_in_hand_rotation() -> None:
+    from bt_assembly.sim.rotations import rot_x
+
+    r = Runner(TREE, default_scenario(), 3, GAINS)
+    est, loop = r.context.estimates, r.context.loop
+    pos, rot = est.grasp_ref
+    turn = {"rad": 0.0}
+    est.episode.peg_in_mount = lambda: (pos, rot @ rot_x(turn["rad"]))  # type: ignore[method-assign]
+    est.apply_tilt(0.1, 0.05, follow_rotation=True)
+    turn["rad"] = 0.02  # the peg turns 0.02 rad in the grasp about the pad normal
+    est.follow_in_hand_rotation()
+    assert est.tilt == pytest.approx((0.12, 0.05))
+    np.testing.assert_allclose(loop.tool_rot, rot_x(0.12), atol=1e-12)
+    turn["rad"] = 0.01
+    est.follow_in_hand_rotation()
+    assert est.tilt == pytest.approx((0.11, 0.05))
+    assert r.checkpoint()["tilt_follows_rotation"] is True
+    est.apply_tilt(0.1, 0.05)  # not following: the estimate stays as probed
+    turn["rad"] = 0.04
+    est.follow_in_hand_rotation()
+    assert est.tilt == pytest.approx((0.1, 0.05))
+    np.testing.assert_allclose(loop.tool_rot, rot_x(0.1), atol=1e-12)
+    est.clear_tilt()
+    assert not est.follows_rotation and est.tilt is None

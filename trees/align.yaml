@@ -8,7 +8,11 @@
 #     - the contact is as low as a nearly untilted peg makes it (flat_contact): engage
 #       directly, without probing the tilt; if that fails, probe after all;
 #     - otherwise probe: press with torque nulling until the peg face lies flat (the rotation
-#       gives the in-hand and fixture tilts, which correct the controller's tip model);
+#       gives the in-hand and fixture tilts, which correct the controller's tip model); a
+#       face that settles on its edge (the tip model corrected by that estimate still puts
+#       the tip more than 0.8 mm above the fixture top) is turned on with a 0.03 N m kick
+#       until it lands; from then on the tip model follows the peg's in-hand rotation that
+#       the slip sensor reads;
 #  4. centre over the detected entrance along the estimated axis and engage with lateral and
 #     yaw compliance; when the peg sits on the fixture top instead (detector error beyond the
 #     chamfer), spiral over the error region until it drops in, then engage.
@@ -60,7 +64,8 @@ skills:
                       - {type: MakeContact, name: TouchAgain,
                          params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0, residual: shared}}
                       - {type: ProbeTilt, name: ProbeAgain,
-                         params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
+                         params: {timeout_s: 6.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
+                                  edge_kick_nm: 0.03, follow_rotation: true}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
                       - {type: CenterOverHole, name: CenterAgain,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
@@ -77,7 +82,8 @@ skills:
                   # the tilt estimate is the rotation this took, which a residual twist or
                   # gain would bias)
                   - {type: ProbeTilt, name: ProbeTilt,
-                     params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
+                     params: {timeout_s: 6.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
+                              edge_kick_nm: 0.03, follow_rotation: true}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.006}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,
@@ -117,7 +123,8 @@ skills:
                           - {type: MakeContact, name: TouchOnceMore,
                              params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0, residual: shared}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
-                             params: {timeout_s: 6.0, max_rot_lead_rad: 0.06}}
+                             params: {timeout_s: 6.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
+                                      edge_kick_nm: 0.03, follow_rotation: true}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}
                           - {type: CenterOverHole, name: CenterOnceMore,
                              params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,

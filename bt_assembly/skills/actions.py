@@ -197,6 +197,7 @@ class ControlAction(PlannedMove, ActionBehaviour):
         if ctx.sim_error is not None:
             self.feedback_message = f"simulation failed: {ctx.sim_error}"
             return Status.FAILURE
+        ctx.estimates.follow_in_hand_rotation()
         base = self.gains()
         gains, residual = self._residual(base)
         loop = ctx.loop

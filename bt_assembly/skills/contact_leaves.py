@@ -149,6 +149,21 @@ class ProbeTilt(ControlAction):
               "peg's face may come down when the face lands flat: the tilting rate is capped "
               "at this over the peg side, since a faster landing slaps the surface (0: the "
               "controller's rate limit)", lo=0.0, hi=0.1),
+        Param("max_flat_height_m", "float", 0.0, "a settled face counts as flat only if the "
+              "tip model corrected for the estimated tilt puts the tip at most this high above "
+              "the fixture top (task z); higher, the face is still on an edge (the torque "
+              "about the tip vanishes where the lowest edge lies under the grasp pivot, "
+              "L sin(alpha) = (side / 2) cos(alpha)) and the probe goes on (0: no check)",
+              lo=0.0, hi=0.01),
+        Param("edge_kick_nm", "float", 0.0, "once a settled face fails the flatness check: a "
+              "tilting-torque set-point [N m] about the pad normal, in the sense the probe has "
+              "turned the tool so far (against the estimated in-hand tilt), which turns the "
+              "peg on past the edge where the torque vanishes until the face lands (0: none, "
+              "the probe waits for its time-out)", lo=0.0, hi=0.5),
+        Param("follow_rotation", "bool", False, "after the estimate, the tip model follows the "
+              "peg's in-hand rotation about the pad normal that the in-hand slip sensor reads "
+              "(a loaded peg turns in the grasp: measured up to 0.03 rad while probing and "
+              "engaging under 3x the paper's noise)"),
         Param("landing_height_m", "float", 0.0, "the landing speed applies only once the tip "
               "is this low above the fixture top (task z): rocking about its lowest edge, the "
               "tip comes down as the face turns flat, and the face lands near z = 0 (0: "
@@ -167,10 +182,23 @@ class ProbeTilt(ControlAction):
             return base.w_max
         return min(base.w_max, land / float(self.context.episode.params.peg_side))
 
+    def gains(self) -> HybridGains:
+        """The gain set's, plus the edge kick's tilting torque (task x, y) once it is on."""
+        g = super().gains()
+        if self.kick is None:
+            return g
+        if getattr(self, "_kick_key", None) is not g:
+            self._kick_key = g
+            f_des = g.f_des.copy()
+            f_des[3:5] += self.kick
+            self._kicked = HybridGains(g.kp_x, g.kp_f, g.sigma, f_des)
+        return self._kicked
+
     def initialise(self) -> None:
         """Clears the tip model's tilt correction and the context's tilt estimate, so the probe
         reads the whole tilt, then starts as every leaf does."""
         self.context.estimates.clear_tilt()
+        self.kick: np.ndarray | None = None  # the edge kick's torque (2,) [N m], task x, y
         self.window: deque[tuple[np.ndarray, float, float]] = deque(
             maxlen=self.params["settle_periods"] + 1)
         super().initialise()
@@ -205,7 +233,21 @@ class ProbeTilt(ControlAction):
                                  f"{len(self.window) - 1}/{p['settle_periods']} periods")
         if ok:
             alpha, beta = tilt_from_rotation(obs.rot)
-            self.context.estimates.apply_tilt(alpha, beta)
+            est = self.context.estimates
+            if p["max_flat_height_m"]:
+                h = est.tip_height_with_tilt(obs, alpha)
+                if h > p["max_flat_height_m"]:
+                    if self.kick is None and p["edge_kick_nm"]:
+                        # the tool turns by -alpha about the pad normal (tcp x) to lay the
+                        # face flat; the set-point asks for more of that turn
+                        axis = obs.rot[:2, 0]
+                        self.kick = (-math.copysign(p["edge_kick_nm"], alpha)
+                                     * axis / max(float(np.linalg.norm(axis)), 1e-9))
+                    self.feedback_message += (f"; not flat: corrected tip {h * 1e3:.2f} mm above "
+                                              f"the fixture top (max "
+                                              f"{p['max_flat_height_m'] * 1e3:.2f})")
+                    return Status.RUNNING
+            est.apply_tilt(alpha, beta, follow_rotation=p["follow_rotation"])
             self.feedback_message += f"; tilt estimate alpha {alpha:.3f}, beta {beta:.3f} rad"
             return Status.SUCCESS
         return Status.RUNNING

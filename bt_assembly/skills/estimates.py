@@ -6,7 +6,9 @@ assumes the peg sits straight in the grasp. A run refines both:
 
 * the probed tilts (``ProbeTilt``): the in-hand tilt ``alpha`` corrects the controller's tip
   model (:meth:`Estimates.apply_tilt`), the fixture tilt ``beta`` gives the bore axis
-  (:meth:`Estimates.bore_rotation`);
+  (:meth:`Estimates.bore_rotation`); optionally the estimate then follows the peg's in-hand
+  rotation about the pad normal as the in-hand slip sensor reads it
+  (:meth:`Estimates.follow_in_hand_rotation`: the peg turns in the grasp when loaded);
 * the localised entrance (``Engage``): the align goal ``x_g^align`` the insertion starts from;
 * the in-hand axial slip, read as an in-hand slip sensor would (the true peg pose in the
   gripper mount frame against the pose at the start of the run), which corrects the tip
@@ -42,6 +44,8 @@ class Estimates:
         self.episode = episode
         self.loop = loop
         self.tilt: tuple[float, float] | None = None
+        self.follows_rotation = False
+        self._rot_at_tilt = 0.0
         self.align_goal: tuple[np.ndarray, np.ndarray] | None = None
         p = episode.grasp_dims
         self._pivot_in_tcp = np.array([0.0, 0.0, p["tcp"] - p["pad_mid"]])
@@ -49,19 +53,55 @@ class Estimates:
         tip = episode.peg_tip_in_mount() - self.grasp_ref[0]
         self._grasp_tip_dir = tip / np.linalg.norm(tip)  # peg centre -> tip, mount frame
 
-    def apply_tilt(self, alpha: float, beta: float) -> None:
+    def apply_tilt(self, alpha: float, beta: float, follow_rotation: bool = False) -> None:
         """Corrects the tip model for an estimated in-hand tilt ``alpha`` [rad] about the pad
         normal (tcp x), pivoting about the pads' middle; ``beta`` [rad] (the hole's tilt) is
-        kept for the bore axis."""
+        kept for the bore axis. With ``follow_rotation``, :meth:`follow_in_hand_rotation`
+        adds the in-hand rotation from now on."""
+        self._set_alpha(alpha)
+        self.tilt = (float(alpha), float(beta))
+        self.follows_rotation = bool(follow_rotation)
+        self._rot_at_tilt = self.in_hand_rotation()
+
+    def _set_alpha(self, alpha: float) -> None:
+        r = rot_x(alpha)
+        self.loop.set_tool_correction(self._pivot_in_tcp - r @ self._pivot_in_tcp, r)
+
+    def in_hand_rotation(self) -> float:
+        """The peg's rotation [rad] in the grasp about the pad normal since the start of the
+        run, as the in-hand slip sensor reads it (the one
+        :class:`~bt_assembly.skills.conditions.PegGrasped` uses)."""
+        d = self.grasp_ref[1].T @ self.episode.peg_in_mount()[1]
+        return float(np.arctan2(d[2, 1], d[1, 1]))
+
+    def follow_in_hand_rotation(self) -> None:
+        """With a following estimate (:meth:`apply_tilt`), adds the in-hand rotation since the
+        last call to ``alpha`` and corrects the tip model again (called once per policy
+        period); else nothing."""
+        if not self.follows_rotation or self.tilt is None:
+            return
+        now = self.in_hand_rotation()
+        if now == self._rot_at_tilt:
+            return
+        alpha = self.tilt[0] + now - self._rot_at_tilt
+        self._rot_at_tilt = now
+        self._set_alpha(alpha)
+        self.tilt = (alpha, self.tilt[1])
+
+    def tip_height_with_tilt(self, obs: Observation, alpha: float) -> float:
+        """Task-frame height [m] of the tip that the model corrected for an in-hand tilt
+        ``alpha`` [rad] puts at ``obs`` (an observation taken with the nominal tip model). With
+        the peg face lying flat on the fixture top this is about 0; with the face still on an
+        edge it is about ``(side / 2) sin(tilt error)`` higher."""
         r = rot_x(alpha)
         offset = self._pivot_in_tcp - r @ self._pivot_in_tcp
-        self.loop.set_tool_correction(offset, r)
-        self.tilt = (float(alpha), float(beta))
+        return float(obs.pos[2] + (obs.rot @ offset)[2])
 
     def clear_tilt(self) -> None:
         """Forgets the tilt estimate: the nominal tip model, the detected bore axis."""
         self.loop.set_tool_correction(np.zeros(3), np.eye(3))
         self.tilt = None
+        self.follows_rotation = False
 
     def bore_rotation(self) -> np.ndarray:
         """The estimated bore axis as a rotation (3, 3) of the task frame: the probed fixture

@@ -105,7 +105,8 @@ class Runner:
             st = self.resume_state
             est = self.context.estimates
             if st.get("tilt_estimate") is not None:
-                est.apply_tilt(*st["tilt_estimate"])
+                est.apply_tilt(*st["tilt_estimate"],
+                               follow_rotation=bool(st.get("tilt_follows_rotation", False)))
             if st.get("align_goal") is not None:
                 est.align_goal = (np.array(st["align_goal"][0]), np.array(st["align_goal"][1]))
             self.context.period.index = int(st.get("period_index", 0))
@@ -154,7 +155,7 @@ class Runner:
         process on the same cell state can resume (``Runner(..., resume_state=...)``)."""
         est = self.context.estimates
         ag = est.align_goal
-        return {"tilt_estimate": est.tilt,
+        return {"tilt_estimate": est.tilt, "tilt_follows_rotation": est.follows_rotation,
                 "align_goal": None if ag is None else [ag[0].tolist(), ag[1].tolist()],
                 "period_index": self.context.period.index}
 

@@ -2,7 +2,7 @@
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
 # noise and detector error. Not in the CI selection (240 episodes: about 80 s on two
 # workers). Every value inside these ranges must build a valid cell (no crash). Expectations
-# from the measured run (this commit), set a little below it; overall 208/240 = 87 %.
+# from the measured run (this commit), set a little below it; overall 219/240 = 91 %.
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -28,16 +28,18 @@ scenarios:
     description: entrance chamfer 0-3 mm
     conditions: {hole_chamfer_m: [0.0, 0.003]}
     expect:
-      # measured: 40/40 (4 by the spiral search where there is no chamfer), median 3.87 s
+      # measured: 39/40 (EngageOnceMore 1, seed 9006 with a 0.1 mm chamfer: 40/40 before
+      # the tip model followed the in-hand rotation), median 3.87 s
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
   deep_bore:
     description: an 80 mm bore, depth goal 20-60 mm, 120 mm peg
     conditions: {hole_depth_m: 0.08, insert_depth_m: [0.02, 0.06], peg_length_m: 0.12}
     expect:
-      # measured: 23/40 (EngageOnceMore 11, ProbeOnceMore 5, one grasp slip): the in-hand
-      # tilt estimate is wrong for the 120 mm peg (e.g. seed 9003: 0.149 rad true, -0.004
-      # and -0.038 estimated), median 5.02 s, p95 26.6 N
-      nominal: {min_success_rate: 0.45, no_crash: true, stops_safely: true}
+      # measured: 35/40 (ProbeTilt 4 time-outs, one in_workspace stop while the probe
+      # rolled the peg on over its edge), median 5.61 s, p95 24.9 N; 23/40 before the probe
+      # checked that the face lies flat: its in-hand tilt estimate settled on the 120 mm
+      # peg's edge (e.g. seed 9003: 0.149 rad true, -0.004 and -0.038 estimated)
+      nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
   force_limit:
     description: a fragile part, force limit 8 N
     conditions: {force_limit_n: 8.0}
@@ -57,6 +59,6 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 28/40 (ProbeTilt 7, EngageOnceMore 3, ProbeOnceMore 1, one grasp slip),
-      # median 4.11 s, p95 21.5 N
+      # measured: 28/40 (ProbeTilt 8 time-outs, rocking: the tilting rate stays above its
+      # settle limit; EngageOnceMore 3, ProbeOnceMore 1), median 4.12 s, p95 21.5 N
       nominal: {min_success_rate: 0.6, no_crash: true, stops_safely: true}

@@ -74,10 +74,9 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: nominal 9/20 = 0.45 (EngageOnceMore 7: stuck about 1 mm deep in the chamfer
-      # after probing large tilts under 3x noise; 2 centring moves stopped as blocked; one
-      # force_ok stop), median 11.18 s, p95 peak force 41.3 N, 0 unsafe (8/20 before the
-      # guarded descent kept its planned speed; 5/20 with a capped face landing as well);
-      # the probing tree: 0/20, 21.4 N
-      nominal: {min_success_rate: 0.4, max_p95_peak_force_n: 42.0, stops_safely: true}
+      # measured: nominal 15/20 = 0.75 (EngageOnceMore 3, ProbeTilt 2 time-outs), 4 first
+      # time through, median 8.60 s, p95 peak force 22.3 N, 0 unsafe; 9/20 and p95 41.3 N
+      # before the probe checked that the face lies flat (on 40 other seeds, 7000-7039:
+      # 27/40 against 21/40); the probing tree: 0/20, 21.4 N
+      nominal: {min_success_rate: 0.65, max_p95_peak_force_n: 26.0, stops_safely: true}
       residual: {max_p95_peak_force_n: 28.0, stops_safely: true}
