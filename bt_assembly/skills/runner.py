@@ -105,7 +105,8 @@ class Runner:
             st = self.resume_state
             est = self.context.estimates
             if st.get("tilt_estimate") is not None:
-                est.apply_tilt(*st["tilt_estimate"],
+                alpha, beta = st["tilt_estimate"]
+                est.apply_tilt(alpha, beta,
                                follow_rotation=bool(st.get("tilt_follows_rotation", False)))
             if st.get("align_goal") is not None:
                 est.align_goal = (np.array(st["align_goal"][0]), np.array(st["align_goal"][1]))
