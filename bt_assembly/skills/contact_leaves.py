@@ -136,6 +136,7 @@ class ProbeTilt(ControlAction):
     fixture tilt; the first corrects the controller's tip model."""
 
     DEFAULT_GAINS = "probe"
+    kick: np.ndarray | None = None  # the edge kick's torque (2,) [N m], task x, y (reset on start)
     PARAMS = COMMON + (
         Param("max_torque_nm", "float", 0.15, "settled tilting torque [N m]", lo=0.0, hi=5.0),
         Param("max_torque_frac", "float", 0.5, "settled tilting torque as a fraction of the "
@@ -198,7 +199,7 @@ class ProbeTilt(ControlAction):
         """Clears the tip model's tilt correction and the context's tilt estimate, so the probe
         reads the whole tilt, then starts as every leaf does."""
         self.context.estimates.clear_tilt()
-        self.kick: np.ndarray | None = None  # the edge kick's torque (2,) [N m], task x, y
+        self.kick = None
         self.window: deque[tuple[np.ndarray, float, float]] = deque(
             maxlen=self.params["settle_periods"] + 1)
         super().initialise()
