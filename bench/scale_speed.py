@@ -4,7 +4,7 @@ same K CPUs; Ray's overhead per task; and what those figures give a cluster.
 
     python bench/scale_speed.py [--suite paper] [--scenario NAME] [--episodes 40]
                                 [--workers 2] [--controller nominal] [--no-ray]
-                                [--repeat R]
+                                [--repeat R] [--paired R]
 
 Every backend runs the same episodes (the scenario's first N seeds) and must give the same
 records (checked). Each is timed twice:
@@ -23,6 +23,14 @@ bounds the speed-up on K idle cores to K x CPU efficiency.
 Ray's overhead per task: the mean wall time per task of 400 no-op tasks on the K CPUs
 (scheduling, argument and result transfer), and the pickled size of an episode's arguments
 and record.
+
+``--paired R`` compares Ray with the forked pool only, as R pairs of fresh processes run
+one after the other in alternating order (pool first, then Ray first, ...): on a machine
+whose speed drifts with other jobs, each pair sees nearly the same machine, which the best
+of separate repeats does not. It prints each pair's Ray / pool ratio of episodes/s, cold
+and warm, their geometric mean with a 95 % bootstrap interval (``scipy.stats.bootstrap``
+over the pairs), Ray's extra start-up (the cold runs' extra wall time) and the run length
+from which that start-up is under 10 % of a cold run.
 """
 
 from __future__ import annotations
@@ -158,6 +166,8 @@ def main() -> int:
     ap.add_argument("--no-ray", action="store_true", help="local backends only")
     ap.add_argument("--repeat", type=int, default=1,
                     help="repeat the whole set; the best run of each is reported")
+    ap.add_argument("--paired", type=int, default=0, metavar="R",
+                    help="R alternating pairs of fresh pool and Ray processes (module doc)")
     ap.add_argument("--nodes", type=int, default=100, help="cluster of the extrapolation")
     ap.add_argument("--node-cpus", type=int, default=16, help="CPUs per node there")
     ap.add_argument("--child", choices=MODES, help=argparse.SUPPRESS)
@@ -180,6 +190,8 @@ def main() -> int:
             "--workers", str(k), "--controller", a.controller]
     if a.scenario:
         base += ["--scenario", a.scenario]
+    if a.paired:
+        return paired(a, base)
     digests: set[str] = set()
     for rep in range(a.repeat):
         for mode in MODES:
@@ -250,6 +262,59 @@ def main() -> int:
               f"{t_ep:.2f} s); arguments {r['arg_bytes']:.0f} B, record "
               f"{r['result_bytes']:.0f} B pickled")
         cluster_note(a, res, r)
+    return 0 if len(digests) == 1 else 1
+
+
+def run_child(base: list[str], mode: str) -> dict[str, Any]:
+    """One ``--child`` process of ``mode``; its RESULT record (SystemExit if it failed)."""
+    proc = subprocess.run([*base, "--child", mode], capture_output=True, text=True, check=False)
+    line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT ")]
+    if proc.returncode or not line:
+        raise SystemExit(f"{mode} failed:\n{proc.stderr[-2000:]}")
+    return json.loads(line[-1][7:])
+
+
+def geo_mean_ci(ratios: list[float]) -> tuple[float, float, float]:
+    """Geometric mean of ``ratios`` and its 95 % bootstrap interval (percentile method)."""
+    import numpy as np
+    from scipy.stats import bootstrap
+
+    logs = np.log(np.asarray(ratios, float))
+    mean = float(np.exp(logs.mean()))
+    if len(logs) < 2 or np.ptp(logs) == 0.0:
+        return mean, mean, mean
+    ci = bootstrap((logs,), np.mean, confidence_level=0.95, n_resamples=10000,
+                   method="percentile", rng=np.random.default_rng(0)).confidence_interval
+    return mean, float(np.exp(ci.low)), float(np.exp(ci.high))
+
+
+def paired(a: argparse.Namespace, base: list[str]) -> int:
+    """``--paired``: R alternating pairs of fresh forked-pool and Ray processes (module doc)."""
+    pairs: list[dict[str, dict[str, Any]]] = []
+    digests: set[str] = set()
+    for rep in range(a.paired):
+        order = ("fork", "ray") if rep % 2 == 0 else ("ray", "fork")
+        pair = {mode: run_child(base, mode) for mode in order}
+        pairs.append(pair)
+        for r in pair.values():
+            digests |= {r["cold_digest"], r["warm_digest"]}
+        f, r = pair["fork"], pair["ray"]
+        print(f"  pair {rep + 1} ({order[0]} first): pool cold {f['cold']:.3f} warm "
+              f"{f['warm']:.3f} episodes/s, Ray cold {r['cold']:.3f} warm {r['warm']:.3f}; "
+              f"Ray / pool cold {r['cold'] / f['cold']:.3f}, warm {r['warm'] / f['warm']:.3f}",
+              flush=True)
+    for ph in ("cold", "warm"):
+        ratios = [p["ray"][ph] / p["fork"][ph] for p in pairs]
+        m, lo, hi = geo_mean_ci(ratios)
+        print(f"{ph}: Ray / forked pool, episodes/s: geometric mean {m:.3f} (95 % CI "
+              f"{lo:.3f} to {hi:.3f}) over {len(ratios)} pairs")
+    extra = [a.episodes / p["ray"]["cold"] - a.episodes / p["fork"]["cold"] for p in pairs]
+    extra_s = sorted(extra)[len(extra) // 2]
+    pool_rate = sorted(p["fork"]["warm"] for p in pairs)[len(pairs) // 2]
+    print(f"Ray's extra start-up: median {extra_s:.2f} s per cold run; under 10 % of a cold "
+          f"run from about {9 * extra_s * pool_rate:.0f} episodes at the pool's median warm "
+          f"{pool_rate:.2f} episodes/s")
+    print(f"records identical across backends and runs: {len(digests) == 1}")
     return 0 if len(digests) == 1 else 1
 
 
