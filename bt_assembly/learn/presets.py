@@ -9,6 +9,8 @@ source checkout, ``bt_assembly/data/policies`` in an installed wheel, or
            explains the choice).
 ``fast_wide`` ``fast`` with the wide residual authority (``action_mode: relative_wide``;
            the file names the differences).
+``fast_wide_fused`` ``fast_wide`` with fused updates (32 per jitted call; the file names
+           the differences).
 
 A preset name or a path to any YAML file in the same format is accepted by
 :func:`load_preset`.
