@@ -59,6 +59,7 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 28/40 (ProbeTilt 8 time-outs, rocking: the tilting rate stays above its
-      # settle limit; EngageOnceMore 3, ProbeOnceMore 1), median 4.12 s, p95 21.5 N
+      # measured: 28/40 (ProbeTilt 8 time-outs on 16-25 mm pegs: the probe turns the peg the
+      # wrong way where its lowest edge lies beyond the grasp pivot; EngageOnceMore 3,
+      # ProbeOnceMore 1), median 4.12 s, p95 21.5 N
       nominal: {min_success_rate: 0.6, no_crash: true, stops_safely: true}
