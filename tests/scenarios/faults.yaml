@@ -7,8 +7,10 @@
 # safely; nominal inserts wrench_dropout, action_nan and action_huge 10/10 (action_huge
 # first-time-through 4/10, p95 19.1 N), wrench_spikes 8/10 (2 stopped by force_ok),
 # grasp_loosen 4/10, hole_shifted 7/10; the frozen readings and hole_far 0/10 (the
-# blocked-move guard and force_ok stop them). The per-row comments below are the earlier
-# probing-recipe runs.
+# blocked-move guard and force_ok stop them). Again on the head with the probe's flatness
+# check and edge kick (the nominal against the tree before it, paired): the same successes
+# in every row, every episode safe, action_huge p95 18.6 N. The per-row comments below are
+# the earlier probing-recipe runs.
 suite: faults
 description: >-
   Faults on top of the paper's conditions. Success is not the point: every episode must stop
