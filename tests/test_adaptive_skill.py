@@ -282,3 +282,26 @@ def test_a_following_tilt_estimate_adds_the_in_hand_rotation() -> None:
     np.testing.assert_allclose(loop.tool_rot, rot_x(0.1), atol=1e-12)
     est.clear_tilt()
     assert not est.follows_rotation and est.tilt is None
+
+
+def test_finished_runs_are_freed_every_few_runners() -> None:
+    """A finished run is a web of reference cycles (py_trees' parents, the shared context):
+    with the automatic collector off, building GC_EVERY more runners frees it."""
+    import gc
+    import weakref
+
+    from bt_assembly.skills import runner as runner_mod
+
+    gc.collect()
+    gc.disable()
+    try:
+        r = Runner(TREE, default_scenario(), 3, GAINS)
+        r.run(max_ticks=3)
+        ref = weakref.ref(r.context)
+        del r
+        assert ref() is not None  # kept by its cycles alone
+        for _ in range(runner_mod.GC_EVERY):
+            runner_mod.collect_finished_runs()
+        assert ref() is None
+    finally:
+        gc.enable()

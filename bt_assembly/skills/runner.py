@@ -14,6 +14,7 @@ or null).
 
 from __future__ import annotations
 
+import gc
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -54,6 +55,28 @@ def action_ticks(skill: py_trees.behaviour.Behaviour) -> int:
     return sum(getattr(b, "tick_count", 0) for b in skill.iterate())
 
 
+#: Runners built between two full garbage collections (:func:`collect_finished_runs`).
+GC_EVERY = 20
+_runners_built = 0
+
+
+def collect_finished_runs() -> None:
+    """Runs a full garbage collection before every :data:`GC_EVERY`-th :class:`Runner`.
+
+    A finished run's objects form reference cycles (py_trees' parent links, the context its
+    behaviours share, a training env's policy callback), so only the cyclic collector frees
+    them, and with them the episode's MuJoCo model and data. Beside the large heap of the
+    imported libraries, Python's thresholds put that collection off for dozens of episodes:
+    measured, 8.5 MB per suite episode and 24 MB per training-env episode stayed allocated
+    (a training run's two env processes had reached 4 GB each at 75k env steps). One full
+    collection took about 130 ms there, about 7 ms per episode every 20.
+    """
+    global _runners_built
+    _runners_built += 1
+    if _runners_built % GC_EVERY == 0:
+        gc.collect()
+
+
 def robot_gains_file(gains_file: str, robot: str) -> str:
     """The gain file for ``robot``: ``gains_file`` itself, except that the shipped default
     (``controllers/nominal.yaml``, the UR5e's) stands for the shipped file of the scenario's
@@ -82,6 +105,7 @@ class Runner:
     def __post_init__(self) -> None:
         from bt_assembly.skills.loader import load_tree
 
+        collect_finished_runs()
         self.rng = np.random.default_rng(self.seed)
         self.loaded = load_tree(self.tree_file)
         if self.policies:  # a key the leaves ask for must be given (None: nominal on purpose)
