@@ -22,7 +22,8 @@ SHIPPED = {
               "tests/scenarios/faults.yaml"],
     "gains": ["controllers/nominal.yaml"],
     "training config": ["policies/paper.yaml", "policies/fast.yaml", "policies/fast_wide.yaml",
-                        "policies/fast_wide_fused.yaml", "policies/panda_finetune.yaml", "policies/shipped/align.config.yaml"],
+                        "policies/fast_wide_fused.yaml", "policies/panda_finetune.yaml",
+                        "policies/shipped/align.config.yaml"],
     "policy manifest": ["policies/shipped/per_skill.yaml"],
 }
 
