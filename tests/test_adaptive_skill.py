@@ -221,8 +221,7 @@ EDGE_SEED = 9003  # a 120 mm peg whose lowest edge settles under the grasp pivot
 def _in_hand_tilt(r: Runner) -> float:
     """The true in-hand tilt now [rad]: the sampled one plus the in-hand rotation about the
     pad normal since the start (what the probe should read)."""
-    d = r.context.estimates.grasp_ref[1].T @ r.episode.peg_in_mount()[1]
-    return float(r.episode.params.alpha + np.arctan2(d[2, 1], d[1, 1]))
+    return float(r.episode.params.alpha + r.context.estimates.in_hand_rotation())
 
 
 def _probe_estimate(flat_check: bool) -> tuple[float, float, object]:
@@ -256,6 +255,13 @@ def test_a_face_settled_on_its_edge_is_not_taken_for_flat() -> None:
     assert probe.kick is not None
     assert abs(est - true) < 0.02, (est, true)
     assert float(np.linalg.norm(probe.kick)) == pytest.approx(probe.params["edge_kick_nm"])
+    kicked = probe.gains()
+    np.testing.assert_allclose(kicked.f_des[3:5], probe.context.gains.get("probe").f_des[3:5]
+                               + probe.kick)
+    assert probe.gains() is kicked  # one object while the kick stands
+    probe.kick = -probe.kick  # a later run of the leaf kicks the other way
+    np.testing.assert_allclose(probe.gains().f_des[3:5],
+                               probe.context.gains.get("probe").f_des[3:5] + probe.kick)
 
 
 def test_a_following_tilt_estimate_adds_the_in_hand_rotation() -> None:

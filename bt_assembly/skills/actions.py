@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from collections.abc import Iterable
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import Any, TypeVar
 
 import numpy as np
 import py_trees
@@ -41,6 +41,8 @@ from bt_assembly.skills.force_scaling import (
     speed_for_limit,
 )
 from bt_assembly.skills.planned_move import PlannedMove
+
+T = TypeVar("T")
 
 Status = py_trees.common.Status
 
@@ -82,15 +84,25 @@ class ControlAction(PlannedMove, ActionBehaviour):
         g = self.context.gains.get(self.params.get("gains") or self.DEFAULT_GAINS,
                                    where=f"{self.name}.gains")
         limit = self.context.force_limit
-        key = (id(g), limit)
-        if getattr(self, "_gains_key", None) != key:
-            self._gains_key = key
+
+        def capped() -> HybridGains:
             f = float(np.linalg.norm(g.f_des[:3]))
             cap = setpoint_for_limit(f, limit)
-            self._gains = g if cap >= f else HybridGains(
+            return g if cap >= f else HybridGains(
                 g.kp_x, g.kp_f, g.sigma,
                 np.concatenate([g.f_des[:3] * (cap / f), g.f_des[3:]]))
-        return self._gains
+
+        return self.derived("gains", (id(g), limit), capped)
+
+    def derived(self, slot: str, key: tuple[Any, ...], make: Callable[[], T]) -> T:
+        """``make()``, built again only when ``key`` changes (one cache entry per ``slot``):
+        the leaf hands the loop the same gain or limit object while nothing it depends on
+        changed, and the compiled loop reloads its parameters only for a new object."""
+        cache: dict[str, tuple[tuple[Any, ...], Any]] = self.__dict__.setdefault("_derived", {})
+        hit = cache.get(slot)
+        if hit is None or hit[0] != key:
+            hit = cache[slot] = (key, make())
+        return hit[1]  # type: ignore[no-any-return]
 
     def initialise(self) -> None:
         """Starts the leaf (py_trees ``initialise``): sets the context's phase, the start time and
@@ -134,13 +146,10 @@ class ControlAction(PlannedMove, ActionBehaviour):
         w_max = self.rate_limit(base)
         if lead == base.max_pose_lead and not rot and w_max == base.w_max:
             return base
-        key = (id(base), lead, rot, w_max)
-        if getattr(self, "_limits_key", None) != key:
-            self._limits_key = key
-            self._limits = dataclasses.replace(base, max_pose_lead=lead,
-                                               max_rot_lead=rot or base.max_rot_lead,
-                                               w_max=w_max)
-        return self._limits
+        return self.derived("limits", (id(base), lead, rot, w_max),
+                            lambda: dataclasses.replace(base, max_pose_lead=lead,
+                                                        max_rot_lead=rot or base.max_rot_lead,
+                                                        w_max=w_max))
 
     def fragile_factor(self) -> float:
         """How much a fragile part slows this leaf's contact motion: ``force_limit_n /

@@ -33,6 +33,14 @@ from bt_assembly.skills.registry import register
 Status = py_trees.common.Status
 
 
+def with_f_des(g: HybridGains, changes: dict[int, float]) -> HybridGains:
+    """``g`` with the wrench set-point components ``{axis: value}`` replaced."""
+    f_des = g.f_des.copy()
+    for axis, value in changes.items():
+        f_des[axis] = value
+    return HybridGains(g.kp_x, g.kp_f, g.sigma, f_des)
+
+
 @register("MakeContact")
 class MakeContact(ControlAction):
     """Guarded descent: move down along task z at ``speed_m_s`` (a planned move with servo-lag
@@ -87,12 +95,7 @@ class MakeContact(ControlAction):
         g = super().gains()
         if not self.params["speed_m_s"] or getattr(self, "touched", True) or g.f_des[2] == 0.0:
             return g
-        if getattr(self, "_descent_key", None) is not g:  # one object per base set: the
-            self._descent_key = g                        # compiled loop keeps its parameters
-            f_des = g.f_des.copy()
-            f_des[2] = 0.0
-            self._descent = HybridGains(g.kp_x, g.kp_f, g.sigma, f_des)
-        return self._descent
+        return self.derived("descent", (id(g),), lambda: with_f_des(g, {2: 0.0}))
 
     def detect_n(self) -> float:
         """The detection threshold [N]: ``detect_n``, at most 0.6 of the set-point scale."""
@@ -186,14 +189,12 @@ class ProbeTilt(ControlAction):
     def gains(self) -> HybridGains:
         """The gain set's, plus the edge kick's tilting torque (task x, y) once it is on."""
         g = super().gains()
-        if self.kick is None:
+        kick = self.kick
+        if kick is None:
             return g
-        if getattr(self, "_kick_key", None) is not g:
-            self._kick_key = g
-            f_des = g.f_des.copy()
-            f_des[3:5] += self.kick
-            self._kicked = HybridGains(g.kp_x, g.kp_f, g.sigma, f_des)
-        return self._kicked
+        return self.derived("kick", (id(g), *kick.tolist()),
+                            lambda: with_f_des(g, {3: g.f_des[3] + kick[0],
+                                                   4: g.f_des[4] + kick[1]}))
 
     def initialise(self) -> None:
         """Clears the tip model's tilt correction and the context's tilt estimate, so the probe

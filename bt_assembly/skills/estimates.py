@@ -63,9 +63,14 @@ class Estimates:
         self.follows_rotation = bool(follow_rotation)
         self._rot_at_tilt = self.in_hand_rotation()
 
-    def _set_alpha(self, alpha: float) -> None:
+    def _correction(self, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+        """The tip model's correction (offset (3,) [m], rotation (3, 3); tcp-site frame) for an
+        in-hand tilt ``alpha`` [rad] about the pad normal, pivoting about the pads' middle."""
         r = rot_x(alpha)
-        self.loop.set_tool_correction(self._pivot_in_tcp - r @ self._pivot_in_tcp, r)
+        return self._pivot_in_tcp - r @ self._pivot_in_tcp, r
+
+    def _set_alpha(self, alpha: float) -> None:
+        self.loop.set_tool_correction(*self._correction(alpha))
 
     def in_hand_rotation(self) -> float:
         """The peg's rotation [rad] in the grasp about the pad normal since the start of the
@@ -93,8 +98,7 @@ class Estimates:
         ``alpha`` [rad] puts at ``obs`` (an observation taken with the nominal tip model). With
         the peg face lying flat on the fixture top this is about 0; with the face still on an
         edge it is about ``(side / 2) sin(tilt error)`` higher."""
-        r = rot_x(alpha)
-        offset = self._pivot_in_tcp - r @ self._pivot_in_tcp
+        offset, _ = self._correction(alpha)
         return float(obs.pos[2] + (obs.rot @ offset)[2])
 
     def clear_tilt(self) -> None:
