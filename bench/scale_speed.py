@@ -40,6 +40,7 @@ import hashlib
 import json
 import os
 import pickle
+import statistics
 import subprocess
 import sys
 import time
@@ -309,8 +310,8 @@ def paired(a: argparse.Namespace, base: list[str]) -> int:
         print(f"{ph}: Ray / forked pool, episodes/s: geometric mean {m:.3f} (95 % CI "
               f"{lo:.3f} to {hi:.3f}) over {len(ratios)} pairs")
     extra = [a.episodes / p["ray"]["cold"] - a.episodes / p["fork"]["cold"] for p in pairs]
-    extra_s = sorted(extra)[len(extra) // 2]
-    pool_rate = sorted(p["fork"]["warm"] for p in pairs)[len(pairs) // 2]
+    extra_s = statistics.median(extra)
+    pool_rate = statistics.median(p["fork"]["warm"] for p in pairs)
     print(f"Ray's extra start-up: median {extra_s:.2f} s per cold run; under 10 % of a cold "
           f"run from about {9 * extra_s * pool_rate:.0f} episodes at the pool's median warm "
           f"{pool_rate:.2f} episodes/s")
