@@ -59,6 +59,34 @@ def test_a_detector_error_beyond_the_chamfer_is_found_by_the_spiral_search() -> 
     assert rec["first_time_through"] is False
 
 
+def test_the_spiral_finds_the_entrance_on_a_tilted_fixture_under_noise() -> None:
+    # The hard suite's combined row (fixture tilt 0.15-0.2 rad, 3x noise, detector error
+    # 0.8-2 mm), seed 7027: 1.84 mm off, beta -0.187 rad. A drop read from one tick's task z
+    # stopped this spiral after 2 periods on the fixture top (single-tick tip heights scatter
+    # by about 0.2 mm, and the tilted top falls by r sin(beta) around the spiral); the
+    # engage that followed and the whole re-probe fallback then timed out.
+    from bt_assembly.suites.suite import load_suite
+
+    hard = load_suite(resource("tests", "scenarios", "hard.yaml")).get("combined")
+    r = Runner(TREE, hard.scenario(), 7027, GAINS)
+    spiral = next(n for n in r.root.iterate() if n.name == "SpiralSearch")
+    found: list[float] = []
+    progress = spiral.progress
+
+    def spy(obs):  # type: ignore[no-untyped-def]
+        status = progress(obs)
+        if status.name == "SUCCESS":
+            found.append(r.episode.cell.lateral_error())
+        return status
+
+    spiral.progress = spy  # type: ignore[method-assign]
+    r.run()
+    assert r.success(), r.failure_reason()
+    p = r.episode.params
+    assert found and found[0] < p.chamfer + p.clearance  # it stopped over the entrance
+    assert "EngageOnceMore" not in _leaves(r)
+
+
 def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
     r = Runner(TREE, default_scenario().with_overrides(STRAIGHT), 4, GAINS)
     touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")

@@ -158,6 +158,23 @@ def test_cli_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert "straight: 3 episodes (seeds 7-9)" in capsys.readouterr().out
 
 
+def test_seed_offset_shifts_every_seed(tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    from bt_assembly.cli import main
+    from bt_assembly.suites.suite_model import Seeds
+
+    suite = load_suite(write(tmp_path, GOOD)).with_seed_offset(1000)
+    assert suite.scenarios[0].seed_list() == [1007, 1008, 1009]
+    assert Seeds(explicit=(3, 17, 42)).shifted(-3).first(3) == [0, 14, 39]
+    with pytest.raises(ConfigError, match=r"--seed-offset: seed 3 \+ -4 is outside"):
+        Seeds(explicit=(3, 17)).shifted(-4)
+    good = write(tmp_path, GOOD, "good.yaml")
+    assert main(["eval", "--suite", good, "--list", "--seed-offset", "100"]) == 0
+    assert "straight: 3 episodes (seeds 107-109)" in capsys.readouterr().out
+    assert main(["eval", "--suite", good, "--list", "--seed-offset", "-8"]) == 2
+    assert "seed 7 + -8 is outside [0, " in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("name", ["sanity", "paper", "hard", "faults", "residual"])
 def test_shipped_suite_is_valid(name: str) -> None:
     suite = load_suite(SCENARIOS_DIR / f"{name}.yaml")

@@ -309,7 +309,8 @@ class SpiralSearch(ControlAction):
     Archimedean spiral ``r = pitch * theta / (2 pi)`` about the detected bore axis at
     ``speed_m_s`` along the path, under motion control on x, y and force control on z (the
     gain set's ``f_des`` presses the peg on the fixture top), until the tip drops
-    ``drop_m`` below the entrance (it found the chamfer: SUCCESS) or the spiral passes
+    ``drop_m`` below the surface it slides on (:meth:`drop`; it found the chamfer: SUCCESS)
+    or the spiral passes
     ``max_radius_m`` (FAILURE). The pitch must stay below the capture width (chamfer plus
     clearance), or the spiral can step over the entrance."""
 
@@ -320,24 +321,46 @@ class SpiralSearch(ControlAction):
         Param("max_radius_m", "float", 0.003, "search radius [m]", lo=1e-4, hi=0.02),
         Param("speed_m_s", "float", 0.012, "speed along the spiral [m/s] (scaled by "
               "force_limit_n / 20 N below 20 N)", lo=1e-4, hi=0.1),
-        Param("drop_m", "float", 0.0006, "depth below the entrance that counts as found [m]",
-              lo=0.0, hi=0.01),
+        Param("drop_m", "float", 0.0006, "drop below the surface the spiral slides on, along "
+              "the estimated bore axis, that counts as found [m]", lo=0.0, hi=0.01),
+        Param("drop_ticks", "int", 6, "control ticks (500 Hz) the tip height is averaged "
+              "over for the drop test", lo=1, hi=100),
     )
 
     def start(self, obs: Any) -> None:
-        """Starts the spiral one turn out (radius ``pitch_m``), along the estimated bore axis."""
+        """Starts the spiral one turn out (radius ``pitch_m``), along the estimated bore axis;
+        clears the drop measurement."""
         self.goal_rot = self.context.estimates.bore_rotation()
+        self.axis = self.goal_rot[:, 2].copy()  # the estimated bore axis, task frame
         self.theta = 2 * math.pi  # one turn out: r = pitch
         self.goal_pos = self._point(obs.pos[2])
+        self.recent: deque[float] = deque(maxlen=self.params["drop_ticks"])
+        self.tick_sum, self.tick_n = 0.0, 0
+        self.surface: list[float] = []  # per-period mean heights along the axis [m]
 
     def _point(self, z: float) -> np.ndarray:
         r = self.params["pitch_m"] * self.theta / (2 * math.pi)
         return self.goal_rot @ np.array([r * math.cos(self.theta), r * math.sin(self.theta),
                                          0.0]) + np.array([0.0, 0.0, z])
 
+    def drop(self) -> float:
+        """How far [m] the tip has dropped below the surface the spiral slides on, along the
+        estimated bore axis: the median of the periods' mean heights so far less the mean of
+        the last ``drop_ticks`` control ticks (0 before the first full period). Heights along
+        the axis, not task z: on a tilted fixture the tip's task z changes by up to
+        ``radius * sin(beta)`` around the spiral. Means, not single ticks: under 3x the
+        paper's joint noise one tick's tip height scatters by about 0.2 mm."""
+        if not self.surface or len(self.recent) < self.recent.maxlen:  # type: ignore[operator]
+            return 0.0
+        return float(np.median(self.surface)) - float(np.mean(self.recent))
+
     def guard(self, obs: Any) -> bool:
-        """True once the tip has dropped ``drop_m`` below the entrance (checked at 500 Hz)."""
-        return -float(obs.pos[2]) >= self.params["drop_m"]
+        """True once the tip has dropped ``drop_m`` (:meth:`drop`, checked at 500 Hz)."""
+        h = float(self.axis @ obs.pos)
+        self.recent.append(h)
+        self.tick_sum += h
+        self.tick_n += 1
+        return self.drop() >= self.params["drop_m"]
 
     def progress(self, obs: Any) -> Status:
         """SUCCESS when the tip has dropped ``drop_m``, FAILURE past ``max_radius_m``, else RUNNING
@@ -346,12 +369,15 @@ class SpiralSearch(ControlAction):
 
         p = self.params
         r = p["pitch_m"] * self.theta / (2 * math.pi)
-        depth = -float(obs.pos[2])
+        drop = self.drop()
         self.feedback_message = (f"spiral radius {r * 1e3:.2f} mm (max "
-                                 f"{p['max_radius_m'] * 1e3:.2f}), depth {depth * 1e3:.2f} mm "
+                                 f"{p['max_radius_m'] * 1e3:.2f}), drop {drop * 1e3:.2f} mm "
                                  f"(found at {p['drop_m'] * 1e3:.2f})")
-        if depth >= p["drop_m"]:
+        if drop >= p["drop_m"]:
             return Status.SUCCESS
+        if self.tick_n:
+            self.surface.append(self.tick_sum / self.tick_n)
+            self.tick_sum, self.tick_n = 0.0, 0
         if r > p["max_radius_m"]:
             self.feedback_message = "no entrance found: " + self.feedback_message
             return Status.FAILURE

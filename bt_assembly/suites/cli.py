@@ -1,7 +1,7 @@
 """``bt-assembly eval``: run a scenario suite for each controller and report.
 
     bt-assembly eval --suite FILE|NAME [--controllers nominal,residual,per_skill,NAME=POLICY[@TREE]]
-                     [--episodes N]
+                     [--episodes N] [--seed-offset K]
                      [--ci] [--workers K] [--ray [ADDRESS]] [--json] [--out DIR]
                      [--scenario NAME ...] [--no-plots] [--list]
 
@@ -10,6 +10,8 @@ worker processes (default: the CPU count, at most 8) with a progress bar on stde
 and writes ``report.md``, ``report.json`` and the plots into ``DIR`` (default
 ``runs/eval-<suite>``). ``--json`` prints the JSON report on stdout. ``--ci`` runs each
 scenario's ``episodes_ci`` (those with 0 are left out); ``--episodes`` overrides the counts.
+``--seed-offset K`` adds K to every episode seed: the same rows on seeds the suite's
+expectations were not set from (the report lists the seeds run).
 ``--list`` validates the suite and prints its scenarios without running anything.
 ``--ray`` runs the episodes as Ray tasks instead, on a local Ray instance of ``K`` CPUs
 (default: all of the machine's) or,
@@ -35,7 +37,7 @@ import os
 import sys
 from typing import Any
 
-from bt_assembly.argtypes import int_range
+from bt_assembly.argtypes import SEED_MAX, int_range
 from bt_assembly.errors import BtAssemblyError
 from bt_assembly.reader import check_writable
 
@@ -71,7 +73,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from bt_assembly.suites.suite import find_suite, given, load_suite
     from bt_assembly.suites.suite_model import seeds_text
 
-    suite = load_suite(find_suite(args.suite))
+    suite = load_suite(find_suite(args.suite)).with_seed_offset(args.seed_offset)
     controllers = parse_controllers(args.controllers) if args.controllers else None
     names = list(args.scenario or [])
     chosen = suite.select(names)
@@ -107,7 +109,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from bt_assembly.suites.sweep import parse_grid, sweep
     from bt_assembly.suites.sweep_report import write_sweep
 
-    suite = load_suite(find_suite(args.suite))
+    suite = load_suite(find_suite(args.suite)).with_seed_offset(args.seed_offset)
     axes = parse_grid(args.grid)
     controllers = parse_controllers(args.controllers) if args.controllers else None
     if args.scenario:
@@ -199,6 +201,12 @@ def _add_suite_option(p: argparse.ArgumentParser) -> None:
                    help="suite YAML, or the name of a shipped suite (tests/scenarios/NAME.yaml)")
 
 
+def _add_seed_offset_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed-offset", type=int_range(-SEED_MAX, SEED_MAX), default=0,
+                   metavar="K", help="add K to every episode seed: the same rows on fresh "
+                   "seeds (default 0: the suite's)")
+
+
 def _add_workers_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int_range(1, MAX_WORKERS), default=None,
                    metavar="K", help=f"worker processes, 1 to {MAX_WORKERS} (default: CPU "
@@ -222,6 +230,7 @@ def _add_sweep_subcommand(subparsers: argparse._SubParsersAction) -> None:  # ty
                    help="comma-separated controllers (default: the suite's)")
     p.add_argument("--episodes", type=int_range(1, MAX_EPISODES), metavar="N",
                    help="episodes per cell (default: the scenario's)")
+    _add_seed_offset_option(p)
     _add_workers_option(p)
     add_ray_option(p)
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweep-<suite>)")
@@ -243,6 +252,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
                    "NAME=POLICY[@TREE] (default: the suite's; nominal,residual)")
     p.add_argument("--episodes", type=int_range(1, MAX_EPISODES), metavar="N",
                    help="episodes per scenario (default: the suite's)")
+    _add_seed_offset_option(p)
     p.add_argument("--ci", action="store_true",
                    help="the CI selection: each scenario's episodes_ci")
     _add_workers_option(p)

@@ -5,9 +5,10 @@ controllers (read from YAML by :mod:`bt_assembly.suites.suite`).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
+from bt_assembly.argtypes import SEED_MAX
 from bt_assembly.config import did_you_mean
 from bt_assembly.errors import ConfigError
 from bt_assembly.sim.scenario import Scenario, default_scenario
@@ -30,6 +31,21 @@ class Seeds:
                                   f"{len(self.explicit)}", field="seeds")
             return list(self.explicit[:n])
         return [self.base + i for i in range(n)]
+
+    def shifted(self, offset: int) -> Seeds:
+        """Every seed plus ``offset`` (``--seed-offset``: the same rows on fresh seeds); a
+        seed that would leave ``[0, 2**63 - 1]`` is a :class:`ConfigError`."""
+        if self.explicit is None:
+            seeds: tuple[int, ...] = (self.base,)
+        else:
+            seeds = self.explicit
+        for s in seeds:
+            if not 0 <= s + offset <= SEED_MAX:
+                raise ConfigError(f"seed {s} + {offset} is outside [0, {SEED_MAX}]",
+                                  field="--seed-offset")
+        if self.explicit is None:
+            return Seeds(base=self.base + offset)
+        return Seeds(explicit=tuple(s + offset for s in self.explicit))
 
     def as_json(self) -> Any:
         """The seeds as a suite file writes them: the explicit list, or ``{"base": N}``."""
@@ -97,6 +113,14 @@ class Suite:
                 return s
         raise ConfigError(f"no scenario {name!r} in suite {self.name!r}"
                           f"{did_you_mean(name, self.names())}", file=self.file)
+
+    def with_seed_offset(self, offset: int) -> Suite:
+        """This suite with every scenario's seeds shifted by ``offset`` (:meth:`Seeds.shifted`):
+        the same conditions on seeds no expectation was set from."""
+        if not offset:
+            return self
+        return replace(self, scenarios=tuple(replace(s, seeds=s.seeds.shifted(offset))
+                                             for s in self.scenarios))
 
     def select(self, names: Sequence[str] | None) -> list[SuiteScenario]:
         """The named scenarios in the order given (all, in file order, when None/empty)."""

@@ -2,13 +2,15 @@
 
     bt-assembly sweep --suite FILE|NAME --grid KEY=LO:HI:N [KEY=LO:HI:N]
                       [--scenario NAME] [--controllers LIST] [--episodes N]
-                      [--workers K] [--ray [ADDRESS]] [--out DIR] [--json] [--quiet]
+                      [--seed-offset K] [--workers K] [--ray [ADDRESS]] [--out DIR]
+                      [--json] [--quiet]
 
 Each ``--grid`` key is a numeric scenario field (``bt_assembly.sim.scenario``) set to ``N``
 evenly spaced values from ``LO`` to ``HI`` (both included); one or two keys (a heat map's
 axes). Every cell runs the suite scenario (``--scenario``, default the suite's first) with
 those fields fixed, on the scenario's first ``N`` seeds (``--episodes``, default the
-scenario's count): the same seeds in every cell and for every controller. All cells run in
+scenario's count; ``--seed-offset K`` adds K to each): the same seeds in every cell and for
+every controller. All cells run in
 one batch, on one local pool or on Ray (``--ray``), with the same records either way.
 
 Writes into ``DIR`` (default ``runs/sweep-<suite>``):
