@@ -59,16 +59,24 @@ def test_a_detector_error_beyond_the_chamfer_is_found_by_the_spiral_search() -> 
     assert rec["first_time_through"] is False
 
 
-def test_the_spiral_finds_the_entrance_on_a_tilted_fixture_under_noise() -> None:
-    # The hard suite's combined row (fixture tilt 0.15-0.2 rad, 3x noise, detector error
-    # 0.8-2 mm), seed 7027: 1.84 mm off, beta -0.187 rad. A drop read from one tick's task z
-    # stopped this spiral after 2 periods on the fixture top (single-tick tip heights scatter
-    # by about 0.2 mm, and the tilted top falls by r sin(beta) around the spiral); the
-    # engage that followed and the whole re-probe fallback then timed out.
+@pytest.mark.parametrize("seed", [
+    # 1.84 mm off, beta -0.187 rad: a drop read from one tick's task z stopped this spiral
+    # after 2 periods on the fixture top (single-tick tip heights scatter by about 0.2 mm,
+    # and the tilted top falls by r sin(beta) around the spiral); the engage that followed
+    # and the whole re-probe fallback then timed out
+    pytest.param(7027, id="tilted-top-under-noise"),
+    # 1.92 mm off: passing 0.2-0.7 mm from the axis the peg dipped only 0.15 mm into the
+    # chamfer before the moving spiral dragged it out; held there with lateral compliance
+    # it sinks to 0.3 mm within 10 periods
+    pytest.param(7004, id="hold-over-a-dip"),
+])
+def test_the_spiral_finds_the_entrance_on_a_tilted_fixture_under_noise(seed: int) -> None:
+    # The hard suite's combined row: fixture tilt 0.15-0.2 rad, 3x noise, detector error
+    # 0.8-2 mm, friction 0.2-0.3, 0.1 mm clearance.
     from bt_assembly.suites.suite import load_suite
 
     hard = load_suite(resource("tests", "scenarios", "hard.yaml")).get("combined")
-    r = Runner(TREE, hard.scenario(), 7027, GAINS)
+    r = Runner(TREE, hard.scenario(), seed, GAINS)
     spiral = next(n for n in r.root.iterate() if n.name == "SpiralSearch")
     found: list[float] = []
     progress = spiral.progress
@@ -85,6 +93,7 @@ def test_the_spiral_finds_the_entrance_on_a_tilted_fixture_under_noise() -> None
     p = r.episode.params
     assert found and found[0] < p.chamfer + p.clearance  # it stopped over the entrance
     assert "EngageOnceMore" not in _leaves(r)
+    assert r.checkpoint()["found_entrance"] is not None  # later centring aims there
 
 
 def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
@@ -339,3 +348,40 @@ def test_finished_runs_are_freed_every_few_runners() -> None:
         assert ref() is None
     finally:
         gc.enable()
+
+
+def test_centring_aims_at_the_entrance_a_search_found_and_a_resume_keeps_it() -> None:
+    r = Runner(TREE, default_scenario(), 3, GAINS)
+    est = r.context.estimates
+    centre = next(n for n in r.root.iterate() if n.name == "CenterOverEntrance")
+    np.testing.assert_array_equal(est.entrance_offset(), np.zeros(3))
+    assert r.checkpoint()["found_entrance"] is None
+    est.found_entrance = np.array([0.0012, -0.0007])  # as SpiralSearch leaves it
+    est.apply_tilt(0.1, 0.15)
+    centre.initialise()
+    h = centre.params["height_m"]
+    bore = est.bore_rotation()
+    np.testing.assert_allclose(centre.goal_pos, bore @ np.array([0.0012, -0.0007, h]),
+                               atol=1e-12)
+    np.testing.assert_allclose(bore.T @ centre.goal_pos, [0.0012, -0.0007, h], atol=1e-12)
+    again = Runner(TREE, default_scenario(), 3, GAINS, episode=r.episode,
+                   resume_state=r.checkpoint())
+    np.testing.assert_allclose(again.context.estimates.entrance_offset(),
+                               [0.0012, -0.0007, 0.0])
+
+
+def test_a_probe_that_turns_the_peg_in_the_grasp_stops_before_the_grasp_gives() -> None:
+    # The envelope's all-at-once row, seed 9006: a 16 mm side on a 109 mm peg whose lowest
+    # edge lies beyond the grasp pivot; nulling the torque turns it the wrong way, steadily.
+    # Without the check the probe ran on until the grasped invariant tripped at 0.12 rad,
+    # and the safe hold that followed peaked at 51 N.
+    from bt_assembly.suites.suite import load_suite
+
+    row = load_suite(resource("tests", "scenarios", "envelope.yaml")).get("all")
+    r = Runner(TREE, row.scenario(), 9006, GAINS)
+    r.run()
+    assert not r.success()
+    reason = r.failure_reason() or ""
+    assert "ProbeTilt: the peg turned" in reason and "in the grasp (max 0.080)" in reason
+    rec = r.record()
+    assert rec["violations"] == [] and rec["peak_force_n"] < 25.0

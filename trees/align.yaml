@@ -64,8 +64,9 @@ skills:
                       - {type: MakeContact, name: TouchAgain,
                          params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0, residual: shared}}
                       - {type: ProbeTilt, name: ProbeAgain,
-                         params: {timeout_s: 6.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
-                                  edge_kick_nm: 0.03, follow_rotation: true}}
+                         params: {timeout_s: 9.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
+                                  edge_kick_nm: 0.03, follow_rotation: true,
+                                  max_in_hand_turn_rad: 0.08}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
                       - {type: CenterOverHole, name: CenterAgain,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
@@ -82,8 +83,9 @@ skills:
                   # the tilt estimate is the rotation this took, which a residual twist or
                   # gain would bias)
                   - {type: ProbeTilt, name: ProbeTilt,
-                     params: {timeout_s: 6.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
-                              edge_kick_nm: 0.03, follow_rotation: true}}
+                     params: {timeout_s: 9.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
+                              edge_kick_nm: 0.03, follow_rotation: true,
+                              max_in_hand_turn_rad: 0.08}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.006}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,
@@ -123,8 +125,9 @@ skills:
                           - {type: MakeContact, name: TouchOnceMore,
                              params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0, residual: shared}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
-                             params: {timeout_s: 6.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
-                                      edge_kick_nm: 0.03, follow_rotation: true}}
+                             params: {timeout_s: 9.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
+                                      edge_kick_nm: 0.03, follow_rotation: true,
+                                      max_in_hand_turn_rad: 0.08}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}
                           - {type: CenterOverHole, name: CenterOnceMore,
                              params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,

@@ -79,10 +79,14 @@ class ControlAction(PlannedMove, ActionBehaviour):
         self.t0 = 0.0
 
     def gains(self) -> HybridGains:
-        """The leaf's gain set, its contact force set-point capped by the part's force limit
-        (:func:`setpoint_for_limit`): a fragile part gets a gentler skill."""
-        g = self.context.gains.get(self.params.get("gains") or self.DEFAULT_GAINS,
-                                   where=f"{self.name}.gains")
+        """The leaf's gain set (:meth:`gain_set` of ``gains``, else :attr:`DEFAULT_GAINS`)."""
+        return self.gain_set(self.params.get("gains") or self.DEFAULT_GAINS, "gains")
+
+    def gain_set(self, name: str, field: str) -> HybridGains:
+        """The gain set ``name`` (named by this leaf's parameter ``field``), its contact force
+        set-point capped by the part's force limit (:func:`setpoint_for_limit`): a fragile
+        part gets a gentler skill."""
+        g = self.context.gains.get(name, where=f"{self.name}.{field}")
         limit = self.context.force_limit
 
         def capped() -> HybridGains:
@@ -92,7 +96,7 @@ class ControlAction(PlannedMove, ActionBehaviour):
                 g.kp_x, g.kp_f, g.sigma,
                 np.concatenate([g.f_des[:3] * (cap / f), g.f_des[3:]]))
 
-        return self.derived("gains", (id(g), limit), capped)
+        return self.derived("gains:" + name, (id(g), limit), capped)
 
     def derived(self, slot: str, key: tuple[Any, ...], make: Callable[[], T]) -> T:
         """``make()``, built again only when ``key`` changes (one cache entry per ``slot``):

@@ -41,11 +41,9 @@ class PegGrasped(ConditionBehaviour):
         """The in-hand peg pose against its pose when the run started: position slip [m] and
         rotation [rad], each within its limit."""
         ctx = self.context
-        pos, rot = ctx.episode.peg_in_mount()
-        p0, r0 = ctx.estimates.grasp_ref
-        slip = float(np.linalg.norm(pos - p0))
-        cos = np.clip((np.trace(r0.T @ rot) - 1.0) / 2.0, -1.0, 1.0)
-        ang = float(np.arccos(cos))
+        pos, _ = ctx.episode.peg_in_mount()
+        slip = float(np.linalg.norm(pos - ctx.estimates.grasp_ref[0]))
+        ang = ctx.estimates.in_hand_turn()
         ok = slip <= self.params["max_slip_m"] and ang <= self.params["max_rot_rad"]
         return ok, (f"in-hand slip {slip * 1e3:.2f} mm (max {self.params['max_slip_m'] * 1e3:.2f}"
                     f"), rotation {ang:.3f} rad (max {self.params['max_rot_rad']:.3f})")

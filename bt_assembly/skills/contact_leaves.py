@@ -168,6 +168,11 @@ class ProbeTilt(ControlAction):
               "peg's in-hand rotation about the pad normal that the in-hand slip sensor reads "
               "(a loaded peg turns in the grasp: measured up to 0.03 rad while probing and "
               "engaging under 3x the paper's noise)"),
+        Param("max_in_hand_turn_rad", "float", 0.0, "FAILURE once the peg has turned this "
+              "far in the grasp since the run started (the in-hand slip sensor's reading, as "
+              "the grasped condition bounds it): the torque is turning the peg in the hand, "
+              "not its face onto the fixture, as where the lowest edge lies beyond the grasp "
+              "pivot (0: no check)", lo=0.0, hi=1.0),
         Param("landing_height_m", "float", 0.0, "the landing speed applies only once the tip "
               "is this low above the fixture top (task z): rocking about its lowest edge, the "
               "tip comes down as the face turns flat, and the face lands near z = 0 (0: "
@@ -214,11 +219,17 @@ class ProbeTilt(ControlAction):
         # duration) are small. Means over a window, not one period: with 3x the paper's
         # noise the torque noise through the nulling gain makes the tool jitter at a few
         # hundredths of a rad/s within a period, which averages out over the window.
+        p = self.params
+        turned = self.context.estimates.in_hand_turn() if p["max_in_hand_turn_rad"] else 0.0
+        if turned > p["max_in_hand_turn_rad"] > 0:
+            self.feedback_message = (f"the peg turned {turned:.3f} rad in the grasp (max "
+                                     f"{p['max_in_hand_turn_rad']:.3f}): the face is not "
+                                     "landing")
+            return Status.FAILURE
         w = self.context.period.wrench_mean
         tau_xy = float(np.hypot(w[3], w[4]))
         push = -float(w[2])
         self.window.append((obs.rot.copy(), self.context.sim_time, tau_xy))
-        p = self.params
         min_push = threshold_for_limit(p["min_push_n"], self.context.force_limit, 0.4)
         full = len(self.window) == self.window.maxlen
         r0, t0, _ = self.window[0]
@@ -309,8 +320,8 @@ class SpiralSearch(ControlAction):
     Archimedean spiral ``r = pitch * theta / (2 pi)`` about the detected bore axis at
     ``speed_m_s`` along the path, under motion control on x, y and force control on z (the
     gain set's ``f_des`` presses the peg on the fixture top), until the tip drops
-    ``drop_m`` below the surface it slides on (:meth:`drop`; it found the chamfer: SUCCESS)
-    or the spiral passes
+    ``drop_m`` below the surface it slides on (:meth:`drop`; it found the chamfer: SUCCESS,
+    and the place is kept as the found entrance) or the spiral passes
     ``max_radius_m`` (FAILURE). The pitch must stay below the capture width (chamfer plus
     clearance), or the spiral can step over the entrance."""
 
@@ -323,8 +334,16 @@ class SpiralSearch(ControlAction):
               "force_limit_n / 20 N below 20 N)", lo=1e-4, hi=0.1),
         Param("drop_m", "float", 0.0006, "drop below the surface the spiral slides on, along "
               "the estimated bore axis, that counts as found [m]", lo=0.0, hi=0.01),
-        Param("drop_ticks", "int", 6, "control ticks (500 Hz) the tip height is averaged "
+        Param("drop_ticks", "int", 12, "control ticks (500 Hz) the tip height is averaged "
               "over for the drop test", lo=1, hi=100),
+        Param("surface_periods", "int", 20, "policy periods the spiral moved on whose median "
+              "height is the surface, the drop's reference", lo=1, hi=1000),
+        Param("dwell_m", "float", 0.00015, "drop at which the spiral holds its place (until the "
+              "drop is certain or passes off) [m]", lo=0.0, hi=0.01),
+        Param("max_dwell_periods", "int", 8, "policy periods the spiral holds in a row at "
+              "most", lo=0, hi=1000),
+        Param("dwell_gains", "str", "engage", "gain set while the spiral holds: lateral "
+              "compliance, so the chamfer's slope can centre the dipping peg"),
     )
 
     def start(self, obs: Any) -> None:
@@ -335,8 +354,15 @@ class SpiralSearch(ControlAction):
         self.theta = 2 * math.pi  # one turn out: r = pitch
         self.goal_pos = self._point(obs.pos[2])
         self.recent: deque[float] = deque(maxlen=self.params["drop_ticks"])
-        self.tick_sum, self.tick_n = 0.0, 0
-        self.surface: list[float] = []  # per-period mean heights along the axis [m]
+        self.surface: deque[float] = deque(maxlen=self.params["surface_periods"])
+        self.period_sum, self.period_n = 0.0, 0
+        self.dwell = 0
+
+    def gains(self) -> HybridGains:
+        """The leaf's gain set; ``dwell_gains`` while the spiral holds over a dip."""
+        if getattr(self, "dwell", 0):
+            return self.gain_set(self.params["dwell_gains"], "dwell_gains")
+        return super().gains()
 
     def _point(self, z: float) -> np.ndarray:
         r = self.params["pitch_m"] * self.theta / (2 * math.pi)
@@ -344,13 +370,16 @@ class SpiralSearch(ControlAction):
                                          0.0]) + np.array([0.0, 0.0, z])
 
     def drop(self) -> float:
-        """How far [m] the tip has dropped below the surface the spiral slides on, along the
-        estimated bore axis: the median of the periods' mean heights so far less the mean of
-        the last ``drop_ticks`` control ticks (0 before the first full period). Heights along
-        the axis, not task z: on a tilted fixture the tip's task z changes by up to
-        ``radius * sin(beta)`` around the spiral. Means, not single ticks: under 3x the
-        paper's joint noise one tick's tip height scatters by about 0.2 mm."""
-        if not self.surface or len(self.recent) < self.recent.maxlen:  # type: ignore[operator]
+        """How far [m] the tip has dropped below the surface, along the estimated bore axis:
+        the median of the mean heights of the last ``surface_periods`` periods the spiral
+        moved on less the mean over the last ``drop_ticks`` control ticks (0 before the first
+        period and until that window is full). Heights along the axis, not task z: on a
+        tilted fixture the tip's task z changes by up to ``radius * sin(beta)`` around the
+        spiral. Means over ticks, not one tick: under 3x the paper's joint noise one tick's
+        tip height scatters by about 0.2 mm. A median over recent periods, not the whole
+        search: the height drifts by a few hundredths of a millimetre per second (the bore
+        axis estimate's error around the spiral, the peg creeping in the grasp)."""
+        if not self.surface or len(self.recent) < (self.recent.maxlen or 0):
             return 0.0
         return float(np.median(self.surface)) - float(np.mean(self.recent))
 
@@ -358,13 +387,16 @@ class SpiralSearch(ControlAction):
         """True once the tip has dropped ``drop_m`` (:meth:`drop`, checked at 500 Hz)."""
         h = float(self.axis @ obs.pos)
         self.recent.append(h)
-        self.tick_sum += h
-        self.tick_n += 1
+        self.period_sum += h
+        self.period_n += 1
         return self.drop() >= self.params["drop_m"]
 
     def progress(self, obs: Any) -> Status:
         """SUCCESS when the tip has dropped ``drop_m``, FAILURE past ``max_radius_m``, else RUNNING
-        with the goal advanced one period along the spiral at the path speed."""
+        with the goal advanced one period along the spiral at the path speed, or held where it
+        is while the tip has dropped ``dwell_m`` (at most ``max_dwell_periods`` periods in a
+        row): passing over the entrance, the peg dips into the chamfer for a few periods, and
+        a spiral that moves on drags it out again before the drop is certain."""
         from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
 
         p = self.params
@@ -374,10 +406,22 @@ class SpiralSearch(ControlAction):
                                  f"{p['max_radius_m'] * 1e3:.2f}), drop {drop * 1e3:.2f} mm "
                                  f"(found at {p['drop_m'] * 1e3:.2f})")
         if drop >= p["drop_m"]:
+            # later centring moves (a re-probe's) aim here, not at the detected entrance
+            self.context.estimates.found_entrance = (self.goal_rot.T @ obs.pos)[:2].copy()
             return Status.SUCCESS
-        if self.tick_n:
-            self.surface.append(self.tick_sum / self.tick_n)
-            self.tick_sum, self.tick_n = 0.0, 0
+        period_mean = self.period_sum / max(self.period_n, 1)
+        self.period_sum, self.period_n = 0.0, 0
+        if (0 < self.dwell < p["max_dwell_periods"]
+                or (not self.dwell and drop >= p["dwell_m"])):
+            self.dwell += 1
+            if self.dwell == 1:  # hold where it dipped, not at the next spiral point
+                self.goal_pos = obs.pos.copy()
+            self.feedback_message += (f"; holding: drop above {p['dwell_m'] * 1e3:.2f} mm "
+                                      f"({self.dwell}/{p['max_dwell_periods']} periods)")
+            return Status.RUNNING
+        if not self.dwell:
+            self.surface.append(period_mean)
+        self.dwell = 0
         if r > p["max_radius_m"]:
             self.feedback_message = "no entrance found: " + self.feedback_message
             return Status.FAILURE

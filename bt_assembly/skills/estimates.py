@@ -10,11 +10,14 @@ assumes the peg sits straight in the grasp. A run refines both:
   rotation about the pad normal as the in-hand slip sensor reads it
   (:meth:`Estimates.follow_in_hand_rotation`: the peg turns in the grasp when loaded);
 * the localised entrance (``Engage``): the align goal ``x_g^align`` the insertion starts from;
+* the entrance a search found (``SpiralSearch``): where the tip dropped, as an offset from the
+  detected axis, which later centring moves aim at instead of the detector's estimate
+  (:meth:`Estimates.entrance_offset`);
 * the in-hand axial slip, read as an in-hand slip sensor would (the true peg pose in the
   gripper mount frame against the pose at the start of the run), which corrects the tip
   depth (:meth:`Estimates.tip_depth`).
 
-The tilt estimate and the align goal are what a resume carries over
+The tilt estimate, the align goal and the found entrance are what a resume carries over
 (:meth:`Runner.checkpoint <bt_assembly.skills.runner.Runner.checkpoint>`).
 """
 
@@ -37,8 +40,10 @@ class Estimates:
 
     ``tilt``: ``(alpha, beta)`` [rad] once probed, else ``None``; ``align_goal``: the
     localised entrance pose ``(pos (3,), rot (3, 3))``, task frame, once engaged, else
-    ``None``; ``grasp_ref``: the true peg pose in the gripper mount frame at the start of the
-    run (position [m], rotation), the slip sensor's reference."""
+    ``None``; ``found_entrance``: the lateral offset (2,) [m] from the detected axis, in the
+    plane normal to the estimated bore axis, where a search felt the tip drop into the
+    entrance, else ``None``; ``grasp_ref``: the true peg pose in the gripper mount frame at
+    the start of the run (position [m], rotation), the slip sensor's reference."""
 
     def __init__(self, episode: Episode, loop: ControlLoop) -> None:
         self.episode = episode
@@ -47,6 +52,7 @@ class Estimates:
         self.follows_rotation = False
         self._rot_at_tilt = 0.0
         self.align_goal: tuple[np.ndarray, np.ndarray] | None = None
+        self.found_entrance: np.ndarray | None = None
         p = episode.grasp_dims
         self._pivot_in_tcp = np.array([0.0, 0.0, p["tcp"] - p["pad_mid"]])
         self.grasp_ref = episode.peg_in_mount()
@@ -79,6 +85,14 @@ class Estimates:
         d = self.grasp_ref[1].T @ self.episode.peg_in_mount()[1]
         return float(np.arctan2(d[2, 1], d[1, 1]))
 
+    def in_hand_turn(self) -> float:
+        """The angle [rad] the peg has turned in the grasp since the start of the run, about any
+        axis, as the in-hand slip sensor reads it (what
+        :class:`~bt_assembly.skills.conditions.PegGrasped` bounds)."""
+        rot = self.episode.peg_in_mount()[1]
+        cos = np.clip((np.trace(self.grasp_ref[1].T @ rot) - 1.0) / 2.0, -1.0, 1.0)
+        return float(np.arccos(cos))
+
     def follow_in_hand_rotation(self) -> None:
         """With a following estimate (:meth:`apply_tilt`), adds the in-hand rotation since the
         last call to ``alpha`` and corrects the tip model again (called once per policy
@@ -106,6 +120,14 @@ class Estimates:
         self.loop.set_tool_correction(np.zeros(3), np.eye(3))
         self.tilt = None
         self.follows_rotation = False
+
+    def entrance_offset(self) -> np.ndarray:
+        """Where centring moves aim, as a lateral offset (3,) [m] from the detected axis in the
+        plane normal to the estimated bore axis (z = 0): the found entrance once a search
+        found one, else zero (the detector's estimate)."""
+        if self.found_entrance is None:
+            return np.zeros(3)
+        return np.array([self.found_entrance[0], self.found_entrance[1], 0.0])
 
     def bore_rotation(self) -> np.ndarray:
         """The estimated bore axis as a rotation (3, 3) of the task frame: the probed fixture

@@ -123,8 +123,9 @@ class Retract(ControlAction):
 
 @register("CenterOverHole")
 class CenterOverHole(ReachPose):
-    """Move the (corrected) tip to ``height_m`` above the detected entrance along the
-    estimated bore axis, with the peg aligned to it."""
+    """Move the (corrected) tip to ``height_m`` above the entrance along the estimated bore
+    axis, with the peg aligned to it: above the detected entrance, or above the one a search
+    found (:meth:`~bt_assembly.skills.estimates.Estimates.entrance_offset`)."""
 
     DEFAULT_GAINS = "center"
     PARAMS = COMMON + (
@@ -139,9 +140,11 @@ class CenterOverHole(ReachPose):
     def start(self, obs: Any) -> None:
         """Goal: ``height_m`` above the entrance on the estimated bore axis, the peg along it; a
         planned move ends ``clearance_m`` higher, the rest runs under the contact lead limit."""
-        r = self.context.estimates.bore_rotation()
-        goal = r @ np.array([0.0, 0.0, self.params["height_m"]])
+        est = self.context.estimates
+        r, off = est.bore_rotation(), est.entrance_offset()
+        goal = r @ (off + np.array([0.0, 0.0, self.params["height_m"]]))
         if self.params["planned"]:
-            above = r @ np.array([0.0, 0.0, self.params["height_m"] + self.params["clearance_m"]])
+            above = r @ (off + np.array([0.0, 0.0, self.params["height_m"]
+                                         + self.params["clearance_m"]]))
             self.plan_move(obs.pos, obs.rot, above, r)  # sets the goal to the plan's end
         self.goal_pos, self.goal_rot = goal, r

@@ -134,6 +134,8 @@ class Runner:
                                follow_rotation=bool(st.get("tilt_follows_rotation", False)))
             if st.get("align_goal") is not None:
                 est.align_goal = (np.array(st["align_goal"][0]), np.array(st["align_goal"][1]))
+            if st.get("found_entrance") is not None:
+                est.found_entrance = np.array(st["found_entrance"], dtype=float)
             self.context.period.index = int(st.get("period_index", 0))
         self.tree = py_trees.trees.BehaviourTree(self.loaded.root)
         names = {s.name for s in self.loaded.skills}
@@ -176,12 +178,14 @@ class Runner:
         self.continued = True
 
     def checkpoint(self) -> dict[str, Any]:
-        """What the skills learned about the cell (tilt estimate, align goal), so a new
-        process on the same cell state can resume (``Runner(..., resume_state=...)``)."""
+        """What the skills learned about the cell (tilt estimate, align goal, found entrance), so
+        a new process on the same cell state can resume (``Runner(..., resume_state=...)``)."""
         est = self.context.estimates
         ag = est.align_goal
         return {"tilt_estimate": est.tilt, "tilt_follows_rotation": est.follows_rotation,
                 "align_goal": None if ag is None else [ag[0].tolist(), ag[1].tolist()],
+                "found_entrance": (None if est.found_entrance is None
+                                   else est.found_entrance.tolist()),
                 "period_index": self.context.period.index}
 
     def run(self, max_ticks: int | None = None) -> Status:

@@ -2,7 +2,7 @@
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
 # noise and detector error. Not in the CI selection (240 episodes: about 80 s on two
 # workers). Every value inside these ranges must build a valid cell (no crash). Expectations
-# from the measured run (this commit), set a little below it; overall 219/240 = 91 %.
+# from the measured run (this commit), set a little below it; overall 223/240 = 93 %.
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -15,8 +15,8 @@ scenarios:
     description: square peg side 15-45 mm
     conditions: {peg_side_m: [0.015, 0.045]}
     expect:
-      # measured: 37/40 (EngageOnceMore 3, after the re-probe), median
-      # 3.83 s, p95 18.9 N
+      # measured: 39/40 (EngageOnceMore 1, after the re-probe; 37/40 before the spiral read
+      # its drop from tick means along the bore axis), median 3.83 s, p95 18.9 N
       nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
   clearance:
     description: radial clearance 0.05-1 mm per side
@@ -35,8 +35,9 @@ scenarios:
     description: an 80 mm bore, depth goal 20-60 mm, 120 mm peg
     conditions: {hole_depth_m: 0.08, insert_depth_m: [0.02, 0.06], peg_length_m: 0.12}
     expect:
-      # measured: 35/40 (ProbeTilt 4 time-outs, one in_workspace stop while the probe
-      # rolled the peg on over its edge), median 5.61 s, p95 24.9 N; 23/40 before the probe
+      # measured: 35/40 (ProbeTilt: 2 time-outs, 2 stopped as the peg turned 0.08 rad in the
+      # grasp; one in_workspace stop while the probe rolled the peg on over its edge), median
+      # 5.61 s, p95 24.9 N; 23/40 before the probe
       # checked that the face lies flat: its in-hand tilt estimate settled on the 120 mm
       # peg's edge (e.g. seed 9003: 0.149 rad true, -0.004 and -0.038 estimated)
       nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
@@ -59,7 +60,7 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 28/40 (ProbeTilt 8 time-outs on 16-25 mm pegs: the probe turns the peg the
-      # wrong way where its lowest edge lies beyond the grasp pivot; EngageOnceMore 3,
-      # ProbeOnceMore 1), median 4.12 s, p95 21.5 N
+      # measured: 30/40 (the probe on 16-25 mm pegs, 9: it turns the peg the wrong way where
+      # its lowest edge lies beyond the grasp pivot, stopped as the peg turned 0.08 rad in the
+      # grasp 6, time-outs 3; EngageOnceMore 1), median 4.14 s, p95 21.5 N
       nominal: {min_success_rate: 0.6, no_crash: true, stops_safely: true}

@@ -55,7 +55,7 @@ scenarios:
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
       # measured: nominal 20/20 (12 found the entrance by the spiral search: first-time-through
-      # 40 %), median 4.93 s, p95 18.6 N; residual 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
+      # 40 %), median 5.05 s, p95 18.6 N; residual 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 25.0, max_median_time_s: 7.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.1, max_p95_peak_force_n: 31.0, stops_safely: true}
@@ -74,9 +74,11 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: nominal 15/20 = 0.75 (EngageOnceMore 3, ProbeTilt 2 time-outs), 4 first
-      # time through, median 8.60 s, p95 peak force 22.3 N, 0 unsafe; 9/20 and p95 41.3 N
-      # before the probe checked that the face lies flat (on 40 other seeds, 7000-7039:
-      # 27/40 against 21/40); the probing tree: 0/20, 21.4 N
-      nominal: {min_success_rate: 0.65, max_p95_peak_force_n: 26.0, stops_safely: true}
+      # measured: nominal 20/20, 4 first time through, median 9.11 s, p95 peak force
+      # 21.9 N, 0 unsafe; 15/20 before the spiral search read its drop from tick means along
+      # the bore axis and held over a dip (9/20 and p95 41.3 N before the probe checked that
+      # the face lies flat). On 100 other seeds (7000-7099, --seed-offset 5000): 92/100
+      # against 65/100 (EngageOnceMore 7, one force_ok stop), p95 26.5 N; the probing tree:
+      # 0/20, 21.4 N
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 26.0, stops_safely: true}
       residual: {max_p95_peak_force_n: 28.0, stops_safely: true}
