@@ -385,3 +385,18 @@ def test_a_probe_that_turns_the_peg_in_the_grasp_stops_before_the_grasp_gives() 
     assert "ProbeTilt: the peg turned" in reason and "in the grasp (max 0.080)" in reason
     rec = r.record()
     assert rec["violations"] == [] and rec["peak_force_n"] < 25.0
+
+
+@pytest.mark.parametrize(("chamfer", "clearance", "pitch"), [
+    (0.001, 0.0003, 0.0008),  # the paper's part: 0.8 x 1.3 mm is wider than the tree's pitch
+    (0.0, 0.0003, 0.00024),   # no chamfer: the capture width is the clearance alone
+    (0.0002, 0.0001, 0.00024),
+])
+def test_the_spiral_pitch_stays_below_the_parts_capture_width(chamfer: float, clearance: float,
+                                                               pitch: float) -> None:
+    sc = default_scenario().with_overrides({"hole_chamfer_m": chamfer,
+                                            "hole_clearance_m": clearance})
+    r = Runner(TREE, sc, 3, GAINS)
+    spiral = next(n for n in r.root.iterate() if n.name == "SpiralSearch")
+    assert spiral.params["capture_pitch_frac"] == 0.8
+    assert spiral.pitch_for_part() == pytest.approx(pitch)

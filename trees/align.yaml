@@ -110,8 +110,8 @@ skills:
                             params: {memory: true}
                             children:
                               - {type: SpiralSearch, name: SpiralSearch,
-                                 params: {pitch_m: 0.0008, max_radius_m: 0.004, drop_m: 0.0003,
-                                          timeout_s: 8.0, residual: shared}}
+                                 params: {pitch_m: 0.0008, capture_pitch_frac: 0.8, max_radius_m: 0.004,
+                                          drop_m: 0.0003, timeout_s: 8.0, residual: shared}}
                               - {type: Engage, name: EngageFound,
                                  params: {engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
                                       touch_n: 3.0, residual: shared}}

@@ -329,6 +329,9 @@ class SpiralSearch(ControlAction):
     PARAMS = COMMON + (
         Param("pitch_m", "float", 0.0008, "distance between spiral turns [m]", lo=1e-4,
               hi=0.01),
+        Param("capture_pitch_frac", "float", 0.0, "cap the pitch at this fraction of the "
+              "part's capture width (the hole's chamfer plus its radial clearance): a wider "
+              "pitch can step over the entrance (0: pitch_m as given)", lo=0.0, hi=1.0),
         Param("max_radius_m", "float", 0.003, "search radius [m]", lo=1e-4, hi=0.02),
         Param("speed_m_s", "float", 0.012, "speed along the spiral [m/s] (scaled by "
               "force_limit_n / 20 N below 20 N)", lo=1e-4, hi=0.1),
@@ -351,6 +354,7 @@ class SpiralSearch(ControlAction):
         clears the drop measurement."""
         self.goal_rot = self.context.estimates.bore_rotation()
         self.axis = self.goal_rot[:, 2].copy()  # the estimated bore axis, task frame
+        self.pitch = self.pitch_for_part()
         self.theta = 2 * math.pi  # one turn out: r = pitch
         self.goal_pos = self._point(obs.pos[2])
         self.recent: deque[float] = deque(maxlen=self.params["drop_ticks"])
@@ -364,8 +368,18 @@ class SpiralSearch(ControlAction):
             return self.gain_set(self.params["dwell_gains"], "dwell_gains")
         return super().gains()
 
+    def pitch_for_part(self) -> float:
+        """The spiral's pitch [m]: ``pitch_m``, at most ``capture_pitch_frac`` times the part's
+        capture width (chamfer plus radial clearance) when that is set."""
+        p = self.params
+        frac = p["capture_pitch_frac"]
+        if not frac:
+            return float(p["pitch_m"])
+        part = self.context.episode.params
+        return min(float(p["pitch_m"]), frac * (float(part.chamfer) + float(part.clearance)))
+
     def _point(self, z: float) -> np.ndarray:
-        r = self.params["pitch_m"] * self.theta / (2 * math.pi)
+        r = self.pitch * self.theta / (2 * math.pi)
         return self.goal_rot @ np.array([r * math.cos(self.theta), r * math.sin(self.theta),
                                          0.0]) + np.array([0.0, 0.0, z])
 
@@ -400,7 +414,7 @@ class SpiralSearch(ControlAction):
         from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
 
         p = self.params
-        r = p["pitch_m"] * self.theta / (2 * math.pi)
+        r = self.pitch * self.theta / (2 * math.pi)
         drop = self.drop()
         self.feedback_message = (f"spiral radius {r * 1e3:.2f} mm (max "
                                  f"{p['max_radius_m'] * 1e3:.2f}), drop {drop * 1e3:.2f} mm "
