@@ -4,6 +4,8 @@ force limit, and the scenario envelope."""
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 import pytest
 
@@ -400,3 +402,39 @@ def test_the_spiral_pitch_stays_below_the_parts_capture_width(chamfer: float, cl
     spiral = next(n for n in r.root.iterate() if n.name == "SpiralSearch")
     assert spiral.params["capture_pitch_frac"] == 0.8
     assert spiral.pitch_for_part() == pytest.approx(pitch)
+
+
+def test_the_probe_settles_on_means_noise_cancels_an_edge_torque_does_not() -> None:
+    from bt_assembly.sim.rotations import rot_x
+
+    r = Runner(TREE, default_scenario(), 3, GAINS)
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    assert probe.params["settle_on_means"] is True
+    probe.window = deque(maxlen=probe.params["settle_periods"] + 1)
+    rng = np.random.default_rng(0)
+    # a settled face under noise: the tool jitters by +-1.5 mrad, the torque by +-0.05 N m
+    for k in range(7):
+        jitter = 0.0015 * (-1) ** k
+        probe.window.append((rot_x(0.1 + jitter), 0.025 * k,
+                             np.array([0.05 * (-1) ** k, rng.normal(0.0, 0.005)])))
+    rate, tau = probe._settling()
+    assert rate < 0.01 and tau < 0.02
+    probe.params = {**probe.params, "settle_on_means": False}
+    _, tau_abs = probe._settling()
+    assert tau_abs > 0.04  # the magnitudes' mean keeps the noise
+    # a face on its edge: the torque persists, whatever the means
+    probe.params = {**probe.params, "settle_on_means": True}
+    for k in range(7):
+        probe.window.append((rot_x(0.1), 0.025 * (7 + k), np.array([0.05, 0.0])))
+    assert probe._settling()[1] == pytest.approx(0.05)
+
+
+def test_a_fragile_part_under_3x_noise_is_probed_and_inserted() -> None:
+    # Force limit 10 N (a 2.5-3 N probe push) under 3x the paper's noise, seed 31001: the
+    # flat face's torque swings by +-0.05 N m a period, and a settle test on the mean torque
+    # magnitude timed the probe out (0 of 20 seeds); on the mean torque vector it settles.
+    noisy = {"force_limit_n": 10.0, "noise_joint_pos_rad": 0.0003,
+             "noise_joint_vel_rad_s": 0.003, "noise_force_n": 0.9, "noise_torque_nm": 0.03}
+    r = _run(noisy, 31001)
+    assert r.success(), r.failure_reason()
+    assert r.record()["violations"] == []

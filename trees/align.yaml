@@ -66,7 +66,7 @@ skills:
                       - {type: ProbeTilt, name: ProbeAgain,
                          params: {timeout_s: 9.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
                                   edge_kick_nm: 0.03, follow_rotation: true,
-                                  max_in_hand_turn_rad: 0.08}}
+                                  max_in_hand_turn_rad: 0.08, settle_on_means: true}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
                       - {type: CenterOverHole, name: CenterAgain,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
@@ -85,7 +85,7 @@ skills:
                   - {type: ProbeTilt, name: ProbeTilt,
                      params: {timeout_s: 9.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
                               edge_kick_nm: 0.03, follow_rotation: true,
-                              max_in_hand_turn_rad: 0.08}}
+                              max_in_hand_turn_rad: 0.08, settle_on_means: true}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.006}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,
@@ -127,7 +127,7 @@ skills:
                           - {type: ProbeTilt, name: ProbeOnceMore,
                              params: {timeout_s: 9.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
                                       edge_kick_nm: 0.03, follow_rotation: true,
-                                      max_in_hand_turn_rad: 0.08}}
+                                      max_in_hand_turn_rad: 0.08, settle_on_means: true}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}
                           - {type: CenterOverHole, name: CenterOnceMore,
                              params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,

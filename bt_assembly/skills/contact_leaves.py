@@ -149,6 +149,10 @@ class ProbeTilt(ControlAction):
         Param("settle_periods", "int", 6, "policy periods of the settle window", lo=1, hi=1000),
         Param("min_push_n", "float", 2.0, "minimum push that counts as contact [N]", lo=0.0,
               hi=50.0),
+        Param("settle_on_means", "bool", False, "settle test on means of signed values: the "
+              "turn between the mean orientations of the window's halves and the magnitude of "
+              "the window's mean torque vector (noise cancels, a persistent edge torque does "
+              "not); false: the turn between the window's ends and the mean torque magnitude"),
         Param("landing_speed_m_s", "float", 0.0, "speed [m/s] at which the far edge of the "
               "peg's face may come down when the face lands flat: the tilting rate is capped "
               "at this over the peg side, since a faster landing slaps the surface (0: the "
@@ -206,9 +210,40 @@ class ProbeTilt(ControlAction):
         reads the whole tilt, then starts as every leaf does."""
         self.context.estimates.clear_tilt()
         self.kick = None
-        self.window: deque[tuple[np.ndarray, float, float]] = deque(
+        self.window: deque[tuple[np.ndarray, float, np.ndarray]] = deque(
             maxlen=self.params["settle_periods"] + 1)
         super().initialise()
+
+    def _settling(self) -> tuple[float, float]:
+        """The window's tilting rate [rad/s] and tilting torque [N m] (the settle test).
+
+        ``settle_on_means`` false: the turn between the window's ends over its duration, and
+        the mean of the periods' torque magnitudes (the last period's magnitude before the
+        window is full). True: the turn between the mean orientations of the window's two
+        halves over the time between their mean instants, and the magnitude of the mean
+        torque vector over the window's periods. Means of signed values, not of
+        magnitudes, so noise cancels and a torque that persists (an edge) does not: under
+        3x the paper's noise with the push of a fragile part, the torque noise through the
+        nulling gain moves the tool by a few milliradians a period and the torque by
+        +-0.05 N m, and a settled face never passed the magnitude test."""
+        win = list(self.window)
+        if len(win) < 2:
+            return float("inf"), float(np.hypot(*win[-1][2]))
+        r0 = win[0][0]
+        if not self.params["settle_on_means"]:
+            turn = rotation_error(win[-1][0], r0)
+            dt = max(win[-1][1] - win[0][1], 1e-9)
+            full = len(win) == self.window.maxlen
+            tau = (float(np.mean([np.hypot(*x[2]) for x in win[1:]])) if full
+                   else float(np.hypot(*win[-1][2])))
+            return float(np.hypot(turn[0], turn[1])) / dt, tau
+        half = len(win) // 2
+        e = np.array([rotation_error(x[0], r0)[:2] for x in win])
+        t = np.array([x[1] for x in win])
+        dt = max(float(np.mean(t[half:]) - np.mean(t[:half])), 1e-9)
+        turn = e[half:].mean(axis=0) - e[:half].mean(axis=0)
+        tau_mean = np.mean([x[2] for x in win[1:]], axis=0)
+        return float(np.hypot(*turn)) / dt, float(np.hypot(*tau_mean))
 
     def progress(self, obs: Any) -> Status:
         """SUCCESS once the face lies flat over a full window (mean tilting torque, tilting rate and
@@ -227,16 +262,11 @@ class ProbeTilt(ControlAction):
                                      "landing")
             return Status.FAILURE
         w = self.context.period.wrench_mean
-        tau_xy = float(np.hypot(w[3], w[4]))
         push = -float(w[2])
-        self.window.append((obs.rot.copy(), self.context.sim_time, tau_xy))
+        self.window.append((obs.rot.copy(), self.context.sim_time, w[3:5].copy()))
         min_push = threshold_for_limit(p["min_push_n"], self.context.force_limit, 0.4)
         full = len(self.window) == self.window.maxlen
-        r0, t0, _ = self.window[0]
-        dt = max(self.context.sim_time - t0, 1e-9)
-        turn = rotation_error(obs.rot, r0)
-        rate = float(np.hypot(turn[0], turn[1])) / dt if len(self.window) > 1 else float("inf")
-        tau = float(np.mean([x[2] for x in list(self.window)[1:]])) if full else tau_xy
+        rate, tau = self._settling()
         edge = max(push, 0.0) * float(self.context.episode.params.peg_side) / 2
         tau_max = min(p["max_torque_nm"], p["max_torque_frac"] * edge)
         ok = full and tau <= tau_max and rate <= p["max_rate_rad_s"] and push >= min_push

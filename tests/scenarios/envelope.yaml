@@ -2,7 +2,7 @@
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
 # noise and detector error. Not in the CI selection (240 episodes: about 80 s on two
 # workers). Every value inside these ranges must build a valid cell (no crash). Expectations
-# from the measured run (this commit), set a little below it; overall 223/240 = 93 %.
+# from the measured run (this commit), set a little below it; overall 224/240 = 93 %.
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -28,7 +28,8 @@ scenarios:
     description: entrance chamfer 0-3 mm
     conditions: {hole_chamfer_m: [0.0, 0.003]}
     expect:
-      # measured: 39/40 (EngageOnceMore 1, seed 9006 with a 0.1 mm chamfer: 40/40 before
+      # measured: 40/40 (39/40 before the spiral's pitch followed the part's capture width:
+      # EngageOnceMore 1, seed 9006 with a 0.1 mm chamfer; 40/40 before
       # the tip model followed the in-hand rotation), median 3.87 s
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
   deep_bore:

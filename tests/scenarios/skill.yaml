@@ -14,8 +14,8 @@ scenarios:
   paper:
     description: the scenario defaults (the paper's training conditions)
     expect:
-      # measured: 200/200, median 3.80 s, mean 3.81 s, mean + 3 sd 4.37 s, p95 peak force
-      # 17.5 N (the face landing of the probe in 156 episodes, the touch in 41); probe:
+      # measured: 200/200, median 3.77 s, mean + 3 sd 4.35 s, p95 peak force
+      # 17.5 N (the face landing of the probe in 155 episodes, the touch in 43); probe:
       # 200/200, 16.24 s, 21.0 N
       nominal: {min_success_rate: 0.99, max_median_time_s: 4.0, max_p95_peak_force_n: 19.0,
                 stops_safely: true}
