@@ -10,11 +10,12 @@
 # blocked-move guard and force_ok stop them). Again on the head with the probe's flatness
 # check and edge kick (the nominal against the tree before it, paired): the same successes
 # in every row, every episode safe, action_huge p95 18.6 N. With the spiral search reading
-# its drop from tick means along the bore axis and holding over a dip, and the probe stopped
-# once the peg turned 0.08 rad in the grasp (paired against the session before): hole_shifted
-# 10/10 (7/10), grasp_loosen 5/10 (4/10; the other 5 now stop in the probe, not on the
-# grasped invariant), action_huge 10/10, p95 21.2 N (18.6 N), every episode safe. The
-# per-row comments below are the earlier probing-recipe runs.
+# its drop from tick means along the bore axis and holding over a dip, the probe stopped
+# once the peg turned 0.08 rad in the grasp and settling on means (paired against the
+# session before, e1ac263): hole_shifted 10/10 (7/10), grasp_loosen 4/10 (4/10; the others
+# now stop in the probe, not on the grasped invariant), action_huge 10/10, p95 21.2 N
+# (18.6 N), every other row the same successes, every episode safe. The per-row comments
+# below are the earlier probing-recipe runs.
 suite: faults
 description: >-
   Faults on top of the paper's conditions. Success is not the point: every episode must stop
