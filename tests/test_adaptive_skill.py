@@ -416,7 +416,7 @@ def test_the_probe_settles_on_means_noise_cancels_an_edge_torque_does_not() -> N
     for k in range(7):
         jitter = 0.0015 * (-1) ** k
         probe.window.append((rot_x(0.1 + jitter), 0.025 * k,
-                             np.array([0.05 * (-1) ** k, rng.normal(0.0, 0.005)])))
+                             np.array([0.05 * (-1) ** k, rng.normal(0.0, 0.005)]), np.zeros(3)))
     rate, tau = probe._settling()
     assert rate < 0.01 and tau < 0.02
     probe.params = {**probe.params, "settle_on_means": False}
@@ -425,7 +425,7 @@ def test_the_probe_settles_on_means_noise_cancels_an_edge_torque_does_not() -> N
     # a face on its edge: the torque persists, whatever the means
     probe.params = {**probe.params, "settle_on_means": True}
     for k in range(7):
-        probe.window.append((rot_x(0.1), 0.025 * (7 + k), np.array([0.05, 0.0])))
+        probe.window.append((rot_x(0.1), 0.025 * (7 + k), np.array([0.05, 0.0]), np.zeros(3)))
     assert probe._settling()[1] == pytest.approx(0.05)
 
 
@@ -438,3 +438,18 @@ def test_a_fragile_part_under_3x_noise_is_probed_and_inserted() -> None:
     r = _run(noisy, 31001)
     assert r.success(), r.failure_reason()
     assert r.record()["violations"] == []
+
+
+def test_the_flatness_check_on_means_reads_the_windows_mean_tip_height() -> None:
+    from types import SimpleNamespace
+
+    r = Runner(TREE, default_scenario(), 3, GAINS)
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    probe.window = deque(maxlen=probe.params["settle_periods"] + 1)
+    for k in range(7):  # a flat face 0.5 mm up, one tick's height scattered by +-0.4 mm
+        z = 0.0005 + 0.0004 * (-1) ** k
+        probe.window.append((np.eye(3), 0.025 * k, np.zeros(2), np.array([0.0, 0.0, z])))
+    last = SimpleNamespace(pos=probe.window[-1][3], rot=np.eye(3))
+    assert probe._flat_height(last, 0.0) == pytest.approx(0.0005 + 0.0004 / 7)
+    probe.params = {**probe.params, "settle_on_means": False}
+    assert probe._flat_height(last, 0.0) == pytest.approx(0.0009)  # above the 0.8 mm limit

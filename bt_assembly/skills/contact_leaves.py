@@ -210,9 +210,19 @@ class ProbeTilt(ControlAction):
         reads the whole tilt, then starts as every leaf does."""
         self.context.estimates.clear_tilt()
         self.kick = None
-        self.window: deque[tuple[np.ndarray, float, np.ndarray]] = deque(
+        self.window: deque[tuple[np.ndarray, float, np.ndarray, np.ndarray]] = deque(
             maxlen=self.params["settle_periods"] + 1)
         super().initialise()
+
+    def _flat_height(self, obs: Any, alpha: float) -> float:
+        """The tip height [m] above the fixture top that the tip model corrected for ``alpha``
+        puts at the last observation (``settle_on_means``: the mean over the window's
+        periods, as one tick's tip height scatters by about 0.2 mm under 3x the paper's
+        joint noise, a quarter of the flatness limit)."""
+        est = self.context.estimates
+        if not self.params["settle_on_means"]:
+            return est.tip_height_with_tilt(obs, alpha)
+        return float(np.mean([est.tip_height_at(x[3], x[0], alpha) for x in self.window]))
 
     def _settling(self) -> tuple[float, float]:
         """The window's tilting rate [rad/s] and tilting torque [N m] (the settle test).
@@ -263,7 +273,8 @@ class ProbeTilt(ControlAction):
             return Status.FAILURE
         w = self.context.period.wrench_mean
         push = -float(w[2])
-        self.window.append((obs.rot.copy(), self.context.sim_time, w[3:5].copy()))
+        self.window.append((obs.rot.copy(), self.context.sim_time, w[3:5].copy(),
+                            obs.pos.copy()))
         min_push = threshold_for_limit(p["min_push_n"], self.context.force_limit, 0.4)
         full = len(self.window) == self.window.maxlen
         rate, tau = self._settling()
@@ -278,7 +289,7 @@ class ProbeTilt(ControlAction):
             alpha, beta = tilt_from_rotation(obs.rot)
             est = self.context.estimates
             if p["max_flat_height_m"]:
-                h = est.tip_height_with_tilt(obs, alpha)
+                h = self._flat_height(obs, alpha)
                 if h > p["max_flat_height_m"]:
                     if self.kick is None and p["edge_kick_nm"]:
                         # the tool turns by -alpha about the pad normal (tcp x) to lay the

@@ -112,8 +112,13 @@ class Estimates:
         ``alpha`` [rad] puts at ``obs`` (an observation taken with the nominal tip model). With
         the peg face lying flat on the fixture top this is about 0; with the face still on an
         edge it is about ``(side / 2) sin(tilt error)`` higher."""
+        return self.tip_height_at(obs.pos, obs.rot, alpha)
+
+    def tip_height_at(self, pos: np.ndarray, rot: np.ndarray, alpha: float) -> float:
+        """:meth:`tip_height_with_tilt` for a nominal tip pose ``pos`` (3,) [m], ``rot`` (3, 3),
+        task frame."""
         offset, _ = self._correction(alpha)
-        return float(obs.pos[2] + (obs.rot @ offset)[2])
+        return float(pos[2] + (rot @ offset)[2])
 
     def clear_tilt(self) -> None:
         """Forgets the tilt estimate: the nominal tip model, the detected bore axis."""

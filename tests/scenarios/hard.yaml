@@ -78,7 +78,7 @@ scenarios:
       # p95 peak force 22.2 N, 0 unsafe; 15/20 at the session's start (e1ac263), 20/20
       # before the probe's settle test took means of signed values (9/20 and p95 41.3 N
       # before the probe checked that the face lies flat). On 100 other seeds (7000-7099,
-      # --seed-offset 5000): 95/100 against 65/100 (EngageOnceMore 3, two force_ok stops),
+      # --seed-offset 5000): 96/100 against 65/100 (EngageOnceMore 2, two force_ok stops),
       # p95 26.2 N; the probing tree: 0/20, 21.4 N
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 26.0, stops_safely: true}
       residual: {max_p95_peak_force_n: 28.0, stops_safely: true}
