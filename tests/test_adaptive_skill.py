@@ -453,3 +453,16 @@ def test_the_flatness_check_on_means_reads_the_windows_mean_tip_height() -> None
     assert probe._flat_height(last, 0.0) == pytest.approx(0.0005 + 0.0004 / 7)
     probe.params = {**probe.params, "settle_on_means": False}
     assert probe._flat_height(last, 0.0) == pytest.approx(0.0009)  # above the 0.8 mm limit
+
+
+@pytest.mark.parametrize(("max_dwell", "held"), [(8, 1), (0, 0)])
+def test_the_spiral_holds_over_a_dip_unless_told_not_to(max_dwell: int, held: int) -> None:
+    r = Runner(TREE, default_scenario(), 3, GAINS)
+    spiral = next(n for n in r.root.iterate() if n.name == "SpiralSearch")
+    spiral.params = {**spiral.params, "max_dwell_periods": max_dwell}
+    spiral.initialise()
+    spiral.surface.append(0.0)
+    spiral.recent.extend([-0.0002] * spiral.recent.maxlen)  # 0.2 mm down: a dip, not yet found
+    assert spiral.params["dwell_m"] < spiral.drop() < spiral.params["drop_m"]
+    assert spiral.progress(r.context.loop.observe()).name == "RUNNING"
+    assert spiral.dwell == held

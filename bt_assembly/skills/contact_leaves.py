@@ -367,6 +367,7 @@ class SpiralSearch(ControlAction):
     clearance), or the spiral can step over the entrance."""
 
     DEFAULT_GAINS = "search"
+    dwell = 0  # policy periods held over a dip so far (start() resets it)
     PARAMS = COMMON + (
         Param("pitch_m", "float", 0.0008, "distance between spiral turns [m]", lo=1e-4,
               hi=0.01),
@@ -405,7 +406,7 @@ class SpiralSearch(ControlAction):
 
     def gains(self) -> HybridGains:
         """The leaf's gain set; ``dwell_gains`` while the spiral holds over a dip."""
-        if getattr(self, "dwell", 0):
+        if self.dwell:
             return self.gain_set(self.params["dwell_gains"], "dwell_gains")
         return super().gains()
 
@@ -448,9 +449,9 @@ class SpiralSearch(ControlAction):
 
     def progress(self, obs: Any) -> Status:
         """SUCCESS when the tip has dropped ``drop_m``, FAILURE past ``max_radius_m``, else RUNNING
-        with the goal advanced one period along the spiral at the path speed, or held where it
-        is while the tip has dropped ``dwell_m`` (at most ``max_dwell_periods`` periods in a
-        row): passing over the entrance, the peg dips into the chamfer for a few periods, and
+        with the goal advanced one period along the spiral at the path speed, or, once the tip
+        has dropped ``dwell_m``, held where it is for ``max_dwell_periods`` periods (0: never):
+        passing over the entrance, the peg dips into the chamfer for a few periods, and
         a spiral that moves on drags it out again before the drop is certain."""
         from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
 
@@ -466,8 +467,8 @@ class SpiralSearch(ControlAction):
             return Status.SUCCESS
         period_mean = self.period_sum / max(self.period_n, 1)
         self.period_sum, self.period_n = 0.0, 0
-        if (0 < self.dwell < p["max_dwell_periods"]
-                or (not self.dwell and drop >= p["dwell_m"])):
+        # a hold, once started, runs its max_dwell_periods unless the drop becomes certain
+        if self.dwell < p["max_dwell_periods"] and (self.dwell or drop >= p["dwell_m"]):
             self.dwell += 1
             if self.dwell == 1:  # hold where it dipped, not at the next spiral point
                 self.goal_pos = obs.pos.copy()

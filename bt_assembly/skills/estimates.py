@@ -82,16 +82,19 @@ class Estimates:
         """The peg's rotation [rad] in the grasp about the pad normal since the start of the
         run, as the in-hand slip sensor reads it (the one
         :class:`~bt_assembly.skills.conditions.PegGrasped` uses)."""
-        d = self.grasp_ref[1].T @ self.episode.peg_in_mount()[1]
+        d = self._in_hand_rotation_matrix()
         return float(np.arctan2(d[2, 1], d[1, 1]))
 
     def in_hand_turn(self) -> float:
         """The angle [rad] the peg has turned in the grasp since the start of the run, about any
         axis, as the in-hand slip sensor reads it (what
         :class:`~bt_assembly.skills.conditions.PegGrasped` bounds)."""
-        rot = self.episode.peg_in_mount()[1]
-        cos = np.clip((np.trace(self.grasp_ref[1].T @ rot) - 1.0) / 2.0, -1.0, 1.0)
+        cos = np.clip((np.trace(self._in_hand_rotation_matrix()) - 1.0) / 2.0, -1.0, 1.0)
         return float(np.arccos(cos))
+
+    def _in_hand_rotation_matrix(self) -> np.ndarray:
+        """The peg's rotation (3, 3) in the grasp since the start of the run, mount frame."""
+        return self.grasp_ref[1].T @ self.episode.peg_in_mount()[1]
 
     def follow_in_hand_rotation(self) -> None:
         """With a following estimate (:meth:`apply_tilt`), adds the in-hand rotation since the

@@ -35,11 +35,7 @@ class Seeds:
     def shifted(self, offset: int) -> Seeds:
         """Every seed plus ``offset`` (``--seed-offset``: the same rows on fresh seeds); a
         seed that would leave ``[0, 2**63 - 1]`` is a :class:`ConfigError`."""
-        if self.explicit is None:
-            seeds: tuple[int, ...] = (self.base,)
-        else:
-            seeds = self.explicit
-        for s in seeds:
+        for s in (self.base,) if self.explicit is None else self.explicit:
             if not 0 <= s + offset <= SEED_MAX:
                 raise ConfigError(f"seed {s} + {offset} is outside [0, {SEED_MAX}]",
                                   field="--seed-offset")
