@@ -83,6 +83,36 @@ def test_feedforward_compensates_the_servo_lag_and_the_laws_damping() -> None:
         assert abs(x - p[0]) < 2e-5
 
 
+@pytest.mark.parametrize("speed", [0.0079, 0.008, 0.0082, 0.009, 0.25])
+@pytest.mark.parametrize("phase", [0.0, 0.3, 1.0])
+def test_a_stepped_feedforward_builds_the_lead_the_speed_needs_exactly(speed, phase) -> None:
+    # Held for dt = 2 ms, the twist advances the reference by ff dt; its part beyond the
+    # plan's own twist (ff - v, no damping) builds the lead over the plan. A guarded descent
+    # at 8 mm/s accelerates (at 2 m/s^2) within 4 ms, about two steps: the lead must be
+    # exactly tau v at every step's end, whatever fraction of a step the acceleration fills
+    # and wherever the steps fall on the plan (``phase``: the first step's start, in steps).
+    lim = FreeSpaceLimits(v_max=speed, w_max=1.5, a_max=2.0, dw_max=10.0)
+    move = LinearMove(np.zeros(3), np.eye(3), np.array([0.0, 0.0, -0.03]), np.eye(3), lim)
+    dt, zero = 0.002, np.zeros(6)
+
+    def lead_after(steps: int, step_dt: float) -> float:
+        lead = 0.0
+        for k in range(steps):
+            t = (k + phase) * dt
+            lead += (move.feedforward(t, zero, step_dt)[2] - move.sample(t)[2][2]) * dt
+        return lead
+
+    for k in (1, 2, 3, 5, 40):
+        want = 0.2 * (move.sample((k + phase) * dt)[2][2] - move.sample(phase * dt)[2][2])
+        assert lead_after(k, dt) == pytest.approx(want, rel=1e-9, abs=1e-12)
+    if speed == 0.0079 and phase == 1.0:
+        # sampled at each step's start, the acceleration counts whole steps: here one of
+        # the two the descent accelerates in, half the lead 7.9 mm/s needs (the measured
+        # slow start of the touch before the stepped form)
+        want = 0.2 * move.sample(41 * dt)[2][2]
+        assert lead_after(40, 0.0) == pytest.approx(want / 2, rel=0.05)
+
+
 @pytest.mark.parametrize("field", ["v_max", "w_max", "a_max", "dw_max", "max_pose_lead",
                                    "max_rot_lead"])
 @pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf")])

@@ -144,13 +144,22 @@ class LinearMove:
         accel = np.concatenate([self.dir * (self.dist * dds), self.axis * (self.angle * dds)])
         return pos, rot, twist, accel
 
-    def feedforward(self, t: float, kd_x: np.ndarray) -> np.ndarray:
+    def feedforward(self, t: float, kd_x: np.ndarray, dt: float = 0.0) -> np.ndarray:
         """The twist to add to the hybrid law's motion feedback at time ``t`` so that the
         lagging servos track the plan: ``v + tau a`` (the reference leads the plan by
         ``tau v``, which a first-order servo lag of ``tau`` turns back into the plan) plus
         ``Kd^X v`` (the law damps ``-twist``; with a moving goal the twist error is
-        ``v - twist``). ``kd_x`` (6,) is the gain set's derived damping."""
+        ``v - twist``). ``kd_x`` (6,) is the gain set's derived damping.
+
+        With ``dt`` [s] (the control step the twist is held for) ``a`` is the change of the
+        plan's twist over that step, ``(v(t + dt) - v(t)) / dt``, so the reference's lead
+        grows by exactly ``tau (v(t + dt) - v(t))``: a slow move accelerates within one or two
+        steps (a 8 mm/s descent at 2 m/s^2 in 4 ms), where the acceleration sampled at the
+        step's start counts a whole step or none of the last partial one (measured: the lead
+        built for 7.9 mm/s was 1.6 mm and for 8.2 mm/s 2.4 mm, against 1.6 mm needed)."""
         _, _, v, a = self.sample(t)
+        if dt > 0.0:
+            a = (self.sample(t + dt)[2] - v) / dt
         return v + self.limits.servo_lag_s * a + np.asarray(kd_x, float) * v
 
 

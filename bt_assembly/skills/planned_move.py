@@ -126,12 +126,13 @@ class PlannedMove:
             assert move is not None
             kd = gains.kd_x * (1.0 - gains.sigma)
             t0 = self.move_t0
+            dt = self.context.loop.dt
             planned = [np.zeros(3)]
 
             def plan(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                 pos, rot, _, _ = move.sample(t - t0)
                 planned[0] = pos
-                return pos, rot, move.feedforward(t - t0, kd)
+                return pos, rot, move.feedforward(t - t0, kd, dt)
 
             if self.move_free:
                 def guard(obs: Any) -> bool:
