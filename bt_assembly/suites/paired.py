@@ -28,7 +28,6 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 N_BOOT = 2000
 EQUAL_TOL = 1e-9
@@ -44,6 +43,8 @@ def sign_test_p(k: int, n: int) -> float:
         raise ValueError(f"need 0 <= k <= n, got k={k}, n={n}")
     if n == 0:
         return 1.0
+    from scipy import stats  # here, not at import: a worker process never needs scipy.stats
+
     return float(stats.binomtest(k, n, 0.5).pvalue)
 
 
@@ -64,6 +65,8 @@ def bootstrap_mean_ci(diffs: Sequence[float], rng: np.random.Generator, n_boot: 
     # ends are scipy.stats.quantile's linear interpolation of the resampled means, which can
     # differ from np.quantile's in the last bit: an end on a tie of the report's 4-decimal
     # rounding may then round either way (1e-4).
+    from scipy import stats
+
     ci = stats.bootstrap((d,), np.mean, n_resamples=n_boot, confidence_level=level,
                          method="percentile", vectorized=True, rng=rng).confidence_interval
     return float(ci.low), float(ci.high)

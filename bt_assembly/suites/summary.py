@@ -14,7 +14,6 @@ from collections import Counter
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from bt_assembly.suites.expectations import check_expectations
 
@@ -25,6 +24,8 @@ def wilson_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float] 
     its ends are exactly 0 at ``k == 0`` and 1 at ``k == n``); None for ``n == 0``."""
     if n <= 0:
         return None
+    from scipy import stats  # here, not at import: a worker process never needs scipy.stats
+
     ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
     return float(ci.low), float(ci.high)
 
