@@ -137,7 +137,9 @@ def test_a_landing_speed_caps_the_probes_tilting_rate_near_the_fixture_top(side)
     probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
     base = r.context.loop.limits
     loop = r.context.loop
-    assert probe.contact_limits(base).w_max == base.w_max  # the shipped tree sets none
+    probe.params["landing_ramp_s"] = 0.0  # the flat (stepped) cap alone
+    probe.params["landing_speed_m_s"] = 0.0
+    assert probe.contact_limits(base).w_max == base.w_max  # no landing speed: no cap
     probe.params["landing_speed_m_s"] = 0.01
     height = probe.params["landing_height_m"] = 0.002
 
@@ -155,6 +157,50 @@ def test_a_landing_speed_caps_the_probes_tilting_rate_near_the_fixture_top(side)
     probe.params["landing_height_m"] = 0.0  # 0: the cap applies at every height
     loop.last_obs = Tip(0.01)  # type: ignore[assignment]
     assert probe.contact_limits(base).w_max == pytest.approx(min(base.w_max, 0.01 / side))
+
+
+@pytest.mark.parametrize("side", [0.015, 0.0295, 0.045])
+def test_the_landing_ramp_slows_the_face_through_its_gain_only_near_its_landing(side) -> None:
+    # the tree's ramp: near the landing the tilt axes' torque gain is scaled so that the
+    # last period's mean tilting torque turns the far edge at 3 mm/s at the landing height,
+    # 2 h / 0.3 s faster per height h above it; the rate limit stays the controller's
+    r = Runner(TREE, default_scenario().with_overrides({"peg_side_m": side}), 5, GAINS)
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    p = probe.params
+    assert (p["landing_speed_m_s"], p["landing_ramp_s"], p["landing_flat_m"]) == (
+        0.003, 0.3, 0.0003)
+    ctx, loop = r.context, r.context.loop
+    base = loop.limits
+
+    class Obs:  # the last measurement: the nominal tip model, tool upright (no turn yet)
+        def __init__(self, z: float) -> None:
+            self.pos = np.array([0.0, 0.0, z])
+            self.rot = np.eye(3)
+
+    loop.last_obs = Obs(0.02)  # type: ignore[assignment]
+    full = probe.gains()
+    assert ctx.estimates.tip_height_with_tilt(Obs(0.002), 0.0) == pytest.approx(0.002)
+    ctx.period.wrench_mean = np.array([0.0, 0.0, -6.0, 0.09, 0.0, 0.0])  # an edge's torque
+    rate = full.kp_f[3] * 0.09  # what it drives at the full gain [rad/s]
+
+    def scale(z: float) -> float:
+        loop.last_obs = Obs(z)  # type: ignore[assignment]
+        g = probe.gains()
+        np.testing.assert_array_equal(g.kp_f[[0, 1, 2, 5]], full.kp_f[[0, 1, 2, 5]])
+        np.testing.assert_array_equal(g.f_des, full.f_des)
+        assert probe.contact_limits(base).w_max == base.w_max
+        return float(g.kp_f[3] / full.kp_f[3])
+
+    for z, speed in ((0.0, 0.003), (0.0003, 0.003), (0.0009, 0.003 + 2 * 0.0006 / 0.3)):
+        assert scale(z) == pytest.approx(round(speed / side / rate, 2))
+        assert scale(z) < 1.0
+    assert scale(0.02) == 1.0  # far above the landing: the full gain
+    ctx.period.wrench_mean = np.array([0.0, 0.0, -6.0, 0.001, 0.0, 0.0])  # settled: no cap
+    assert scale(0.0) == 1.0
+    loop.last_obs = Obs(0.0)  # type: ignore[assignment]
+    probe.params["landing_ramp_s"] = 0.0  # no ramp: the flat rate cap, the full gain
+    assert probe.gains().kp_f[3] == full.kp_f[3]
+    assert probe.contact_limits(base).w_max == pytest.approx(min(base.w_max, 0.003 / side))
 
 
 def test_the_guarded_descent_meets_the_surface_at_its_planned_speed() -> None:

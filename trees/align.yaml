@@ -2,7 +2,9 @@
 # strategy from what the first contact shows.
 #  1. fast planned approach to a probing site on the fixture top, beside the detected hole on
 #     the side where the fixture's tilt does not change its height;
-#  2. guarded descent to contact (slow only where contact is possible, stopped at 500 Hz);
+#  2. guarded descent to contact (slow only where contact is possible, stopped at 500 Hz), at
+#     7.9 mm/s: the impact in the first 2 ms tick of contact is about 1.6 N per mm/s, so the
+#     touch peaks under 14 N;
 #  3. choose:
 #     - the peg already dropped into the bore: done;
 #     - the contact is as low as a nearly untilted peg makes it (flat_contact): engage
@@ -12,8 +14,12 @@
 #       face that settles on its edge (the tip model corrected by that estimate still puts
 #       the tip more than 0.8 mm above the fixture top) is turned on with a 0.03 N m kick
 #       until it lands; from then on the tip model follows the peg's in-hand rotation that
-#       the slip sensor reads;
-#  4. centre over the detected entrance along the estimated axis and engage with lateral and
+#       the slip sensor reads. The face turns at most 0.2 rad/s (a 0.04 rad orientation
+#       lead: faster, the corner-to-edge landing on the way peaks at 15-16 N), and near
+#       its landing the torque-nulling gain is scaled so that the far edge comes down at
+#       3 mm/s (landing_ramp_s: the slap of a faster landing was the peak force);
+#  4. lift 3 mm (the probed face already lies square to the fixture: no corner swings down),
+#     centre over the detected entrance along the estimated axis and engage with lateral and
 #     yaw compliance; when the peg sits on the fixture top instead (detector error beyond the
 #     chamfer), spiral over the error region until it drops in, then engage.
 include: [conditions.yaml]
@@ -31,7 +37,7 @@ skills:
         - {type: Approach, name: ApproachProbeSite,
            params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 8.0}}
         - {type: MakeContact, name: TouchFixture,
-           params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0, residual: shared}}
+           params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
         - type: Choose
           name: ChooseStrategy
           params: {}
@@ -48,12 +54,13 @@ skills:
                     name: DirectEngage
                     params: {memory: true}
                     children:
-                      - {type: Retract, name: LiftDirect, params: {lift_m: 0.006}}
+                      - {type: Retract, name: LiftDirect, params: {lift_m: 0.003}}
                       - {type: CenterOverHole, name: CenterDirect,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
                                   clearance_m: 0.0008, residual: shared}}
                       - {type: Engage, name: EngageDirect,
-                         params: {engage_depth_m: 0.004, timeout_s: 1.5, residual: shared}}
+                         params: {engage_depth_m: 0.004, timeout_s: 1.5, max_pose_lead_m: 0.0015,
+                                  touch_n: 3.0, residual: shared}}
                   # fallback: re-estimate by probing at the site, then centre and engage
                   - type: Sequence
                     name: Reprobe
@@ -62,11 +69,12 @@ skills:
                       - {type: Approach, name: ReturnToProbeSite,
                          params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
-                         params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0, residual: shared}}
+                         params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
                       - {type: ProbeTilt, name: ProbeAgain,
-                         params: {timeout_s: 9.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
+                         params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
                                   edge_kick_nm: 0.03, follow_rotation: true,
-                                  max_in_hand_turn_rad: 0.08, settle_on_means: true}}
+                                  max_in_hand_turn_rad: 0.08, settle_on_means: true,
+                                  landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
                       - {type: CenterOverHole, name: CenterAgain,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
@@ -83,10 +91,11 @@ skills:
                   # the tilt estimate is the rotation this took, which a residual twist or
                   # gain would bias)
                   - {type: ProbeTilt, name: ProbeTilt,
-                     params: {timeout_s: 9.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
+                     params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
                               edge_kick_nm: 0.03, follow_rotation: true,
-                              max_in_hand_turn_rad: 0.08, settle_on_means: true}}
-                  - {type: Retract, name: Lift, params: {lift_m: 0.006}}
+                              max_in_hand_turn_rad: 0.08, settle_on_means: true,
+                              landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003}}
+                  - {type: Retract, name: Lift, params: {lift_m: 0.003}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,
                               clearance_m: 0.0008, residual: shared}}
@@ -123,11 +132,12 @@ skills:
                           - {type: Approach, name: BackToProbeSite,
                              params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                           - {type: MakeContact, name: TouchOnceMore,
-                             params: {detect_n: 3.0, speed_m_s: 0.009, timeout_s: 5.0, residual: shared}}
+                             params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
-                             params: {timeout_s: 9.0, max_rot_lead_rad: 0.06, max_flat_height_m: 0.0008,
+                             params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
                                       edge_kick_nm: 0.03, follow_rotation: true,
-                                      max_in_hand_turn_rad: 0.08, settle_on_means: true}}
+                                      max_in_hand_turn_rad: 0.08, settle_on_means: true,
+                                      landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}
                           - {type: CenterOverHole, name: CenterOnceMore,
                              params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,

@@ -145,8 +145,10 @@ class FlatContact(ConditionBehaviour):
     PARAMS = (
         Param("max_tilt_rad", "float", 0.02, "largest in-hand and fixture tilt that counts as "
               "small [rad]", lo=0.0, hi=0.3),
-        Param("margin_m", "float", 0.0003, "allowance for the contact's penetration and the "
-              "joint noise [m]", lo=0.0, hi=0.005),
+        Param("margin_m", "float", 0.0003, "allowance for the contact's penetration, the "
+              "joint noise and how far the settled grasp leaves the peg out of the hand "
+              "beyond the nominal tip model (0.48-0.66 mm measured with the 2F-85) [m]",
+              lo=0.0, hi=0.005),
     )
 
     def evaluate(self) -> tuple[bool, str]:

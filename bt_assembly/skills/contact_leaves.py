@@ -177,6 +177,18 @@ class ProbeTilt(ControlAction):
               "the grasped condition bounds it): the torque is turning the peg in the hand, "
               "not its face onto the fixture, as where the lowest edge lies beyond the grasp "
               "pivot (0: no check)", lo=0.0, hi=1.0),
+        Param("landing_ramp_s", "float", 0.0, "with landing_speed_m_s: the face is slowed "
+              "through its torque-nulling gain instead of the rate limit, and only near its "
+              "landing: the gain on the tilt axes is scaled so that the last period's mean "
+              "tilting torque turns the far edge at most at landing_speed_m_s + 2 h / "
+              "landing_ramp_s, h = how far the tip that the model corrected for the turn so "
+              "far puts above landing_flat_m (the face centre falls half as far as the far "
+              "edge while the face turns flat). A scaled gain slows the torque's mean and its "
+              "noise alike, where a rate cap clips the noise's tick-to-tick jitter and with it "
+              "the mean (0: the flat rate cap of landing_speed_m_s)", lo=0.0, hi=2.0),
+        Param("landing_flat_m", "float", 0.0, "the corrected tip height [m] at which the face "
+              "lands flat: where landing_ramp_s's speed reaches landing_speed_m_s",
+              lo=-0.005, hi=0.005),
         Param("landing_height_m", "float", 0.0, "the landing speed applies only once the tip "
               "is this low above the fixture top (task z): rocking about its lowest edge, the "
               "tip comes down as the face turns flat, and the face lands near z = 0 (0: "
@@ -191,19 +203,47 @@ class ProbeTilt(ControlAction):
         if not land or self.context is None:
             return base.w_max
         obs = self.context.loop.last_obs
+        if p["landing_ramp_s"]:
+            return base.w_max  # the ramp acts through the gains (landing_scale)
         if p["landing_height_m"] and (obs is None or obs.pos[2] > p["landing_height_m"]):
             return base.w_max
         return min(base.w_max, land / float(self.context.episode.params.peg_side))
 
+    def landing_scale(self, g: HybridGains) -> float:
+        """The factor (0, 1] on the torque-nulling gain of the tilt axes near the landing
+        (``landing_ramp_s``; 1 without it): the ramp's far-edge speed over the peg side,
+        over the rate ``kp_f |f_des - tau|`` that the last period's mean tilting torque
+        ``tau`` drives, rounded to 0.01 (so the compiled loop's gains change only when the
+        factor does)."""
+        p = self.params
+        ctx = self.context
+        obs = ctx.loop.last_obs if ctx is not None else None
+        if not (p["landing_speed_m_s"] and p["landing_ramp_s"]) or obs is None:
+            return 1.0
+        h = ctx.estimates.tip_height_with_tilt(obs, tilt_from_rotation(obs.rot)[0])
+        speed = (p["landing_speed_m_s"]
+                 + 2.0 * max(h - p["landing_flat_m"], 0.0) / p["landing_ramp_s"])
+        err = g.f_des[3:5] - ctx.period.wrench_mean[3:5]
+        rate = float(np.hypot(g.kp_f[3] * err[0], g.kp_f[4] * err[1]))
+        cap = speed / float(ctx.episode.params.peg_side)
+        return 1.0 if rate <= cap else max(round(cap / rate, 2), 0.01)
+
     def gains(self) -> HybridGains:
-        """The gain set's, plus the edge kick's tilting torque (task x, y) once it is on."""
+        """The gain set's, plus the edge kick's tilting torque (task x, y) once it is on, with
+        the tilt axes' torque gain scaled near the landing (:meth:`landing_scale`)."""
         g = super().gains()
         kick = self.kick
-        if kick is None:
+        if kick is not None:
+            g = self.derived("kick", (id(g), *kick.tolist()),
+                             lambda: with_f_des(g, {3: g.f_des[3] + kick[0],
+                                                    4: g.f_des[4] + kick[1]}))
+        scale = self.landing_scale(g)
+        if scale == 1.0:
             return g
-        return self.derived("kick", (id(g), *kick.tolist()),
-                            lambda: with_f_des(g, {3: g.f_des[3] + kick[0],
-                                                   4: g.f_des[4] + kick[1]}))
+        kp_f = g.kp_f.copy()
+        kp_f[3:5] *= scale
+        return self.derived("landing", (id(g), scale),
+                            lambda: HybridGains(g.kp_x, kp_f, g.sigma, g.f_des))
 
     def initialise(self) -> None:
         """Clears the tip model's tilt correction and the context's tilt estimate, so the probe
