@@ -512,3 +512,30 @@ def test_the_spiral_holds_over_a_dip_unless_told_not_to(max_dwell: int, held: in
     assert spiral.params["dwell_m"] < spiral.drop() < spiral.params["drop_m"]
     assert spiral.progress(r.context.loop.observe()).name == "RUNNING"
     assert spiral.dwell == held
+
+
+def test_a_probe_that_sinks_below_the_fixture_top_stops_there() -> None:
+    # the hole 47 mm off (faults/hole_far, seed 3004): the probing site lies over the true
+    # bore and the peg sinks 26 mm into it while probing. Lifted 3 mm and centred from there
+    # it was dragged sideways in the bore at 66 N; now the probe fails where it sinks.
+    r = _run({"fault_hole_shift_m": 0.047}, 3004)
+    assert not r.success()
+    assert "below the fixture top" in (r.failure_reason() or "")
+    assert _leaves(r)[-1] == "ProbeTilt"
+    assert r.context.log.violations == []
+    assert r.episode.plant.peak_force < 25.0
+
+
+def test_a_chattering_collision_stops_a_free_space_move() -> None:
+    # faults/hole_far seed 3009: the centring move scrapes along the fixture top (the hole
+    # 47 mm off) and the contact rises above 40 N every second or third tick with 2-12 N in
+    # between, which a test for 2 consecutive ticks above the limit missed for 40 ms (and
+    # force_ok stopped it at 51 N, over the limit for 3 periods); 3 of the last 8 ticks
+    # stop it at once
+    from bt_assembly.suites.episode import overlimit_run
+
+    r = _run({"fault_hole_shift_m": 0.047}, 3009)
+    assert not r.success()
+    assert "blocked during a free-space move" in (r.failure_reason() or "")
+    assert _leaves(r)[-1] == "CenterAgain"
+    assert overlimit_run(r.context.log.force_trace, 40.0)[1] is None  # stopped safely

@@ -74,7 +74,8 @@ skills:
                          params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
                                   edge_kick_nm: 0.03, follow_rotation: true,
                                   max_in_hand_turn_rad: 0.08, settle_on_means: true,
-                                  landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003}}
+                                  landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003,
+                                  max_depth_m: 0.003}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
                       - {type: CenterOverHole, name: CenterAgain,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
@@ -94,7 +95,8 @@ skills:
                      params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
                               edge_kick_nm: 0.03, follow_rotation: true,
                               max_in_hand_turn_rad: 0.08, settle_on_means: true,
-                              landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003}}
+                              landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003,
+                              max_depth_m: 0.003}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.003}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,
@@ -137,7 +139,8 @@ skills:
                              params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
                                       edge_kick_nm: 0.03, follow_rotation: true,
                                       max_in_hand_turn_rad: 0.08, settle_on_means: true,
-                                      landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003}}
+                                      landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003,
+                                      max_depth_m: 0.003}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}
                           - {type: CenterOverHole, name: CenterOnceMore,
                              params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,

@@ -177,6 +177,10 @@ class ProbeTilt(ControlAction):
               "the grasped condition bounds it): the torque is turning the peg in the hand, "
               "not its face onto the fixture, as where the lowest edge lies beyond the grasp "
               "pivot (0: no check)", lo=0.0, hi=1.0),
+        Param("max_depth_m", "float", 0.0, "FAILURE once the nominal tip model's tip is this "
+              "far below the fixture top (task z = 0): the face is not on the fixture top but "
+              "in a bore or past the fixture's edge, where lifting off and centring would drag "
+              "the peg sideways (0: no check)", lo=0.0, hi=0.1),
         Param("landing_ramp_s", "float", 0.0, "with landing_speed_m_s: the face is slowed "
               "through its torque-nulling gain instead of the rate limit, and only near its "
               "landing: the gain on the tilt axes is scaled so that the last period's mean "
@@ -305,6 +309,12 @@ class ProbeTilt(ControlAction):
         # noise the torque noise through the nulling gain makes the tool jitter at a few
         # hundredths of a rad/s within a period, which averages out over the window.
         p = self.params
+        depth = -float(obs.pos[2])
+        if depth > p["max_depth_m"] > 0:
+            self.feedback_message = (f"tip {depth * 1e3:.1f} mm below the fixture top (max "
+                                     f"{p['max_depth_m'] * 1e3:.1f}): the face is not on the "
+                                     "fixture top")
+            return Status.FAILURE
         turned = self.context.estimates.in_hand_turn() if p["max_in_hand_turn_rad"] else 0.0
         if turned > p["max_in_hand_turn_rad"] > 0:
             self.feedback_message = (f"the peg turned {turned:.3f} rad in the grasp (max "

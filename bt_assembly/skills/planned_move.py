@@ -28,6 +28,10 @@ BLOCKED_M = 0.006
 BLOCKED_TICKS = 2
 BLOCKED_MIN_N = 10.0  # above the F/T's reading of the tool's inertia at 2 m/s^2 (~5 N)
 BLOCKED_FORCE_TICKS = 2  # a force above the limit on 2 ticks: one F/T spike is not a collision
+BLOCKED_FORCE_WINDOW = (3, 8)  # ... or on 3 of the last 8 ticks (16 ms): a contact that
+# chatters is one (a scrape along the fixture top rose above 40 N every second or third tick
+# with 2-12 N between, faults/hole_far seed 3009); isolated spikes in 1 % of the ticks
+# (faults/wrench_spikes) come 3 in 8 about once in 18,000 ticks
 BLOCKED_CLEAR_M = 0.002
 
 Plan = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -54,6 +58,7 @@ class PlannedMove:
         self.blocked: float | None = None  # how far off its plan a blocked move stopped [m]
         self.off_path = 0
         self.pressed = 0
+        self.press_history = 0  # the last ticks' force tests, newest in bit 0
         self.move_t0 = 0.0
 
     def plan_move(self, start_pos: np.ndarray, start_rot: np.ndarray, pos: np.ndarray,
@@ -85,13 +90,15 @@ class PlannedMove:
         self.blocked = None
         self.off_path = 0
         self.pressed = 0
+        self.press_history = 0
 
     def _blocked(self, obs: Any, planned: np.ndarray, path: bool = True) -> bool:
         """Guard of a free-space move: with servo-lag feed-forward the tip tracks its plan
         within about 3 mm at 0.25 m/s (measured), so once the plan is
         :data:`BLOCKED_CLEAR_M` from its start, a tip more than :data:`BLOCKED_M` off the plan
         on :data:`BLOCKED_TICKS` consecutive ticks, or a contact force above half the part's
-        force limit (at least :data:`BLOCKED_MIN_N`) on :data:`BLOCKED_FORCE_TICKS`, means it
+        force limit (at least :data:`BLOCKED_MIN_N`) on :data:`BLOCKED_FORCE_TICKS`
+        consecutive ticks or on 3 of the last 8 (:data:`BLOCKED_FORCE_WINDOW`), means it
         hit something the task model did not expect. The move stops at once with the joint
         reference snapped to the measured joints: the free-space lead limit must never press
         on an obstacle. ``path=False`` tests the force alone (the crawl after the plan)."""
@@ -104,8 +111,12 @@ class PlannedMove:
         clear = self.move is not None and float(
             np.linalg.norm(planned - self.move.p0)) > BLOCKED_CLEAR_M
         self.off_path = self.off_path + 1 if path and clear and err > BLOCKED_M else 0
-        self.pressed = self.pressed + 1 if clear and push > limit else 0
-        if self.off_path < BLOCKED_TICKS and self.pressed < BLOCKED_FORCE_TICKS:
+        above = clear and push > limit
+        self.pressed = self.pressed + 1 if above else 0
+        k, n = BLOCKED_FORCE_WINDOW
+        self.press_history = ((self.press_history << 1) | above) & ((1 << n) - 1)
+        if (self.off_path < BLOCKED_TICKS and self.pressed < BLOCKED_FORCE_TICKS
+                and self.press_history.bit_count() < k):
             return False
         self.context.loop.freeze_reference(obs.q)
         self.blocked = err

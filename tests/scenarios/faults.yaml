@@ -14,7 +14,16 @@
 # once the peg turned 0.08 rad in the grasp and settling on means (paired against the
 # session before, e1ac263): hole_shifted 10/10 (7/10), grasp_loosen 4/10 (4/10; the others
 # now stop in the probe, not on the grasped invariant), action_huge 10/10, p95 21.2 N
-# (18.6 N), every other row the same successes, every episode safe. The per-row comments
+# (18.6 N), every other row the same successes, every episode safe. With the gentle probe
+# landing, the touch at 7.9 mm/s and the exact feed-forward (paired against 59e9a1f): the
+# same successes in every row but wrench_spikes 9/10 (8/10) and grasp_loosen 5/10 (4/10);
+# hole_far's collisions moved with the feed-forward, and with the earlier tree three
+# episodes then held above 40 N for 2-3 periods (3000, 3007, 3009). Seed 3004 showed a probe
+# sunk 26 mm into the true bore at the probing site, then lifted and dragged sideways at
+# 66 N: ProbeTilt now fails once the tip is 3 mm below the fixture top (which ends 3004,
+# 3005 and 3007 in the probe). Seed 3009's centring move scraped along the fixture top with
+# a contact above 40 N every second or third tick: the blocked-move guard now also stops on
+# 3 of the last 8 ticks (3009 and 3000 end blocked in CenterAgain). Every episode safe. The per-row comments
 # below are the earlier probing-recipe runs.
 suite: faults
 description: >-
