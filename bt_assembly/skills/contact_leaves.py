@@ -155,8 +155,9 @@ class ProbeTilt(ControlAction):
               "not); false: the turn between the window's ends and the mean torque magnitude"),
         Param("landing_speed_m_s", "float", 0.0, "speed [m/s] at which the far edge of the "
               "peg's face may come down when the face lands flat: the tilting rate is capped "
-              "at this over the peg side, since a faster landing slaps the surface (0: the "
-              "controller's rate limit)", lo=0.0, hi=0.1),
+              "at this over the peg side, since a faster landing slaps the surface; with "
+              "landing_ramp_s the ramp's speed at the landing (0: the controller's rate "
+              "limit)", lo=0.0, hi=0.1),
         Param("max_flat_height_m", "float", 0.0, "a settled face counts as flat only if the "
               "tip model corrected for the estimated tilt puts the tip at most this high above "
               "the fixture top (task z); higher, the face is still on an edge (the torque "
