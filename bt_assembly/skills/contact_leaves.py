@@ -194,10 +194,10 @@ class ProbeTilt(ControlAction):
         Param("landing_flat_m", "float", 0.0, "the corrected tip height [m] at which the face "
               "lands flat: where landing_ramp_s's speed reaches landing_speed_m_s",
               lo=-0.005, hi=0.005),
-        Param("landing_height_m", "float", 0.0, "the landing speed applies only once the tip "
-              "is this low above the fixture top (task z): rocking about its lowest edge, the "
-              "tip comes down as the face turns flat, and the face lands near z = 0 (0: "
-              "everywhere)", lo=0.0, hi=0.02),
+        Param("landing_height_m", "float", 0.0, "without landing_ramp_s: the landing speed "
+              "applies only once the tip is this low above the fixture top (task z): rocking "
+              "about its lowest edge, the tip comes down as the face turns flat, and the face "
+              "lands near z = 0 (0: everywhere)", lo=0.0, hi=0.02),
     )
 
     def rate_limit(self, base: CommandLimits) -> float:
