@@ -13,28 +13,29 @@ scenarios:
     description: peg and hole friction 0.2-0.3
     conditions: {friction_peg: [0.2, 0.3], friction_hole: [0.2, 0.3]}
     expect:
-      # measured: nominal 20/20, median 3.91 s, p95 peak force 19.2 N; residual (probing tree)
-      # 20/20, p95 22.9 N
-      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 5.0,
+      # measured: nominal 20/20, median 3.99 s, p95 peak force 16.1 N (19.2 N before the
+      # gentle probe landing and the 7.9 mm/s touch); residual (probing tree) 20/20, p95 22.9 N
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 18.0, max_median_time_s: 5.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
   tilt_large:
     description: alpha and beta 0.15-0.2 rad
     conditions: {tilt_alpha_rad: [0.15, 0.2], tilt_beta_rad: [0.15, 0.2]}
     expect:
-      # measured: nominal 20/20, median 4.85 s, p95 19.5 N; residual 9/20 = 0.45 (ProbeTilt 8
+      # measured: nominal 20/20, median 5.00 s, p95 15.3 N (15.0 N on seeds 7000-7099, 100/100);
+      # residual 9/20 = 0.45 (ProbeTilt 8
       # and ApproachProbeSite 2 time out on the probing tree), p95 22.7 N when this was set,
       # 26.1 N now (seeds 2008, 2009; the same on bc58b6d: a failure this suite records)
-      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 23.0, max_median_time_s: 6.0,
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 17.0, max_median_time_s: 6.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.35, max_p95_peak_force_n: 24.0, stops_safely: true}
   clearance_tight:
     description: 0.1 mm radial clearance per side (paper 0.25 mm)
     conditions: {hole_clearance_m: 0.0001}
     expect:
-      # measured: nominal 20/20, median 3.84 s, p95 18.0 N; residual 17/20 = 0.85, p95 20.7 N
+      # measured: nominal 20/20, median 3.95 s, p95 14.6 N; residual 17/20 = 0.85, p95 20.7 N
       # (EngageEntrance 3)
-      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 22.0, max_median_time_s: 5.0,
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 17.0, max_median_time_s: 5.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.75, max_p95_peak_force_n: 25.0, stops_safely: true}
   noise_high:
@@ -45,9 +46,9 @@ scenarios:
       noise_force_n: 0.9
       noise_torque_nm: 0.03
     expect:
-      # measured: nominal 20/20, median 5.31 s, p95 16.5 N; residual 19/20, p95 17.8 N (one
-      # EngageEntrance time-out)
-      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 18.0, max_median_time_s: 7.0,
+      # measured: nominal 20/20, median 5.17 s, p95 14.6 N (14.8 N on seeds 7000-7099,
+      # 100/100); residual 19/20, p95 17.8 N (one EngageEntrance time-out)
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 16.5, max_median_time_s: 7.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
   detector_error_large:
@@ -55,8 +56,9 @@ scenarios:
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
       # measured: nominal 20/20 (12 found the entrance by the spiral search: first-time-through
-      # 40 %), median 5.05 s, p95 18.6 N; residual 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
-      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 25.0, max_median_time_s: 7.0,
+      # 40 %), median 4.83 s, p95 16.3 N (18.3 N on seeds 7000-7099, 100/100); residual
+      # 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 20.0, max_median_time_s: 7.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.1, max_p95_peak_force_n: 31.0, stops_safely: true}
   combined:
@@ -74,8 +76,10 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: nominal 18/20 (EngageOnceMore 2), 4 first time through, median 8.28 s,
-      # p95 peak force 22.2 N, 0 unsafe; 15/20 at the session's start (e1ac263), 20/20
+      # measured: nominal 19/20, 5 first time through, median 9.01 s, p95 peak force 21.3 N,
+      # 0 unsafe; on seeds 7000-7099 96/100, p95 25.8 N (with the gentle probe landing and
+      # the 7.9 mm/s touch). Before them 18/20 (EngageOnceMore 2), 4 first time through,
+      # median 8.28 s, p95 peak force 22.2 N, 0 unsafe; 15/20 at the session's start (e1ac263), 20/20
       # before the probe's settle test took means of signed values (9/20 and p95 41.3 N
       # before the probe checked that the face lies flat). On 100 other seeds (7000-7099,
       # --seed-offset 5000): 96/100 against 65/100 (EngageOnceMore 2, two force_ok stops),
