@@ -4,7 +4,7 @@
 #     the side where the fixture's tilt does not change its height;
 #  2. guarded descent to contact (slow only where contact is possible, stopped at 500 Hz), at
 #     7.9 mm/s: the impact in the first 2 ms tick of contact is about 1.6 N per mm/s, so the
-#     touch peaks under 14 N;
+#     touch peaks at about 12.5 N (p95 14.2 N over 200 paper seeds);
 #  3. choose:
 #     - the peg already dropped into the bore: done;
 #     - the contact is as low as a nearly untilted peg makes it (flat_contact): engage
