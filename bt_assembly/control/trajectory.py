@@ -140,9 +140,11 @@ class LinearMove:
         pos = self.p0 + self.dir * (self.dist * s)
         ang = self.angle * s
         rot = _axis_angle(self.axis, ang) @ self.r0
-        twist = np.concatenate([self.dir * (self.dist * ds), self.axis * (self.angle * ds)])
-        accel = np.concatenate([self.dir * (self.dist * dds), self.axis * (self.angle * dds)])
-        return pos, rot, twist, accel
+        return pos, rot, self._rate(ds), self._rate(dds)
+
+    def _rate(self, ds: float) -> np.ndarray:
+        """The twist (6,) ``[v, w]`` of the unit profile's rate ``ds`` (or its derivative's)."""
+        return np.concatenate([self.dir * (self.dist * ds), self.axis * (self.angle * ds)])
 
     def feedforward(self, t: float, kd_x: np.ndarray, dt: float = 0.0) -> np.ndarray:
         """The twist to add to the hybrid law's motion feedback at time ``t`` so that the
@@ -157,9 +159,12 @@ class LinearMove:
         steps (a 8 mm/s descent at 2 m/s^2 in 4 ms), where the acceleration sampled at the
         step's start counts a whole step or none of the last partial one (measured: the lead
         built for 7.9 mm/s was 1.6 mm and for 8.2 mm/s 2.4 mm, against 1.6 mm needed)."""
-        _, _, v, a = self.sample(t)
+        _, ds, dds = _sample(t, *self._unit, 1.0)  # the rates alone: no pose needed here
+        v = self._rate(ds)
         if dt > 0.0:
-            a = (self.sample(t + dt)[2] - v) / dt
+            a = (self._rate(_sample(t + dt, *self._unit, 1.0)[1]) - v) / dt
+        else:
+            a = self._rate(dds)
         return v + self.limits.servo_lag_s * a + np.asarray(kd_x, float) * v
 
 

@@ -205,11 +205,9 @@ class ProbeTilt(ControlAction):
         ``landing_height_m``: only while the last measured tip is that low)."""
         p = self.params
         land = p["landing_speed_m_s"]
-        if not land or self.context is None:
-            return base.w_max
+        if not land or p["landing_ramp_s"] or self.context is None:
+            return base.w_max  # with the ramp the slowdown acts through the gains
         obs = self.context.loop.last_obs
-        if p["landing_ramp_s"]:
-            return base.w_max  # the ramp acts through the gains (landing_scale)
         if p["landing_height_m"] and (obs is None or obs.pos[2] > p["landing_height_m"]):
             return base.w_max
         return min(base.w_max, land / float(self.context.episode.params.peg_side))

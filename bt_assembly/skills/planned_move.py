@@ -57,8 +57,7 @@ class PlannedMove:
         self.move_free = False  # the planned move is a free-space one (no contact expected)
         self.blocked: float | None = None  # how far off its plan a blocked move stopped [m]
         self.off_path = 0
-        self.pressed = 0
-        self.press_history = 0  # the last ticks' force tests, newest in bit 0
+        self.press_history = 0  # the last ticks' force tests (above the limit), newest in bit 0
         self.move_t0 = 0.0
 
     def plan_move(self, start_pos: np.ndarray, start_rot: np.ndarray, pos: np.ndarray,
@@ -89,7 +88,6 @@ class PlannedMove:
         self.move_free = speed is None  # a free-space move: a blocked tip is a collision
         self.blocked = None
         self.off_path = 0
-        self.pressed = 0
         self.press_history = 0
 
     def _blocked(self, obs: Any, planned: np.ndarray, path: bool = True) -> bool:
@@ -111,11 +109,11 @@ class PlannedMove:
         clear = self.move is not None and float(
             np.linalg.norm(planned - self.move.p0)) > BLOCKED_CLEAR_M
         self.off_path = self.off_path + 1 if path and clear and err > BLOCKED_M else 0
-        above = clear and push > limit
-        self.pressed = self.pressed + 1 if above else 0
         k, n = BLOCKED_FORCE_WINDOW
-        self.press_history = ((self.press_history << 1) | above) & ((1 << n) - 1)
-        if (self.off_path < BLOCKED_TICKS and self.pressed < BLOCKED_FORCE_TICKS
+        self.press_history = ((self.press_history << 1) | (clear and push > limit)) & (
+            (1 << n) - 1)
+        run = (1 << BLOCKED_FORCE_TICKS) - 1  # the last BLOCKED_FORCE_TICKS ticks all above
+        if (self.off_path < BLOCKED_TICKS and self.press_history & run != run
                 and self.press_history.bit_count() < k):
             return False
         self.context.loop.freeze_reference(obs.q)
