@@ -120,15 +120,43 @@ def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
     assert peak < 22.0  # the touch transient at 9 mm/s (about 1.5-1.8 N per mm/s)
 
 
-@pytest.mark.parametrize("side", [0.015, 0.045])
-def test_the_probing_site_is_approached_clear_of_the_highest_possible_contact(side) -> None:
-    r = Runner(TREE, default_scenario().with_overrides({"peg_side_m": side}), 5, GAINS)
+@pytest.mark.parametrize(("side", "length"), [(0.015, 0.08), (0.045, 0.08), (0.045, 0.12)])
+def test_corner_drop_is_the_lowest_face_point_of_a_peg_swung_about_the_pads(side, length) -> None:
+    r = Runner(TREE, default_scenario().with_overrides(
+        {"peg_side_m": side, "peg_length_m": length}), 5, GAINS)
+    est = r.context.estimates
+    lever = float(np.linalg.norm(est._pivot_in_tcp))
+    # the face's edges (+-side/2 across the pad normal) swung by a about the pivot, which sits
+    # lever above the nominal tip: the lowest of them over every tilt up to max_tilt
+    for max_tilt in (0.05, 0.2, 0.5):
+        drops = []
+        for a in np.linspace(-max_tilt, max_tilt, 4001):
+            r_a = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])  # (y, z) plane
+            pivot = np.array([0.0, lever])
+            edges = [pivot + r_a @ (np.array([y, 0.0]) - pivot) for y in (-side / 2, side / 2)]
+            drops.append(-min(e[1] for e in edges))
+        assert est.corner_drop(side, max_tilt) == pytest.approx(max(drops), abs=1e-7)
+    # the swing's lift is what the peg side x sin(tilt) bound left out: 1.2 mm at 0.2 rad
+    # for the paper's peg
+    assert est.corner_drop(side, 0.2) < side / 2 * np.sin(0.2)
+
+
+@pytest.mark.parametrize(("side", "length"), [(0.015, 0.08), (0.045, 0.08), (0.045, 0.12)])
+def test_the_probing_site_is_approached_clear_of_the_highest_possible_contact(side,
+                                                                              length) -> None:
+    # the worst case the approach is built for: both tilts at 0.2 rad
+    r = Runner(TREE, default_scenario().with_overrides(
+        {"peg_side_m": side, "peg_length_m": length, "tilt_alpha_rad": 0.2,
+         "tilt_beta_rad": 0.2}), 5, GAINS)
     approach = next(n for n in r.root.iterate() if n.name == "ApproachProbeSite")
-    while approach.status.name != "SUCCESS":
+    touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")
+    while touch.status.name != "RUNNING":
         r.tick()
-    # 0.64 mm above the highest a face corner can reach under tilts of up to 0.2 rad
-    assert approach.goal_pos[2] == pytest.approx(0.00064 + side * np.sin(0.2))
+    # 1.1 mm above the highest a face corner can reach under tilts of up to 0.2 rad
+    clearance = r.context.estimates.corner_drop(side, 0.2) + side / 2 * np.sin(0.2)
+    assert approach.goal_pos[2] == pytest.approx(0.0011 + clearance)
     assert r.context.log.failed_leaves == []  # the fast approach was never blocked by contact
+    assert r.episode.true_force() < 1.0  # and ended clear of the fixture: the touch finds it
 
 
 @pytest.mark.parametrize("side", [0.015, 0.0295, 0.045])

@@ -1,7 +1,8 @@
 # Align: find the bore entrance under tilt and offset with force/torque feedback, choosing the
 # strategy from what the first contact shows.
 #  1. fast planned approach to a probing site on the fixture top, beside the detected hole on
-#     the side where the fixture's tilt does not change its height;
+#     the side where the fixture's tilt does not change its height, 1.1 mm above the highest
+#     contact that in-hand and fixture tilts of up to 0.2 rad allow (tilt_clearance_rad);
 #  2. guarded descent to contact (slow only where contact is possible, stopped at 500 Hz), at
 #     7.9 mm/s: the impact in the first 2 ms tick of contact is about 1.6 N per mm/s, so the
 #     touch peaks at about 12.5 N (p95 14.2 N over 200 paper seeds);
@@ -35,7 +36,7 @@ skills:
       params: {memory: true}
       children:
         - {type: Approach, name: ApproachProbeSite,
-           params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 8.0}}
+           params: {height_m: 0.0011, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 8.0}}
         - {type: MakeContact, name: TouchFixture,
            params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
         - type: Choose
@@ -67,7 +68,7 @@ skills:
                     params: {memory: true}
                     children:
                       - {type: Approach, name: ReturnToProbeSite,
-                         params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                         params: {height_m: 0.0011, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
                          params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
                       - {type: ProbeTilt, name: ProbeAgain,
@@ -132,7 +133,7 @@ skills:
                         children:
                           - {type: Retract, name: LiftFromEntrance, params: {lift_m: 0.006}}
                           - {type: Approach, name: BackToProbeSite,
-                             params: {height_m: 0.00064, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                             params: {height_m: 0.0011, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                           - {type: MakeContact, name: TouchOnceMore,
                              params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
                           - {type: ProbeTilt, name: ProbeOnceMore,

@@ -23,6 +23,7 @@ The tilt estimate, the align goal and the found entrance are what a resume carri
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -109,6 +110,17 @@ class Estimates:
         self._rot_at_tilt = now
         self._set_alpha(alpha)
         self.tilt = (alpha, self.tilt[1])
+
+    def corner_drop(self, side: float, max_tilt: float) -> float:
+        """How far [m] below the nominal tip the lowest point of the peg's face can reach when
+        the peg sits tilted in the grasp by up to ``max_tilt`` [rad] about the pad normal
+        (pivoting about the pads' middle), for a face of ``side`` [m]: the face's edge drops
+        ``(side / 2) sin(a)`` below the face centre while the swing about the pivot raises the
+        centre by ``L (1 - cos(a))`` (``L`` the pivot-to-tip lever), largest over ``|a| <=
+        max_tilt`` at ``a = min(max_tilt, atan(side / (2 L)))``."""
+        lever = float(np.linalg.norm(self._pivot_in_tcp))
+        a = min(float(max_tilt), math.atan2(side / 2.0, lever))
+        return (side / 2.0) * math.sin(a) - lever * (1.0 - math.cos(a))
 
     def tip_height_with_tilt(self, obs: Observation, alpha: float) -> float:
         """Task-frame height [m] of the tip that the model corrected for an in-hand tilt

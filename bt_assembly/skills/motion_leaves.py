@@ -64,11 +64,12 @@ class Approach(ReachPose):
         PLANNED,
         Param("reset_tip_model", "bool", False, "forget the tip model's tilt correction first, "
               "so what follows starts as an uninterrupted run does (a retreat)"),
-        Param("tilt_clearance_rad", "float", 0.0, "raise the goal by the peg side x sin(this): "
-              "how far below the nominal tip a face corner may reach when the peg tilts in "
-              "the grasp, or the surface under it tilts, by up to this angle (so height_m is "
-              "the clearance above the highest possible contact; 0: height_m as given)",
-              lo=0.0, hi=0.5),
+        Param("tilt_clearance_rad", "float", 0.0, "raise the goal by how far below the "
+              "nominal tip a face corner may reach when the peg tilts in the grasp (about the "
+              "pads' middle: (side / 2) sin(a) - L (1 - cos(a)), L the pivot-to-tip lever) "
+              "and the surface under it tilts ((side / 2) sin(a)), each by up to this angle "
+              "(so height_m is the clearance above the highest possible contact; 0: height_m "
+              "as given)", lo=0.0, hi=0.5),
     )
 
     def initialise(self) -> None:
@@ -84,9 +85,10 @@ class Approach(ReachPose):
         ``planned: false``."""
         off = self.params["offset_m"]
         height = self.params["height_m"]
-        if self.params["tilt_clearance_rad"]:
-            height += (float(self.context.episode.params.peg_side)
-                       * math.sin(self.params["tilt_clearance_rad"]))
+        tilt = self.params["tilt_clearance_rad"]
+        if tilt:
+            side = float(self.context.episode.params.peg_side)
+            height += self.context.estimates.corner_drop(side, tilt) + side / 2.0 * math.sin(tilt)
         self.goal_pos = np.array([off[0], off[1], height])
         self.goal_rot = np.eye(3)
         if self.params["planned"]:
