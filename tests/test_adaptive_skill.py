@@ -463,6 +463,19 @@ def test_a_probe_that_turns_the_peg_in_the_grasp_stops_before_the_grasp_gives() 
     assert rec["violations"] == [] and rec["peak_force_n"] < 25.0
 
 
+def test_the_workspace_box_leaves_room_for_the_probes_swing_of_a_long_peg() -> None:
+    # The envelope's deep-bore row, seed 9032 (a 120 mm peg): turning the tool to lay the face
+    # flat swings the tip model L sin(a) sideways while the true tip stays on the probing site.
+    # A 60 mm box stopped it there (tip model at 60.8 mm); with 80 mm it inserts.
+    from bt_assembly.suites.suite import load_suite
+
+    row = load_suite(resource("tests", "scenarios", "envelope.yaml")).get("deep_bore")
+    r = Runner(TREE, row.scenario(), 9032, GAINS)
+    r.run()
+    assert r.success(), r.failure_reason()
+    assert r.record()["violations"] == []
+
+
 @pytest.mark.parametrize(("chamfer", "clearance", "pitch"), [
     (0.001, 0.0003, 0.0008),  # the paper's part: 0.8 x 1.3 mm is wider than the tree's pitch
     (0.0, 0.0003, 0.00024),   # no chamfer: the capture width is the clearance alone

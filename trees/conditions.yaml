@@ -8,7 +8,10 @@ conditions:
     params: {engage_depth_m: 0.003, max_lateral_force_n: 12.0, max_torque_nm: 1.0}
   inserted: {type: Inserted, params: {tol_m: 0.001}}
   force_ok: {type: ForceBelowLimit}
-  in_workspace: {type: InWorkspace}
+  # the box bounds the tip model, which the probe swings sideways by L sin(a) as it turns the
+  # tool (20 mm for a 120 mm peg at 0.2 rad) while the true tip stays at the probing site,
+  # 41 mm off the axis: 60 mm stopped such probes mid-landing (envelope seed 9032, at 60.8 mm)
+  in_workspace: {type: InWorkspace, params: {lateral_m: 0.08}}
   on_time: {type: WithinTimeBudget}
   healthy: {type: SimHealthy}
   progressing: {type: NotJammed, params: {window_s: 1.5, min_progress_m: 0.0005}}
