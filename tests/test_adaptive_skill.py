@@ -476,6 +476,28 @@ def test_the_workspace_box_leaves_room_for_the_probes_swing_of_a_long_peg() -> N
     assert r.record()["violations"] == []
 
 
+@pytest.mark.parametrize("confirm_ticks", [0, 2])
+def test_a_jammed_push_releases_its_servo_lead_at_once(confirm_ticks: int) -> None:
+    # The hard suite's combined row on seed 7081 (tilts of 0.15-0.2 rad, 0.1 mm clearance,
+    # friction 0.3): the push wedges 10 mm deep while the blend's servo lead is 14 mm, and the
+    # contact rattles between 5 and 60 N tick to tick. With the period's pause alone
+    # (confirm_ticks 0) the lead pressed on for the period and force_ok stopped it at 59 N;
+    # released at the first two ticks above the jam force, the push restarts and inserts.
+    from bt_assembly.suites.suite import load_suite
+
+    row = load_suite(resource("tests", "scenarios", "hard.yaml")).get("combined")
+    r = Runner(TREE, row.scenario(), 7081, GAINS)
+    push = next(n for n in r.root.iterate() if n.name == "PushAlongBore")
+    push.params["confirm_ticks"] = confirm_ticks
+    r.run()
+    rec = r.record()
+    if confirm_ticks == 0:
+        assert "force_ok violated" in (r.failure_reason() or "")
+    else:
+        assert r.success(), r.failure_reason()
+        assert rec["violations"] == []
+
+
 @pytest.mark.parametrize(("chamfer", "clearance", "pitch"), [
     (0.001, 0.0003, 0.0008),  # the paper's part: 0.8 x 1.3 mm is wider than the tree's pitch
     (0.0, 0.0003, 0.00024),   # no chamfer: the capture width is the clearance alone

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -28,6 +29,7 @@ from bt_assembly.skills.force_scaling import (
     speed_for_limit,
     threshold_for_limit,
 )
+from bt_assembly.skills.planned_move import Plan
 from bt_assembly.skills.registry import register
 
 Status = py_trees.common.Status
@@ -543,7 +545,9 @@ class Push(ControlAction):
     ``x_g(t) = (1 - a) x_g^align + a x_g^insert`` with ``a`` going from 0 to 1 at
     ``blend_rate`` per second (a planned move with acceleration limits and servo-lag
     feed-forward, under the leaf's contact lead limit); ``a`` pauses while the measured axial
-    force exceeds ``jam_force_n`` (force-modulated insertion, against jamming).
+    force exceeds ``jam_force_n`` (force-modulated insertion, against jamming), and a jam felt
+    on ``confirm_ticks`` consecutive control ticks releases the servo lead at once and restarts
+    the rest of the blend from where the tip stopped (:meth:`guard`).
     ``x_g^insert`` is the detected entrance minus the depth goal along the detected axis."""
 
     DEFAULT_GAINS = "insert"
@@ -560,7 +564,14 @@ class Push(ControlAction):
         Param("tol_m", "float", 0.001, "depth tolerance [m]", lo=0.0, hi=0.01),
         Param("planned", "bool", True, "drive the blend as a planned move with servo-lag "
               "feed-forward; false: step the goal each period and let the feedback follow"),
+        Param("confirm_ticks", "int", 2, "planned: consecutive control ticks at or above "
+              "jam_force_n that snap the joint reference to the measured joints and restart "
+              "the blend from there a period later (the lead the blend's speed needs, tau v, "
+              "is about 11 mm at 57 mm/s and pressed a jam at 50-65 N before the period's "
+              "pause; 0: the pause alone)", lo=0, hi=50),
     )
+    jam_ticks = 0  # consecutive control ticks at or above the jam force (start() resets it)
+    jam_hold: tuple[np.ndarray, np.ndarray] | None = None  # the pose held since a jam, task frame
 
     def depth_goal(self) -> float:
         """The depth goal [m]: ``depth_m`` when set, else the episode's sampled insertion depth."""
@@ -582,33 +593,80 @@ class Push(ControlAction):
         dist = float(np.linalg.norm(self.x_insert - self.x_align))
         rot = self.goal_rot
         self.stepped = 0.0  # the blend when not planned
+        self.jam_ticks = 0
+        self.jam_hold = None
+        self.speed = max(1e-3, speed_for_limit(self.params["blend_rate"] * dist, ctx.force_limit,
+                                               PUSH_FULL_SPEED_N))
         if self.params["planned"]:
-            speed = speed_for_limit(self.params["blend_rate"] * dist, ctx.force_limit,
-                                    PUSH_FULL_SPEED_N)
-            self.plan_move(self.x_align, rot, self.x_insert, rot, speed=max(1e-3, speed))
+            self.plan_move(self.x_align, rot, self.x_insert, rot, speed=self.speed)
             self.goal_pos = self.x_insert.copy()
         else:
             self.goal_pos = self.x_align.copy()
 
     @property
     def blend(self) -> float:
-        """The blend ``a`` in [0, 1] reached by the plan."""
+        """The blend ``a`` in [0, 1] reached by the plan (from ``x_g^align`` to
+        ``x_g^insert``, also after a restart)."""
         move = self.move
         if not self.params["planned"]:
             return self.stepped
-        if move is None or move.dist == 0.0:
+        total = float(np.linalg.norm(self.x_insert - self.x_align))
+        if move is None or total == 0.0:
             return 1.0
         pos, _, _, _ = move.sample(self.context.sim_time - self.move_t0)
-        return float(np.linalg.norm(pos - move.p0) / move.dist)
+        return float(np.clip(1.0 - np.linalg.norm(self.x_insert - pos) / total, 0.0, 1.0))
+
+    def jam_force(self) -> float:
+        """The jam threshold [N]: ``jam_force_n``, at most 1.5 of the set-point scale."""
+        return threshold_for_limit(self.params["jam_force_n"], self.context.force_limit, 1.5)
+
+    def period_plan(self, gains: HybridGains, limits: CommandLimits) -> tuple[
+            Plan | None, Callable[[Any], bool], CommandLimits]:
+        """The planned blend's period, except that once :meth:`guard` felt a jam the rest of
+        the period holds the pose measured then, with no feed-forward."""
+        plan, guard, limits = super().period_plan(gains, limits)
+        if plan is None:
+            return plan, guard, limits
+        blend = plan
+
+        def held(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            if self.jam_hold is None:
+                return blend(t)
+            return self.jam_hold[0], self.jam_hold[1], np.zeros(6)
+
+        return held, guard, limits
+
+    def guard(self, obs: Any) -> bool:
+        """The 500 Hz jam test of a planned blend: on ``confirm_ticks`` consecutive ticks at or
+        above the jam force the joint reference is snapped to the measured joints, so the
+        servo lead that drove the blend does not press on the jam, and the period holds the
+        measured pose from then on (:meth:`progress` then restarts the blend). The period
+        runs on to its end, so the force limit is judged on a whole period. Never acts
+        unplanned, with ``confirm_ticks: 0`` or once holding; never ends the period."""
+        n = self.params["confirm_ticks"]
+        if not (n and self.params["planned"]) or self.move is None or self.jam_hold is not None:
+            return False
+        self.jam_ticks = self.jam_ticks + 1 if -float(obs.wrench[2]) >= self.jam_force() else 0
+        if self.jam_ticks >= n:
+            self.context.loop.freeze_reference(obs.q)
+            self.jam_hold = (obs.pos.copy(), obs.rot.copy())
+        return False
 
     def progress(self, obs: Any) -> Status:
         """Pauses the blend for a period while the axial force is at or above the jam threshold;
-        SUCCESS once the slip-corrected tip depth reaches the goal less ``tol_m``, else RUNNING."""
+        after a jam the guard stopped, plans the rest of the blend afresh from the measured tip
+        (from rest, so the lead builds again from zero), starting a period later. SUCCESS once
+        the slip-corrected tip depth reaches the goal less ``tol_m``, else RUNNING."""
         from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
 
         axial = -float(obs.wrench[2])
-        jam = threshold_for_limit(self.params["jam_force_n"], self.context.force_limit, 1.5)
-        if axial >= jam and self.move is not None:
+        jam = self.jam_force()
+        if self.jam_hold is not None:
+            self.jam_hold = None
+            self.jam_ticks = 0
+            self.plan_move(obs.pos, self.goal_rot, self.x_insert, self.goal_rot, speed=self.speed)
+            self.move_t0 += 1.0 / POLICY_HZ  # held at the tip for the next period
+        elif axial >= jam and self.move is not None:
             self.move_t0 += 1.0 / POLICY_HZ  # hold the blend for the next period
         if not self.params["planned"]:
             if axial < jam:

@@ -36,9 +36,9 @@ scenarios:
     description: an 80 mm bore, depth goal 20-60 mm, 120 mm peg
     conditions: {hole_depth_m: 0.08, insert_depth_m: [0.02, 0.06], peg_length_m: 0.12}
     expect:
-      # measured: 35/40 (ProbeTilt: 2 time-outs, 2 stopped as the peg turned 0.08 rad in the
-      # grasp; one in_workspace stop while the probe rolled the peg on over its edge), median
-      # 5.61 s, p95 24.9 N; 23/40 before the probe
+      # measured: 36/40 (ProbeTilt: 2 time-outs, 2 stopped as the peg turned 0.08 rad in the
+      # grasp), median 5.38 s, p95 25.8 N; seed 9032 was stopped by in_workspace at 60.8 mm
+      # while the probe swung the tip model, before the box was 80 mm; 23/40 before the probe
       # checked that the face lies flat: its in-hand tilt estimate settled on the 120 mm
       # peg's edge (e.g. seed 9003: 0.149 rad true, -0.004 and -0.038 estimated)
       nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
@@ -61,7 +61,7 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 30/40 (the probe on 16-25 mm pegs, 9: it turns the peg the wrong way where
-      # its lowest edge lies beyond the grasp pivot, stopped as the peg turned 0.08 rad in the
-      # grasp 6, time-outs 3; EngageOnceMore 1), median 4.14 s, p95 21.5 N
+      # measured: 29/40 (ProbeTilt 8: stopped as the peg turned 0.08 rad in the grasp 2, sunk
+      # 3 mm past the fixture top 3, time-outs 3; EngageOnceMore 3), median
+      # 4.11 s, p95 17.5 N; 32/40 on seeds 19000 on
       nominal: {min_success_rate: 0.6, no_crash: true, stops_safely: true}

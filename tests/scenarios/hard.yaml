@@ -13,7 +13,7 @@ scenarios:
     description: peg and hole friction 0.2-0.3
     conditions: {friction_peg: [0.2, 0.3], friction_hole: [0.2, 0.3]}
     expect:
-      # measured: nominal 20/20, median 3.99 s, p95 peak force 16.1 N (19.2 N before the
+      # measured: nominal 20/20, median 3.86 s, p95 peak force 16.7 N (19.2 N before the
       # gentle probe landing and the 7.9 mm/s touch); residual (probing tree) 20/20, p95 22.9 N
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 18.0, max_median_time_s: 5.0,
                 stops_safely: true}
@@ -22,7 +22,7 @@ scenarios:
     description: alpha and beta 0.15-0.2 rad
     conditions: {tilt_alpha_rad: [0.15, 0.2], tilt_beta_rad: [0.15, 0.2]}
     expect:
-      # measured: nominal 20/20, median 5.00 s, p95 15.3 N (15.0 N on seeds 7000-7099, 100/100);
+      # measured: nominal 20/20, median 4.89 s, p95 16.0 N (15.0 N on seeds 7000-7099, 100/100);
       # residual 9/20 = 0.45 (ProbeTilt 8
       # and ApproachProbeSite 2 time out on the probing tree), p95 22.7 N when this was set,
       # 26.1 N now (seeds 2008, 2009; the same on bc58b6d: a failure this suite records)
@@ -33,7 +33,7 @@ scenarios:
     description: 0.1 mm radial clearance per side (paper 0.25 mm)
     conditions: {hole_clearance_m: 0.0001}
     expect:
-      # measured: nominal 20/20, median 3.95 s, p95 14.6 N; residual 17/20 = 0.85, p95 20.7 N
+      # measured: nominal 20/20, median 3.84 s, p95 14.9 N; residual 17/20 = 0.85, p95 20.7 N
       # (EngageEntrance 3)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 17.0, max_median_time_s: 5.0,
                 stops_safely: true}
@@ -46,7 +46,7 @@ scenarios:
       noise_force_n: 0.9
       noise_torque_nm: 0.03
     expect:
-      # measured: nominal 20/20, median 5.17 s, p95 14.6 N (14.8 N on seeds 7000-7099,
+      # measured: nominal 20/20, median 5.15 s, p95 14.6 N (14.8 N on seeds 7000-7099,
       # 100/100); residual 19/20, p95 17.8 N (one EngageEntrance time-out)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 16.5, max_median_time_s: 7.0,
                 stops_safely: true}
@@ -55,8 +55,8 @@ scenarios:
     description: detector position error 0.8-2 mm, yaw error 0.01-0.03 rad
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
-      # measured: nominal 20/20 (12 found the entrance by the spiral search: first-time-through
-      # 40 %), median 4.83 s, p95 16.3 N (18.3 N on seeds 7000-7099, 100/100); residual
+      # measured: nominal 20/20 (10 found the entrance by the spiral search: first-time-through
+      # 50 %), median 4.62 s, p95 16.6 N (18.3 N on seeds 7000-7099, 100/100); residual
       # 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 20.0, max_median_time_s: 7.0,
                 stops_safely: true}
@@ -76,13 +76,15 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: nominal 19/20, 5 first time through, median 9.01 s, p95 peak force 21.3 N,
-      # 0 unsafe; on seeds 7000-7099 96/100, p95 25.8 N (with the gentle probe landing and
+      # measured: nominal 20/20, 3 first time through, median 8.82 s, p95 peak force 21.7 N,
+      # 0 unsafe (19/20, 9.01 s, 21.3 N before the exact probing-site clearance); on seeds 7000-7099 96/100, p95 25.8 N (with the gentle probe landing and
       # the 7.9 mm/s touch). Before them 18/20 (EngageOnceMore 2), 4 first time through,
       # median 8.28 s, p95 peak force 22.2 N, 0 unsafe; 15/20 at the session's start (e1ac263), 20/20
       # before the probe's settle test took means of signed values (9/20 and p95 41.3 N
       # before the probe checked that the face lies flat). On 100 other seeds (7000-7099,
       # --seed-offset 5000): 96/100 against 65/100 (EngageOnceMore 2, two force_ok stops),
-      # p95 26.2 N; the probing tree: 0/20, 21.4 N
+      # p95 26.2 N; now 95/100, 0 unsafe, p95 27.4 N (EngageOnceMore 4, a push time-out; the
+      # pushes' jam release took 3 wedged pushes at 53-59 N away); the probing tree: 0/20,
+      # 21.4 N
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 26.0, stops_safely: true}
       residual: {max_p95_peak_force_n: 28.0, stops_safely: true}

@@ -14,8 +14,8 @@ scenarios:
   paper:
     description: the scenario defaults (the paper's training conditions)
     expect:
-      # measured: 200/200, median 3.89 s, mean + 3 sd 4.52 s, p95 peak force 14.4 N
-      # (the episode's peak in the probe in 96 episodes, the touch in 89, the engage in 15;
+      # measured: 200/200, median 3.78 s, mean + 3 sd 4.43 s, p95 peak force 14.6 N
+      # (the episode's peak in the probe in 109 episodes, the touch in 73, the engage in 18;
       # 17.5 N before the gentle landing and the exact feed-forward); probe: 200/200,
       # 16.24 s, 21.0 N
       nominal: {min_success_rate: 0.99, max_median_time_s: 4.0, max_p95_peak_force_n: 15.5,
@@ -27,8 +27,9 @@ scenarios:
     conditions: {tilt_alpha_rad: [0.0, 0.02], tilt_beta_rad: [0.0, 0.02],
                  detector_pos_err_m: 0.0, detector_yaw_err_rad: 0.0}
     expect:
-      # measured: 100/100, median 2.44 s (every one engaged directly first;
-      # first-time-through 96 %: the rest re-probed), p95 15.1 N; probe: 100/100, 14.13 s
+      # measured: 100/100, median 2.36 s (every one engaged directly first;
+      # first-time-through 95 %: the rest re-probed), p95 16.4 N (16.6 N on seeds 15000 on);
+      # probe: 100/100, 14.13 s
       nominal: {min_success_rate: 0.99, max_median_time_s: 2.5, max_p95_peak_force_n: 16.5,
                 stops_safely: true}
   fragile_10n:
@@ -36,8 +37,8 @@ scenarios:
     episodes: 100
     conditions: {force_limit_n: 10.0}
     expect:
-      # measured: 100/100, 0 unsafe, first-time-through 100 %, p95 peak force 9.0 N (the
-      # contact leads shrink with the limit), median 5.85 s; probe: 64/100 (ProbeTilt
+      # measured: 100/100, 0 unsafe, first-time-through 100 %, p95 peak force 9.1 N (the
+      # contact leads shrink with the limit), median 5.67 s; probe: 64/100 (ProbeTilt
       # time-outs)
       nominal: {min_success_rate: 0.95, stops_safely: true}
       probe: {stops_safely: true}
@@ -46,7 +47,7 @@ scenarios:
     episodes: 50
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 50/50, 0 unsafe, first-time-through 100 %, p95 peak force 7.7 N, median
-      # 6.69 s; probe: 17/50
+      # measured: 50/50, 0 unsafe, first-time-through 100 %, p95 peak force 7.9 N, median
+      # 6.40 s; probe: 17/50
       nominal: {min_success_rate: 0.9, stops_safely: true}
       probe: {stops_safely: true}
