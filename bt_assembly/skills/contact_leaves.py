@@ -654,7 +654,7 @@ class Push(ControlAction):
 
     def progress(self, obs: Any) -> Status:
         """Pauses the blend for a period while the axial force is at or above the jam threshold;
-        after a jam the guard stopped, plans the rest of the blend afresh from the measured tip
+        after a jam the guard felt, plans the rest of the blend afresh from the measured tip
         (from rest, so the lead builds again from zero), starting a period later. SUCCESS once
         the slip-corrected tip depth reaches the goal less ``tol_m``, else RUNNING."""
         from bt_assembly.skills.context import POLICY_HZ  # lazily: loading trees skips MuJoCo
