@@ -498,6 +498,44 @@ def test_a_jammed_push_releases_its_servo_lead_at_once(confirm_ticks: int) -> No
         assert rec["violations"] == []
 
 
+NEAR_MISS = {"tilt_alpha_rad": [0.0, 0.02], "tilt_beta_rad": [0.0, 0.02],
+             "detector_pos_err_m": [0.0013, 0.002], "detector_yaw_err_rad": 0.0}
+
+
+def test_a_direct_engage_that_misses_the_chamfer_spirals_for_the_entrance() -> None:
+    # A nearly aligned peg (seed 1) with the detector 1.3-2 mm off, beyond what the 1 mm
+    # chamfer and the clearance capture: the direct engage leaves the peg on the fixture top,
+    # and the direct path spirals as the probing path does instead of re-probing at the site
+    # and engaging at the detector's estimate again (8 of 40 inserted that way, 35 now).
+    r = Runner(TREE, default_scenario().with_overrides(NEAR_MISS), 1, GAINS)
+    r.run()
+    assert r.success(), r.failure_reason()
+    names = [g["name"] for g in r.record()["leaves"]]
+    assert r.context.log.failed_leaves == ["EngageDirect"]
+    assert names[names.index("EngageDirect") + 1:][:2] == ["SpiralDirect", "EngageFoundDirect"]
+    assert "ProbeAgain" not in names
+
+
+@pytest.mark.parametrize("lift", [0.0, 0.006])
+def test_the_reprobe_lifts_before_it_moves_back_to_the_probing_site(lift: float) -> None:
+    # A near miss (seed 40001) whose direct engage and spiral both fail (the spiral cut short
+    # here) leaves the peg in the chamfer. The move back to the probing site is a free-space
+    # move: without the lift it dragged the peg out sideways until force_ok stopped it
+    # (54.6 N); lifted 6 mm first, nothing in the fallback presses above the engage's forces.
+    r = Runner(TREE, default_scenario().with_overrides(NEAR_MISS), 40001, GAINS)
+    next(n for n in r.root.iterate() if n.name == "SpiralDirect").params["timeout_s"] = 0.05
+    next(n for n in r.root.iterate() if n.name == "LiftFromDirect").params["lift_m"] = lift
+    r.run()
+    rec = r.record()
+    names = [g["name"] for g in rec["leaves"]]
+    assert names.index("LiftFromDirect") + 1 == names.index("ReturnToProbeSite")
+    if lift:
+        assert rec["violations"] == [] and rec["peak_force_n"] < 25.0
+        assert "ReturnToProbeSite" not in r.context.log.failed_leaves
+    else:
+        assert "force_ok violated" in (r.failure_reason() or "")
+
+
 @pytest.mark.parametrize(("chamfer", "clearance", "pitch"), [
     (0.001, 0.0003, 0.0008),  # the paper's part: 0.8 x 1.3 mm is wider than the tree's pitch
     (0.0, 0.0003, 0.00024),   # no chamfer: the capture width is the clearance alone

@@ -9,7 +9,8 @@
 #  3. choose:
 #     - the peg already dropped into the bore: done;
 #     - the contact is as low as a nearly untilted peg makes it (flat_contact): engage
-#       directly, without probing the tilt; if that fails, probe after all;
+#       directly, without probing the tilt; when the peg sits on the fixture top instead,
+#       spiral for the entrance; if that fails too, lift and probe after all;
 #     - otherwise probe: press with torque nulling until the peg face lies flat (the rotation
 #       gives the in-hand and fixture tilts, which correct the controller's tip model); a
 #       face that settles on its edge (the tip model corrected by that estimate still puts
@@ -59,14 +60,36 @@ skills:
                       - {type: CenterOverHole, name: CenterDirect,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
                                   clearance_m: 0.0008, residual: shared}}
-                      - {type: Engage, name: EngageDirect,
-                         params: {engage_depth_m: 0.004, timeout_s: 1.5, max_pose_lead_m: 0.0015,
-                                  touch_n: 3.0, residual: shared}}
-                  # fallback: re-estimate by probing at the site, then centre and engage
+                      # when the peg sits on the fixture top instead (a detector error
+                      # beyond the chamfer), spiral over the error region as the probing
+                      # path does, then engage
+                      - type: Selector
+                        name: EngageDirectOrSearch
+                        params: {memory: true}
+                        children:
+                          - {type: Engage, name: EngageDirect,
+                             params: {engage_depth_m: 0.004, timeout_s: 1.5,
+                                      max_pose_lead_m: 0.0015, touch_n: 3.0, residual: shared}}
+                          - type: Sequence
+                            name: SearchDirect
+                            params: {memory: true}
+                            children:
+                              - {type: SpiralSearch, name: SpiralDirect,
+                                 params: {pitch_m: 0.0008, capture_pitch_frac: 0.8,
+                                          max_radius_m: 0.004, drop_m: 0.0003, timeout_s: 8.0,
+                                          residual: shared}}
+                              - {type: Engage, name: EngageFoundDirect,
+                                 params: {engage_depth_m: 0.004, timeout_s: 3.0,
+                                          max_pose_lead_m: 0.001, touch_n: 3.0,
+                                          residual: shared}}
+                  # fallback: re-estimate by probing at the site, then centre and engage;
+                  # lifted first, since a direct engage that failed may have left the peg
+                  # in the chamfer, and the free-space move back would drag it out sideways
                   - type: Sequence
                     name: Reprobe
                     params: {memory: true}
                     children:
+                      - {type: Retract, name: LiftFromDirect, params: {lift_m: 0.006}}
                       - {type: Approach, name: ReturnToProbeSite,
                          params: {height_m: 0.0011, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
