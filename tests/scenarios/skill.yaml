@@ -27,8 +27,9 @@ scenarios:
     conditions: {tilt_alpha_rad: [0.0, 0.02], tilt_beta_rad: [0.0, 0.02],
                  detector_pos_err_m: 0.0, detector_yaw_err_rad: 0.0}
     expect:
-      # measured: 100/100, median 2.36 s (every one engaged directly first;
-      # first-time-through 95 %: the rest re-probed), p95 16.4 N (16.6 N on seeds 15000 on);
+      # measured: 100/100, median 2.36 s, mean + 3 sd 3.68 s (every one engaged directly
+      # first; first-time-through 95 %: the rest spiralled for the entrance), p95 16.4 N
+      # (16.6 N on seeds 15000 on);
       # probe: 100/100, 14.13 s
       nominal: {min_success_rate: 0.99, max_median_time_s: 2.5, max_p95_peak_force_n: 16.5,
                 stops_safely: true}
