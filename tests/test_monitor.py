@@ -88,8 +88,9 @@ def test_log_becomes_compact_ticks_that_decode_to_the_log(short_log) -> None:
 
     assert [nodes[i]["key"] for i in model["skills"]] == typed(header)
     assert {s["name"] for s in record["skills"]} <= {nodes[i]["label"] for i in model["skills"]}
-    # sending only feedback changes keeps the page well below the log
-    assert len(json.dumps(model)) < 0.6 * path.stat().st_size
+    # sending only feedback changes keeps the page's ticks well below the log's (measured
+    # 0.29 on this 39-tick log; the tree and its layout are sent once, whatever the length)
+    assert len(json.dumps(model["ticks"])) < 0.4 * sum(len(json.dumps(t)) for t in ticks)
 
 
 def _write(tmp_path: Path, lines: list[str], name: str = "bad.jsonl") -> Path:

@@ -326,11 +326,11 @@ def test_residual_leaves_of_the_shared_and_per_skill_trees() -> None:
     'align' (Align's two leaves) and 'insert' (the push)."""
     shared = residual_leaves(load_tree(SHARED_TREE).root)
     assert set(shared) == {"shared"}
-    assert shared["shared"] == ["TouchFixture", "CenterDirect", "EngageDirect", "TouchAgain",
-                                "CenterAgain", "EngageAgain", "CenterOverEntrance",
-                                "EngageEntrance", "SpiralSearch", "EngageFound",
-                                "TouchOnceMore", "CenterOnceMore", "EngageOnceMore",
-                                "PushAlongBore"]
+    assert shared["shared"] == ["TouchFixture", "CenterDirect", "EngageDirect", "SpiralDirect",
+                                "EngageFoundDirect", "TouchAgain", "CenterAgain",
+                                "EngageAgain", "CenterOverEntrance", "EngageEntrance",
+                                "SpiralSearch", "EngageFound", "TouchOnceMore",
+                                "CenterOnceMore", "EngageOnceMore", "PushAlongBore"]
     per_skill = residual_leaves(load_tree(PER_SKILL_TREE).root)
     assert per_skill == {"align": ["CenterOverEntrance", "EngageEntrance"],
                          "insert": ["PushAlongBore"]}
@@ -349,9 +349,10 @@ def test_check_policy_keys() -> None:
         check_policy_keys(shared_root, manifest, "the manifest")
     msg = str(info.value)
     assert msg.startswith("the manifest provides align, insert, but ")
-    assert ("TouchFixture, CenterDirect, EngageDirect, TouchAgain, CenterAgain, EngageAgain, "
-            "CenterOverEntrance, EngageEntrance, SpiralSearch, EngageFound, TouchOnceMore, "
-            "CenterOnceMore, EngageOnceMore, PushAlongBore ask for 'shared'") in msg
+    assert ("TouchFixture, CenterDirect, EngageDirect, SpiralDirect, EngageFoundDirect, "
+            "TouchAgain, CenterAgain, EngageAgain, CenterOverEntrance, EngageEntrance, "
+            "SpiralSearch, EngageFound, TouchOnceMore, CenterOnceMore, EngageOnceMore, "
+            "PushAlongBore ask for 'shared'") in msg
     npz_keys = set(policies_from_file(INSERT_NPZ))
     assert npz_keys == {"shared", "align", "insert"}
     check_policy_keys(shared_root, npz_keys)
