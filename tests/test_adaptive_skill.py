@@ -536,6 +536,23 @@ def test_the_reprobe_lifts_before_it_moves_back_to_the_probing_site(lift: float)
         assert "force_ok violated" in (r.failure_reason() or "")
 
 
+def test_the_reprobe_spirals_too_once_its_tilt_estimate_corrects_the_tip_model() -> None:
+    # A nearly aligned peg into a bore without a chamfer (seed 7000, detector within 0.8 mm):
+    # the direct engage and its spiral miss, with the tip model uncorrected for the in-hand
+    # tilt (L sin(alpha), up to 1.2 mm at 0.02 rad). The re-probe estimates the tilt, and
+    # its engage then spirals as well instead of failing at the detector's estimate again
+    # (79 of 100 such episodes inserted before, 100 now).
+    sc = default_scenario().with_overrides({"tilt_alpha_rad": [0.0, 0.02],
+                                            "tilt_beta_rad": [0.0, 0.02], "hole_chamfer_m": 0.0,
+                                            "detector_pos_err_m": [0.0, 0.0008]})
+    r = Runner(TREE, sc, 7000, GAINS)
+    r.run()
+    assert r.success(), r.failure_reason()
+    names = [g["name"] for g in r.record()["leaves"]]
+    assert "ProbeAgain" in names and "SpiralAgain" in names
+    assert names.index("ProbeAgain") < names.index("SpiralAgain")
+
+
 @pytest.mark.parametrize(("chamfer", "clearance", "pitch"), [
     (0.001, 0.0003, 0.0008),  # the paper's part: 0.8 x 1.3 mm is wider than the tree's pitch
     (0.0, 0.0003, 0.00024),   # no chamfer: the capture width is the clearance alone

@@ -328,9 +328,10 @@ def test_residual_leaves_of_the_shared_and_per_skill_trees() -> None:
     assert set(shared) == {"shared"}
     assert shared["shared"] == ["TouchFixture", "CenterDirect", "EngageDirect", "SpiralDirect",
                                 "EngageFoundDirect", "TouchAgain", "CenterAgain",
-                                "EngageAgain", "CenterOverEntrance", "EngageEntrance",
-                                "SpiralSearch", "EngageFound", "TouchOnceMore",
-                                "CenterOnceMore", "EngageOnceMore", "PushAlongBore"]
+                                "EngageAgain", "SpiralAgain", "EngageFoundAgain",
+                                "CenterOverEntrance", "EngageEntrance", "SpiralSearch",
+                                "EngageFound", "TouchOnceMore", "CenterOnceMore",
+                                "EngageOnceMore", "PushAlongBore"]
     per_skill = residual_leaves(load_tree(PER_SKILL_TREE).root)
     assert per_skill == {"align": ["CenterOverEntrance", "EngageEntrance"],
                          "insert": ["PushAlongBore"]}
@@ -350,9 +351,9 @@ def test_check_policy_keys() -> None:
     msg = str(info.value)
     assert msg.startswith("the manifest provides align, insert, but ")
     assert ("TouchFixture, CenterDirect, EngageDirect, SpiralDirect, EngageFoundDirect, "
-            "TouchAgain, CenterAgain, EngageAgain, CenterOverEntrance, EngageEntrance, "
-            "SpiralSearch, EngageFound, TouchOnceMore, CenterOnceMore, EngageOnceMore, "
-            "PushAlongBore ask for 'shared'") in msg
+            "TouchAgain, CenterAgain, EngageAgain, SpiralAgain, EngageFoundAgain, "
+            "CenterOverEntrance, EngageEntrance, SpiralSearch, EngageFound, TouchOnceMore, "
+            "CenterOnceMore, EngageOnceMore, PushAlongBore ask for 'shared'") in msg
     npz_keys = set(policies_from_file(INSERT_NPZ))
     assert npz_keys == {"shared", "align", "insert"}
     check_policy_keys(shared_root, npz_keys)

@@ -10,7 +10,8 @@
 #     - the peg already dropped into the bore: done;
 #     - the contact is as low as a nearly untilted peg makes it (flat_contact): engage
 #       directly, without probing the tilt; when the peg sits on the fixture top instead,
-#       spiral for the entrance; if that fails too, lift and probe after all;
+#       spiral for the entrance; if that fails too, lift and probe after all, then centre,
+#       engage and, on the fixture top again, spiral with the corrected tip model;
 #     - otherwise probe: press with torque nulling until the peg face lies flat (the rotation
 #       gives the in-hand and fixture tilts, which correct the controller's tip model); a
 #       face that settles on its edge (the tip model corrected by that estimate still puts
@@ -104,9 +105,25 @@ skills:
                       - {type: CenterOverHole, name: CenterAgain,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
                                   clearance_m: 0.0008, residual: shared}}
-                      - {type: Engage, name: EngageAgain,
-                         params: {engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
-                                  touch_n: 3.0, residual: shared}}
+                      - type: Selector
+                        name: EngageOrSearchAgain
+                        params: {memory: true}
+                        children:
+                          - {type: Engage, name: EngageAgain,
+                             params: {engage_depth_m: 0.004, timeout_s: 3.0,
+                                      max_pose_lead_m: 0.001, touch_n: 3.0, residual: shared}}
+                          - type: Sequence
+                            name: SearchAgain
+                            params: {memory: true}
+                            children:
+                              - {type: SpiralSearch, name: SpiralAgain,
+                                 params: {pitch_m: 0.0008, capture_pitch_frac: 0.8,
+                                          max_radius_m: 0.004, drop_m: 0.0003, timeout_s: 8.0,
+                                          residual: shared}}
+                              - {type: Engage, name: EngageFoundAgain,
+                                 params: {engage_depth_m: 0.004, timeout_s: 3.0,
+                                          max_pose_lead_m: 0.001, touch_n: 3.0,
+                                          residual: shared}}
             - else:
                 type: Sequence
                 name: Search

@@ -66,13 +66,14 @@ scenarios:
     conditions: {tilt_alpha_rad: [0.0, 0.02], tilt_beta_rad: [0.0, 0.02],
                  detector_pos_err_m: [0.0013, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
-      # measured: nominal 19/20 (15 found the entrance by the direct path's spiral search:
-      # first-time-through 25 %), median 4.86 s, p95 19.2 N, 0 unsafe; on seeds 7000-7099
-      # 95/100, p95 19.7 N, 0 unsafe. Before the direct path spiralled and the re-probe lifted
+      # measured: nominal 20/20 (15 found the entrance by the direct path's spiral search,
+      # one by the re-probe's: first-time-through 25 %), median 4.87 s, p95 19.2 N, 0 unsafe;
+      # on seeds 7000-7099 100/100, p95 19.7 N, 0 unsafe (95/100 before the re-probe's
+      # spiral). Before the direct path spiralled and the re-probe lifted
       # first: 8/20 with 2 unsafe, p95 52.9 N (53/100, 6 unsafe on 7000-7099): the re-probe
       # engaged at the detector's estimate again, and its move back to the probing site
       # dragged a peg left in the chamfer at 48-58 N. Residual (probing tree) 3/20, p95 25.5 N
-      nominal: {min_success_rate: 0.85, max_p95_peak_force_n: 21.0, max_median_time_s: 6.0,
+      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 21.0, max_median_time_s: 6.0,
                 stops_safely: true}
       residual: {max_p95_peak_force_n: 28.0, stops_safely: true}
   combined:
