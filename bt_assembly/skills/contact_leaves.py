@@ -627,11 +627,10 @@ class Push(ControlAction):
         plan, guard, limits = super().period_plan(gains, limits)
         if plan is None:
             return plan, guard, limits
-        blend = plan
 
         def held(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             if self.jam_hold is None:
-                return blend(t)
+                return plan(t)
             return self.jam_hold[0], self.jam_hold[1], np.zeros(6)
 
         return held, guard, limits
