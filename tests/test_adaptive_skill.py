@@ -446,21 +446,103 @@ def test_centring_aims_at_the_entrance_a_search_found_and_a_resume_keeps_it() ->
                                [0.0012, -0.0007, 0.0])
 
 
+def _envelope_all(seed: int) -> Runner:
+    from bt_assembly.suites.suite import load_suite
+
+    row = load_suite(resource("tests", "scenarios", "envelope.yaml")).get("all")
+    return Runner(TREE, row.scenario(), seed, GAINS)
+
+
 def test_a_probe_that_turns_the_peg_in_the_grasp_stops_before_the_grasp_gives() -> None:
     # The envelope's all-at-once row, seed 9006: a 16 mm side on a 109 mm peg whose lowest
     # edge lies beyond the grasp pivot; nulling the torque turns it the wrong way, steadily.
     # Without the check the probe ran on until the grasped invariant tripped at 0.12 rad,
-    # and the safe hold that followed peaked at 51 N.
-    from bt_assembly.suites.suite import load_suite
-
-    row = load_suite(resource("tests", "scenarios", "envelope.yaml")).get("all")
-    r = Runner(TREE, row.scenario(), 9006, GAINS)
+    # and the safe hold that followed peaked at 51 N. (With the pivot check on, as shipped,
+    # the probe stops earlier and the tree probes the mirrored tilt: the test below.)
+    r = _envelope_all(9006)
+    next(n for n in r.root.iterate() if n.name == "ProbeTilt").params["pivot_margin_rad"] = 0.0
     r.run()
     assert not r.success()
     reason = r.failure_reason() or ""
     assert "ProbeTilt: the peg turned" in reason and "in the grasp (max 0.080)" in reason
     rec = r.record()
     assert rec["violations"] == [] and rec["peak_force_n"] < 25.0
+
+
+@pytest.mark.parametrize("seed", [9006, 9007])
+def test_a_peg_tilted_beyond_its_pivot_is_probed_again_for_the_mirrored_tilt(seed: int) -> None:
+    # Seeds of the envelope's all-at-once row with the in-hand tilt 0.013-0.035 rad beyond
+    # the pivot tilt atan(side / 2L) (16 and 22 mm sides on 109 and 115 mm pegs): the face
+    # lies wholly to one side of the tool axis, torques about the nominal tip never null and
+    # the probe turns the face away from flat (failed on the grasp or the fixture top after
+    # 5-9 s). Now it stops once it has turned past the pivot tilt, and the re-probe that
+    # starts from the mirrored tilt, torques taken about that tip model's face centre, reads
+    # the true tilt and the peg inserts.
+    r = _envelope_all(seed)
+    r.run()
+    assert r.success(), r.failure_reason()
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    assert "ProbeTilt" in r.context.log.failed_leaves
+    assert "turning away from flat" in probe.feedback_message
+    names = [g["name"] for g in r.context.log.leaves]
+    assert "ProbeMirroredTilt" in names and "ProbeMirroredTilt" not in r.context.log.failed_leaves
+    true_alpha = r.episode.params.alpha
+    assert r.context.estimates.tilt is not None
+    assert abs(r.context.estimates.tilt[0] - true_alpha) < 0.04
+    assert r.record()["violations"] == []
+
+
+@pytest.mark.parametrize(("side", "length"), [(0.015, 0.12), (0.0295, 0.08), (0.045, 0.12)])
+def test_the_pivot_tilt_puts_the_lowest_corner_under_the_pivot(side, length) -> None:
+    r = Runner(TREE, default_scenario().with_overrides(
+        {"peg_side_m": side, "peg_length_m": length}), 5, GAINS)
+    est = r.context.estimates
+    lever = float(np.linalg.norm(est._pivot_in_tcp))
+    a = est.pivot_tilt(side)
+    # the face edge at -side/2 (y, z about the pivot, which sits lever above the nominal tip)
+    # swung by a lies right under the pivot, and that is where the face reaches lowest
+    r_a = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    edge = r_a @ np.array([-side / 2, -lever])
+    assert edge[0] == pytest.approx(0.0, abs=1e-12)
+    assert est.corner_drop(side, 0.5) == pytest.approx(-edge[1] - lever, abs=1e-12)
+    assert est.corner_drop(side, a - 0.01) < est.corner_drop(side, a)
+
+
+@pytest.mark.parametrize(("side", "length"), [(0.015, 0.12), (0.02, 0.1), (0.025, 0.12)])
+def test_the_mirrored_tilt_leaves_every_tilt_beyond_the_pivot_inside_it(side, length) -> None:
+    # a probe turns the face flat while the true tilt lies within the pivot tilt of the tip
+    # model's; the middle of (pivot tilt, 0.2 rad] is that close to every tilt there
+    r = Runner(TREE, default_scenario().with_overrides(
+        {"peg_side_m": side, "peg_length_m": length}), 5, GAINS)
+    est = r.context.estimates
+    pivot = est.pivot_tilt(side)
+    assert pivot < 0.2 < 3 * pivot
+    assert est.mirrored_tilt(side, 0.2) == 0.0
+    for sense in (1.0, -1.0):
+        est.mirror_sense = sense
+        assumed = est.mirrored_tilt(side, 0.2)
+        assert np.sign(assumed) == sense
+        for alpha in sense * np.linspace(pivot + 1e-6, 0.2, 50):
+            assert abs(alpha - assumed) < pivot
+
+
+def test_a_probe_keeping_the_tip_model_reads_the_nominal_tips_pose() -> None:
+    from bt_assembly.skills.contact_leaves import ProbeTilt
+
+    r = Runner(TREE, default_scenario(), 5, GAINS)
+    probe = next(n for n in r.root.iterate() if isinstance(n, ProbeTilt))
+    loop = r.context.loop
+    r.context.estimates.apply_tilt(0.15, 0.0)
+    obs = loop.observe()
+    pos, rot = probe._nominal_pose(obs)
+    kin = loop.plant.tool_kinematics(obs.q)
+    rt = loop.task_rot.T
+    np.testing.assert_allclose(rot, rt @ kin.tcp_rot, atol=1e-12)
+    np.testing.assert_allclose(pos, rt @ (kin.tcp_pos - loop.task_pos), atol=1e-12)
+    assert np.linalg.norm(pos - obs.pos) > 0.005  # the corrected tip is elsewhere
+    r.context.estimates.clear_tilt()
+    obs = loop.observe()
+    assert probe._nominal_pose(obs)[0] is obs.pos
 
 
 def test_the_workspace_box_leaves_room_for_the_probes_swing_of_a_long_peg() -> None:

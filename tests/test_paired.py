@@ -329,7 +329,8 @@ def test_residual_leaves_of_the_shared_and_per_skill_trees() -> None:
     assert shared["shared"] == ["TouchFixture", "CenterDirect", "EngageDirect", "SpiralDirect",
                                 "EngageFoundDirect", "TouchAgain", "CenterAgain",
                                 "EngageAgain", "SpiralAgain", "EngageFoundAgain",
-                                "CenterOverEntrance", "EngageEntrance", "SpiralSearch",
+                                "TouchMirrored", "CenterOverEntrance", "EngageEntrance",
+                                "SpiralSearch",
                                 "EngageFound", "TouchOnceMore", "CenterOnceMore",
                                 "EngageOnceMore", "PushAlongBore"]
     per_skill = residual_leaves(load_tree(PER_SKILL_TREE).root)
@@ -352,7 +353,8 @@ def test_check_policy_keys() -> None:
     assert msg.startswith("the manifest provides align, insert, but ")
     assert ("TouchFixture, CenterDirect, EngageDirect, SpiralDirect, EngageFoundDirect, "
             "TouchAgain, CenterAgain, EngageAgain, SpiralAgain, EngageFoundAgain, "
-            "CenterOverEntrance, EngageEntrance, SpiralSearch, EngageFound, TouchOnceMore, "
+            "TouchMirrored, CenterOverEntrance, EngageEntrance, SpiralSearch, EngageFound, "
+            "TouchOnceMore, "
             "CenterOnceMore, EngageOnceMore, PushAlongBore ask for 'shared'") in msg
     npz_keys = set(policies_from_file(INSERT_NPZ))
     assert npz_keys == {"shared", "align", "insert"}

@@ -16,7 +16,10 @@
 #       gives the in-hand and fixture tilts, which correct the controller's tip model); a
 #       face that settles on its edge (the tip model corrected by that estimate still puts
 #       the tip more than 0.8 mm above the fixture top) is turned on with a 0.03 N m kick
-#       until it lands; from then on the tip model follows the peg's in-hand rotation that
+#       until it lands; a probe that turns the face away from flat (an in-hand tilt beyond the
+#       pivot tilt atan(side / 2L), where the face lies wholly to one side of the tool axis)
+#       stops, and the tree probes again from the mirrored tilt, about that tip model's
+#       face centre; from then on the tip model follows the peg's in-hand rotation that
 #       the slip sensor reads. The face turns at most 0.2 rad/s (a 0.04 rad orientation
 #       lead: faster, the corner-to-edge landing on the way peaks at 15-16 N), and near
 #       its landing the torque-nulling gain is scaled so that the far edge comes down at
@@ -132,12 +135,48 @@ skills:
                   # no residual while probing: it is a measurement (settling of torque and rate;
                   # the tilt estimate is the rotation this took, which a residual twist or
                   # gain would bias)
-                  - {type: ProbeTilt, name: ProbeTilt,
-                     params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
-                              edge_kick_nm: 0.03, follow_rotation: true,
-                              max_in_hand_turn_rad: 0.08, settle_on_means: true,
-                              landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003,
-                              max_depth_m: 0.003}}
+                  - type: Selector
+                    name: ProbeOrMirror
+                    params: {memory: true}
+                    children:
+                      - {type: ProbeTilt, name: ProbeTilt,
+                         params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
+                                  edge_kick_nm: 0.03, follow_rotation: true,
+                                  max_in_hand_turn_rad: 0.08, settle_on_means: true,
+                                  landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003,
+                                  max_depth_m: 0.003, pivot_margin_rad: 0.03}}
+                      # a short or slender peg (atan(side / 2L) below the 0.2 rad the envelope
+                      # allows) tilted in the grasp past that pivot tilt holds its whole face to
+                      # one side of the tool axis, so torques about the nominal tip never null
+                      # and the probe turned the face away from flat. Lift, lay the face flat
+                      # for the mirrored tilt (the other sense, the middle of the tilts beyond
+                      # the pivot) and probe again about that tip model's face centre
+                      - type: Choose
+                        name: MirrorIfTurnedAway
+                        params: {}
+                        children:
+                          - when: {ref: turned_away}
+                            do:
+                              type: Sequence
+                              name: ProbeMirrored
+                              params: {memory: true}
+                              children:
+                                - {type: Retract, name: LiftFromProbe, params: {lift_m: 0.008}}
+                                - {type: Approach, name: MirrorAtProbeSite,
+                                   params: {height_m: 0.0011, tilt_clearance_rad: 0.2,
+                                            offset_m: [0.0, 0.041], timeout_s: 4.0,
+                                            mirror_tilt_rad: 0.2}}
+                                - {type: MakeContact, name: TouchMirrored,
+                                   params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0,
+                                            residual: shared}}
+                                - {type: ProbeTilt, name: ProbeMirroredTilt,
+                                   params: {timeout_s: 9.0, max_rot_lead_rad: 0.04,
+                                            max_flat_height_m: 0.0008, edge_kick_nm: 0.03,
+                                            follow_rotation: true, max_in_hand_turn_rad: 0.08,
+                                            settle_on_means: true, landing_speed_m_s: 0.003,
+                                            landing_ramp_s: 0.3, landing_flat_m: 0.0003,
+                                            max_depth_m: 0.003, pivot_margin_rad: 0.03,
+                                            keep_tip_model: true}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.003}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
                      params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,

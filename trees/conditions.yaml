@@ -18,5 +18,7 @@ conditions:
   # margin: the settled grasp leaves the peg 0.48-0.66 mm further out of the hand than the
   # nominal tip model (measured at the first touch, 4 seeds each of three peg sizes), which
   # the contact height adds to the tilts' (s/2)(sin a + sin b)
+  # the last probe turned the peg face away from flat (ProbeTilt.pivot_margin_rad)
+  turned_away: {type: ProbeTurnedAway}
   flat_contact: {type: FlatContact, params: {max_tilt_rad: 0.02, margin_m: 0.0006}}
   clear_to_align: {type: ClearToAlign, params: {radius_m: 0.008, min_height_m: 0.002}}

@@ -163,6 +163,23 @@ class FlatContact(ConditionBehaviour):
                             f"up to {p['max_tilt_rad']:.3f} rad)")
 
 
+@register("ProbeTurnedAway")
+class ProbeTurnedAway(ConditionBehaviour):
+    """The last probe turned the peg face away from flat (``ProbeTilt.pivot_margin_rad``):
+    the estimates hold the sense of an in-hand tilt whose lowest corner lies beyond the grasp
+    pivot, for a mirrored re-probe (``Approach.mirror_tilt_rad``)."""
+
+    PARAMS = ()
+
+    def evaluate(self) -> tuple[bool, str]:
+        """Whether a mirror sense is recorded."""
+        sense = self.context.estimates.mirror_sense
+        if sense:
+            return True, (f"the probe turned the face away from flat (in-hand tilt sense "
+                          f"{sense:+.0f})")
+        return False, "no probe turned the face away from flat"
+
+
 @register("Inserted")
 class Inserted(ConditionBehaviour):
     """C_post(Insert): the tip is at the depth goal (within ``tol_m``).

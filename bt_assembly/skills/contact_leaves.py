@@ -196,6 +196,17 @@ class ProbeTilt(ControlAction):
         Param("landing_flat_m", "float", 0.0, "the corrected tip height [m] at which the face "
               "lands flat: where landing_ramp_s's speed reaches landing_speed_m_s",
               lo=-0.005, hi=0.005),
+        Param("pivot_margin_rad", "float", 0.0, "FAILURE once the tool has turned more than "
+              "the pivot tilt atan(side / 2L) plus this since the probe started: a face whose "
+              "lowest corner lies inside the grasp pivot lands within that turn, so the face "
+              "is turning away from flat, its lowest corner beyond the pivot, where the "
+              "contact torque tilts it further (records the tilt's sense for a mirrored "
+              "re-probe: Approach.mirror_tilt_rad; 0: no check)", lo=0.0, hi=0.5),
+        Param("keep_tip_model", "bool", False, "start from the tip model's correction as it "
+              "is instead of clearing it (after Approach.mirror_tilt_rad: the torques are then "
+              "taken about the assumed face centre, which an in-hand tilt beyond the pivot "
+              "keeps off the tool axis, so that a flat face nulls them); the tilts are still "
+              "read from the tool's rotation with the nominal tip model"),
         Param("landing_height_m", "float", 0.0, "without landing_ramp_s: the landing speed "
               "applies only once the tip is this low above the fixture top (task z): rocking "
               "about its lowest edge, the tip comes down as the face turns flat, and the face "
@@ -225,7 +236,8 @@ class ProbeTilt(ControlAction):
         obs = ctx.loop.last_obs if ctx is not None else None
         if not (p["landing_speed_m_s"] and p["landing_ramp_s"]) or obs is None:
             return 1.0
-        h = ctx.estimates.tip_height_with_tilt(obs, tilt_from_rotation(obs.rot)[0])
+        pos, rot = self._nominal_pose(obs)
+        h = ctx.estimates.tip_height_at(pos, rot, tilt_from_rotation(rot)[0])
         speed = (p["landing_speed_m_s"]
                  + 2.0 * max(h - p["landing_flat_m"], 0.0) / p["landing_ramp_s"])
         err = g.f_des[3:5] - ctx.period.wrench_mean[3:5]
@@ -253,11 +265,45 @@ class ProbeTilt(ControlAction):
     def initialise(self) -> None:
         """Clears the tip model's tilt correction and the context's tilt estimate, so the probe
         reads the whole tilt, then starts as every leaf does."""
-        self.context.estimates.clear_tilt()
+        if not self.params["keep_tip_model"]:
+            self.context.estimates.clear_tilt()
+        self.context.estimates.mirror_sense = 0.0
         self.kick = None
         self.window: deque[tuple[np.ndarray, float, np.ndarray, np.ndarray]] = deque(
             maxlen=self.params["settle_periods"] + 1)
         super().initialise()
+
+    def start(self, obs: Any) -> None:
+        """Holds the pose and notes the tool's turn about the pad normal at the start."""
+        super().start(obs)
+        self.alpha0 = tilt_from_rotation(self._nominal_pose(obs)[1])[0]
+
+    def _nominal_pose(self, obs: Any) -> tuple[np.ndarray, np.ndarray]:
+        """The nominal tip's pose (position (3,) [m], rotation (3, 3), task frame) at ``obs``,
+        which ``keep_tip_model`` takes with a corrected tip model; ``obs``'s own without a
+        correction."""
+        loop = self.context.loop
+        if not loop.tool_offset.any() and (loop.tool_rot == np.eye(3)).all():
+            return obs.pos, obs.rot
+        rot = obs.rot @ loop.tool_rot.T
+        return obs.pos - rot @ loop.tool_offset, rot
+
+    def _turned_away(self, obs: Any) -> str | None:
+        """With ``pivot_margin_rad``: why the face is turning away from flat (the turn about
+        the pad normal since the start beyond the pivot tilt plus the margin), recording the
+        in-hand tilt's sense (the opposite of the turn) as the estimates' ``mirror_sense``;
+        else ``None``."""
+        margin = self.params["pivot_margin_rad"]
+        if not margin:
+            return None
+        est = self.context.estimates
+        turn = tilt_from_rotation(self._nominal_pose(obs)[1])[0] - self.alpha0
+        limit = est.pivot_tilt(float(self.context.episode.params.peg_side)) + margin
+        if abs(turn) <= limit:
+            return None
+        est.mirror_sense = -math.copysign(1.0, turn)
+        return (f"the tool turned {turn:+.3f} rad about the pad normal (max {limit:.3f}): the "
+                "face is turning away from flat, its lowest corner beyond the grasp pivot")
 
     def _flat_height(self, obs: Any, alpha: float) -> float:
         """The tip height [m] above the fixture top that the tip model corrected for ``alpha``
@@ -266,7 +312,7 @@ class ProbeTilt(ControlAction):
         joint noise, a quarter of the flatness limit)."""
         est = self.context.estimates
         if not self.params["settle_on_means"]:
-            return est.tip_height_with_tilt(obs, alpha)
+            return est.tip_height_at(*self._nominal_pose(obs), alpha)
         return float(np.mean([est.tip_height_at(x[3], x[0], alpha) for x in self.window]))
 
     def _settling(self) -> tuple[float, float]:
@@ -310,11 +356,17 @@ class ProbeTilt(ControlAction):
         # noise the torque noise through the nulling gain makes the tool jitter at a few
         # hundredths of a rad/s within a period, which averages out over the window.
         p = self.params
-        depth = -float(obs.pos[2])
+        pos, rot = self._nominal_pose(obs)
+        depth = -float(pos[2])
         if depth > p["max_depth_m"] > 0:
             self.feedback_message = (f"tip {depth * 1e3:.1f} mm below the fixture top (max "
                                      f"{p['max_depth_m'] * 1e3:.1f}): the face is not on the "
                                      "fixture top")
+            return Status.FAILURE
+        # after the depth check: a face sunk into a bore must not be lifted off and mirrored
+        away = self._turned_away(obs)
+        if away is not None:
+            self.feedback_message = away
             return Status.FAILURE
         turned = self.context.estimates.in_hand_turn() if p["max_in_hand_turn_rad"] else 0.0
         if turned > p["max_in_hand_turn_rad"] > 0:
@@ -324,8 +376,7 @@ class ProbeTilt(ControlAction):
             return Status.FAILURE
         w = self.context.period.wrench_mean
         push = -float(w[2])
-        self.window.append((obs.rot.copy(), self.context.sim_time, w[3:5].copy(),
-                            obs.pos.copy()))
+        self.window.append((rot.copy(), self.context.sim_time, w[3:5].copy(), pos.copy()))
         min_push = threshold_for_limit(p["min_push_n"], self.context.force_limit, 0.4)
         full = len(self.window) == self.window.maxlen
         rate, tau = self._settling()
@@ -337,7 +388,7 @@ class ProbeTilt(ControlAction):
                                  f"{push:.1f} N (min {min_push:.1f}), window "
                                  f"{len(self.window) - 1}/{p['settle_periods']} periods")
         if ok:
-            alpha, beta = tilt_from_rotation(obs.rot)
+            alpha, beta = tilt_from_rotation(rot)
             est = self.context.estimates
             if p["max_flat_height_m"]:
                 h = self._flat_height(obs, alpha)
@@ -345,7 +396,7 @@ class ProbeTilt(ControlAction):
                     if self.kick is None and p["edge_kick_nm"]:
                         # the tool turns by -alpha about the pad normal (tcp x) to lay the
                         # face flat; the set-point asks for more of that turn
-                        axis = obs.rot[:2, 0]
+                        axis = rot[:2, 0]
                         self.kick = (-math.copysign(p["edge_kick_nm"], alpha)
                                      * axis / max(float(np.linalg.norm(axis)), 1e-9))
                     self.feedback_message += (f"; not flat: corrected tip {h * 1e3:.2f} mm above "

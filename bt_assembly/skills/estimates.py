@@ -44,7 +44,10 @@ class Estimates:
     ``None``; ``found_entrance``: the lateral offset (2,) [m] from the detected axis, in the
     plane normal to the estimated bore axis, where a search felt the tip drop into the
     entrance, else ``None``; ``grasp_ref``: the true peg pose in the gripper mount frame at
-    the start of the run (position [m], rotation), the slip sensor's reference."""
+    the start of the run (position [m], rotation), the slip sensor's reference;
+    ``mirror_sense``: +1 or -1 once a probe turned the peg face away from flat
+    (``ProbeTilt.pivot_margin_rad``), the sign the in-hand tilt then has (the opposite of the
+    turn), else 0."""
 
     def __init__(self, episode: Episode, loop: ControlLoop) -> None:
         self.episode = episode
@@ -54,6 +57,7 @@ class Estimates:
         self._rot_at_tilt = 0.0
         self.align_goal: tuple[np.ndarray, np.ndarray] | None = None
         self.found_entrance: np.ndarray | None = None
+        self.mirror_sense = 0.0
         p = episode.grasp_dims
         self._pivot_in_tcp = np.array([0.0, 0.0, p["tcp"] - p["pad_mid"]])
         self.grasp_ref = episode.peg_in_mount()
@@ -111,6 +115,23 @@ class Estimates:
         self._set_alpha(alpha)
         self.tilt = (alpha, self.tilt[1])
 
+    def pivot_tilt(self, side: float) -> float:
+        """The in-hand tilt [rad] at which the lowest corner of a face of ``side`` [m] lies
+        right under the grasp pivot, ``atan(side / (2 L))`` (``L`` the pivot-to-tip lever).
+        Tilted less, the contact force on that corner turns the face flat about the pivot;
+        tilted more, it lies beyond the pivot and turns the face further away, and so does a
+        probe that yields to its torque."""
+        return math.atan2(side / 2.0, float(np.linalg.norm(self._pivot_in_tcp)))
+
+    def mirrored_tilt(self, side: float, max_tilt: float) -> float:
+        """The in-hand tilt [rad] to assume after a probe turned the face away from flat
+        (:attr:`mirror_sense`): the middle of the tilts beyond the pivot, ``(pivot_tilt +
+        max_tilt) / 2``, in the sense of ``mirror_sense``; 0 without one. Any tilt within
+        ``pivot_tilt`` of the true one leaves the face inside the pivot, where a probe turns
+        it flat, so the middle serves every tilt up to ``max_tilt`` [rad] when
+        ``max_tilt < 3 pivot_tilt``."""
+        return self.mirror_sense * (self.pivot_tilt(side) + float(max_tilt)) / 2.0
+
     def corner_drop(self, side: float, max_tilt: float) -> float:
         """How far [m] below the nominal tip the lowest point of the peg's face can reach when
         the peg sits tilted in the grasp by up to ``max_tilt`` [rad] about the pad normal
@@ -119,7 +140,7 @@ class Estimates:
         centre by ``L (1 - cos(a))`` (``L`` the pivot-to-tip lever), largest over ``|a| <=
         max_tilt`` at ``a = min(max_tilt, atan(side / (2 L)))``."""
         lever = float(np.linalg.norm(self._pivot_in_tcp))
-        a = min(float(max_tilt), math.atan2(side / 2.0, lever))
+        a = min(float(max_tilt), self.pivot_tilt(side))
         return (side / 2.0) * math.sin(a) - lever * (1.0 - math.cos(a))
 
     def tip_height_with_tilt(self, obs: Observation, alpha: float) -> float:

@@ -70,13 +70,26 @@ class Approach(ReachPose):
               "and the surface under it tilts ((side / 2) sin(a)), each by up to this angle "
               "(so height_m is the clearance above the highest possible contact; 0: height_m "
               "as given)", lo=0.0, hi=0.5),
+        Param("mirror_tilt_rad", "float", 0.0, "after a probe that turned the face away from "
+              "flat (ProbeTilt.pivot_margin_rad): the tip model assumes the in-hand tilt "
+              "beyond the grasp pivot in the sense that probe recorded, the middle of the "
+              "tilts from the pivot tilt up to this bound [rad] (Estimates.mirrored_tilt), so "
+              "the move turns the tool to lay such a face flat and the next probe starts "
+              "with its lowest corner inside the pivot (0: no such correction)",
+              lo=0.0, hi=0.5),
     )
 
     def initialise(self) -> None:
         """With ``reset_tip_model``: clears the tip model's tilt correction and the tilt estimate
-        first; then starts as every leaf does."""
-        if self.params["reset_tip_model"] and self.context is not None:
-            self.context.estimates.clear_tilt()
+        first; with ``mirror_tilt_rad`` and a recorded mirror sense, corrects the tip model for
+        the mirrored tilt; then starts as every leaf does."""
+        if self.context is not None:
+            est = self.context.estimates
+            if self.params["reset_tip_model"]:
+                est.clear_tilt()
+            if self.params["mirror_tilt_rad"] and est.mirror_sense:
+                side = float(self.context.episode.params.peg_side)
+                est.apply_tilt(est.mirrored_tilt(side, self.params["mirror_tilt_rad"]), 0.0)
         super().initialise()
 
     def start(self, obs: Any) -> None:

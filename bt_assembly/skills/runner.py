@@ -30,6 +30,7 @@ from bt_assembly.paths import resource
 from bt_assembly.sim.episode import Episode, setup_episode
 from bt_assembly.sim.scenario import Scenario
 from bt_assembly.skills.actions import check_policy_keys
+from bt_assembly.skills.composites import Choose
 from bt_assembly.skills.context import SkillContext
 
 Status = py_trees.common.Status
@@ -205,8 +206,9 @@ class Runner:
 
     def failure_reason(self) -> str | None:
         """Why the episode did not succeed (``None`` when it did): the physics failure, else the
-        last invariant violation, else the feedback of the node where the tree ended, else the time
-        budget or the final status."""
+        last invariant violation, else the feedback of the node where the tree ended (where that
+        is a ``Choose`` none of whose conditions held, a fallback that did not apply: the last
+        action leaf that failed before it), else the time budget or the final status."""
         if self.root.status == Status.SUCCESS and self.success():
             return None
         if self.context.sim_error:
@@ -215,6 +217,9 @@ class Runner:
             v = self.context.log.violations[-1]
             return f"{v.kind}: {v.message}"
         tip = self.root.tip()
+        failed = self.context.log.failed_leaves
+        if isinstance(tip, Choose) and tip.chosen is None and failed:
+            tip = next((n for n in self.root.iterate() if n.name == failed[-1]), tip)
         if tip is not None and tip.feedback_message:
             return f"{tip.name}: {tip.feedback_message}"
         if self.root.status == Status.RUNNING:

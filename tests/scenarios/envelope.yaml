@@ -1,8 +1,10 @@
 # The envelope the skill is declared to hold (issue: parts, clearances, depths and force limits
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
-# noise and detector error. Not in the CI selection (240 episodes: about 80 s on two
-# workers). Every value inside these ranges must build a valid cell (no crash). Expectations
-# from the measured run (this commit), set a little below it; overall 224/240 = 93 %.
+# noise and detector error, and two rows of short-sided, long pegs whose pivot tilt
+# atan(side / 2L) lies within the tilts. Not in the CI selection (320 episodes: about 2 minutes
+# on two workers). Every value inside these ranges must build a valid cell (no crash).
+# Expectations from the measured run (this commit), set a little below it; overall
+# 294/320 = 92 % (236/240 on the first six rows).
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -36,12 +38,13 @@ scenarios:
     description: an 80 mm bore, depth goal 20-60 mm, 120 mm peg
     conditions: {hole_depth_m: 0.08, insert_depth_m: [0.02, 0.06], peg_length_m: 0.12}
     expect:
-      # measured: 36/40 (ProbeTilt: 2 time-outs, 2 stopped as the peg turned 0.08 rad in the
-      # grasp), median 5.38 s, p95 25.8 N; seed 9032 was stopped by in_workspace at 60.8 mm
-      # while the probe swung the tip model, before the box was 80 mm; 23/40 before the probe
-      # checked that the face lies flat: its in-hand tilt estimate settled on the 120 mm
-      # peg's edge (e.g. seed 9003: 0.149 rad true, -0.004 and -0.038 estimated)
-      nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
+      # measured: 40/40, median 5.61 s, p95 25.8 N; 36/40 (ProbeTilt: 2 time-outs, 2 stopped
+      # as the peg turned 0.08 rad in the grasp: in-hand tilts at the pivot tilt of the
+      # 120 mm peg) before the mirrored re-probe; seed 9032 was stopped by in_workspace at
+      # 60.8 mm while the probe swung the tip model, before the box was 80 mm; 23/40 before
+      # the probe checked that the face lies flat: its in-hand tilt estimate settled on the
+      # 120 mm peg's edge (e.g. seed 9003: 0.149 rad true, -0.004 and -0.038 estimated)
+      nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   force_limit:
     description: a fragile part, force limit 8 N
     conditions: {force_limit_n: 8.0}
@@ -61,7 +64,24 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 29/40 (ProbeTilt 8: stopped as the peg turned 0.08 rad in the grasp 2, sunk
-      # 3 mm past the fixture top 3, time-outs 3; EngageOnceMore 3), median
-      # 4.11 s, p95 17.5 N; 32/40 on seeds 19000 on
-      nominal: {min_success_rate: 0.6, no_crash: true, stops_safely: true}
+      # measured: 37/40 (EngageOnceMore 3: in-hand tilts 0.005-0.019 rad past the pivot tilt,
+      # where the probe settles on the edge under the pivot), median 4.13 s, p95 18.2 N;
+      # 37/40 on seeds 19000 on; before the mirrored re-probe 29/40 (the 8 probes that turned
+      # the face away from flat) and 32/40
+      nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
+  slender:
+    description: short-sided, long pegs (15-25 mm sides of 100-120 mm), whose pivot tilt
+      lies within the paper's tilts
+    conditions: {peg_side_m: [0.015, 0.025], peg_length_m: [0.1, 0.12]}
+    expect:
+      # measured: 30/40 (EngageOnceMore 10), median 6.94 s, p95 22.7 N; 33/40 on seeds 19000
+      # on; 13/40 before the mirrored re-probe
+      nominal: {min_success_rate: 0.7, no_crash: true, stops_safely: true}
+  small_tilted:
+    description: 15-20 mm pegs at the tilt bound (in-hand and fixture tilts of 0.15-0.2 rad)
+    conditions: {peg_side_m: [0.015, 0.02], tilt_alpha_rad: [0.15, 0.2],
+                 tilt_beta_rad: [0.15, 0.2]}
+    expect:
+      # measured: 28/40 (EngageOnceMore 8, ProbeOnceMore sunk below the fixture top 4),
+      # median 8.41 s, p95 25.2 N; 27/40 on seeds 19000 on; 1/40 before the mirrored re-probe
+      nominal: {min_success_rate: 0.65, no_crash: true, stops_safely: true}
