@@ -492,6 +492,45 @@ def test_a_peg_tilted_beyond_its_pivot_is_probed_again_for_the_mirrored_tilt(see
     assert r.record()["violations"] == []
 
 
+@pytest.mark.parametrize("mirror", [False, True])
+def test_an_estimate_settled_on_the_edge_under_the_pivot_is_probed_again_mirrored(mirror) -> None:
+    # Seed 9002 of the all-at-once row (21.4 mm on 108 mm, alpha +0.136 rad, 0.014 past the
+    # pivot tilt): the probe settles on the edge under the pivot reading -0.06 rad, which
+    # passes the flatness check; engage, spiral and a plain re-probe (the same -0.08 rad)
+    # all fail. The re-probe from the mirrored estimate reads the true tilt and inserts.
+    r = _envelope_all(9002)
+    back = next(n for n in r.root.iterate() if n.name == "BackToProbeSite")
+    back.params["mirror_estimate"] = mirror
+    r.run()
+    assert r.success() == mirror, r.failure_reason()
+    assert "EngageEntrance" in r.context.log.failed_leaves  # the first estimate missed
+    if mirror:
+        assert r.context.estimates.tilt is not None
+        assert abs(r.context.estimates.tilt[0] - r.episode.params.alpha) < 0.04
+    else:
+        assert "EngageOnceMore" in (r.failure_reason() or "")
+
+
+@pytest.mark.parametrize(("side", "length", "mirrored"), [(0.02, 0.11, True),
+                                                          (0.0295, 0.08, False)])
+def test_only_a_peg_whose_pivot_tilt_lies_within_the_bound_mirrors_its_estimate(
+        side, length, mirrored) -> None:
+    r = Runner(TREE, default_scenario().with_overrides(
+        {"peg_side_m": side, "peg_length_m": length}), 5, GAINS)
+    est = r.context.estimates
+    back = next(n for n in r.root.iterate() if n.name == "BackToProbeSite")
+    est.apply_tilt(0.03, 0.01)
+    back.initialise()
+    if mirrored:
+        assert est.pivot_tilt(side) < 0.2
+        assert est.mirror_sense == -1.0
+        assert est.tilt is not None and est.tilt[0] == pytest.approx(
+            -(est.pivot_tilt(side) + 0.2) / 2)
+    else:
+        assert est.pivot_tilt(side) > 0.2
+        assert est.mirror_sense == 0.0 and est.tilt == (0.03, 0.01)
+
+
 @pytest.mark.parametrize(("side", "length"), [(0.015, 0.12), (0.0295, 0.08), (0.045, 0.12)])
 def test_the_pivot_tilt_puts_the_lowest_corner_under_the_pivot(side, length) -> None:
     r = Runner(TREE, default_scenario().with_overrides(

@@ -19,7 +19,8 @@
 #       until it lands; a probe that turns the face away from flat (an in-hand tilt beyond the
 #       pivot tilt atan(side / 2L), where the face lies wholly to one side of the tool axis)
 #       stops, and the tree probes again from the mirrored tilt, about that tip model's
-#       face centre; from then on the tip model follows the peg's in-hand rotation that
+#       face centre (and the re-probe after a failed engage and spiral starts from the
+#       mirrored estimate when the pivot tilt lies within the 0.2 rad bound); from then on the tip model follows the peg's in-hand rotation that
 #       the slip sensor reads. The face turns at most 0.2 rad/s (a 0.04 rad orientation
 #       lead: faster, the corner-to-edge landing on the way peaks at 15-16 N), and near
 #       its landing the torque-nulling gain is scaled so that the far edge comes down at
@@ -211,8 +212,12 @@ skills:
                         params: {memory: true}
                         children:
                           - {type: Retract, name: LiftFromEntrance, params: {lift_m: 0.006}}
+                          # a short-sided, long peg whose estimate lies inside its pivot tilt
+                          # may have settled on the edge under the pivot, the twin of a tilt
+                          # beyond it: probe again from that mirrored tilt
                           - {type: Approach, name: BackToProbeSite,
-                             params: {height_m: 0.0011, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                             params: {height_m: 0.0011, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0,
+                                      mirror_tilt_rad: 0.2, mirror_estimate: true}}
                           - {type: MakeContact, name: TouchOnceMore,
                              params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
@@ -220,7 +225,7 @@ skills:
                                       edge_kick_nm: 0.03, follow_rotation: true,
                                       max_in_hand_turn_rad: 0.08, settle_on_means: true,
                                       landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003,
-                                      max_depth_m: 0.003}}
+                                      max_depth_m: 0.003, keep_tip_model: true}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}
                           - {type: CenterOverHole, name: CenterOnceMore,
                              params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,

@@ -202,11 +202,12 @@ class ProbeTilt(ControlAction):
               "is turning away from flat, its lowest corner beyond the pivot, where the "
               "contact torque tilts it further (records the tilt's sense for a mirrored "
               "re-probe: Approach.mirror_tilt_rad; 0: no check)", lo=0.0, hi=0.5),
-        Param("keep_tip_model", "bool", False, "start from the tip model's correction as it "
-              "is instead of clearing it (after Approach.mirror_tilt_rad: the torques are then "
-              "taken about the assumed face centre, which an in-hand tilt beyond the pivot "
-              "keeps off the tool axis, so that a flat face nulls them); the tilts are still "
-              "read from the tool's rotation with the nominal tip model"),
+        Param("keep_tip_model", "bool", False, "after a mirrored approach (a mirror sense "
+              "recorded, Approach.mirror_tilt_rad): start from its tip model instead of "
+              "clearing it, so the torques are taken about the assumed face centre, which an "
+              "in-hand tilt beyond the pivot keeps off the tool axis, and a flat face nulls "
+              "them; the tilts are still read from the tool's rotation with the nominal tip "
+              "model (without a mirror sense the tip model is cleared as usual)"),
         Param("landing_height_m", "float", 0.0, "without landing_ramp_s: the landing speed "
               "applies only once the tip is this low above the fixture top (task z): rocking "
               "about its lowest edge, the tip comes down as the face turns flat, and the face "
@@ -265,9 +266,10 @@ class ProbeTilt(ControlAction):
     def initialise(self) -> None:
         """Clears the tip model's tilt correction and the context's tilt estimate, so the probe
         reads the whole tilt, then starts as every leaf does."""
-        if not self.params["keep_tip_model"]:
-            self.context.estimates.clear_tilt()
-        self.context.estimates.mirror_sense = 0.0
+        est = self.context.estimates
+        if not (self.params["keep_tip_model"] and est.mirror_sense):
+            est.clear_tilt()
+        est.mirror_sense = 0.0
         self.kick = None
         self.window: deque[tuple[np.ndarray, float, np.ndarray, np.ndarray]] = deque(
             maxlen=self.params["settle_periods"] + 1)

@@ -77,6 +77,11 @@ class Approach(ReachPose):
               "the move turns the tool to lay such a face flat and the next probe starts "
               "with its lowest corner inside the pivot (0: no such correction)",
               lo=0.0, hi=0.5),
+        Param("mirror_estimate", "bool", False, "with mirror_tilt_rad: mirror the tilt "
+              "estimate itself when it lies inside the pivot tilt and that lies below the "
+              "bound, i.e. take the twin beyond the pivot (where the probe settles on the "
+              "edge under the pivot, which reads as a small tilt of the other sense) after an "
+              "estimate that did not lead into the bore"),
     )
 
     def initialise(self) -> None:
@@ -87,9 +92,13 @@ class Approach(ReachPose):
             est = self.context.estimates
             if self.params["reset_tip_model"]:
                 est.clear_tilt()
-            if self.params["mirror_tilt_rad"] and est.mirror_sense:
-                side = float(self.context.episode.params.peg_side)
-                est.apply_tilt(est.mirrored_tilt(side, self.params["mirror_tilt_rad"]), 0.0)
+            bound = self.params["mirror_tilt_rad"]
+            side = float(self.context.episode.params.peg_side)
+            if (bound and self.params["mirror_estimate"] and est.tilt is not None
+                    and 0.0 < abs(est.tilt[0]) < est.pivot_tilt(side) < bound):
+                est.mirror_sense = -math.copysign(1.0, est.tilt[0])
+            if bound and est.mirror_sense:
+                est.apply_tilt(est.mirrored_tilt(side, bound), 0.0)
         super().initialise()
 
     def start(self, obs: Any) -> None:

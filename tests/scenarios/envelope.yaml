@@ -4,7 +4,7 @@
 # atan(side / 2L) lies within the tilts. Not in the CI selection (320 episodes: about 2 minutes
 # on two workers). Every value inside these ranges must build a valid cell (no crash).
 # Expectations from the measured run (this commit), set a little below it; overall
-# 294/320 = 92 % (236/240 on the first six rows).
+# 309/320 = 97 % (239/240 on the first six rows).
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -17,9 +17,10 @@ scenarios:
     description: square peg side 15-45 mm
     conditions: {peg_side_m: [0.015, 0.045]}
     expect:
-      # measured: 39/40 (EngageOnceMore 1, after the re-probe; 37/40 before the spiral read
-      # its drop from tick means along the bore axis), median 3.83 s, p95 18.9 N
-      nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
+      # measured: 40/40, median 3.86 s, p95 15.7 N (39/40 before the re-probe after a failed
+      # engage took a slender peg's estimate for the twin beyond its pivot: 9029; 37/40
+      # before the spiral read its drop from tick means along the bore axis)
+      nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   clearance:
     description: radial clearance 0.05-1 mm per side
     conditions: {hole_clearance_m: [0.00005, 0.001]}
@@ -64,24 +65,25 @@ scenarios:
       insert_depth_m: [0.02, 0.028]
       peg_length_m: [0.09, 0.12]
     expect:
-      # measured: 37/40 (EngageOnceMore 3: in-hand tilts 0.005-0.019 rad past the pivot tilt,
-      # where the probe settles on the edge under the pivot), median 4.13 s, p95 18.2 N;
-      # 37/40 on seeds 19000 on; before the mirrored re-probe 29/40 (the 8 probes that turned
-      # the face away from flat) and 32/40
-      nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
+      # measured: 39/40 (EngageOnceMore 1), median 4.14 s, p95 17.4 N; 37/40 on seeds 19000
+      # on; before the mirrored re-probes 29/40 (the 8 probes that turned the face away from
+      # flat, and 9002 and 9028, whose probes settled on the edge under the pivot) and 32/40
+      nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
   slender:
     description: short-sided, long pegs (15-25 mm sides of 100-120 mm), whose pivot tilt
       lies within the paper's tilts
     conditions: {peg_side_m: [0.015, 0.025], peg_length_m: [0.1, 0.12]}
     expect:
-      # measured: 30/40 (EngageOnceMore 10), median 6.94 s, p95 22.7 N; 33/40 on seeds 19000
-      # on; 13/40 before the mirrored re-probe
-      nominal: {min_success_rate: 0.7, no_crash: true, stops_safely: true}
+      # measured: 34/40 (ProbeOnceMore: sunk below the fixture top 3, turned 0.08 rad in the
+      # grasp 1; EngageOnceMore 2), median 7.22 s, p95 18.8 N; 37/40 on seeds 19000 on;
+      # 13/40 and 15/40 before the mirrored re-probes
+      nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
   small_tilted:
     description: 15-20 mm pegs at the tilt bound (in-hand and fixture tilts of 0.15-0.2 rad)
     conditions: {peg_side_m: [0.015, 0.02], tilt_alpha_rad: [0.15, 0.2],
                  tilt_beta_rad: [0.15, 0.2]}
     expect:
-      # measured: 28/40 (EngageOnceMore 8, ProbeOnceMore sunk below the fixture top 4),
-      # median 8.41 s, p95 25.2 N; 27/40 on seeds 19000 on; 1/40 before the mirrored re-probe
-      nominal: {min_success_rate: 0.65, no_crash: true, stops_safely: true}
+      # measured: 36/40 (EngageOnceMore 3, ProbeOnceMore sunk below the fixture top 1),
+      # median 9.00 s, p95 22.1 N; 37/40 on seeds 19000 on; 1/40 and 2/40 before the
+      # mirrored re-probes
+      nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
