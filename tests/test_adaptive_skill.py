@@ -33,6 +33,12 @@ def _run(overrides: dict, seed: int) -> Runner:
     return r
 
 
+def _peg_runner(side: float, length: float) -> Runner:
+    """A runner (not run) for a peg of ``side`` and ``length`` [m], the paper's other values."""
+    return Runner(TREE, default_scenario().with_overrides(
+        {"peg_side_m": side, "peg_length_m": length}), 5, GAINS)
+
+
 def _leaves(r: Runner) -> list[str]:
     return [g["name"] for g in r.context.log.leaves]
 
@@ -122,8 +128,7 @@ def test_the_guarded_touch_stops_at_contact_with_no_lead_left() -> None:
 
 @pytest.mark.parametrize(("side", "length"), [(0.015, 0.08), (0.045, 0.08), (0.045, 0.12)])
 def test_corner_drop_is_the_lowest_face_point_of_a_peg_swung_about_the_pads(side, length) -> None:
-    r = Runner(TREE, default_scenario().with_overrides(
-        {"peg_side_m": side, "peg_length_m": length}), 5, GAINS)
+    r = _peg_runner(side, length)
     est = r.context.estimates
     lever = float(np.linalg.norm(est._pivot_in_tcp))
     # the face's edges (+-side/2 across the pad normal) swung by a about the pivot, which sits
@@ -515,8 +520,7 @@ def test_an_estimate_settled_on_the_edge_under_the_pivot_is_probed_again_mirrore
                                                           (0.0295, 0.08, False)])
 def test_only_a_peg_whose_pivot_tilt_lies_within_the_bound_mirrors_its_estimate(
         side, length, mirrored) -> None:
-    r = Runner(TREE, default_scenario().with_overrides(
-        {"peg_side_m": side, "peg_length_m": length}), 5, GAINS)
+    r = _peg_runner(side, length)
     est = r.context.estimates
     back = next(n for n in r.root.iterate() if n.name == "BackToProbeSite")
     est.apply_tilt(0.03, 0.01)
@@ -533,8 +537,7 @@ def test_only_a_peg_whose_pivot_tilt_lies_within_the_bound_mirrors_its_estimate(
 
 @pytest.mark.parametrize(("side", "length"), [(0.015, 0.12), (0.0295, 0.08), (0.045, 0.12)])
 def test_the_pivot_tilt_puts_the_lowest_corner_under_the_pivot(side, length) -> None:
-    r = Runner(TREE, default_scenario().with_overrides(
-        {"peg_side_m": side, "peg_length_m": length}), 5, GAINS)
+    r = _peg_runner(side, length)
     est = r.context.estimates
     lever = float(np.linalg.norm(est._pivot_in_tcp))
     a = est.pivot_tilt(side)
@@ -551,8 +554,7 @@ def test_the_pivot_tilt_puts_the_lowest_corner_under_the_pivot(side, length) -> 
 def test_the_mirrored_tilt_leaves_every_tilt_beyond_the_pivot_inside_it(side, length) -> None:
     # a probe turns the face flat while the true tilt lies within the pivot tilt of the tip
     # model's; the middle of (pivot tilt, 0.2 rad] is that close to every tilt there
-    r = Runner(TREE, default_scenario().with_overrides(
-        {"peg_side_m": side, "peg_length_m": length}), 5, GAINS)
+    r = _peg_runner(side, length)
     est = r.context.estimates
     pivot = est.pivot_tilt(side)
     assert pivot < 0.2 < 3 * pivot
