@@ -382,6 +382,29 @@ def test_a_face_settled_on_its_edge_is_not_taken_for_flat() -> None:
                                probe.context.gains.get("probe").f_des[3:5] + probe.kick)
 
 
+@pytest.mark.parametrize("capped", [True, False])
+def test_the_edge_kick_stays_below_the_torque_a_settled_face_may_show(capped, monkeypatch) -> None:
+    # A 16 mm peg at a 10 N limit (seed 40018 with 15-25 mm sides: alpha -0.125 rad, just
+    # inside its pivot tilt): the probe presses 3.4 N, so its settle test allows
+    # 0.5 x 3.4 N x 8 mm = 0.014 N m of tilting torque, less than the 0.03 N m kick that the
+    # face holds once it lands; it timed out at 9 s showing 0.034 N m. Capped at 0.8 of that
+    # limit the face lands, settles and the peg inserts.
+    from bt_assembly.skills import contact_leaves
+
+    if not capped:
+        monkeypatch.setattr(contact_leaves, "KICK_SETTLE_FRAC", 100.0)
+    r = _run({"force_limit_n": 10.0, "peg_side_m": [0.015, 0.025]}, 40018)
+    probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
+    assert probe.kick is not None
+    kick = float(np.linalg.norm(probe.kick))
+    if capped:
+        assert r.success(), r.failure_reason()
+        assert kick < 0.5 * probe.params["edge_kick_nm"]
+    else:
+        assert kick == pytest.approx(probe.params["edge_kick_nm"])
+        assert "ProbeTilt: timed out" in (r.failure_reason() or "")
+
+
 def test_a_following_tilt_estimate_adds_the_in_hand_rotation() -> None:
     from bt_assembly.sim.rotations import rot_x
 

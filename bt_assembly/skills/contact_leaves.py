@@ -132,6 +132,11 @@ class MakeContact(ControlAction):
         return Status.RUNNING
 
 
+KICK_SETTLE_FRAC = 0.8
+"""The largest edge kick of :class:`ProbeTilt` as a fraction of its settle test's torque limit
+(the kick stays on once the face lands, so the settled torque is about the kick)."""
+
+
 @register("ProbeTilt")
 class ProbeTilt(ControlAction):
     """Compliant probing of the angular misalignment: press the peg on the fixture with
@@ -169,8 +174,10 @@ class ProbeTilt(ControlAction):
         Param("edge_kick_nm", "float", 0.0, "once a settled face fails the flatness check: a "
               "tilting-torque set-point [N m] about the pad normal, in the sense the probe has "
               "turned the tool so far (against the estimated in-hand tilt), which turns the "
-              "peg on past the edge where the torque vanishes until the face lands (0: none, "
-              "the probe waits for its time-out)", lo=0.0, hi=0.5),
+              "peg on past the edge where the torque vanishes until the face lands; at most "
+              "0.8 of the settle test's torque limit then (KICK_SETTLE_FRAC), since the landed "
+              "face holds the kick (0: none, the probe waits for its time-out)", lo=0.0,
+              hi=0.5),
         Param("follow_rotation", "bool", False, "after the estimate, the tip model follows the "
               "peg's in-hand rotation about the pad normal that the in-hand slip sensor reads "
               "(a loaded peg turns in the grasp: measured up to 0.03 rad while probing and "
@@ -398,8 +405,11 @@ class ProbeTilt(ControlAction):
                     if self.kick is None and p["edge_kick_nm"]:
                         # the tool turns by -alpha about the pad normal (tcp x) to lay the
                         # face flat; the set-point asks for more of that turn
+                        # at most KICK_SETTLE_FRAC of the settle test's torque limit: a face
+                        # that lands holds the kick, and must still pass that test
+                        kick = min(p["edge_kick_nm"], KICK_SETTLE_FRAC * tau_max)
                         axis = rot[:2, 0]
-                        self.kick = (-math.copysign(p["edge_kick_nm"], alpha)
+                        self.kick = (-math.copysign(kick, alpha)
                                      * axis / max(float(np.linalg.norm(axis)), 1e-9))
                     self.feedback_message += (f"; not flat: corrected tip {h * 1e3:.2f} mm above "
                                               f"the fixture top (max "
