@@ -1,10 +1,10 @@
 # The envelope the skill is declared to hold (issue: parts, clearances, depths and force limits
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
-# noise and detector error, and two rows of short-sided, long pegs whose pivot tilt
-# atan(side / 2L) lies within the tilts. Not in the CI selection (320 episodes: about 2 minutes
-# on two workers). Every value inside these ranges must build a valid cell (no crash).
-# Expectations from the measured run (this commit), set a little below it; overall
-# 309/320 = 97 % (239/240 on the first six rows).
+# noise and detector error, two rows of short-sided pegs whose pivot tilt atan(side / 2L)
+# lies within the tilts, and small fragile parts. Not in the CI selection (360 episodes: about
+# 2.5 minutes on two workers). Every value inside these ranges must build a valid cell (no
+# crash). Expectations from the measured run (this commit), set a little below it; overall
+# 345/360 = 96 % (239/240 on the first six rows).
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -86,4 +86,14 @@ scenarios:
       # measured: 36/40 (EngageOnceMore 3, ProbeOnceMore sunk below the fixture top 1),
       # median 9.00 s, p95 22.1 N; 37/40 on seeds 19000 on; 1/40 and 2/40 before the
       # mirrored re-probes
+      nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
+  fragile_small:
+    description: small fragile parts, 15-25 mm sides at a 10 N force limit
+    conditions: {force_limit_n: 10.0, peg_side_m: [0.015, 0.025]}
+    expect:
+      # measured: 36/40, 0 unsafe (ProbeOnceMore: turned 0.08 rad in the grasp 3, timed out
+      # 1), median 6.57 s, p95 peak force 8.3 N; 37/40 on seeds 19000 on (p95 10.6 N, its
+      # largest peaks one tick of 10.5-16.1 N); at 40b43cd 33/40 and 32/40 (the edge kick
+      # above what a landed face may show: probes that never settled; slender pegs tilted
+      # beyond the pivot)
       nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
