@@ -272,7 +272,8 @@ class ProbeTilt(ControlAction):
 
     def initialise(self) -> None:
         """Clears the tip model's tilt correction and the context's tilt estimate, so the probe
-        reads the whole tilt, then starts as every leaf does."""
+        reads the whole tilt (with ``keep_tip_model`` after a mirrored approach: keeps its tip
+        model), forgets the mirror sense, then starts as every leaf does."""
         est = self.context.estimates
         if not (self.params["keep_tip_model"] and est.mirror_sense):
             est.clear_tilt()

@@ -46,8 +46,9 @@ class Estimates:
     entrance, else ``None``; ``grasp_ref``: the true peg pose in the gripper mount frame at
     the start of the run (position [m], rotation), the slip sensor's reference;
     ``mirror_sense``: +1 or -1 once a probe turned the peg face away from flat
-    (``ProbeTilt.pivot_margin_rad``), the sign the in-hand tilt then has (the opposite of the
-    turn), else 0."""
+    (``ProbeTilt.pivot_margin_rad``: the sign the in-hand tilt then has, the opposite of the
+    turn) or an approach mirrored an estimate (``Approach.mirror_estimate``), else 0; the
+    next probe forgets it."""
 
     def __init__(self, episode: Episode, loop: ControlLoop) -> None:
         self.episode = episode
