@@ -1,10 +1,11 @@
 # The envelope the skill is declared to hold (issue: parts, clearances, depths and force limits
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
 # noise and detector error, two rows of short-sided pegs whose pivot tilt atan(side / 2L)
-# lies within the tilts, and small fragile parts. Not in the CI selection (360 episodes: about
-# 2.5 minutes on two workers). Every value inside these ranges must build a valid cell (no
-# crash). Expectations from the measured run (this commit), set a little below it; overall
-# 345/360 = 96 % (239/240 on the first six rows).
+# lies within the tilts, small fragile parts, and everything at once with the hard suite's
+# tilts, detector errors and friction. Not in the CI selection (400 episodes: about 3 minutes
+# on two workers). Every value inside these ranges must build a valid cell (no crash).
+# Expectations from the measured run (this commit), set a little below it; overall
+# 382/400 = 96 % (239/240 on the first six rows).
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and
@@ -96,4 +97,26 @@ scenarios:
       # largest peaks one tick of 10.5-16.1 N); at 40b43cd 33/40 and 32/40 (the edge kick
       # above what a landed face may show: probes that never settled; slender pegs tilted
       # beyond the pivot)
+      nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
+  everything:
+    description: every range above at once with tilts of 0-0.2 rad, detector errors up to
+      2 mm and 0.02 rad, and friction up to 0.3 (bores 30-80 mm, pegs 90-120 mm)
+    conditions:
+      peg_side_m: [0.015, 0.045]
+      peg_length_m: [0.09, 0.12]
+      hole_clearance_m: [0.00005, 0.001]
+      hole_chamfer_m: [0.0, 0.003]
+      hole_depth_m: [0.03, 0.08]
+      insert_depth_m: [0.02, 0.028]
+      tilt_alpha_rad: [0.0, 0.2]
+      tilt_beta_rad: [0.0, 0.2]
+      detector_pos_err_m: [0.0, 0.002]
+      detector_yaw_err_rad: [0.0, 0.02]
+      friction_peg: [0.0, 0.3]
+      friction_hole: [0.0, 0.3]
+    expect:
+      # measured: 37/40 (ProbeTilt time-out 1, ProbeAgain and ProbeOnceMore turned the peg
+      # 0.08 rad in the grasp 1 each), median 4.82 s, mean + 3 sd 14.4 s, p95 19.1 N; 39/40
+      # on seeds 19000 on; at 40b43cd 29/40 and 35/40 (none lost); 100 seeds from 41000:
+      # 94/100 against 75/100
       nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
