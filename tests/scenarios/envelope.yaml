@@ -2,7 +2,7 @@
 # a user declares), one axis at a time and all at once, on top of the paper's tilts, friction,
 # noise and detector error, two rows of short-sided pegs whose pivot tilt atan(side / 2L)
 # lies within the tilts, small fragile parts, and everything at once with the hard suite's
-# tilts, detector errors and friction. Not in the CI selection (400 episodes: about 3 minutes
+# tilts, detector errors and friction. Not in the CI selection (400 episodes: about 100 s
 # on two workers). Every value inside these ranges must build a valid cell (no crash).
 # Expectations from the measured run (this commit), set a little below it; overall
 # 382/400 = 96 % (239/240 on the first six rows).
