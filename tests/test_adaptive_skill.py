@@ -274,6 +274,28 @@ def test_force_setpoints_follow_the_parts_force_limit() -> None:
     np.testing.assert_array_equal(probe.gains().kp_f, r.context.gains.get("probe").kp_f)
 
 
+FRAGILE_ALIGNED = {"force_limit_n": 10.0, "tilt_alpha_rad": [0.0, 0.02],
+                   "tilt_beta_rad": [0.0, 0.02], "detector_pos_err_m": [0.0013, 0.002],
+                   "detector_yaw_err_rad": [0.01, 0.03]}
+
+
+@pytest.mark.parametrize("full_speed_n", [40.0, 16.0])
+def test_a_fragile_parts_insertion_slows_with_its_limit(full_speed_n, monkeypatch) -> None:
+    # A nearly aligned peg (its tilts never probed) at a 10 N limit, seed 7038: pushed at
+    # 10 / 16 of the full speed it wedged 18 mm deep for one tick at 22.2 N; at 10 / 40 (the
+    # speed in proportion to the limit, below the default 40 N) its peak is the engage's.
+    from bt_assembly.skills import contact_leaves
+
+    monkeypatch.setattr(contact_leaves, "PUSH_FULL_SPEED_N", full_speed_n)
+    r = _run(FRAGILE_ALIGNED, 7038)
+    assert r.success(), r.failure_reason()
+    peak = r.record()["peak_force_n"]
+    if full_speed_n == 40.0:
+        assert peak < 10.0
+    else:
+        assert peak > 20.0 and r.record()["peak_force_leaf"] == "PushAlongBore"
+
+
 def test_a_fragile_part_is_inserted_without_exceeding_its_limit() -> None:
     r = _run({"force_limit_n": 8.0}, 2001)
     assert r.success(), r.failure_reason()

@@ -30,8 +30,10 @@ def threshold_for_limit(nominal_n: float, force_limit_n: float, share: float) ->
 CONTACT_FULL_SPEED_N = 20.0
 """Below this force limit [N] the guarded touch and the spiral search slow in proportion (the
 touch transient is about 2.5 N per mm/s on this cell, 15-20 N at the shipped 6.5 mm/s)."""
-PUSH_FULL_SPEED_N = 16.0
-"""Likewise for the insertion's blend."""
+PUSH_FULL_SPEED_N = 40.0
+"""Likewise for the insertion's blend, below the default limit: a peg that wedges strikes the
+bore wall in one tick with a force about in proportion to the blend's speed, so the speed
+follows the limit (at 10 / 16, a nearly aligned peg at 10 N wedged at 22 N)."""
 
 
 def speed_for_limit(speed: float, force_limit_n: float, full_speed_n: float) -> float:

@@ -51,7 +51,7 @@ scenarios:
     description: a fragile part, force limit 8 N
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 40/40, 0 unsafe, p95 peak force 8.3 N (500 Hz), median 6.88 s (contact
+      # measured: 40/40, 0 unsafe, p95 peak force 7.9 N (500 Hz), median 7.38 s (contact
       # leads shrink with the limit; before that 39/40 and seed 9038 above 8 N for 2
       # periods)
       nominal: {min_success_rate: 0.95, no_crash: true, stops_safely: true}
@@ -93,7 +93,7 @@ scenarios:
     conditions: {force_limit_n: 10.0, peg_side_m: [0.015, 0.025]}
     expect:
       # measured: 36/40, 0 unsafe (ProbeOnceMore: turned 0.08 rad in the grasp 3, timed out
-      # 1), median 6.57 s, p95 peak force 8.3 N; 37/40 on seeds 19000 on (p95 10.6 N, its
+      # 1), median 7.22 s, p95 peak force 8.3 N; 37/40 on seeds 19000 on (p95 10.6 N, its
       # largest peaks one tick of 10.5-16.1 N); at 40b43cd 33/40 and 32/40 (the edge kick
       # above what a landed face may show: probes that never settled; slender pegs tilted
       # beyond the pivot)

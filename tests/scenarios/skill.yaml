@@ -39,7 +39,8 @@ scenarios:
     conditions: {force_limit_n: 10.0}
     expect:
       # measured: 100/100, 0 unsafe, first-time-through 100 %, p95 peak force 9.1 N (the
-      # contact leads shrink with the limit), median 5.67 s; probe: 64/100 (ProbeTilt
+      # contact leads shrink with the limit), median 6.31 s (5.67 s before the insertion's
+      # speed followed the limit below 40 N instead of 16 N); probe: 64/100 (ProbeTilt
       # time-outs)
       nominal: {min_success_rate: 0.95, stops_safely: true}
       probe: {stops_safely: true}
@@ -49,6 +50,6 @@ scenarios:
     conditions: {force_limit_n: 8.0}
     expect:
       # measured: 50/50, 0 unsafe, first-time-through 100 %, p95 peak force 7.9 N, median
-      # 6.40 s; probe: 17/50
+      # 7.23 s (6.40 s with the insertion's speed scaled below 16 N); probe: 17/50
       nominal: {min_success_rate: 0.9, stops_safely: true}
       probe: {stops_safely: true}
