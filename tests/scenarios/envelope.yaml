@@ -93,8 +93,8 @@ scenarios:
     conditions: {force_limit_n: 10.0, peg_side_m: [0.015, 0.025]}
     expect:
       # measured: 36/40, 0 unsafe (ProbeOnceMore: turned 0.08 rad in the grasp 3, timed out
-      # 1), median 7.22 s, p95 peak force 8.3 N; 37/40 on seeds 19000 on (p95 10.6 N, its
-      # largest peaks one tick of 10.5-16.1 N); at 40b43cd 33/40 and 32/40 (the edge kick
+      # 1), median 7.22 s, p95 peak force 8.3 N; 37/40 on seeds 19000 on (p95 9.3 N, two
+      # single ticks above 10 N: 10.5 and 12.3 N); at 40b43cd 33/40 and 32/40 (the edge kick
       # above what a landed face may show: probes that never settled; slender pegs tilted
       # beyond the pivot)
       nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
