@@ -291,23 +291,23 @@ class ProbeTilt(ControlAction):
     def _nominal_pose(self, obs: Any) -> tuple[np.ndarray, np.ndarray]:
         """The nominal tip's pose (position (3,) [m], rotation (3, 3), task frame) at ``obs``,
         which ``keep_tip_model`` takes with a corrected tip model; ``obs``'s own without a
-        correction."""
+        correction (as the loop's observation applies one only with a tool offset)."""
         loop = self.context.loop
-        if not loop.tool_offset.any() and (loop.tool_rot == np.eye(3)).all():
+        if not loop.tool_offset.any():
             return obs.pos, obs.rot
         rot = obs.rot @ loop.tool_rot.T
         return obs.pos - rot @ loop.tool_offset, rot
 
-    def _turned_away(self, obs: Any) -> str | None:
+    def _turned_away(self, rot: np.ndarray) -> str | None:
         """With ``pivot_margin_rad``: why the face is turning away from flat (the turn about
-        the pad normal since the start beyond the pivot tilt plus the margin), recording the
-        in-hand tilt's sense (the opposite of the turn) as the estimates' ``mirror_sense``;
-        else ``None``."""
+        the pad normal since the start beyond the pivot tilt plus the margin), from the nominal
+        tip's rotation ``rot`` (3, 3), recording the in-hand tilt's sense (the opposite of the
+        turn) as the estimates' ``mirror_sense``; else ``None``."""
         margin = self.params["pivot_margin_rad"]
         if not margin:
             return None
         est = self.context.estimates
-        turn = tilt_from_rotation(self._nominal_pose(obs)[1])[0] - self.alpha0
+        turn = tilt_from_rotation(rot)[0] - self.alpha0
         limit = est.pivot_tilt(float(self.context.episode.params.peg_side)) + margin
         if abs(turn) <= limit:
             return None
@@ -374,7 +374,7 @@ class ProbeTilt(ControlAction):
                                      "fixture top")
             return Status.FAILURE
         # after the depth check: a face sunk into a bore must not be lifted off and mirrored
-        away = self._turned_away(obs)
+        away = self._turned_away(rot)
         if away is not None:
             self.feedback_message = away
             return Status.FAILURE
