@@ -164,6 +164,62 @@ def test_the_probing_site_is_approached_clear_of_the_highest_possible_contact(si
     assert r.episode.true_force() < 1.0  # and ended clear of the fixture: the touch finds it
 
 
+@pytest.mark.parametrize(("alpha", "beta"), [((0.0, 0.02), (0.0, 0.02)),
+                                           ((0.1, 0.15), (0.1, 0.15)),
+                                           ((0.0, 0.2), (0.0, 0.05))])
+def test_the_probing_site_clears_the_contacts_the_declared_tilts_allow(alpha, beta) -> None:
+    # the band the touch crosses is sized from the scenario's declared bounds: the tilt in
+    # the grasp from tilt_alpha_rad's upper end, the surface's from tilt_beta_rad's
+    r = Runner(TREE, default_scenario().with_overrides(
+        {"tilt_alpha_rad": list(alpha), "tilt_beta_rad": list(beta)}), 5, GAINS)
+    assert r.context.declared_tilts() == (alpha[1], beta[1])
+    approach = next(n for n in r.root.iterate() if n.name == "ApproachProbeSite")
+    touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")
+    while touch.status.name != "RUNNING":
+        r.tick()
+    side = r.episode.params.peg_side
+    band = r.context.estimates.corner_drop(side, alpha[1]) + side / 2 * np.sin(beta[1])
+    assert approach.goal_pos[2] == pytest.approx(0.0011 + band)
+    assert r.context.log.failed_leaves == [] and r.episode.true_force() < 1.0
+
+
+NEARLY_ALIGNED = {"tilt_alpha_rad": [0.0, 0.02], "tilt_beta_rad": [0.0, 0.02],
+                  "detector_pos_err_m": 0.0, "detector_yaw_err_rad": 0.0}
+
+
+@pytest.mark.parametrize("seed", [5001, 5008])
+def test_a_nearly_aligned_peg_is_touched_gently_and_inserted_fast(seed: int) -> None:
+    # declared tilts below 0.02 rad leave a band of 0.6 mm, so a touch at 4.5 mm/s, whose
+    # impact stays within 1.5x the contact set's 6 N, still inserts within 2.5 s (with the
+    # 0.2 rad band, 4.7 mm for this peg, the touch alone took 1.0 s at 5 mm/s)
+    r = Runner(TREE, default_scenario().with_overrides(NEARLY_ALIGNED), seed, GAINS)
+    touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")
+    while touch.status.name != "SUCCESS":
+        r.tick()
+    setpoint = abs(float(r.context.gains.get("contact").f_des[2]))
+    assert r.episode.plant.peak_force <= 1.5 * setpoint  # nothing but the touch has pressed
+    r.run()
+    assert r.success() and "EngageDirect" in _leaves(r)
+    assert r.context.sim_time < 2.5
+    times = r.context.log.leaf_times()
+    assert times["TouchFixture"] < 0.5
+
+
+@pytest.mark.parametrize("stall_s", [0.1, 0.0])
+def test_a_soft_landing_below_the_detection_threshold_counts_as_contact(stall_s) -> None:
+    # a fragile part (10 N): the touch comes down at 2.25 mm/s and detects at 2.1 N; seed
+    # 5019's corner lands at about 1.4 N, which the touch's lead limit then holds
+    r = Runner(TREE, default_scenario().with_overrides({"force_limit_n": 10.0}), 5019, GAINS)
+    touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")
+    touch.params["stall_s"] = stall_s
+    r.run()
+    if stall_s:
+        assert touch.stalled and r.success(), r.failure_reason()
+        assert touch.detect_n() == pytest.approx(2.1)
+    else:
+        assert not r.success() and "TouchFixture: timed out" in r.failure_reason()
+
+
 @pytest.mark.parametrize("side", [0.015, 0.0295, 0.045])
 def test_a_landing_speed_caps_the_probes_tilting_rate_near_the_fixture_top(side) -> None:
     r = Runner(TREE, default_scenario().with_overrides({"peg_side_m": side}), 5, GAINS)
@@ -239,8 +295,10 @@ def test_the_landing_ramp_slows_the_face_through_its_gain_only_near_its_landing(
 def test_the_guarded_descent_meets_the_surface_at_its_planned_speed() -> None:
     # the force law's free-space push must not add to the plan: without a set-point on z
     # before contact the tip comes down at speed_m_s (with the contact set's -6 N it reached
-    # 19 mm/s on the 9 mm/s plan)
-    r = Runner(TREE, default_scenario().with_overrides(STRAIGHT), 4, GAINS)
+    # 19 mm/s on the 9 mm/s plan). Tilts declared up to 0.2 rad leave a band long enough to
+    # reach that speed (with none, contact comes 1.1 mm down, while the tip still speeds up)
+    r = Runner(TREE, default_scenario().with_overrides(
+        {**STRAIGHT, "tilt_alpha_rad": [0.0, 0.2], "tilt_beta_rad": [0.0, 0.2]}), 4, GAINS)
     touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")
     speeds: list[float] = []
     f_des: list[float] = []

@@ -42,9 +42,9 @@ skills:
       params: {memory: true}
       children:
         - {type: Approach, name: ApproachProbeSite,
-           params: {height_m: 0.0011, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 8.0}}
+           params: {height_m: 0.0011, declared_tilts: true, offset_m: [0.0, 0.041], timeout_s: 8.0}}
         - {type: MakeContact, name: TouchFixture,
-           params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
+           params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0, residual: shared}}
         - type: Choose
           name: ChooseStrategy
           params: {}
@@ -64,7 +64,7 @@ skills:
                       - {type: Retract, name: LiftDirect, params: {lift_m: 0.003}}
                       - {type: CenterOverHole, name: CenterDirect,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
-                                  clearance_m: 0.0008, residual: shared}}
+                                  clearance_m: 0.0003, residual: shared}}
                       # when the peg sits on the fixture top instead (a detector error
                       # beyond the chamfer), spiral over the error region as the probing
                       # path does, then engage
@@ -96,9 +96,9 @@ skills:
                     children:
                       - {type: Retract, name: LiftFromDirect, params: {lift_m: 0.006}}
                       - {type: Approach, name: ReturnToProbeSite,
-                         params: {height_m: 0.0011, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                         params: {height_m: 0.0011, declared_tilts: true, offset_m: [0.0, 0.041], timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
-                         params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
+                         params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0, residual: shared}}
                       - {type: ProbeTilt, name: ProbeAgain,
                          params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
                                   edge_kick_nm: 0.03, follow_rotation: true,
@@ -164,11 +164,11 @@ skills:
                               children:
                                 - {type: Retract, name: LiftFromProbe, params: {lift_m: 0.008}}
                                 - {type: Approach, name: MirrorAtProbeSite,
-                                   params: {height_m: 0.0011, tilt_clearance_rad: 0.2,
+                                   params: {height_m: 0.0011, declared_tilts: true,
                                             offset_m: [0.0, 0.041], timeout_s: 4.0,
                                             mirror_tilt_rad: 0.2}}
                                 - {type: MakeContact, name: TouchMirrored,
-                                   params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0,
+                                   params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0,
                                             residual: shared}}
                                 - {type: ProbeTilt, name: ProbeMirroredTilt,
                                    params: {timeout_s: 9.0, max_rot_lead_rad: 0.04,
@@ -216,10 +216,10 @@ skills:
                           # may have settled on the edge under the pivot, the twin of a tilt
                           # beyond it: probe again from that mirrored tilt
                           - {type: Approach, name: BackToProbeSite,
-                             params: {height_m: 0.0011, tilt_clearance_rad: 0.2, offset_m: [0.0, 0.041], timeout_s: 4.0,
+                             params: {height_m: 0.0011, declared_tilts: true, offset_m: [0.0, 0.041], timeout_s: 4.0,
                                       mirror_tilt_rad: 0.2, mirror_estimate: true}}
                           - {type: MakeContact, name: TouchOnceMore,
-                             params: {detect_n: 3.0, speed_m_s: 0.0079, timeout_s: 5.0, residual: shared}}
+                             params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0, residual: shared}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
                              params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
                                       edge_kick_nm: 0.03, follow_rotation: true,

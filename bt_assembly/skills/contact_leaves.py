@@ -65,6 +65,12 @@ class MakeContact(ControlAction):
               lo=0.0, hi=0.1),
         Param("confirm_ticks", "int", 2, "consecutive control ticks above detect_n that "
               "count as contact", lo=1, hi=50),
+        Param("stall_s", "float", 0.1, "a soft landing counts as contact too: a planned "
+              "descent whose tip, over the last stall_s, came down less than a quarter of "
+              "the plan's way while the push averaged at least a third of detect_n (a light "
+              "corner contact below detect_n, which the lead limit then holds there) [s]; "
+              "tested from 2 stall_s into the descent, once the approach's settling has "
+              "passed (0: off)", lo=0.0, hi=1.0),
     )
 
     def start(self, obs: Any) -> None:
@@ -73,8 +79,15 @@ class MakeContact(ControlAction):
         super().start(obs)
         self.above = 0
         self.touched = False
+        self.stalled = False
         v = speed_for_limit(self.params["speed_m_s"], self.context.force_limit,
                             CONTACT_FULL_SPEED_N)
+        from bt_assembly.skills.context import CONTROL_HZ  # lazily: loading trees skips MuJoCo
+
+        self.speed, self.tick_s = v, 1.0 / CONTROL_HZ
+        n = max(2, round(self.params["stall_s"] * CONTROL_HZ))
+        self.recent: deque[tuple[float, float]] = deque(maxlen=n)
+        self.ticks = 0
         if v > 0:
             target = obs.pos - np.array([0.0, 0.0, self.params["travel_m"]])
             self.plan_move(obs.pos, obs.rot, target, obs.rot, speed=v)
@@ -107,13 +120,31 @@ class MakeContact(ControlAction):
         return (-float(obs.wrench[2]) >= self.detect_n()
                 or -float(obs.pos[2]) >= self.params["drop_depth_m"])
 
+    def _stalled(self, obs: Any) -> bool:
+        """The soft-landing test of ``stall_s`` on this tick's sample (see the parameter)."""
+        self.ticks += 1
+        self.recent.append((float(obs.pos[2]), -float(obs.wrench[2])))
+        n = self.recent.maxlen or 0
+        if not self.params["stall_s"] or self.ticks < 2 * n:
+            return False
+        z = np.array([s[0] for s in self.recent])
+        half = n // 2
+        came_down = float(z[:half].mean() - z[n - half:].mean())  # over n - half ticks
+        planned = self.speed * (n - half) * self.tick_s
+        push = float(np.mean([s[1] for s in self.recent]))
+        return came_down < 0.25 * planned and push >= self.detect_n() / 3.0
+
     def guard(self, obs: Any) -> bool:
         """The 500 Hz contact test of a planned descent: on ``confirm_ticks`` consecutive ticks of
-        contact the joint reference is snapped to the measured joints and the goal to the measured
-        pose, and the period ends. Never true for the force law's descent."""
+        contact, or on a soft landing (``stall_s``), the joint reference is snapped to the
+        measured joints and the goal to the measured pose, and the period ends. Never true for
+        the force law's descent."""
         if not self.params["speed_m_s"]:
             return False  # the force law's descent: contact is tested once per period
         self.above = self.above + 1 if self._contact(obs) else 0
+        if not self.touched and self.above < self.params["confirm_ticks"] and self._stalled(obs):
+            self.stalled = True
+            self.above = self.params["confirm_ticks"]
         if self.above >= self.params["confirm_ticks"] and not self.touched:
             self.touched = True
             self.context.loop.freeze_reference(obs.q)  # no lead left to push: no transient
@@ -127,6 +158,8 @@ class MakeContact(ControlAction):
         depth = -float(obs.pos[2])
         self.feedback_message = (f"push {push:.1f} N (contact at {self.detect_n():.1f}), "
                                  f"depth {depth * 1e3:.2f} mm")
+        if self.stalled:
+            self.feedback_message += " (a soft landing: the descent stalled)"
         if self.touched or self._contact(obs):
             return Status.SUCCESS
         return Status.RUNNING

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from bt_assembly.config import as_range
 from bt_assembly.control.gains import GainTable
 from bt_assembly.control.hybrid import HybridGains
 from bt_assembly.control.loop import ControlLoop
@@ -100,6 +101,15 @@ class SkillContext:
     def force_limit(self) -> float:
         """The scenario's ``force_limit_n`` [N]."""
         return float(self.episode.scenario["force_limit_n"])
+
+    def declared_tilts(self) -> tuple[float, float]:
+        """The largest tilts the scenario declares [rad]: the upper ends of its
+        ``tilt_alpha_rad`` (in the grasp) and ``tilt_beta_rad`` (the fixture) ranges. Bounds the
+        user states for the cell, like the part's geometry and force limit; never the episode's
+        sampled tilts, which the skill cannot see."""
+        sc = self.episode.scenario
+        return (float(as_range(sc["tilt_alpha_rad"])[1]),
+                float(as_range(sc["tilt_beta_rad"])[1]))
 
     # -- acting -----------------------------------------------------------------------------
     def run_period(self, goal_pos: np.ndarray, goal_rot: np.ndarray, gains: HybridGains,

@@ -70,6 +70,11 @@ class Approach(ReachPose):
               "and the surface under it tilts ((side / 2) sin(a)), each by up to this angle "
               "(so height_m is the clearance above the highest possible contact; 0: height_m "
               "as given)", lo=0.0, hi=0.5),
+        Param("declared_tilts", "bool", False, "size that clearance from the scenario's "
+              "declared tilt bounds instead of tilt_clearance_rad: the upper end of "
+              "tilt_alpha_rad for the tilt in the grasp, of tilt_beta_rad for the surface "
+              "(SkillContext.declared_tilts), so the guarded touch that follows crosses only "
+              "the band the declared envelope leaves"),
         Param("mirror_tilt_rad", "float", 0.0, "after a probe that turned the face away from "
               "flat (ProbeTilt.pivot_margin_rad): the tip model assumes the in-hand tilt "
               "beyond the grasp pivot in the sense that probe recorded, the middle of the "
@@ -101,16 +106,26 @@ class Approach(ReachPose):
                 est.apply_tilt(est.mirrored_tilt(side, bound), 0.0)
         super().initialise()
 
+    def clearance_tilts(self) -> tuple[float, float]:
+        """The tilts [rad] the goal's clearance covers: in the grasp and of the surface
+        (``declared_tilts``: the scenario's declared bounds; else ``tilt_clearance_rad`` for
+        both)."""
+        if self.params["declared_tilts"]:
+            return self.context.declared_tilts()
+        tilt = float(self.params["tilt_clearance_rad"])
+        return tilt, tilt
+
     def start(self, obs: Any) -> None:
-        """Goal: ``offset_m`` off the detected axis at ``height_m`` (raised by
-        ``tilt_clearance_rad``), tool aligned with the detected hole frame; planned unless
+        """Goal: ``offset_m`` off the detected axis at ``height_m`` (raised by the clearance
+        of :meth:`clearance_tilts`), tool aligned with the detected hole frame; planned unless
         ``planned: false``."""
         off = self.params["offset_m"]
         height = self.params["height_m"]
-        tilt = self.params["tilt_clearance_rad"]
-        if tilt:
+        in_hand, surface = self.clearance_tilts()
+        if in_hand or surface:
             side = float(self.context.episode.params.peg_side)
-            height += self.context.estimates.corner_drop(side, tilt) + side / 2.0 * math.sin(tilt)
+            height += (self.context.estimates.corner_drop(side, in_hand)
+                       + side / 2.0 * math.sin(surface))
         self.goal_pos = np.array([off[0], off[1], height])
         self.goal_rot = np.eye(3)
         if self.params["planned"]:

@@ -13,8 +13,8 @@ scenarios:
     description: peg and hole friction 0.2-0.3
     conditions: {friction_peg: [0.2, 0.3], friction_hole: [0.2, 0.3]}
     expect:
-      # measured: nominal 20/20, median 3.86 s, p95 peak force 16.7 N (19.2 N before the
-      # gentle probe landing and the 7.9 mm/s touch); residual (probing tree) 20/20, p95 22.9 N
+      # measured: nominal 20/20, median 3.91 s, p95 peak force 15.9 N (3.86 s, 16.7 N with the
+      # 7.9 mm/s touch over a fixed 0.2 rad band; 19.2 N before the gentle probe landing); residual (probing tree) 20/20, p95 22.9 N
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 18.0, max_median_time_s: 5.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
@@ -22,7 +22,8 @@ scenarios:
     description: alpha and beta 0.15-0.2 rad
     conditions: {tilt_alpha_rad: [0.15, 0.2], tilt_beta_rad: [0.15, 0.2]}
     expect:
-      # measured: nominal 20/20, median 4.89 s, p95 16.0 N (15.0 N on seeds 7000-7099, 100/100);
+      # measured: nominal 20/20, median 4.98 s, p95 15.2 N (4.89 s, 16.0 N with the 7.9 mm/s
+      # touch; 15.0 N on seeds 7000-7099, 100/100, then);
       # residual 9/20 = 0.45 (ProbeTilt 8
       # and ApproachProbeSite 2 time out on the probing tree), p95 22.7 N when this was set,
       # 26.1 N now (seeds 2008, 2009; the same on bc58b6d: a failure this suite records)
@@ -33,7 +34,8 @@ scenarios:
     description: 0.1 mm radial clearance per side (paper 0.25 mm)
     conditions: {hole_clearance_m: 0.0001}
     expect:
-      # measured: nominal 20/20, median 3.84 s, p95 14.9 N; residual 17/20 = 0.85, p95 20.7 N
+      # measured: nominal 20/20, median 3.86 s, p95 15.0 N (3.84 s, 14.9 N with the 7.9 mm/s
+      # touch); residual 17/20 = 0.85, p95 20.7 N
       # (EngageEntrance 3)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 17.0, max_median_time_s: 5.0,
                 stops_safely: true}
@@ -46,8 +48,8 @@ scenarios:
       noise_force_n: 0.9
       noise_torque_nm: 0.03
     expect:
-      # measured: nominal 20/20, median 5.15 s, p95 14.6 N (14.8 N on seeds 7000-7099,
-      # 100/100); residual 19/20, p95 17.8 N (one EngageEntrance time-out)
+      # measured: nominal 20/20, median 5.07 s, p95 13.0 N (5.15 s, 14.6 N with the 7.9 mm/s
+      # touch; 14.8 N on seeds 7000-7099, 100/100, then); residual 19/20, p95 17.8 N (one EngageEntrance time-out)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 16.5, max_median_time_s: 7.0,
                 stops_safely: true}
       residual: {min_success_rate: 0.85, max_p95_peak_force_n: 26.0, stops_safely: true}
@@ -56,7 +58,8 @@ scenarios:
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
       # measured: nominal 20/20 (10 found the entrance by the spiral search: first-time-through
-      # 50 %), median 4.62 s, p95 16.6 N (18.3 N on seeds 7000-7099, 100/100); residual
+      # 45 %), median 4.38 s, p95 19.1 N (4.62 s, 16.6 N with the 7.9 mm/s touch; 18.3 N on
+      # seeds 7000-7099, 100/100, then); residual
       # 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 20.0, max_median_time_s: 7.0,
                 stops_safely: true}
@@ -67,7 +70,8 @@ scenarios:
                  detector_pos_err_m: [0.0013, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
       # measured: nominal 20/20 (15 found the entrance by the direct path's spiral search,
-      # one by the re-probe's: first-time-through 25 %), median 4.87 s, p95 19.2 N, 0 unsafe;
+      # one by the re-probe's: first-time-through 25 %), median 4.87 s, p95 19.2 N, 0 unsafe
+      # (with the declared tilts' band and a 4.5 mm/s touch: 20/20, 4.39 s, 16.5 N);
       # on seeds 7000-7099 100/100, p95 19.7 N, 0 unsafe (95/100 before the re-probe's
       # spiral). Before the direct path spiralled and the re-probe lifted
       # first: 8/20 with 2 unsafe, p95 52.9 N (53/100, 6 unsafe on 7000-7099): the re-probe
@@ -91,8 +95,9 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: nominal 20/20, 3 first time through, median 8.82 s, p95 peak force 21.7 N,
-      # 0 unsafe (19/20, 9.01 s, 21.3 N before the exact probing-site clearance); on seeds 7000-7099 96/100, p95 25.8 N (with the gentle probe landing and
+      # measured: nominal 19/20 (2011: EngageOnceMore), 3 first time through, median 8.71 s,
+      # p95 peak force 21.3 N, 0 unsafe (with the 7.9 mm/s touch: 20/20, 8.82 s, 21.7 N,
+      # 0 unsafe) (19/20, 9.01 s, 21.3 N before the exact probing-site clearance); on seeds 7000-7099 96/100, p95 25.8 N (with the gentle probe landing and
       # the 7.9 mm/s touch). Before them 18/20 (EngageOnceMore 2), 4 first time through,
       # median 8.28 s, p95 peak force 22.2 N, 0 unsafe; 15/20 at the session's start (e1ac263), 20/20
       # before the probe's settle test took means of signed values (9/20 and p95 41.3 N

@@ -14,10 +14,9 @@ scenarios:
   paper:
     description: the scenario defaults (the paper's training conditions)
     expect:
-      # measured: 200/200, median 3.78 s, mean + 3 sd 4.43 s, p95 peak force 14.6 N
-      # (the episode's peak in the probe in 109 episodes, the touch in 73, the engage in 18;
-      # 17.5 N before the gentle landing and the exact feed-forward); probe: 200/200,
-      # 16.24 s, 21.0 N
+      # measured: 200/200, median 3.83 s, mean + 3 sd 4.49 s, p95 peak force 14.5 N (the
+      # touch at 4.5 mm/s over the band of the declared 0.15 rad tilts: p95 8.0 N; 3.78 s
+      # and 14.6 N with 7.9 mm/s over a 0.2 rad band); probe: 200/200, 16.24 s, 21.0 N
       nominal: {min_success_rate: 0.99, max_median_time_s: 4.0, max_p95_peak_force_n: 15.5,
                 stops_safely: true}
       probe: {min_success_rate: 0.97, max_p95_peak_force_n: 23.0, stops_safely: true}
@@ -27,21 +26,22 @@ scenarios:
     conditions: {tilt_alpha_rad: [0.0, 0.02], tilt_beta_rad: [0.0, 0.02],
                  detector_pos_err_m: 0.0, detector_yaw_err_rad: 0.0}
     expect:
-      # measured: 100/100, median 2.36 s, mean + 3 sd 3.68 s (every one engaged directly
-      # first; first-time-through 95 %: the rest spiralled for the entrance), p95 16.4 N
-      # (16.6 N on seeds 15000 on);
+      # measured: 100/100, median 1.91 s, mean + 3 sd 3.12 s (every one engaged directly
+      # first; first-time-through 96 %: the rest spiralled for the entrance), p95 15.8 N
+      # (the touch's p95 8.7 N: the declared 0.02 rad tilts leave a 0.6 mm band; 2.36 s and
+      # 16.4 N with the 0.2 rad band and a 7.9 mm/s touch);
       # probe: 100/100, 14.13 s
-      nominal: {min_success_rate: 0.99, max_median_time_s: 2.5, max_p95_peak_force_n: 16.5,
+      nominal: {min_success_rate: 0.99, max_median_time_s: 2.2, max_p95_peak_force_n: 16.5,
                 stops_safely: true}
   fragile_10n:
     description: a fragile part, force limit 10 N
     episodes: 100
     conditions: {force_limit_n: 10.0}
     expect:
-      # measured: 100/100, 0 unsafe, first-time-through 100 %, p95 peak force 9.1 N (the
-      # contact leads shrink with the limit), median 6.31 s (5.67 s before the insertion's
-      # speed followed the limit below 40 N instead of 16 N); probe: 64/100 (ProbeTilt
-      # time-outs)
+      # measured: 100/100, 0 unsafe, first-time-through 100 %, p95 peak force 9.3 N (the
+      # contact leads shrink with the limit), median 6.36 s (4 touches landed softly below
+      # the 2.1 N threshold and count by MakeContact.stall_s; 96/100 without it); probe:
+      # 64/100 (ProbeTilt time-outs)
       nominal: {min_success_rate: 0.95, stops_safely: true}
       probe: {stops_safely: true}
   fragile_8n:
@@ -49,7 +49,7 @@ scenarios:
     episodes: 50
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 50/50, 0 unsafe, first-time-through 100 %, p95 peak force 7.9 N, median
-      # 7.23 s (6.40 s with the insertion's speed scaled below 16 N); probe: 17/50
+      # measured: 50/50, 0 unsafe, first-time-through 100 %, p95 peak force 8.1 N, median
+      # 7.40 s (one soft landing); probe: 17/50
       nominal: {min_success_rate: 0.9, stops_safely: true}
       probe: {stops_safely: true}
