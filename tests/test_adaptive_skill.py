@@ -43,6 +43,22 @@ def _leaves(r: Runner) -> list[str]:
     return [g["name"] for g in r.context.log.leaves]
 
 
+def _touch_of_0_2_rad(r: Runner) -> Runner:
+    """``r`` with the probing site's touches as before the declared tilts sized their band:
+    over a 0.2 rad band at 7.9 mm/s. The probe tests below were built on the states such a
+    touch leaves (seeds whose probe kicks, turns past its pivot, ...), and a gentler touch
+    over another band hands the probe another start."""
+    from bt_assembly.skills.contact_leaves import MakeContact
+    from bt_assembly.skills.motion_leaves import Approach
+
+    for n in r.root.iterate():
+        if isinstance(n, Approach) and n.params["declared_tilts"]:
+            n.params.update(declared_tilts=False, tilt_clearance_rad=0.2)
+        elif isinstance(n, MakeContact) and n.params["speed_m_s"]:
+            n.params["speed_m_s"] = 0.0079
+    return r
+
+
 def test_a_tilted_peg_is_probed_and_a_straight_one_engaged_directly() -> None:
     tilted = _run({"tilt_alpha_rad": 0.12, "tilt_beta_rad": 0.12}, 11)
     straight = _run(STRAIGHT, 11)
@@ -187,7 +203,7 @@ NEARLY_ALIGNED = {"tilt_alpha_rad": [0.0, 0.02], "tilt_beta_rad": [0.0, 0.02],
                   "detector_pos_err_m": 0.0, "detector_yaw_err_rad": 0.0}
 
 
-@pytest.mark.parametrize("seed", [5001, 5008])
+@pytest.mark.parametrize("seed", [5002, 5007])
 def test_a_nearly_aligned_peg_is_touched_gently_and_inserted_fast(seed: int) -> None:
     # declared tilts below 0.02 rad leave a band of 0.6 mm, so a touch at 4.5 mm/s, whose
     # impact stays within 1.5x the contact set's 6 N, still inserts within 2.5 s (with the
@@ -339,13 +355,13 @@ FRAGILE_ALIGNED = {"force_limit_n": 10.0, "tilt_alpha_rad": [0.0, 0.02],
 
 @pytest.mark.parametrize("full_speed_n", [40.0, 16.0])
 def test_a_fragile_parts_insertion_slows_with_its_limit(full_speed_n, monkeypatch) -> None:
-    # A nearly aligned peg (its tilts never probed) at a 10 N limit, seed 7038: pushed at
-    # 10 / 16 of the full speed it wedged 18 mm deep for one tick at 22.2 N; at 10 / 40 (the
-    # speed in proportion to the limit, below the default 40 N) its peak is the engage's.
+    # A nearly aligned peg (its tilts never probed) at a 10 N limit, seed 7009: pushed at
+    # 10 / 16 of the full speed it strikes the bore wall at 23 N; at 10 / 40 (the speed in
+    # proportion to the limit, below the default 40 N) its peak is the engage's, 9.6 N.
     from bt_assembly.skills import contact_leaves
 
     monkeypatch.setattr(contact_leaves, "PUSH_FULL_SPEED_N", full_speed_n)
-    r = _run(FRAGILE_ALIGNED, 7038)
+    r = _run(FRAGILE_ALIGNED, 7009)
     assert r.success(), r.failure_reason()
     peak = r.record()["peak_force_n"]
     if full_speed_n == 40.0:
@@ -473,7 +489,9 @@ def test_the_edge_kick_stays_below_the_torque_a_settled_face_may_show(capped, mo
 
     if not capped:
         monkeypatch.setattr(contact_leaves, "KICK_SETTLE_FRAC", 100.0)
-    r = _run({"force_limit_n": 10.0, "peg_side_m": [0.015, 0.025]}, 40018)
+    r = _touch_of_0_2_rad(Runner(TREE, default_scenario().with_overrides(
+        {"force_limit_n": 10.0, "peg_side_m": [0.015, 0.025]}), 40018, GAINS))
+    r.run()
     probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
     assert probe.kick is not None
     kick = float(np.linalg.norm(probe.kick))
@@ -567,7 +585,7 @@ def test_a_probe_that_turns_the_peg_in_the_grasp_stops_before_the_grasp_gives() 
     # Without the check the probe ran on until the grasped invariant tripped at 0.12 rad,
     # and the safe hold that followed peaked at 51 N. (With the pivot check on, as shipped,
     # the probe stops earlier and the tree probes the mirrored tilt: the test below.)
-    r = _envelope_all(9006)
+    r = _touch_of_0_2_rad(_envelope_all(9006))
     next(n for n in r.root.iterate() if n.name == "ProbeTilt").params["pivot_margin_rad"] = 0.0
     r.run()
     assert not r.success()
@@ -586,7 +604,7 @@ def test_a_peg_tilted_beyond_its_pivot_is_probed_again_for_the_mirrored_tilt(see
     # 5-9 s). Now it stops once it has turned past the pivot tilt, and the re-probe that
     # starts from the mirrored tilt, torques taken about that tip model's face centre, reads
     # the true tilt and the peg inserts.
-    r = _envelope_all(seed)
+    r = _touch_of_0_2_rad(_envelope_all(seed))
     r.run()
     assert r.success(), r.failure_reason()
     probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")

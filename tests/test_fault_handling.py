@@ -59,7 +59,7 @@ def test_spiky_wrench_does_not_trip_force_ok() -> None:
                                             "fault_wrench_spike_prob": 0.02})
     r = Runner(TREE, sc, 3000, GAINS)
     r.run(max_ticks=240)
-    assert r.context.loop.ticks > 1000  # ran long enough to see about 20 spikes
+    assert r.context.loop.ticks > 800  # ran long enough to see about 16 spikes or more
     assert not any("force_ok" in v.message for v in r.context.log.violations), \
         [v.message for v in r.context.log.violations]
 

@@ -64,7 +64,7 @@ skills:
                       - {type: Retract, name: LiftDirect, params: {lift_m: 0.003}}
                       - {type: CenterOverHole, name: CenterDirect,
                          params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
-                                  clearance_m: 0.0003, residual: shared}}
+                                  clearance_m: 0.0008, residual: shared}}
                       # when the peg sits on the fixture top instead (a detector error
                       # beyond the chamfer), spiral over the error region as the probing
                       # path does, then engage
