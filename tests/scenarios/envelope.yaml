@@ -4,8 +4,9 @@
 # lies within the tilts, small fragile parts, and everything at once with the hard suite's
 # tilts, detector errors and friction. Not in the CI selection (400 episodes: about 100 s
 # on two workers). Every value inside these ranges must build a valid cell (no crash).
-# Expectations from the measured run (this commit), set a little below it; overall
-# 382/400 = 96 % (239/240 on the first six rows).
+# Expectations from the measured run, set a little below it; overall 387/400 = 97 % with
+# the touch over the declared tilts' band at 4.5 mm/s (382/400 before, 239/240 on the first
+# six rows both; the rows' own comments give the runs before).
 suite: envelope
 description: >-
   Peg sides 15-45 mm, clearances 0.05-1 mm per side, chamfers 0-3 mm, bores down to 80 mm and

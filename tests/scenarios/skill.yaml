@@ -26,10 +26,13 @@ scenarios:
     conditions: {tilt_alpha_rad: [0.0, 0.02], tilt_beta_rad: [0.0, 0.02],
                  detector_pos_err_m: 0.0, detector_yaw_err_rad: 0.0}
     expect:
-      # measured: 100/100, median 1.91 s, mean + 3 sd 3.12 s (every one engaged directly
-      # first; first-time-through 96 %: the rest spiralled for the entrance), p95 15.8 N
-      # (the touch's p95 8.7 N: the declared 0.02 rad tilts leave a 0.6 mm band; 2.36 s and
-      # 16.4 N with the 0.2 rad band and a 7.9 mm/s touch);
+      # measured: 100/100, median 2.02 s, mean + 3 sd 3.68 s (every one engaged directly
+      # first; first-time-through 92 %: the rest spiralled for the entrance), p95 18.0 N,
+      # which fails the 16.5 N below (seeds 5001, 5010, 5016, 5027, 5031, 5056, 5059, 5066,
+      # 5073: the direct engage's and the push's tail; the touch's own p95 is 8.7 N, the
+      # declared 0.02 rad tilts leaving a 0.6 mm band). With the 0.2 rad band and a
+      # 7.9 mm/s touch: 2.36 s, first-time-through 95 %, p95 16.4 N; paired, the peak
+      # force is now 2.52 N lower per seed (-3.11 to -1.93) and the time 0.31 s shorter;
       # probe: 100/100, 14.13 s
       nominal: {min_success_rate: 0.99, max_median_time_s: 2.2, max_p95_peak_force_n: 16.5,
                 stops_safely: true}
