@@ -28,18 +28,14 @@ import numpy as np
 Episode = tuple[bool, float, float, dict[str, float], dict[str, float]]
 
 
-def episode(suite: str, scenario: str, seed: int, tree: str) -> Episode:
-    """One nominal episode: ``(success, sim time [s], peak force [N], {leaf: peak [N]},
+def episode(scenario: Any, gains: str, seed: int, tree: str) -> Episode:
+    """One nominal episode of ``scenario`` (a :class:`~bt_assembly.sim.scenario.Scenario`)
+    with the gain file ``gains``: ``(success, sim time [s], peak force [N], {leaf: peak [N]},
     {leaf: time [s]})``."""
-    from bt_assembly.sim.scenario import Scenario
     from bt_assembly.skills.context import SkillContext
     from bt_assembly.skills.runner import Runner
-    from bt_assembly.suites.suite import find_suite, load_suite
 
-    path = find_suite(suite)
-    s = load_suite(path)
-    sc = s.get(scenario)
-    r = Runner(tree, Scenario(sc.scenario().values, path), seed, s.gains, policies={})
+    r = Runner(tree, scenario, seed, gains, policies={})
     plant = r.episode.plant
     peaks: dict[str, float] = {}
     orig = SkillContext.run_period
@@ -98,14 +94,18 @@ def main() -> int:
     os.environ.setdefault("MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..",
                                                          "shared", "menagerie"))
     from bt_assembly.paths import resource
+    from bt_assembly.sim.scenario import Scenario
     from bt_assembly.suites.suite import find_suite, load_suite
 
     tree = a.tree or str(resource("trees", "assembly.yaml"))
-    sc = load_suite(find_suite(a.suite)).get(a.scenario)
+    path = find_suite(a.suite)
+    suite = load_suite(path)
+    sc = suite.get(a.scenario)
+    scenario = Scenario(sc.scenario().values, path)
     seeds = [seed + a.seed_offset for seed in sc.seed_list(a.episodes)]
+    n = len(seeds)
     with ProcessPoolExecutor(a.workers) as pool:
-        results = list(pool.map(episode, [a.suite] * len(seeds), [a.scenario] * len(seeds),
-                                seeds, [tree] * len(seeds)))
+        results = list(pool.map(episode, [scenario] * n, [suite.gains] * n, seeds, [tree] * n))
     out = summary(results)
     out.update(suite=a.suite, scenario=a.scenario, seeds=[seeds[0], seeds[-1]], tree=tree)
     if a.json:

@@ -20,11 +20,12 @@
 #       pivot tilt atan(side / 2L), where the face lies wholly to one side of the tool axis)
 #       stops, and the tree probes again from the mirrored tilt, about that tip model's
 #       face centre (and the re-probe after a failed engage and spiral starts from the
-#       mirrored estimate when the pivot tilt lies within the 0.2 rad bound); from then on the tip model follows the peg's in-hand rotation that
-#       the slip sensor reads. The face turns at most 0.2 rad/s (a 0.04 rad orientation
-#       lead: faster, the corner-to-edge landing on the way peaks at 15-16 N), and near
-#       its landing the torque-nulling gain is scaled so that the far edge comes down at
-#       3 mm/s (landing_ramp_s: the slap of a faster landing was the peak force);
+#       mirrored estimate when the pivot tilt lies within the 0.2 rad bound); from then on
+#       the tip model follows the peg's in-hand rotation that the slip sensor reads. The
+#       face turns at most 0.2 rad/s (a 0.04 rad orientation lead: faster, the
+#       corner-to-edge landing on the way peaks at 15-16 N), and near its landing the
+#       torque-nulling gain is scaled so that the far edge comes down at 3 mm/s
+#       (landing_ramp_s: the slap of a faster landing was the peak force);
 #  4. lift 3 mm (the probed face already lies square to the fixture: no corner swings down),
 #     centre over the detected entrance along the estimated axis and engage with lateral and
 #     yaw compliance; when the peg sits on the fixture top instead (detector error beyond the
