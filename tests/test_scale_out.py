@@ -38,13 +38,19 @@ scenarios:
 
 @pytest.fixture(scope="module")
 def ray_local():
+    import signal
+
     import ray
 
+    # ray.init installs its own SIGTERM handler in this process; later tests in the same
+    # worker process (a training run's SIGTERM stop) expect the one from before
+    sigterm = signal.getsignal(signal.SIGTERM)
     # address="local": a new instance even when another process on this machine runs one
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
              object_store_memory=150 * 1024 * 1024)
     yield ray
     ray.shutdown()
+    signal.signal(signal.SIGTERM, sigterm)
 
 
 @pytest.fixture

@@ -233,6 +233,7 @@ def test_sigterm_stops_with_a_checkpoint_and_resume_continues(tmp_path, capsys):
 
     out = tmp_path / "run"
     seen = []
+    before = signal.getsignal(signal.SIGTERM)
 
     def hook(row):
         seen.append(row["step"])
@@ -249,7 +250,7 @@ def test_sigterm_stops_with_a_checkpoint_and_resume_continues(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "[train] step 200/600: eval success" in err and "SIGTERM: stopping" in err
     assert "; best " in err and "at 200;" in err  # the best is updated before the line
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handler restored
+    assert signal.getsignal(signal.SIGTERM) is before  # handler restored
     again = train(small_config(), out, resume=True, progress=False, make_env=Reach)
     assert again.resumed_from == res.num_timesteps and again.num_timesteps == 600
     assert again.interrupted is None
