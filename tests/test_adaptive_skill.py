@@ -221,6 +221,20 @@ def test_a_nearly_aligned_peg_is_touched_gently_and_inserted_fast(seed: int) -> 
     assert times["TouchFixture"] < 0.5
 
 
+@pytest.mark.parametrize("seed", [5001, 5029])
+def test_a_direct_engage_lands_gently_on_the_chamfer(seed: int) -> None:
+    # the direct path leaves the in-hand tilt unestimated, so these seeds' tips come down up
+    # to L sin(alpha) off the entrance and land a corner on the chamfer's slope: at 7.5 mm/s
+    # (a 1.5 mm lead) that landing peaked at 16.7 and 16.0 N, and seed 5001 then missed the
+    # entrance and spiralled; at 6 mm/s both engage first time through within 15 N
+    r = _run(NEARLY_ALIGNED, seed)
+    assert r.success(), r.failure_reason()
+    leaves = _leaves(r)
+    assert "EngageDirect" in leaves and "SpiralDirect" not in leaves
+    assert r.context.log.failed_leaves == []
+    assert r.episode.plant.peak_force <= 15.0
+
+
 @pytest.mark.parametrize("stall_s", [0.1, 0.0])
 def test_a_soft_landing_below_the_detection_threshold_counts_as_contact(stall_s) -> None:
     # a fragile part (10 N): the touch comes down at 2.25 mm/s and detects at 2.1 N; seed

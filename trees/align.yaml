@@ -2,10 +2,13 @@
 # strategy from what the first contact shows.
 #  1. fast planned approach to a probing site on the fixture top, beside the detected hole on
 #     the side where the fixture's tilt does not change its height, 1.1 mm above the highest
-#     contact that in-hand and fixture tilts of up to 0.2 rad allow (tilt_clearance_rad);
+#     contact that the scenario's declared in-hand and fixture tilts allow (declared_tilts:
+#     0.6 mm of band for a cell declared within 0.02 rad, 3.7 mm at the paper's 0.15 rad);
 #  2. guarded descent to contact (slow only where contact is possible, stopped at 500 Hz), at
-#     7.9 mm/s: the impact in the first 2 ms tick of contact is about 1.6 N per mm/s, so the
-#     touch peaks at about 12.5 N (p95 14.2 N over 200 paper seeds);
+#     4.5 mm/s: the impact in the first 2 ms tick of contact is about 1.6-1.8 N per mm/s, so
+#     the touch stays within 1.5x the contact set's 6 N (p95 8.0 N over 100 paper seeds); a
+#     corner that lands softer than the detection threshold counts as contact once the tip
+#     stalls (stall_s);
 #  3. choose:
 #     - the peg already dropped into the bore: done;
 #     - the contact is as low as a nearly untilted peg makes it (flat_contact): engage
@@ -73,9 +76,14 @@ skills:
                         name: EngageDirectOrSearch
                         params: {memory: true}
                         children:
+                          # comes down at 6 mm/s (a 1.2 mm lead) until the chamfer is
+                          # touched: the unestimated in-hand tilt leaves the tip up to
+                          # L sin(alpha), 1.1 mm at 0.016 rad, off the entrance, so the corner
+                          # often lands on the chamfer's slope, and at 7.5 mm/s that landing
+                          # peaked at 14-19 N
                           - {type: Engage, name: EngageDirect,
                              params: {engage_depth_m: 0.004, timeout_s: 1.5,
-                                      max_pose_lead_m: 0.0015, touch_n: 3.0, residual: shared}}
+                                      max_pose_lead_m: 0.0012, touch_n: 3.0, residual: shared}}
                           - type: Sequence
                             name: SearchDirect
                             params: {memory: true}
