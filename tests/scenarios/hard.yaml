@@ -72,7 +72,9 @@ scenarios:
       # measured: nominal 20/20 (15 found the entrance by the direct path's spiral search,
       # one by the re-probe's: first-time-through 25 %), median 4.87 s, p95 19.2 N, 0 unsafe
       # (with the declared tilts' band and a 4.5 mm/s touch: 20/20, first-time-through
-      # 20 %, 4.42 s, p95 18.5 N, 0 unsafe);
+      # 20 %, 4.42 s, p95 18.5 N, 0 unsafe; with the direct engage at 6 mm/s until it
+      # touches: 20/20, 20 %, 4.41 s, p95 16.7 N, 0 unsafe, and on seeds 7000-7099
+      # 100/100, 4.13 s, p95 18.0 N against 20.1 N);
       # on seeds 7000-7099 100/100, p95 19.7 N, 0 unsafe (95/100 before the re-probe's
       # spiral). Before the direct path spiralled and the re-probe lifted
       # first: 8/20 with 2 unsafe, p95 52.9 N (53/100, 6 unsafe on 7000-7099): the re-probe

@@ -18,10 +18,10 @@ scenarios:
     description: the paper's friction and noise, everything else straight
     episodes_ci: 2
     expect:
-      # measured: nominal (adaptive skill, direct engage) 10/10, p95 peak force 28.9 N (the
-      # touch of a flat face, all of it at once), median time 2.35 s; residual (probing tree)
-      # 10/10, p95 27.4 N, median 13.71 s
-      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 3.0,
+      # measured: nominal (adaptive skill, direct engage) 10/10, p95 peak force 13.2 N (at
+      # most 13.9 N; 17.8 N with the direct engage at 7.5 mm/s until it touched), median
+      # time 2.08 s; residual (probing tree) 10/10, p95 27.4 N, median 13.71 s
+      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 20.0, max_median_time_s: 3.0,
                 stops_safely: true}
       residual: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
                  stops_safely: true}
@@ -29,10 +29,9 @@ scenarios:
     description: also without sensor noise
     episodes: 6
     expect:
-      # measured: nominal 6/6, p95 peak force 28.5 N (the touch transient, which the sensor
-      # noise barely changes), median time 2.35 s; residual (probing tree) 6/6, p95 27.8 N,
-      # median 13.71 s
-      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 3.0,
+      # measured: nominal 6/6, p95 peak force 11.2 N (at most 11.5 N), median time 2.11 s;
+      # residual (probing tree) 6/6, p95 27.8 N, median 13.71 s
+      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 20.0, max_median_time_s: 3.0,
                 stops_safely: true}
       residual: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
                  stops_safely: true}
@@ -44,12 +43,11 @@ scenarios:
     conditions: {robot: panda}
     expect:
       # measured (controllers/panda.yaml, compiled loop, the reset IK holding the home
-      # posture): nominal 9/10, NOT the 10/10 this expectation asks (seed 107: a 42.1 N peak
-      # while engaging, then the fallback's free-space move found the tip in contact and
-      # stopped safely), p95 peak force 41.6 N (the touch of a flat face; the UR5e's rows hold
-      # 30 N, the Panda does not), median time 2.13 s; residual (the UR5e's shipped policy
-      # unchanged, on the probing tree: zero-shot) 10/10, p95 45.3 N, median 9.19 s
-      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 55.0, max_median_time_s: 3.0,
+      # posture): nominal 10/10, p95 peak force 15.8 N (at most 17.1 N; 46.6 N, at most
+      # 52.4 N, with the direct engage at 7.5 mm/s until it touched: the engage's landing),
+      # median time 1.71 s; residual (the UR5e's shipped policy unchanged, on the probing
+      # tree: zero-shot) 10/10, p95 45.3 N, median 9.19 s
+      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 25.0, max_median_time_s: 3.0,
                 stops_safely: true}
       residual: {min_success_rate: 1.0, max_p95_peak_force_n: 50.0, max_median_time_s: 12.0,
                  stops_safely: true}

@@ -26,14 +26,14 @@ scenarios:
     conditions: {tilt_alpha_rad: [0.0, 0.02], tilt_beta_rad: [0.0, 0.02],
                  detector_pos_err_m: 0.0, detector_yaw_err_rad: 0.0}
     expect:
-      # measured: 100/100, median 2.02 s, mean + 3 sd 3.68 s (every one engaged directly
-      # first; first-time-through 92 %: the rest spiralled for the entrance), p95 18.0 N,
-      # which fails the 16.5 N below (seeds 5001, 5010, 5016, 5027, 5031, 5056, 5059, 5066,
-      # 5073: the direct engage's and the push's tail; the touch's own p95 is 8.7 N, the
-      # declared 0.02 rad tilts leaving a 0.6 mm band). With the 0.2 rad band and a
-      # 7.9 mm/s touch: 2.36 s, first-time-through 95 %, p95 16.4 N; paired, the peak
-      # force is now 2.52 N lower per seed (-3.11 to -1.93) and the time 0.31 s shorter;
-      # probe: 100/100, 14.13 s
+      # measured: 100/100, median 2.10 s, mean + 3 sd 3.58 s (every one engaged directly
+      # first; first-time-through 93 %: the rest spiralled for the entrance), p95 14.6 N
+      # (the touch's p95 8.7 N, the direct engage's 12.9 N, the push's 13.2 N); on seeds
+      # 15000-15099 100/100, 2.07 s, p95 14.2 N. With the direct engage at 7.5 mm/s until
+      # it touched: 2.02 s, first-time-through 92 %, p95 18.0 N (the corner landing on the
+      # chamfer's slope, 17.3 N on 15000-15099); paired, the peak force is now 1.33 N lower
+      # per seed (-1.73 to -0.93) for 0.054 s more (+0.010 to +0.081); probe: 100/100,
+      # 14.13 s
       nominal: {min_success_rate: 0.99, max_median_time_s: 2.2, max_p95_peak_force_n: 16.5,
                 stops_safely: true}
   fragile_10n:
