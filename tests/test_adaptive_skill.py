@@ -15,6 +15,7 @@ from bt_assembly.sim.scenario import (
     GRASPED_LENGTH_M,
     default_scenario,
 )
+from bt_assembly.skills.contact_leaves import Engage
 from bt_assembly.skills.force_scaling import SETPOINT_FRACTION, setpoint_for_limit
 from bt_assembly.skills.runner import Runner
 
@@ -233,6 +234,45 @@ def test_a_direct_engage_lands_gently_on_the_chamfer(seed: int) -> None:
     assert "EngageDirect" in leaves and "SpiralDirect" not in leaves
     assert r.context.log.failed_leaves == []
     assert r.episode.plant.peak_force <= 15.0
+
+
+def test_an_engage_runs_past_its_time_out_only_while_the_peg_drops_in() -> None:
+    r = Runner(TREE, default_scenario(), 5, GAINS)
+    engage = next(n for n in r.root.iterate() if n.name == "EngageEntrance")
+    engage.context = r.context
+    engage.params.update(grace_s=0.5, grace_drop_m=0.0005, grace_periods=5)
+    engage.depths = deque(maxlen=6)
+    base = engage.params["timeout_s"] / engage.fragile_factor()
+    for d in (0.0, 0.0001, 0.0002, 0.0003, 0.0004, 0.00049):  # 0.49 mm over 5 periods
+        engage.depths.append(d)
+    assert not engage.dropping() and engage.time_allowed() == pytest.approx(base)
+    engage.depths.append(0.0007)  # 0.6 mm deeper than 5 periods ago
+    assert engage.dropping() and engage.time_allowed() == pytest.approx(base + 0.5)
+    engage.depths.clear()
+    for d in (-0.002, -0.0018, -0.0016, -0.0014, -0.0012, -0.0001):  # still above the plane
+        engage.depths.append(d)
+    assert not engage.dropping()
+
+
+@pytest.mark.parametrize("grace_s", [0.5, 0.0])
+def test_an_engage_that_times_out_mid_drop_runs_on(grace_s) -> None:
+    # a fragile part (10 N), nearly aligned, the detector 1.3-2 mm off: seed 7027's direct
+    # engage lands on the fixture top, the spiral finds the entrance, and the found engage
+    # sits on the chamfer's edge at 3.5 N for its whole 6 s; its peg starts dropping in
+    # 0.3 s before the time-out, and the fallback's lift then pulled it out at up to 27 N
+    r = Runner(TREE, default_scenario().with_overrides(
+        {"force_limit_n": 10.0, **NEARLY_ALIGNED, "detector_pos_err_m": [0.0013, 0.002],
+         "detector_yaw_err_rad": [0.01, 0.03]}), 7027, GAINS)
+    engages = [n for n in r.root.iterate() if isinstance(n, Engage)]
+    assert len(engages) == 7
+    for n in engages:
+        n.params["grace_s"] = grace_s
+    r.run()
+    if grace_s:
+        assert r.success(), r.failure_reason()
+        assert r.episode.plant.peak_force <= 10.0
+    else:
+        assert not r.success() and "force_ok" in r.failure_reason()
 
 
 @pytest.mark.parametrize("stall_s", [0.1, 0.0])

@@ -80,9 +80,11 @@ skills:
                           # touched: the unestimated in-hand tilt leaves the tip up to
                           # L sin(alpha), 1.1 mm at 0.016 rad, off the entrance, so the corner
                           # often lands on the chamfer's slope, and at 7.5 mm/s that landing
-                          # peaked at 14-19 N
+                          # peaked at 14-19 N; every engage runs on for up to grace_s past
+                          # its time-out while the peg is still dropping in (a fallback's
+                          # lift would pull a peg half in the bore out against its walls)
                           - {type: Engage, name: EngageDirect,
-                             params: {engage_depth_m: 0.004, timeout_s: 1.5,
+                             params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 1.5,
                                       max_pose_lead_m: 0.0012, touch_n: 3.0, residual: shared}}
                           - type: Sequence
                             name: SearchDirect
@@ -93,7 +95,7 @@ skills:
                                           max_radius_m: 0.004, drop_m: 0.0003, timeout_s: 8.0,
                                           residual: shared}}
                               - {type: Engage, name: EngageFoundDirect,
-                                 params: {engage_depth_m: 0.004, timeout_s: 3.0,
+                                 params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0,
                                           max_pose_lead_m: 0.001, touch_n: 3.0,
                                           residual: shared}}
                   # fallback: re-estimate by probing at the site, then centre and engage;
@@ -123,7 +125,7 @@ skills:
                         params: {memory: true}
                         children:
                           - {type: Engage, name: EngageAgain,
-                             params: {engage_depth_m: 0.004, timeout_s: 3.0,
+                             params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0,
                                       max_pose_lead_m: 0.001, touch_n: 3.0, residual: shared}}
                           - type: Sequence
                             name: SearchAgain
@@ -134,7 +136,7 @@ skills:
                                           max_radius_m: 0.004, drop_m: 0.0003, timeout_s: 8.0,
                                           residual: shared}}
                               - {type: Engage, name: EngageFoundAgain,
-                                 params: {engage_depth_m: 0.004, timeout_s: 3.0,
+                                 params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0,
                                           max_pose_lead_m: 0.001, touch_n: 3.0,
                                           residual: shared}}
             - else:
@@ -204,8 +206,8 @@ skills:
                         params: {memory: true}
                         children:
                           - {type: Engage, name: EngageEntrance,
-                             params: {engage_depth_m: 0.004, timeout_s: 1.0, max_pose_lead_m: 0.001, touch_n: 3.0,
-                                      residual: shared}}
+                             params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 1.0,
+                                      max_pose_lead_m: 0.001, touch_n: 3.0, residual: shared}}
                           - type: Sequence
                             name: SearchEntrance
                             params: {memory: true}
@@ -214,7 +216,7 @@ skills:
                                  params: {pitch_m: 0.0008, capture_pitch_frac: 0.8, max_radius_m: 0.004,
                                           drop_m: 0.0003, timeout_s: 8.0, residual: shared}}
                               - {type: Engage, name: EngageFound,
-                                 params: {engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
+                                 params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
                                       touch_n: 3.0, residual: shared}}
                       - type: Sequence
                         name: ReprobeAfterSearch
@@ -240,5 +242,5 @@ skills:
                              params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
                                       clearance_m: 0.0008, residual: shared}}
                           - {type: Engage, name: EngageOnceMore,
-                             params: {engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
+                             params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
                                       touch_n: 3.0, residual: shared}}

@@ -469,13 +469,31 @@ class Engage(ControlAction):
         Param("touch_n", "float", 0.0, "push that counts as touching the chamfer [N]: until "
               "then the leaf's own lead limit holds (a slow, gentle first contact), after "
               "it the controller's (0: the leaf's limit throughout)", lo=0.0, hi=50.0),
+        Param("grace_s", "float", 0.0, "time beyond the time-out while the peg is dropping "
+              "in (:meth:`dropping`): an engage that would time out mid-drop runs on, at "
+              "most this long [s] (0: none)", lo=0.0, hi=10.0),
+        Param("grace_drop_m", "float", 0.0005, "below the entrance plane, a descent over the "
+              "last grace_periods policy periods that counts as dropping in [m]", lo=1e-5,
+              hi=0.01),
+        Param("grace_periods", "int", 5, "policy periods the descent for grace_drop_m is "
+              "measured over", lo=1, hi=100),
     )
+    depths: deque[float]  # tip depth below the entrance plane per period [m] (start() resets it)
 
     def start(self, obs: Any) -> None:
         """Goal: the current position with the peg along the estimated bore axis."""
         self.goal_rot = self.context.estimates.bore_rotation()
         self.goal_pos = obs.pos.copy()
         self.touched = False
+        self.depths = deque(maxlen=self.params["grace_periods"] + 1)
+
+    def dropping(self) -> bool:
+        """Whether the peg is dropping in: its tip lies below the entrance plane and went
+        ``grace_drop_m`` deeper over the last ``grace_periods`` periods. A time-out then
+        would hand the fallback a peg half in the bore, and its lift out pulls on the walls."""
+        d = self.depths
+        return (len(d) == d.maxlen and d[-1] > 0.0
+                and d[-1] - d[0] >= self.params["grace_drop_m"])
 
     def contact_limits(self, base: CommandLimits) -> CommandLimits:
         """The leaf's own lead limits until the chamfer is touched (``touch_n``), the controller's
@@ -486,8 +504,10 @@ class Engage(ControlAction):
 
     def time_allowed(self) -> float:
         """``timeout_s``, stretched for a fragile part as much as its lead limit is scaled
-        down (:meth:`ControlAction.fragile_factor`): the descent is that much slower."""
-        return float(self.params["timeout_s"]) / self.fragile_factor()
+        down (:meth:`ControlAction.fragile_factor`): the descent is that much slower; and
+        ``grace_s`` more while the peg is :meth:`dropping` in."""
+        allowed = float(self.params["timeout_s"]) / self.fragile_factor()
+        return allowed + float(self.params["grace_s"]) if self.dropping() else allowed
 
     def progress(self, obs: Any) -> Status:
         """SUCCESS at ``engage_depth_m`` (latching the align goal in the context), else RUNNING."""
@@ -495,6 +515,7 @@ class Engage(ControlAction):
                 self.params["touch_n"], self.context.force_limit, 0.6):
             self.touched = True
         depth = -float(obs.pos[2])
+        self.depths.append(depth)
         self.feedback_message = (f"depth {depth * 1e3:.2f} mm (engaged at "
                                  f"{self.params['engage_depth_m'] * 1e3:.2f})")
         if depth >= self.params["engage_depth_m"]:
