@@ -241,7 +241,6 @@ def test_an_engage_runs_past_its_time_out_only_while_the_peg_drops_in() -> None:
     engage = next(n for n in r.root.iterate() if n.name == "EngageEntrance")
     engage.context = r.context
     engage.params.update(grace_s=0.5, grace_drop_m=0.0005, grace_periods=5)
-    engage.depths = deque(maxlen=6)
     base = engage.params["timeout_s"] / engage.fragile_factor()
     for d in (0.0, 0.0001, 0.0002, 0.0003, 0.0004, 0.00049):  # 0.49 mm over 5 periods
         engage.depths.append(d)

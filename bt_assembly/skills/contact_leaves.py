@@ -478,14 +478,18 @@ class Engage(ControlAction):
         Param("grace_periods", "int", 5, "policy periods the descent for grace_drop_m is "
               "measured over", lo=1, hi=100),
     )
-    depths: deque[float]  # tip depth below the entrance plane per period [m] (start() resets it)
+
+    def __init__(self, name: str, **params: Any) -> None:
+        super().__init__(name, **params)
+        self.depths: deque[float] = deque(maxlen=self.params["grace_periods"] + 1)
+        """Tip depth below the entrance plane after each period [m] (start() clears it)."""
 
     def start(self, obs: Any) -> None:
         """Goal: the current position with the peg along the estimated bore axis."""
         self.goal_rot = self.context.estimates.bore_rotation()
         self.goal_pos = obs.pos.copy()
         self.touched = False
-        self.depths = deque(maxlen=self.params["grace_periods"] + 1)
+        self.depths.clear()
 
     def dropping(self) -> bool:
         """Whether the peg is dropping in: its tip lies below the entrance plane and went
