@@ -57,8 +57,8 @@ scenarios:
     description: detector position error 0.8-2 mm, yaw error 0.01-0.03 rad
     conditions: {detector_pos_err_m: [0.0008, 0.002], detector_yaw_err_rad: [0.01, 0.03]}
     expect:
-      # measured: nominal 20/20 (10 found the entrance by the spiral search: first-time-through
-      # 45 %), median 4.38 s, p95 19.1 N (4.62 s, 16.6 N with the 7.9 mm/s touch; 18.3 N on
+      # measured: nominal 20/20 (first-time-through 55 %, the rest found the entrance by the
+      # spiral search; 45 % before an engage could run on mid-drop), median 4.38 s, p95 19.1 N (4.62 s, 16.6 N with the 7.9 mm/s touch; 18.3 N on
       # seeds 7000-7099, 100/100, then); residual
       # 4/20 = 0.20, p95 24.1 N (EngageEntrance 16)
       nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 20.0, max_median_time_s: 7.0,
@@ -98,7 +98,8 @@ scenarios:
       detector_pos_err_m: [0.0008, 0.002]
       detector_yaw_err_rad: [0.01, 0.03]
     expect:
-      # measured: nominal 19/20 (2011: EngageOnceMore), 3 first time through, median 8.71 s,
+      # measured: nominal 19/20 (2011: EngageOnceMore), 4 first time through (3 before an
+      # engage could run on mid-drop), median 8.71 s,
       # p95 peak force 21.3 N, 0 unsafe (with the 7.9 mm/s touch: 20/20, 8.82 s, 21.7 N,
       # 0 unsafe) (19/20, 9.01 s, 21.3 N before the exact probing-site clearance); on seeds 7000-7099 96/100, p95 25.8 N (with the gentle probe landing and
       # the 7.9 mm/s touch). Before them 18/20 (EngageOnceMore 2), 4 first time through,
