@@ -482,14 +482,14 @@ class Engage(ControlAction):
     def __init__(self, name: str, **params: Any) -> None:
         super().__init__(name, **params)
         self.depths: deque[float] = deque(maxlen=self.params["grace_periods"] + 1)
-        """Tip depth below the entrance plane after each period [m] (start() clears it)."""
+        """Tip depth below the entrance plane after each period [m] (start() renews it)."""
 
     def start(self, obs: Any) -> None:
         """Goal: the current position with the peg along the estimated bore axis."""
         self.goal_rot = self.context.estimates.bore_rotation()
         self.goal_pos = obs.pos.copy()
         self.touched = False
-        self.depths.clear()
+        self.depths = deque(maxlen=self.params["grace_periods"] + 1)  # the leaf's current value
 
     def dropping(self) -> bool:
         """Whether the peg is dropping in: its tip lies below the entrance plane and went
