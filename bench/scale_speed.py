@@ -2,12 +2,13 @@
 (forked from a warmed parent, and spawned), and as Ray tasks on a local Ray instance of the
 same K CPUs; Ray's overhead per task; and what those figures give a cluster.
 
-    python bench/scale_speed.py [--suite paper] [--scenario NAME] [--episodes 40]
+    python bench/scale_speed.py [--suite paper] [--scenario NAME|all] [--episodes 40]
                                 [--workers 2] [--controller nominal] [--no-ray]
-                                [--repeat R] [--paired R]
+                                [--repeat R] [--paired R] [--interleave C]
 
-Every backend runs the same episodes (the scenario's first N seeds) and must give the same
-records (checked). Each is timed twice:
+Every backend runs the same episodes (the scenario's first N seeds; with ``--scenario all``
+every scenario of the suite, at the suite's counts unless ``--episodes`` is given, as
+``bt-assembly eval`` runs it) and must give the same records (checked). Each is timed twice:
 
 * ``cold``: in a fresh process, from the moment the suite is loaded (the modules imported,
   nothing built): pool or Ray start-up, each worker's imports, compiled kernels and settled
@@ -31,6 +32,11 @@ of separate repeats does not. It prints each pair's Ray / pool ratio of episodes
 and warm, their geometric mean with a 95 % bootstrap interval (``scipy.stats.bootstrap``
 over the pairs), Ray's extra start-up (the cold runs' extra wall time) and the run length
 from which that start-up is under 10 % of a cold run.
+
+``--interleave C`` keeps one warm forked pool and one warm local Ray instance in this process
+and runs the same chunk of ``--episodes`` on each in turn, C times (order alternating): the
+warm comparison at a grain of seconds, where the machine's drift between the two runs of a
+pair is smallest. It prints each chunk's ratio and their geometric mean with its interval.
 """
 
 from __future__ import annotations
@@ -55,9 +61,12 @@ def build(a: argparse.Namespace) -> list[Any]:
     from bt_assembly.suites.suite import find_suite, load_suite
 
     suite = load_suite(find_suite(a.suite))
-    sc = suite.get(a.scenario) if a.scenario else suite.scenarios[0]
+    if a.scenario == "all":
+        chosen = list(suite.scenarios)
+    else:
+        chosen = [suite.get(a.scenario) if a.scenario else suite.scenarios[0]]
     (ctrl,) = parse_controllers([a.controller])
-    tasks, skipped = build_tasks(suite, [sc], [ctrl.name], precheck(suite, [ctrl]),
+    tasks, skipped = build_tasks(suite, chosen, [ctrl.name], precheck(suite, [ctrl]),
                                  a.episodes, ci=False)
     if skipped:
         raise SystemExit(f"cannot run: {'; '.join(skipped.values())}")
@@ -135,7 +144,7 @@ def child(a: argparse.Namespace) -> int:
         i, n = (int(x) for x in a.slice.split("/"))
         tasks = tasks[i::n]
     state: dict[str, Any] = {}
-    out: dict[str, Any] = {"mode": a.child}
+    out: dict[str, Any] = {"mode": a.child, "episodes": len(tasks)}
     for phase in ("cold", "warm"):
         c0 = tree_cpu_s()
         t0 = time.perf_counter()
@@ -161,7 +170,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--suite", default="paper", help="suite file or shipped suite name")
     ap.add_argument("--scenario", default=None, help="scenario (default: the suite's first)")
-    ap.add_argument("--episodes", type=int, default=40)
+    ap.add_argument("--episodes", type=int, default=None,
+                    help="episodes per scenario (default 40; with --scenario all the suite's)")
     ap.add_argument("--workers", type=int, default=2, help="K, the parallel runs' workers/CPUs")
     ap.add_argument("--controller", default="nominal")
     ap.add_argument("--no-ray", action="store_true", help="local backends only")
@@ -169,30 +179,41 @@ def main() -> int:
                     help="repeat the whole set; the best run of each is reported")
     ap.add_argument("--paired", type=int, default=0, metavar="R",
                     help="R alternating pairs of fresh pool and Ray processes (module doc)")
+    ap.add_argument("--interleave", type=int, default=0, metavar="C",
+                    help="C chunks of --episodes run in turn by one warm pool and one warm "
+                         "Ray instance in this process (interleaved())")
     ap.add_argument("--nodes", type=int, default=100, help="cluster of the extrapolation")
     ap.add_argument("--node-cpus", type=int, default=16, help="CPUs per node there")
     ap.add_argument("--child", choices=MODES, help=argparse.SUPPRESS)
     ap.add_argument("--slice", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
-    if a.episodes < 1 or a.workers < 2:
+    if a.episodes is None and a.scenario != "all":
+        a.episodes = 40
+    if (a.episodes is not None and a.episodes < 1) or a.workers < 2:
         ap.error("--episodes must be positive and --workers at least 2")
     os.environ.setdefault("MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..",
                                                          "shared", "menagerie"))
     if a.child:
         return child(a)
     k = a.workers
-    print(f"{a.suite}/{a.scenario or '(first)'}, {a.controller}: {a.episodes} episodes, "
+    count = (f"{a.episodes or 'the suite’s'} episodes"
+             + (" per scenario" if a.scenario == "all" else ""))
+    print(f"{a.suite}/{a.scenario or '(first)'}, {a.controller}: {count}, "
           f"K = {k}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}", flush=True)
     res: dict[str, dict[str, Any]] = {}
     indep: dict[str, float] = {}
     names = {"1": "1 worker", "spawn": f"{k} workers, spawn", "fork": f"{k} workers, fork",
              "ray": f"Ray, {k} CPUs"}
-    base = [sys.executable, __file__, "--suite", a.suite, "--episodes", str(a.episodes),
-            "--workers", str(k), "--controller", a.controller]
+    base = [sys.executable, __file__, "--suite", a.suite, "--workers", str(k),
+            "--controller", a.controller]
+    if a.episodes is not None:
+        base += ["--episodes", str(a.episodes)]
     if a.scenario:
         base += ["--scenario", a.scenario]
     if a.paired:
         return paired(a, base)
+    if a.interleave:
+        return interleaved(a)
     digests: set[str] = set()
     for rep in range(a.repeat):
         for mode in MODES:
@@ -225,9 +246,10 @@ def main() -> int:
                  for i in range(k)]
         parts = [json.loads([x for x in p.communicate()[0].splitlines()
                              if x.startswith("RESULT ")][-1][7:]) for p in procs]
-        shares = [len(range(i, a.episodes, k)) for i in range(k)]
+        n_ep = res["1"]["episodes"]
+        shares = [len(range(i, n_ep, k)) for i in range(k)]
         for ph in ("cold", "warm"):
-            v = a.episodes / max(n / r[ph] for n, r in zip(shares, parts, strict=True))
+            v = n_ep / max(n / r[ph] for n, r in zip(shares, parts, strict=True))
             indep[ph] = max(indep.get(ph, 0.0), v)
             print(f"  [{rep + 1}] {k} independent processes together: {ph} {v:6.3f} "
                   "episodes/s", flush=True)
@@ -302,14 +324,22 @@ def paired(a: argparse.Namespace, base: list[str]) -> int:
         f, r = pair["fork"], pair["ray"]
         print(f"  pair {rep + 1} ({order[0]} first): pool cold {f['cold']:.3f} warm "
               f"{f['warm']:.3f} episodes/s, Ray cold {r['cold']:.3f} warm {r['warm']:.3f}; "
-              f"Ray / pool cold {r['cold'] / f['cold']:.3f}, warm {r['warm'] / f['warm']:.3f}",
+              f"Ray / pool cold {r['cold'] / f['cold']:.3f}, warm {r['warm'] / f['warm']:.3f}; "
+              f"CPU per episode, all processes, Ray / pool cold "
+              f"{r['cold_cpu'] / f['cold_cpu']:.3f}, warm {r['warm_cpu'] / f['warm_cpu']:.3f}",
               flush=True)
     for ph in ("cold", "warm"):
         ratios = [p["ray"][ph] / p["fork"][ph] for p in pairs]
         m, lo, hi = geo_mean_ci(ratios)
         print(f"{ph}: Ray / forked pool, episodes/s: geometric mean {m:.3f} (95 % CI "
               f"{lo:.3f} to {hi:.3f}) over {len(ratios)} pairs")
-    extra = [a.episodes / p["ray"]["cold"] - a.episodes / p["fork"]["cold"] for p in pairs]
+        # CPU seconds drift less than wall time with other jobs on the machine: the work
+        # Ray adds per episode, whatever the cores left over.
+        m, lo, hi = geo_mean_ci([p["ray"][f"{ph}_cpu"] / p["fork"][f"{ph}_cpu"] for p in pairs])
+        print(f"{ph}: Ray / forked pool, CPU per episode (all processes): geometric mean "
+              f"{m:.3f} (95 % CI {lo:.3f} to {hi:.3f})")
+    n_ep = pairs[0]["fork"]["episodes"]
+    extra = [n_ep / p["ray"]["cold"] - n_ep / p["fork"]["cold"] for p in pairs]
     extra_s = statistics.median(extra)
     pool_rate = statistics.median(p["fork"]["warm"] for p in pairs)
     print(f"Ray's extra start-up: median {extra_s:.2f} s per cold run; under 10 % of a cold "
@@ -319,6 +349,52 @@ def paired(a: argparse.Namespace, base: list[str]) -> int:
     return 0 if len(digests) == 1 else 1
 
 
+def interleaved(a: argparse.Namespace) -> int:
+    """``--interleave C``: a warm forked pool and a warm local Ray instance of K CPUs, both
+    kept in this process, run the same chunk of episodes in turn (order alternating), C
+    chunks of ``--episodes``. Each chunk's pair sees nearly the same machine, so their
+    ratio holds against a drift of minutes; the ratios' geometric mean and 95 % bootstrap
+    interval are the warm comparison. While one backend runs, the other's processes sleep
+    (Ray's idle daemons then take their small share from the pool's run, not Ray's)."""
+    from bt_assembly.suites import backends
+
+    tasks = build(a)
+    k = a.workers
+    t0 = time.perf_counter()
+    pool = backends.LocalPool(k, warm_tasks=tasks, start_method="fork")  # before any thread
+    pool_start = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    session = backends.RaySession("local", num_cpus=k)
+    ray_start = time.perf_counter() - t0
+    runs = {"pool": lambda: pool.run(tasks), "ray": lambda: backends.run_ray(tasks)}
+    digests = {name: digest(run()) for name, run in runs.items()}  # warm-up, both
+    print(f"started: pool {pool_start:.2f} s (warmed parent, forked), Ray {ray_start:.2f} s; "
+          "both warmed with one chunk", flush=True)
+    ratios, cpu_ratios = [], []
+    for c in range(a.interleave):
+        order = ("pool", "ray") if c % 2 == 0 else ("ray", "pool")
+        rate, cpu = {}, {}
+        for name in order:
+            c0, w0 = tree_cpu_s(), time.perf_counter()
+            digests[f"{name}{c}"] = digest(runs[name]())
+            rate[name] = len(tasks) / (time.perf_counter() - w0)
+            cpu[name] = (tree_cpu_s() - c0) / len(tasks)
+        ratios.append(rate["ray"] / rate["pool"])
+        cpu_ratios.append(cpu["ray"] / cpu["pool"])
+        print(f"  chunk {c + 1} ({order[0]} first): pool {rate['pool']:.3f}, Ray "
+              f"{rate['ray']:.3f} episodes/s, Ray / pool {ratios[-1]:.3f}; CPU per episode "
+              f"(all processes) pool {cpu['pool']:.3f} s, Ray {cpu['ray']:.3f} s", flush=True)
+    session.close()
+    pool.close()
+    for what, vals in (("episodes/s", ratios), ("CPU per episode", cpu_ratios)):
+        m, lo, hi = geo_mean_ci(vals)
+        print(f"warm, interleaved: Ray / forked pool, {what}: geometric mean {m:.3f} (95 % CI "
+              f"{lo:.3f} to {hi:.3f}) over {len(vals)} chunks of {len(tasks)} episodes")
+    same = len(set(digests.values())) == 1
+    print(f"records identical across backends and chunks: {same}")
+    return 0 if same else 1
+
+
 def cluster_note(a: argparse.Namespace, res: dict[str, dict[str, Any]],
                  ray_r: dict[str, Any]) -> None:
     """What the measured figures give ``--nodes`` x ``--node-cpus`` CPUs (an extrapolation:
@@ -326,7 +402,7 @@ def cluster_note(a: argparse.Namespace, res: dict[str, dict[str, Any]],
     one = res["1"]
     cpu_ep = one["warm_cpu"]  # one episode's CPU seconds, warm
     # a worker's start-up in CPU seconds (the cold run's extra CPU; load does not change it)
-    startup = max(0.0, (one["cold_cpu"] - one["warm_cpu"]) * a.episodes)
+    startup = max(0.0, (one["cold_cpu"] - one["warm_cpu"]) * one["episodes"])
     cpus = a.nodes * a.node_cpus
     ideal = cpus / cpu_ep
     per_task = ray_r["task_overhead_s"]  # the driver's turn-around per task, measured here
