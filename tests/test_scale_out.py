@@ -258,6 +258,42 @@ def test_local_pool_forks_where_it_is_safe_and_spawns_otherwise() -> None:
     assert got == {"plain": "fork", "thread": "spawn", "jax": "spawn"}
 
 
+def test_pool_workers_start_with_their_warmed_heap_frozen_and_the_parent_does_not() -> None:
+    """Forked workers inherit the heap frozen just before the fork and spawned ones freeze
+    theirs after the warm-up (backends.freeze_heap), so their collections skip it; the
+    parent unfreezes its own once the workers are forked. Checked in fresh interpreters."""
+    import subprocess
+
+    prog = ("import gc, sys\n"
+            "from bt_assembly.suites.backends import LocalPool\n"
+            "with LocalPool(2, start_method=sys.argv[1]) as pool:\n"
+            "    assert pool._executor is not None\n"
+            "    workers = [pool._executor.submit(gc.get_freeze_count).result()\n"
+            "               for _ in range(4)]\n"
+            "    print(min(workers), gc.get_freeze_count())\n")
+    for method in ("fork", "spawn"):
+        out = subprocess.run([sys.executable, "-c", prog, method], capture_output=True,
+                             text=True, timeout=120, check=True)
+        worker, parent = (int(x) for x in out.stdout.split()[-2:])
+        assert worker > 10_000, (method, worker)  # the imported libraries at least
+        assert parent == 0, (method, parent)
+
+
+def test_freeze_heap_freezes_once_per_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    import gc
+
+    monkeypatch.setattr(backends, "_heap_frozen", False)
+    try:
+        backends.freeze_heap()
+        frozen = gc.get_freeze_count()
+        assert frozen > 10_000
+        keep = [[i] for i in range(1000)]  # tracked objects made after the freeze
+        backends.freeze_heap()
+        assert gc.get_freeze_count() == frozen and len(keep) == 1000
+    finally:
+        gc.unfreeze()
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 @pytest.mark.parametrize("method", ["fork", "spawn"])
 def test_pool_workers_end_with_a_killed_parent(method: str) -> None:
