@@ -33,6 +33,10 @@ and warm, their geometric mean with a 95 % bootstrap interval (``scipy.stats.boo
 over the pairs), Ray's extra start-up (the cold runs' extra wall time) and the run length
 from which that start-up is under 10 % of a cold run.
 
+``--ray-address ADDRESS`` runs the Ray backend on a running cluster (``ray start --head``)
+instead of a local instance it starts itself: cold then times joining it, which is what a
+user who keeps one running for a series of runs pays.
+
 ``--interleave C`` keeps one warm forked pool and one warm local Ray instance in this process
 and runs the same chunk of ``--episodes`` on each in turn, C times (order alternating): the
 warm comparison at a grain of seconds, where the machine's drift between the two runs of a
@@ -95,7 +99,8 @@ def run_mode(mode: str, tasks: list[Any], k: int, state: dict[str, Any]) -> list
         return res
     if "ray" not in state:
         t0 = time.perf_counter()
-        state["ray"] = backends.RaySession("local", num_cpus=k)
+        address = state.get("address") or "local"
+        state["ray"] = backends.RaySession(address, num_cpus=k if address == "local" else None)
         state["start_s"] = time.perf_counter() - t0
     return backends.run_ray(tasks, compiled_by=state.setdefault("compiled", {}))
 
@@ -143,7 +148,7 @@ def child(a: argparse.Namespace) -> int:
     if a.slice:
         i, n = (int(x) for x in a.slice.split("/"))
         tasks = tasks[i::n]
-    state: dict[str, Any] = {}
+    state: dict[str, Any] = {"address": a.ray_address}
     out: dict[str, Any] = {"mode": a.child, "episodes": len(tasks)}
     for phase in ("cold", "warm"):
         c0 = tree_cpu_s()
@@ -179,6 +184,9 @@ def main() -> int:
                     help="repeat the whole set; the best run of each is reported")
     ap.add_argument("--paired", type=int, default=0, metavar="R",
                     help="R alternating pairs of fresh pool and Ray processes (module doc)")
+    ap.add_argument("--ray-address", default=None, metavar="ADDRESS",
+                    help="run the Ray backend on a running cluster (ray start --head) instead "
+                         "of a local instance of its own (cold then times joining it)")
     ap.add_argument("--interleave", type=int, default=0, metavar="C",
                     help="C chunks of --episodes run in turn by one warm pool and one warm "
                          "Ray instance in this process (interleaved())")
@@ -210,6 +218,8 @@ def main() -> int:
         base += ["--episodes", str(a.episodes)]
     if a.scenario:
         base += ["--scenario", a.scenario]
+    if a.ray_address:
+        base += ["--ray-address", a.ray_address]
     if a.paired:
         return paired(a, base)
     if a.interleave:
@@ -322,17 +332,20 @@ def paired(a: argparse.Namespace, base: list[str]) -> int:
         for r in pair.values():
             digests |= {r["cold_digest"], r["warm_digest"]}
         f, r = pair["fork"], pair["ray"]
+        cpu = ("" if a.ray_address else
+               f"; CPU per episode, all processes, Ray / pool cold "
+               f"{r['cold_cpu'] / f['cold_cpu']:.3f}, warm {r['warm_cpu'] / f['warm_cpu']:.3f}")
         print(f"  pair {rep + 1} ({order[0]} first): pool cold {f['cold']:.3f} warm "
               f"{f['warm']:.3f} episodes/s, Ray cold {r['cold']:.3f} warm {r['warm']:.3f}; "
-              f"Ray / pool cold {r['cold'] / f['cold']:.3f}, warm {r['warm'] / f['warm']:.3f}; "
-              f"CPU per episode, all processes, Ray / pool cold "
-              f"{r['cold_cpu'] / f['cold_cpu']:.3f}, warm {r['warm_cpu'] / f['warm_cpu']:.3f}",
-              flush=True)
+              f"Ray / pool cold {r['cold'] / f['cold']:.3f}, warm {r['warm'] / f['warm']:.3f}"
+              + cpu, flush=True)
     for ph in ("cold", "warm"):
         ratios = [p["ray"][ph] / p["fork"][ph] for p in pairs]
         m, lo, hi = geo_mean_ci(ratios)
         print(f"{ph}: Ray / forked pool, episodes/s: geometric mean {m:.3f} (95 % CI "
               f"{lo:.3f} to {hi:.3f}) over {len(ratios)} pairs")
+        if a.ray_address:
+            continue  # a running cluster's processes are not this one's: their CPU goes uncounted
         # CPU seconds drift less than wall time with other jobs on the machine: the work
         # Ray adds per episode, whatever the cores left over.
         m, lo, hi = geo_mean_ci([p["ray"][f"{ph}_cpu"] / p["fork"][f"{ph}_cpu"] for p in pairs])
