@@ -142,8 +142,31 @@ def tree_cpu_s() -> float:
     return total
 
 
+def startup_child(a: argparse.Namespace) -> int:
+    """``--child startup``: what a fresh worker pays before its episodes run at the warm
+    rate, in CPU seconds of this fresh process: the interpreter and the imports (all of this
+    process's CPU until the suite is built), plus its first episode's CPU less a later
+    one's (the kernels, the model, the settled grasp). Prints a JSON line."""
+    from bt_assembly.suites.episode import run_episode
+
+    tasks = build(a)[:4]
+    imports = time.process_time()
+    cpu = []
+    for t in tasks:
+        c0 = time.process_time()
+        run_episode(t)
+        cpu.append(time.process_time() - c0)
+    later = min(cpu[1:])
+    print("RESULT " + json.dumps({"startup_cpu": imports + cpu[0] - later,
+                                  "imports_cpu": imports, "first_extra_cpu": cpu[0] - later}),
+          flush=True)
+    return 0
+
+
 def child(a: argparse.Namespace) -> int:
     """One mode in this (fresh) process: cold, then warm; prints a JSON line."""
+    if a.child == "startup":
+        return startup_child(a)
     tasks = build(a)
     if a.slice:
         i, n = (int(x) for x in a.slice.split("/"))
@@ -192,7 +215,7 @@ def main() -> int:
                          "Ray instance in this process (interleaved())")
     ap.add_argument("--nodes", type=int, default=100, help="cluster of the extrapolation")
     ap.add_argument("--node-cpus", type=int, default=16, help="CPUs per node there")
-    ap.add_argument("--child", choices=MODES, help=argparse.SUPPRESS)
+    ap.add_argument("--child", choices=(*MODES, "startup"), help=argparse.SUPPRESS)
     ap.add_argument("--slice", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.episodes is None and a.scenario != "all":
@@ -294,7 +317,7 @@ def main() -> int:
               f"({o * k * 1e3:.1f} ms of a CPU, {o * k / t_ep:.1%} of an episode's "
               f"{t_ep:.2f} s); arguments {r['arg_bytes']:.0f} B, record "
               f"{r['result_bytes']:.0f} B pickled")
-        cluster_note(a, res, r)
+        cluster_note(a, res, r, run_child(base, "startup"))
     return 0 if len(digests) == 1 else 1
 
 
@@ -409,13 +432,14 @@ def interleaved(a: argparse.Namespace) -> int:
 
 
 def cluster_note(a: argparse.Namespace, res: dict[str, dict[str, Any]],
-                 ray_r: dict[str, Any]) -> None:
+                 ray_r: dict[str, Any], start: dict[str, Any]) -> None:
     """What the measured figures give ``--nodes`` x ``--node-cpus`` CPUs (an extrapolation:
     one driver, one episode per task, the cluster's CPUs as fast as these)."""
     one = res["1"]
     cpu_ep = one["warm_cpu"]  # one episode's CPU seconds, warm
-    # a worker's start-up in CPU seconds (the cold run's extra CPU; load does not change it)
-    startup = max(0.0, (one["cold_cpu"] - one["warm_cpu"]) * one["episodes"])
+    # a worker's start-up in CPU seconds, measured in a fresh process (startup_child): the
+    # cold and warm runs' difference mixes it with the machine's drift
+    startup = start["startup_cpu"]
     cpus = a.nodes * a.node_cpus
     ideal = cpus / cpu_ep
     per_task = ray_r["task_overhead_s"]  # the driver's turn-around per task, measured here
