@@ -266,17 +266,23 @@ def test_pool_workers_start_with_their_warmed_heap_frozen_and_the_parent_does_no
 
     prog = ("import gc, sys\n"
             "from bt_assembly.suites.backends import LocalPool\n"
+            "if sys.argv[2] == 'frozen':\n"
+            "    gc.freeze()  # the caller's own freeze stays\n"
+            "before = gc.get_freeze_count()\n"
             "with LocalPool(2, start_method=sys.argv[1]) as pool:\n"
             "    assert pool._executor is not None\n"
             "    workers = [pool._executor.submit(gc.get_freeze_count).result()\n"
             "               for _ in range(4)]\n"
-            "    print(min(workers), gc.get_freeze_count())\n")
-    for method in ("fork", "spawn"):
-        out = subprocess.run([sys.executable, "-c", prog, method], capture_output=True,
-                             text=True, timeout=120, check=True)
-        worker, parent = (int(x) for x in out.stdout.split()[-2:])
+            "    print(min(workers), before, gc.get_freeze_count())\n")
+    for method, caller in (("fork", "plain"), ("spawn", "plain"), ("fork", "frozen")):
+        out = subprocess.run([sys.executable, "-c", prog, method, caller],
+                             capture_output=True, text=True, timeout=120, check=True)
+        worker, before, parent = (int(x) for x in out.stdout.split()[-3:])
         assert worker > 10_000, (method, worker)  # the imported libraries at least
-        assert parent == 0, (method, parent)
+        if caller == "plain":
+            assert before == 0 and parent == 0, (method, parent)
+        else:
+            assert before > 10_000 and parent >= before, (method, before, parent)
 
 
 def test_freeze_heap_freezes_once_per_process(monkeypatch: pytest.MonkeyPatch) -> None:

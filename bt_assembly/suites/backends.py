@@ -177,11 +177,13 @@ class LocalPool:
     def _start(self) -> None:
         self.start_method = ("fork" if self.requested_method in (None, "fork") and fork_safe()
                              else "spawn")
+        caller_froze = gc.get_freeze_count() > 0
         if self.start_method == "fork":
             if self.warm_tasks:
                 warm(self.warm_tasks)  # the forked workers inherit it
             # Frozen before the fork (see freeze_heap), so that the workers inherit the
-            # warmed heap in the permanent generation; this process unfreezes its own below.
+            # warmed heap in the permanent generation; this process unfreezes its own below
+            # (unless its caller had frozen it already).
             gc.collect()
             gc.freeze()
             initargs: tuple[Any, ...] = ((), os.getpid())
@@ -193,8 +195,11 @@ class LocalPool:
         if self.start_method == "fork":
             # A fork-context executor forks all its workers at the first submit: do it now,
             # before the caller starts any thread (a progress bar's).
-            self._executor.submit(_noop, 0).result()
-            gc.unfreeze()
+            try:
+                self._executor.submit(_noop, 0).result()
+            finally:
+                if not caller_froze:
+                    gc.unfreeze()
 
     def pids(self) -> list[int]:
         """The worker processes' ids (after the first :meth:`run` has started them)."""
