@@ -30,21 +30,14 @@ from typing import Any
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+import scale_speed  # noqa: E402
 from scale_speed import digest, geo_mean_ci  # noqa: E402
 
 
 def build(suite: str, n: int) -> list[Any]:
-    from bt_assembly.suites.controllers import parse_controllers
-    from bt_assembly.suites.evaluate import build_tasks, precheck
-    from bt_assembly.suites.suite import find_suite, load_suite
-
-    s = load_suite(find_suite(suite))
-    (ctrl,) = parse_controllers(["nominal"])
-    tasks, skipped = build_tasks(s, [s.scenarios[0]], [ctrl.name], precheck(s, [ctrl]), n,
-                                 ci=False)
-    if skipped:
-        raise SystemExit(f"cannot run: {'; '.join(skipped.values())}")
-    return tasks
+    """The nominal controller's tasks on the suite's first scenario, its first ``n`` seeds."""
+    return scale_speed.build(argparse.Namespace(suite=suite, scenario=None,
+                                                controller="nominal", episodes=n))
 
 
 class GcTimer:

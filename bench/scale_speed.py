@@ -149,7 +149,7 @@ def startup_child(a: argparse.Namespace) -> int:
     one's (the kernels, the model, the settled grasp). Prints a JSON line."""
     from bt_assembly.suites.episode import run_episode
 
-    tasks = build(a)[:4]
+    tasks = build(argparse.Namespace(**{**vars(a), "episodes": 4}))[:4]  # 1 cold, 3 warm
     imports = time.process_time()
     cpu = []
     for t in tasks:
@@ -222,6 +222,8 @@ def main() -> int:
         a.episodes = 40
     if (a.episodes is not None and a.episodes < 1) or a.workers < 2:
         ap.error("--episodes must be positive and --workers at least 2")
+    if a.interleave and a.ray_address:
+        ap.error("--interleave compares with a Ray instance of its own: no --ray-address")
     os.environ.setdefault("MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..",
                                                          "shared", "menagerie"))
     if a.child:
