@@ -91,3 +91,36 @@ def test_assembly_env_nominal_episode_succeeds_with_sparse_rewards() -> None:
     # the align bonus (50) and the insert bonus (500) each arrive once
     assert len(big) == 2 and 40 < big[0] < 60 and big[1] > 450
     env.close()
+
+
+def test_peak_force_price_pays_once_for_the_episode_peak() -> None:
+    # Same seed, zero action: the priced episode's return is the paper's minus weight per N
+    # of its true peak force above the free force (the peak when the first decision was
+    # asked for counts as already paid)
+    kw = {"overrides": {"tilt_alpha_rad": 0.0, "tilt_beta_rad": 0.0, "start_offset_m": 0.0,
+                        "detector_pos_err_m": 0.0}}
+    returns, peaks = [], []
+    for price in ({}, {"peak_force_weight": 4.0, "peak_force_free_n": 1.0}):
+        env = gym.make("bt_assembly/Assembly-v0", **kw, **price)
+        env.reset(seed=2)
+        first = env.unwrapped.runner.episode.plant.peak_force
+        total, done = 0.0, False
+        while not done:
+            _, r, term, trunc, _ = env.step(np.zeros(24, np.float32))
+            total += r
+            done = term or trunc
+        returns.append(total)
+        peaks.append((first, env.unwrapped.runner.episode.plant.peak_force))
+        env.close()
+    assert peaks[0] == peaks[1]  # the price changes the reward, not the episode
+    first, peak = peaks[1]
+    assert peak > 1.0
+    assert returns[1] - returns[0] == pytest.approx(-4.0 * (peak - max(first, 1.0)), abs=1e-9)
+
+
+@pytest.mark.parametrize("field, value", [("peak_force_weight", -1.0),
+                                          ("peak_force_free_n", float("nan")),
+                                          ("peak_force_weight", "high")])
+def test_peak_force_price_rejects_bad_values(field: str, value: object) -> None:
+    with pytest.raises(ValueError, match=f"SkillEnv {field}"):
+        bt_assembly.learn.envs.SkillEnv(**{field: value})  # type: ignore[arg-type]

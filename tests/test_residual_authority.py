@@ -227,3 +227,28 @@ def test_a_corrupted_decision_gets_the_authority_of_the_policy_it_replaces() -> 
     legacy = FaultyPolicy(plain, "huge", np.random.default_rng(0), prob=1.0)
     twist, _ = legacy(obs, NOMINAL)
     np.testing.assert_allclose(np.abs(twist), [0.001] * 3 + [0.01] * 3)
+
+
+@pytest.mark.parametrize("keep_sigma", [False, True])
+def test_a_leaf_can_keep_its_nominal_selection_under_the_residual(keep_sigma: bool) -> None:
+    """``residual_selection: false``: the leaf runs the policy's twist and gains with its
+    nominal Sigma (measured: Sigma noise in the tilt probe holds the face off flat)."""
+    from types import SimpleNamespace
+
+    from bt_assembly.skills.contact_leaves import ProbeTilt
+
+    a = np.zeros(24)
+    a[0], a[12], a[18:24] = 0.5, 1.0, -1.0  # a twist, Kp^F x4 on x, every Sigma down
+    leaf = ProbeTilt("P", residual="shared", residual_selection=not keep_sigma)
+    leaf.context = SimpleNamespace(  # type: ignore[assignment]
+        policies={"shared": make_policy(lambda o: a, "relative_wide")},
+        history=SimpleNamespace(stacked=lambda: np.zeros(72)),
+        log=SimpleNamespace(nan_actions=0))
+    gains, twist = leaf._residual(NOMINAL)
+    want_twist, want = apply_action(a, NOMINAL, "relative_wide")  # type: ignore[misc]
+    np.testing.assert_array_equal(twist, want_twist)
+    np.testing.assert_array_equal(gains.kp_f, want.kp_f)
+    np.testing.assert_array_equal(gains.kp_x, want.kp_x)
+    np.testing.assert_array_equal(gains.sigma, NOMINAL.sigma if keep_sigma else want.sigma)
+    assert gains.kp_f[0] == pytest.approx(4 * NOMINAL.kp_f[0])
+    assert not np.array_equal(want.sigma, NOMINAL.sigma)

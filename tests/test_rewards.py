@@ -8,6 +8,7 @@ from bt_assembly.learn.rewards import (
     DENSE_WEIGHTS,
     dense_reward,
     is_collision,
+    peak_force_penalty,
     reward,
     sparse_reward,
 )
@@ -55,3 +56,31 @@ def test_is_collision():
     assert is_collision(False, math.inf, 40.0)
     with pytest.raises(ValueError, match="force_limit"):
         is_collision(False, 1.0, 0.0)
+
+
+def test_peak_force_penalty_charges_the_rise_above_the_free_force():
+    # below the free force nothing is charged, above it weight per N of the rise
+    assert peak_force_penalty(2.0, 5.0, free_n=6.0, weight=10.0) == 0.0
+    assert peak_force_penalty(5.0, 9.0, free_n=6.0, weight=10.0) == pytest.approx(-30.0)
+    assert peak_force_penalty(9.0, 9.5, free_n=6.0, weight=10.0) == pytest.approx(-5.0)
+    assert peak_force_penalty(9.5, 9.5, free_n=6.0, weight=10.0) == 0.0
+    assert peak_force_penalty(1.0, 30.0, free_n=6.0, weight=0.0) == 0.0
+    # a non-finite peak (a failed simulation) is left to the collision penalty
+    assert peak_force_penalty(5.0, math.nan, free_n=6.0, weight=10.0) == 0.0
+    assert peak_force_penalty(5.0, math.inf, free_n=6.0, weight=10.0) == 0.0
+
+
+def test_peak_force_penalty_telescopes_to_one_charge_per_episode():
+    rng = np.random.default_rng(3)
+    peaks = np.maximum.accumulate(rng.uniform(0.0, 20.0, size=50))
+    total = sum(peak_force_penalty(a, b, 6.0, 2.5)
+                for a, b in zip(peaks[:-1], peaks[1:], strict=True))
+    assert total == pytest.approx(-2.5 * (max(peaks[-1], 6.0) - max(peaks[0], 6.0)))
+
+
+@pytest.mark.parametrize("field, value", [("weight", -1.0), ("weight", math.nan),
+                                          ("free_n", -0.1), ("free_n", math.inf)])
+def test_peak_force_penalty_rejects_bad_parameters(field, value):
+    kwargs = {"free_n": 6.0, "weight": 1.0, field: value}
+    with pytest.raises(ValueError, match=field):
+        peak_force_penalty(1.0, 2.0, **kwargs)

@@ -201,6 +201,13 @@ def test_config_yaml_errors(tmp_path):
     p.write_text("env_kwargs: {history_len: 3}\n")
     with pytest.raises(ConfigError, match="top-level key 'history_len'"):
         TrainConfig.from_yaml(p)
+    p.write_text("algo: crossq\nenv_kwargs: {peak_force_weight: -2}\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml:2: env_kwargs: peak_force_weight -2 is "
+                                          r"not a finite number >= 0"):
+        TrainConfig.from_yaml(p)
+    p.write_text("env_kwargs: {peak_force_free_n: lots}\n")
+    with pytest.raises(ConfigError, match=r"env_kwargs: peak_force_free_n 'lots'"):
+        TrainConfig.from_yaml(p)
     p.write_text("ent_coef: 0.2\nenv_kwargs: {friction: 0.2}\n")
     cfg = TrainConfig.from_yaml(p, overrides={"seed": 3})
     assert (cfg.ent_coef, cfg.env_kwargs, cfg.seed) == (0.2, {"friction": 0.2}, 3)

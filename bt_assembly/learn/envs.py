@@ -21,11 +21,16 @@ peg and must not touch anything else) touches the fixture or the table
 or the measured contact force exceeds the scenario's ``force_limit_n``. Episodes end on the
 tree's SUCCESS (C_post), FAILURE (an invariant violation, a failed pre-condition or an action
 timeout) or on the time budget (truncated).
+With ``peak_force_weight`` above 0 (not the paper's; off by default) each step also pays
+:func:`~bt_assembly.learn.rewards.peak_force_penalty` on the episode's true peak contact force
+(``SimPlant.peak_force``, what the suites' p95 peak force takes), ``peak_force_weight`` per N
+above ``peak_force_free_n``, once per episode for its peak.
 ``info["is_success"]`` is the true insertion (or, for Align-v0, alignment) outcome.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import queue
 import threading
@@ -38,7 +43,12 @@ import py_trees
 from bt_assembly.control.hybrid import HybridGains
 from bt_assembly.learn.action_map import ACTION_DIM
 from bt_assembly.learn.residual import apply_action, check_action_mode
-from bt_assembly.learn.rewards import dense_reward, is_collision, sparse_reward
+from bt_assembly.learn.rewards import (
+    dense_reward,
+    is_collision,
+    peak_force_penalty,
+    sparse_reward,
+)
 from bt_assembly.paths import resource
 from bt_assembly.sim.scenario import Scenario, default_scenario, load_scenario
 from bt_assembly.skills.obs import CLIP
@@ -80,18 +90,31 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         tree: a tree file instead of the task's default; a relative path that is not a file
             under the working directory is taken under the project root (so a preset may say
             ``trees/probe/assembly.yaml`` wherever it is run from).
+        peak_force_weight: reward per N of the episode's peak contact force above
+            ``peak_force_free_n`` (module docstring), finite and >= 0; 0 (the default): the
+            paper's reward.
+        peak_force_free_n: the peak force that costs nothing [N], finite and >= 0.
     """
 
     metadata = {"render_modes": []}
 
     def __init__(self, task: str = "assembly", scenario: Scenario | str | None = None,
                  overrides: dict[str, Any] | None = None, history_len: int = 4,
-                 action_mode: str = "relative", tree: str | None = None) -> None:
+                 action_mode: str = "relative", tree: str | None = None,
+                 peak_force_weight: float = 0.0, peak_force_free_n: float = 0.0) -> None:
         if task not in TASKS:
             raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
         if not 1 <= int(history_len) <= 50:
             raise ValueError(f"history_len must be in [1, 50], got {history_len}")
         check_action_mode(action_mode, "SkillEnv action_mode")
+        for name, value in (("peak_force_weight", peak_force_weight),
+                            ("peak_force_free_n", peak_force_free_n)):
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not math.isfinite(value) or value < 0):
+                raise ValueError(f"SkillEnv {name}: must be a finite number >= 0, got {value!r}")
+        self.peak_force_weight = float(peak_force_weight)
+        self.peak_force_free_n = float(peak_force_free_n)
+        self._peak_seen = 0.0
         if isinstance(scenario, str):
             scenario = load_scenario(scenario)
         self.scenario = (scenario or default_scenario()).with_overrides(overrides or {})
@@ -180,6 +203,7 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
             self._thread.start()
             kind, obs = self._wait()
             if kind == "obs":
+                self._peak_seen = float(self.runner.episode.plant.peak_force)
                 return obs, self._info(False)
             self._thread.join()
             self._thread = None
@@ -228,6 +252,11 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         if self.count_skill is not None and done and self._success():
             aligned_now = aligned_now or not self._aligned_paid
         rew += sparse_reward(inserted, aligned_now, collision)
+        if self.peak_force_weight:
+            peak = float(self.runner.episode.plant.peak_force)
+            rew += peak_force_penalty(self._peak_seen, peak, self.peak_force_free_n,
+                                      self.peak_force_weight)
+            self._peak_seen = peak
         terminated, truncated = False, False
         if done:
             self._thread = None

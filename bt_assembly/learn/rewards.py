@@ -15,6 +15,11 @@ Collision, as the environments define it (:func:`is_collision`): in one policy p
   the fixture is the task, not a collision), or
 * a measured contact wrench whose force norm exceeds the force limit (a parameter of the
   scenario, ``force_limit_n``); a non-finite force reading counts as a collision.
+
+Not the paper's, and off unless a training config asks for it: :func:`peak_force_penalty`, a
+price on the episode's peak contact force, the quantity the suites compare (``p95 peak
+force``). The paper's dense term charges ``0.005`` per N per step, so a residual that trades a
+10 N impact for 0.15 s is paid for it (``policies/experiments/README.md``).
 """
 
 from __future__ import annotations
@@ -35,6 +40,33 @@ def sparse_reward(inserted: bool, aligned: bool, collision: bool) -> float:
     """``500 * 1(inserted) + 50 * 1(aligned) - 80 * 1(collision)``."""
     return (INSERT_BONUS * bool(inserted) + ALIGN_BONUS * bool(aligned)
             - COLLISION_PENALTY * bool(collision))
+
+
+def peak_force_penalty(peak_before: float, peak_after: float, free_n: float,
+                       weight: float) -> float:
+    """``-weight * (max(peak_after, free_n) - max(peak_before, free_n))``: the charge for
+    raising the episode's peak contact force [N] from ``peak_before`` to ``peak_after`` in one
+    step, nothing below ``free_n`` [N]. Summed over an episode it telescopes to
+    ``-weight * (max(P, free_n) - max(P_0, free_n))`` with ``P`` the episode's peak and ``P_0``
+    the peak when the first decision was asked for: the episode pays once for its peak,
+    ``weight`` per N above ``free_n``, however many steps the force stays high.
+
+    Args:
+        peak_before: the episode's peak force before the step [N], >= 0.
+        peak_after: the episode's peak force after it [N], >= ``peak_before``.
+        free_n: the force that costs nothing [N], >= 0.
+        weight: reward per N above ``free_n``, >= 0 (0: the paper's reward).
+
+    A non-finite peak (a failed simulation) is charged nothing here: the collision penalty
+    already covers a non-finite force reading, and the reward stays finite.
+    """
+    if not (math.isfinite(weight) and weight >= 0.0):
+        raise ValueError(f"weight must be finite and >= 0, got {weight!r}")
+    if not (math.isfinite(free_n) and free_n >= 0.0):
+        raise ValueError(f"free_n must be finite and >= 0, got {free_n!r}")
+    if weight == 0.0 or not (math.isfinite(peak_before) and math.isfinite(peak_after)):
+        return 0.0
+    return -float(weight) * (max(float(peak_after), free_n) - max(float(peak_before), free_n))
 
 
 def _norm6(name: str, v: Sequence[float] | np.ndarray) -> float:

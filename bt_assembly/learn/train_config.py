@@ -38,6 +38,10 @@ from bt_assembly.learn.action_map import ACTION_DIM
 from bt_assembly.learn.residual import ACTION_MODES
 from bt_assembly.skills.obs import SCALE
 
+PEAK_FORCE_KWARGS = ("peak_force_weight", "peak_force_free_n")
+"""The env keyword arguments of the peak-force price (:class:`bt_assembly.learn.envs.SkillEnv`),
+checked here so a config gets a one-line error naming the file and the field."""
+
 OBS_PER_STEP = len(SCALE)
 """Numbers per history entry ``S_t = [X_e, Xdot, F_e]`` (18); observations are (18 * l,)."""
 
@@ -88,6 +92,11 @@ def _env_kwargs(kwargs: Any, values: Mapping[str, Any]) -> dict[str, Any]:
     if mode not in ACTION_MODES:
         raise RuleBroken(f"action_mode {to_plain(mode)!r} is not one of "
                          f"{', '.join(ACTION_MODES)}{did_you_mean(str(mode), ACTION_MODES)}")
+    for name in PEAK_FORCE_KWARGS:
+        v = kwargs.get(name, 0.0)
+        if (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                or v < 0):
+            raise RuleBroken(f"{name} {to_plain(v)!r} is not a finite number >= 0")
     return to_plain(kwargs)  # type: ignore[no-any-return]
 
 
@@ -125,8 +134,10 @@ TRAIN_RULES: tuple[Rule, ...] = (
     Rule("net_arch", _net_arch, "a non-empty list of positive integers (a tuple once checked)"),
     Rule("env_kwargs", _env_kwargs, "a mapping of names to values (null: none), without "
          "history_len (the top-level key sets it); an action_mode in it is one of the "
-         "action modes", {"not": {"required": ["history_len"]},
-                          "properties": {"action_mode": {"enum": list(ACTION_MODES)}}}),
+         "action modes; peak_force_weight and peak_force_free_n in it are numbers >= 0",
+         {"not": {"required": ["history_len"]},
+          "properties": {"action_mode": {"enum": list(ACTION_MODES)},
+                         **{k: {"type": "number", "minimum": 0} for k in PEAK_FORCE_KWARGS}}}),
     Rule("ent_coef", _ent_coef, "'auto', 'auto_<initial value > 0>' or a number > 0"),
     Rule("critic_layer_norm", _critic_layer_norm, "true only with algo 'sac'",
          across={"if": {"properties": {"critic_layer_norm": {"const": True}},

@@ -15,7 +15,8 @@ Residual policy. With ``residual: shared`` (one model for Align and Insert, as i
 ``insert``: one model per skill), the context's policy for that key is called as
 ``policy(observation, nominal_gains)`` and returns ``(u_rl, gains)`` -- the executed twist is
 ``u_nom + u_rl`` computed with the policy's gains and selection (``A_t``; see
-:mod:`bt_assembly.learn.residual`) -- or ``None`` for a non-finite action, which falls back to
+:mod:`bt_assembly.learn.residual`; with ``residual_selection: false`` the leaf keeps its
+nominal selection) -- or ``None`` for a non-finite action, which falls back to
 the nominal command and is counted in ``context.log.nan_actions`` with a warning. Without a policy
 for the key (``--policy none``) the leaf runs the nominal controller; a policy set that covers
 some keys but not this leaf's is rejected when the episode starts (:func:`check_policy_keys`).
@@ -53,6 +54,10 @@ COMMON = (
           choices=("none", "shared", "skill")),
     Param("policy_key", "str", "", "policy name for residual: skill (default: the leaf's "
           "skill phase)"),
+    Param("residual_selection", "bool", True, "whether the residual may change this leaf's "
+          "selection matrix Sigma (false: the leaf runs the policy's twist and gains with its "
+          "nominal Sigma; a probe whose tilt axes leave pure torque control holds the face "
+          "off flat and never settles)"),
     Param("max_pose_lead_m", "float", 0.0, "reference lead limit for this leaf [m] (bounds "
           "the servo force on a blocked motion axis; 0: the controller's limits)", lo=0.0,
           hi=0.02),
@@ -199,6 +204,8 @@ class ControlAction(PlannedMove, ActionBehaviour):
                           RuntimeWarning, stacklevel=2)
             return gains, None
         twist, new_gains = cmd
+        if not self.params.get("residual_selection", True):
+            new_gains = HybridGains(new_gains.kp_x, new_gains.kp_f, gains.sigma, new_gains.f_des)
         return new_gains, np.asarray(twist, float)
 
     def step(self) -> Status:
