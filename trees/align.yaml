@@ -144,9 +144,11 @@ skills:
                 name: Search
                 params: {memory: true}
                 children:
-                  # no residual while probing: it is a measurement (settling of torque and rate;
-                  # the tilt estimate is the rotation this took, which a residual twist or
-                  # gain would bias)
+                  # no residual while probing (measured: policies/experiments/README.md, "The
+                  # residual in the tilt probe"): exploration on Sigma mixes position control
+                  # into the torque-nulling tilt axes and no probe settles; with Sigma kept
+                  # nominal a trained residual made the probe slower; the turn is capped by
+                  # its orientation lead, so the fastest gains take only 0.09 s off it
                   - type: Selector
                     name: ProbeOrMirror
                     params: {memory: true}
