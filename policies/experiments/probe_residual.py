@@ -94,7 +94,8 @@ def main() -> None:
             res = np.array(pool.map(episode, jobs), float)
     ok = int(res[:, 0].sum())
     print(f"noise {args.noise} on {args.terms}, const '{args.const}', keep sigma "
-          f"{args.keep_sigma}: {ok}/{len(res)} inserted; ProbeTilt median {np.nanmedian(res[:, 3]):.2f} s; "
+          f"{args.keep_sigma}: {ok}/{len(res)} inserted; ProbeTilt median "
+          f"{np.nanmedian(res[:, 3]):.2f} s; "
           f"episode median {np.median(res[:, 1]):.2f} s; peak force median "
           f"{np.median(res[:, 2]):.1f} N, p90 {np.percentile(res[:, 2], 90):.1f} N")
 
