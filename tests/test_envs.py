@@ -122,5 +122,5 @@ def test_peak_force_price_pays_once_for_the_episode_peak() -> None:
                                           ("peak_force_free_n", float("nan")),
                                           ("peak_force_weight", "high")])
 def test_peak_force_price_rejects_bad_values(field: str, value: object) -> None:
-    with pytest.raises(ValueError, match=f"SkillEnv {field}"):
+    with pytest.raises(ValueError, match=f"SkillEnv {field} .* is not a finite number >= 0"):
         bt_assembly.learn.envs.SkillEnv(**{field: value})  # type: ignore[arg-type]

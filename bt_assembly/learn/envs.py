@@ -30,7 +30,6 @@ above ``peak_force_free_n``, once per episode for its peak.
 
 from __future__ import annotations
 
-import math
 import os
 import queue
 import threading
@@ -44,6 +43,7 @@ from bt_assembly.control.hybrid import HybridGains
 from bt_assembly.learn.action_map import ACTION_DIM
 from bt_assembly.learn.residual import apply_action, check_action_mode
 from bt_assembly.learn.rewards import (
+    check_price,
     dense_reward,
     is_collision,
     peak_force_penalty,
@@ -107,13 +107,8 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         if not 1 <= int(history_len) <= 50:
             raise ValueError(f"history_len must be in [1, 50], got {history_len}")
         check_action_mode(action_mode, "SkillEnv action_mode")
-        for name, value in (("peak_force_weight", peak_force_weight),
-                            ("peak_force_free_n", peak_force_free_n)):
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not math.isfinite(value) or value < 0):
-                raise ValueError(f"SkillEnv {name}: must be a finite number >= 0, got {value!r}")
-        self.peak_force_weight = float(peak_force_weight)
-        self.peak_force_free_n = float(peak_force_free_n)
+        self.peak_force_weight = check_price("SkillEnv peak_force_weight", peak_force_weight)
+        self.peak_force_free_n = check_price("SkillEnv peak_force_free_n", peak_force_free_n)
         self._peak_seen = 0.0
         if isinstance(scenario, str):
             scenario = load_scenario(scenario)

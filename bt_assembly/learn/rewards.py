@@ -42,6 +42,16 @@ def sparse_reward(inserted: bool, aligned: bool, collision: bool) -> float:
             - COLLISION_PENALTY * bool(collision))
 
 
+def check_price(name: str, value: object) -> float:
+    """``value`` as a float if it is a finite number >= 0 (a bool is not), else a one-line
+    ``ValueError`` naming ``name``: the check of :func:`peak_force_penalty`'s ``weight`` and
+    ``free_n`` wherever they are configured (the env, a training config)."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float))
+            or not math.isfinite(value) or value < 0):
+        raise ValueError(f"{name} {value!r} is not a finite number >= 0")
+    return float(value)
+
+
 def peak_force_penalty(peak_before: float, peak_after: float, free_n: float,
                        weight: float) -> float:
     """``-weight * (max(peak_after, free_n) - max(peak_before, free_n))``: the charge for
@@ -60,10 +70,7 @@ def peak_force_penalty(peak_before: float, peak_after: float, free_n: float,
     A non-finite peak (a failed simulation) is charged nothing here: the collision penalty
     already covers a non-finite force reading, and the reward stays finite.
     """
-    if not (math.isfinite(weight) and weight >= 0.0):
-        raise ValueError(f"weight must be finite and >= 0, got {weight!r}")
-    if not (math.isfinite(free_n) and free_n >= 0.0):
-        raise ValueError(f"free_n must be finite and >= 0, got {free_n!r}")
+    weight, free_n = check_price("weight", weight), check_price("free_n", free_n)
     if weight == 0.0 or not (math.isfinite(peak_before) and math.isfinite(peak_after)):
         return 0.0
     return -float(weight) * (max(float(peak_after), free_n) - max(float(peak_before), free_n))

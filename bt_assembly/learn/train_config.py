@@ -36,6 +36,7 @@ from bt_assembly.config import (
 )
 from bt_assembly.learn.action_map import ACTION_DIM
 from bt_assembly.learn.residual import ACTION_MODES
+from bt_assembly.learn.rewards import check_price
 from bt_assembly.skills.obs import SCALE
 
 PEAK_FORCE_KWARGS = ("peak_force_weight", "peak_force_free_n")
@@ -93,10 +94,10 @@ def _env_kwargs(kwargs: Any, values: Mapping[str, Any]) -> dict[str, Any]:
         raise RuleBroken(f"action_mode {to_plain(mode)!r} is not one of "
                          f"{', '.join(ACTION_MODES)}{did_you_mean(str(mode), ACTION_MODES)}")
     for name in PEAK_FORCE_KWARGS:
-        v = kwargs.get(name, 0.0)
-        if (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
-                or v < 0):
-            raise RuleBroken(f"{name} {to_plain(v)!r} is not a finite number >= 0")
+        try:
+            check_price(name, to_plain(kwargs.get(name, 0.0)))
+        except ValueError as exc:
+            raise RuleBroken(str(exc)) from None
     return to_plain(kwargs)  # type: ignore[no-any-return]
 
 
