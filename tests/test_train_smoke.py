@@ -180,34 +180,27 @@ def test_evaluate_fixed_seeds_and_errors():
     assert (res["success_rate"], res["mean_return"]) == (1.0, 0.0)
 
 
-def test_config_yaml_errors(tmp_path):
+@pytest.mark.parametrize("text, error", [
+    ("algo: sac\nlearning_rte: 0.001\n",
+     r"c\.yaml:2: .*'learning_rte'.*did you mean 'learning_rate'"),
+    ("algo: sac\nbatch_size: 0\n", r"c\.yaml:2: batch_size: 0 is out of range"),
+    ("algo: ppo\n", r"c\.yaml:1: algo: 'ppo' is not one of"),
+    ("gamma: 0.9\nnet_arch: [64, -1]\n", r"c\.yaml:2: net_arch: .*positive integers"),
+    ("ent_coef: autoo\n", r"c\.yaml:1: ent_coef: .*did you mean 'auto'"),
+    ("env_kwargs: {history_len: 3}\n", "top-level key 'history_len'"),
+    ("algo: crossq\nenv_kwargs: {peak_force_weight: -2}\n",
+     r"c\.yaml:2: env_kwargs: peak_force_weight -2 is not a finite number >= 0"),
+    ("env_kwargs: {peak_force_free_n: lots}\n", r"env_kwargs: peak_force_free_n 'lots'"),
+])
+def test_config_yaml_errors_name_the_line_and_field(tmp_path, text, error):
     p = tmp_path / "c.yaml"
-    p.write_text("algo: sac\nlearning_rte: 0.001\n")
-    with pytest.raises(ConfigError, match=r"c\.yaml:2: .*'learning_rte'.*did you mean "
-                                          r"'learning_rate'"):
+    p.write_text(text)
+    with pytest.raises(ConfigError, match=error):
         TrainConfig.from_yaml(p)
-    p.write_text("algo: sac\nbatch_size: 0\n")
-    with pytest.raises(ConfigError, match=r"c\.yaml:2: batch_size: 0 is out of range"):
-        TrainConfig.from_yaml(p)
-    p.write_text("algo: ppo\n")
-    with pytest.raises(ConfigError, match=r"c\.yaml:1: algo: 'ppo' is not one of"):
-        TrainConfig.from_yaml(p)
-    p.write_text("gamma: 0.9\nnet_arch: [64, -1]\n")
-    with pytest.raises(ConfigError, match=r"c\.yaml:2: net_arch: .*positive integers"):
-        TrainConfig.from_yaml(p)
-    p.write_text("ent_coef: autoo\n")
-    with pytest.raises(ConfigError, match=r"c\.yaml:1: ent_coef: .*did you mean 'auto'"):
-        TrainConfig.from_yaml(p)
-    p.write_text("env_kwargs: {history_len: 3}\n")
-    with pytest.raises(ConfigError, match="top-level key 'history_len'"):
-        TrainConfig.from_yaml(p)
-    p.write_text("algo: crossq\nenv_kwargs: {peak_force_weight: -2}\n")
-    with pytest.raises(ConfigError, match=r"c\.yaml:2: env_kwargs: peak_force_weight -2 is "
-                                          r"not a finite number >= 0"):
-        TrainConfig.from_yaml(p)
-    p.write_text("env_kwargs: {peak_force_free_n: lots}\n")
-    with pytest.raises(ConfigError, match=r"env_kwargs: peak_force_free_n 'lots'"):
-        TrainConfig.from_yaml(p)
+
+
+def test_config_yaml_overrides_and_round_trip(tmp_path):
+    p = tmp_path / "c.yaml"
     p.write_text("ent_coef: 0.2\nenv_kwargs: {friction: 0.2}\n")
     cfg = TrainConfig.from_yaml(p, overrides={"seed": 3})
     assert (cfg.ent_coef, cfg.env_kwargs, cfg.seed) == (0.2, {"friction": 0.2}, 3)
