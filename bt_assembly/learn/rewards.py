@@ -73,7 +73,7 @@ def peak_force_penalty(peak_before: float, peak_after: float, free_n: float,
     weight, free_n = check_price("weight", weight), check_price("free_n", free_n)
     if weight == 0.0 or not (math.isfinite(peak_before) and math.isfinite(peak_after)):
         return 0.0
-    return -float(weight) * (max(float(peak_after), free_n) - max(float(peak_before), free_n))
+    return -weight * (max(float(peak_after), free_n) - max(float(peak_before), free_n))
 
 
 def _norm6(name: str, v: Sequence[float] | np.ndarray) -> float:
