@@ -147,8 +147,9 @@ skills:
                   # no residual while probing (measured: policies/experiments/README.md, "The
                   # residual in the tilt probe"): exploration on Sigma mixes position control
                   # into the torque-nulling tilt axes and no probe settles; with Sigma kept
-                  # nominal a trained residual made the probe slower; the turn is capped by
-                  # its orientation lead, so the fastest gains take only 0.09 s off it
+                  # nominal a trained residual made the probe slower; the fastest gains take
+                  # only 0.09 s off it, and with its lead raised and its landing control off
+                  # it is only 0.19 s shorter ("How fast this tree can run at all")
                   - type: Selector
                     name: ProbeOrMirror
                     params: {memory: true}
