@@ -4,14 +4,17 @@
         [--out runs/speed_frontier]
 
 Builds nominal variants of the shipped trees (``trees/``) whose contact leaves run faster than
-the shipped settings, up to three times as fast and with the tilt probe's rate cap and landing
-control removed, and runs them with the nominal against each other on the skill suite's paper
-row (``bt-assembly eval --suite skill --scenario paper``, the same seeds for all, paired
-against ``nominal``). No policy is involved: a residual's authority moves these same speeds
-(its twist adds to the leaf's reference, its gains scale the force law), so the variants
-bound what any residual on this tree can take out of the episode, and at what force.
+the shipped settings: up to three times as fast, with the tilt probe's rate cap and landing
+control removed, and with the residual's widest gain factor (x4) as a constant. It runs them
+with the nominal on the skill suite's paper row (``bt-assembly eval --suite skill --scenario
+paper``, the same seeds for all, paired against ``nominal``; the suite is copied with a gain
+file that adds the x4 sets to the shipped ones). No policy is involved. A residual moves these
+same quantities (its twist adds to the leaf's reference under the same leads, its gains scale
+the same force law), so the variants show what its authority, held constant, can take out of
+the episode, and at what force.
 
-Writes into ``--out``: the variant trees (``trees/<variant>/``), the eval folder (``eval/``,
+Writes into ``--out``: the variant trees (``trees/<variant>/``), the gain file and suite copy
+(``controllers.yaml``, ``skill.yaml``), the eval folder (``eval/``,
 ``report.md`` with the paired table and the per-leaf medians), ``frontier.md`` (one row per
 variant: median time and its ratio to the nominal's, p95 peak force, paired differences) and
 ``frontier.png`` (ratio against p95, with issue #11's target region). Each edit must match the
