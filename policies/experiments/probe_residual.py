@@ -16,13 +16,12 @@ ProbeTilt leaves (written to a temporary directory); wide authority (``relative_
 from __future__ import annotations
 
 import argparse
-import os
-import re
-import shutil
 import tempfile
 from multiprocessing import Pool
+from pathlib import Path
 
 import numpy as np
+from speed_frontier import build_tree, leaf_params_edit
 
 from bt_assembly.learn.residual import apply_action
 from bt_assembly.paths import resource
@@ -35,18 +34,10 @@ TERMS = {"twist": slice(0, 6), "gains": slice(6, 18), "sigma": slice(18, 24),
 
 def probe_tree(out: str, keep_sigma: bool) -> str:
     """``trees/`` copied to ``out`` with the ProbeTilt leaves asking the ``probe`` policy."""
-    for name in os.listdir(resource("trees")):
-        src = resource("trees", name)
-        if name.endswith(".yaml"):
-            shutil.copy(src, out)
-    path = os.path.join(out, "align.yaml")
-    text = open(path).read()
     extra = "residual: skill, policy_key: probe, " + (
         "residual_selection: false, " if keep_sigma else "")
-    text, n = re.subn(r"(\{type: ProbeTilt, name: \w+,\s*params: \{)", r"\1" + extra, text)
-    assert n == 4, f"expected 4 ProbeTilt leaves, found {n}"
-    open(path, "w").write(text)
-    return os.path.join(out, "assembly.yaml")
+    edit = leaf_params_edit("ProbeTilt", "align.yaml", 4, extra, "the probes' residual")
+    return str(build_tree(Path(out), (edit,)))
 
 
 def episode(job: tuple[str, int, argparse.Namespace]) -> tuple[bool, float, float, float]:

@@ -25,13 +25,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import shutil
 import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+
+from bt_assembly.atomic import atomic_write, atomic_write_text
 
 ROOT = Path(__file__).resolve().parents[2]
 TREES = ROOT / "trees"
@@ -94,15 +95,21 @@ LEAF_GAINS = {"MakeContact": ("contact", "align.yaml", 4), "ProbeTilt": ("probe"
 ``DEFAULT_GAINS``), their tree file and how many the shipped trees hold."""
 
 
+def leaf_params_edit(leaf: str, file: str, count: int, params: str, what: str) -> Edit:
+    """``params`` (``"key: value, "`` text) put first in the ``params`` of every node of type
+    ``leaf`` in ``file``, which holds ``count`` of them."""
+    return Edit(file, rf"(\{{type: {leaf}, name: \w+,\s*params: \{{)", rf"\1{params}", count,
+                what)
+
+
 def gains_x4(*leaves: str) -> tuple[Edit, ...]:
     """These leaf types (default: all of :data:`LEAF_GAINS`) on their gain sets with Kp^X and
     Kp^F scaled by :data:`GAIN_SCALE` (the sets ``<set>_x4`` that :func:`write_gains` adds)."""
     edits = []
     for leaf in leaves or tuple(LEAF_GAINS):
         gain_set, file, count = LEAF_GAINS[leaf]
-        edits.append(Edit(file, rf"(\{{type: {leaf}, name: \w+,\s*params: \{{)",
-                          rf"\1gains: {gain_set}_x4, ", count,
-                          f"{leaf}: Kp x{GAIN_SCALE:g} ({gain_set}_x4)"))
+        edits.append(leaf_params_edit(leaf, file, count, f"gains: {gain_set}_x4, ",
+                                      f"{leaf}: Kp x{GAIN_SCALE:g} ({gain_set}_x4)"))
     return tuple(edits)
 
 
@@ -130,9 +137,7 @@ def write_gains(out: Path) -> Path:
         data["gains"][f"{name}_x4"] = dict(g, kp_x=scaled(g["kp_x"], "kp_x"),
                                            kp_f=scaled(g["kp_f"], "kp_f"))
     out.mkdir(parents=True, exist_ok=True)
-    path = out / "controllers.yaml"
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    return path
+    return atomic_write_text(out / "controllers.yaml", yaml.safe_dump(data, sort_keys=False))
 
 
 def write_suite(out: Path, gains: Path) -> Path:
@@ -142,9 +147,7 @@ def write_suite(out: Path, gains: Path) -> Path:
     text, n = re.subn(r"^suite: skill$", f"suite: skill\ngains: {gains}", text, flags=re.M)
     if n != 1:
         raise SystemExit(f"{ROOT / 'tests/scenarios/skill.yaml'}: no 'suite: skill' line")
-    path = out / "skill.yaml"
-    path.write_text(text)
-    return path
+    return atomic_write_text(out / "skill.yaml", text)
 
 
 FREE_PROBE = (probe_lead(0.16), PROBE_NO_LANDING)
@@ -174,7 +177,7 @@ def build_tree(out: Path, edits: tuple[Edit, ...]) -> Path:
         if n != e.count:
             raise SystemExit(f"{TREES / e.file}: {e.what}: pattern {e.pattern!r} matched {n} "
                              f"times, expected {e.count} (the tree changed; update this edit)")
-        path.write_text(text)
+        atomic_write_text(path, text)
     return out / "assembly.yaml"
 
 
@@ -202,9 +205,7 @@ def plot(rows: list[dict], nominal: dict, path: Path) -> None:
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    os.replace(tmp, path)
+    atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=120))
     plt.close(fig)
 
 
@@ -271,9 +272,7 @@ def main() -> int:
             f"{df['mean']:+.2f} ({df['ci95'][0]:+.2f} to {df['ci95'][1]:+.2f}) | "
             f"{r['median_leaf_time_s'].get('ProbeTilt', float('nan')):.2f} |")
     text = "\n".join(lines) + "\n"
-    tmp = out / "frontier.md.tmp"
-    tmp.write_text(text)
-    os.replace(tmp, out / "frontier.md")
+    atomic_write_text(out / "frontier.md", text)
     plot(rows, nominal, out / "frontier.png")
     print(text)
     print(f"wrote {out / 'frontier.md'}, {out / 'frontier.png'}", file=sys.stderr)
