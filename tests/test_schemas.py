@@ -1,7 +1,7 @@
 """One schema per YAML kind: the pydantic models of the Param tables validate (with the
-project's one-line messages), the committed JSON Schema files and the README's reference
-tables equal freshly generated ones, and every shipped YAML file satisfies its kind's schema
-while broken ones do not."""
+project's one-line messages), the committed JSON Schema files and the reference tables of
+docs/reference.md equal freshly generated ones, and every shipped YAML file satisfies its
+kind's schema while broken ones do not."""
 
 from __future__ import annotations
 
@@ -92,11 +92,12 @@ def test_committed_schema_files_are_generated() -> None:
         jsonschema.Draft202012Validator.check_schema(json.loads(text))
 
 
-def test_readme_tables_are_generated() -> None:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+def test_reference_tables_are_generated() -> None:
+    text = (ROOT / "docs" / "reference.md").read_text(encoding="utf-8")
     for name, build in BLOCKS.items():
         assert readme_block(text, name) == build(), (
-            f"README block {name} is stale: run `bt-assembly schema --readme README.md`")
+            f"docs/reference.md block {name} is stale: run "
+            "`bt-assembly schema --readme docs/reference.md`")
     assert update_readme(text) == text
     assert "# yaml-language-server: $schema=" in text
 
