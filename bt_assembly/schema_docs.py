@@ -102,13 +102,15 @@ def node_params() -> str:
         if not key.startswith("type."):
             continue
         params = node["properties"]["params"]
+        # use: (a parameter set) is every type's key, documented once with the tree format
+        props = {k: v for k, v in params.get("properties", {}).items() if k != "use"}
         head = f"`{key[5:]}`"
-        if not params.get("properties"):
+        if not props:
             lines.append(_row([head, "–", "", "", "", node.get("description", "")]))
             continue
-        for name, prop in params["properties"].items():
-            lines.append(_row([head, *_param_cells(name, prop,
-                                                   name in params.get("required", []))]))
+        required = [r for alt in params.get("anyOf", [params]) for r in alt.get("required", [])]
+        for name, prop in props.items():
+            lines.append(_row([head, *_param_cells(name, prop, name in required)]))
             head = ""
     return "\n".join(lines)
 

@@ -151,6 +151,7 @@ _VALUE_SCHEMAS: dict[str, dict[str, Any]] = {
     "paths": {"type": "array", "items": _NAMED},
     "condition definitions": {"type": "object", "additionalProperties": _node_ref("condition")},
     "skill definitions": {"type": "object", "additionalProperties": _node_ref("definition")},
+    "param set definitions": {"type": "object", "additionalProperties": _node_ref("param_set")},
     "condition name": _NAMED,
     "skill name": _NAMED,
     "child": _node_ref("node"),
@@ -174,19 +175,40 @@ def _form(form: Any, values: dict[str, dict[str, Any]] | None = None,
     return out
 
 
+_USE_SCHEMA: dict[str, Any] = {
+    "description": "the parameter set(s) whose values this node takes first "
+                   "(bt_assembly/skills/param_sets.py)",
+    "anyOf": [_NAMED, {"type": "array", "items": _NAMED, "minItems": 1}]}
+
+
+def _param_set(type_name: str) -> dict[str, Any]:
+    """A parameter set for ``type_name`` nodes: its ``type`` const and a ``params`` table of
+    that type's parameters, none required."""
+    from bt_assembly.skills import registry
+
+    params = table(registry.get(type_name).PARAMS,  # type: ignore[attr-defined]
+                   f"{type_name} parameter set")
+    params.pop("required", None)
+    return {"type": "object", "properties": {"type": {"const": type_name}, "params": params},
+            "required": ["type", "params"], "additionalProperties": False}
+
+
 def _typed_node(type_name: str) -> dict[str, Any]:
     """One registered node type: the keys of :data:`~bt_assembly.skills.tree_format.TYPE_NODE`
     its role takes, with its ``type`` const, its ``params`` table and its children count."""
     from bt_assembly.skills import registry
+    from bt_assembly.skills.param_sets import USE
     from bt_assembly.skills.tree_format import TYPE_NODE
 
     cls = registry.get(type_name)
     role = cls.ROLE  # type: ignore[attr-defined]
     doc = (cls.__doc__ or "").strip().splitlines()
-    values: dict[str, dict[str, Any]] = {
-        "type": {"const": type_name},
-        "params": table(cls.PARAMS, f"{type_name} params"),  # type: ignore[attr-defined]
-    }
+    params = table(cls.PARAMS, f"{type_name} params")  # type: ignore[attr-defined]
+    params["properties"][USE] = _USE_SCHEMA
+    if params.get("required"):
+        # a set named by use: may give the required keys
+        params["anyOf"] = [{"required": params.pop("required")}, {"required": [USE]}]
+    values: dict[str, dict[str, Any]] = {"type": {"const": type_name}, "params": params}
     if role == "composite":
         lo, hi = getattr(cls, "CHILDREN", (1, None))
         item = _node_ref("branch") if getattr(cls, "BRANCHES", False) else _node_ref("node")
@@ -224,6 +246,9 @@ def tree_schema() -> dict[str, Any]:
     defs["action"] = {"oneOf": [*({"$ref": f"#/$defs/type.{t}"} for t in names
                                   if t not in conditions), _node_ref("skill")]}
     defs["definition"] = {"description": tf.SKILL.doc, **_form(tf.SKILL)}
+    defs["param_set"] = {"description": "a named parameter set (bt_assembly/skills/"
+                                        "param_sets.py)",
+                         "oneOf": [_param_set(t) for t in names if t not in conditions]}
     defs["branch"] = {"oneOf": [{"description": f.doc, **_form(f)} for f in tf.BRANCH_FORMS]}
     return _document("tree", {"description": tf.FILE.doc, **_form(tf.FILE),
                               "$defs": defs})

@@ -63,10 +63,11 @@ def test_all_x3_changes_the_contact_speeds_and_the_probe_limits_only(tmp_path: P
 
 def test_an_edit_that_no_longer_matches_its_nodes_is_an_error(tmp_path: Path) -> None:
     sf = frontier()
-    stale = sf.Edit("align.yaml", r"max_rot_lead_rad: 0\.04\b", "max_rot_lead_rad: 0.1", 5,
+    stale = sf.Edit("align.yaml", r"max_rot_lead_rad: 0\.04\b", "max_rot_lead_rad: 0.1", 4,
                     "the probes' lead")
-    with pytest.raises(SystemExit, match=r"align\.yaml: the probes' lead: .* matched 4 times, "
-                                         r"expected 5"):
+    # the four probes share one parameter set: the lead is written once
+    with pytest.raises(SystemExit, match=r"align\.yaml: the probes' lead: .* matched 1 times, "
+                                         r"expected 4"):
         sf.build_tree(tmp_path / "stale", (stale,))
 
 

@@ -34,6 +34,41 @@
 #     yaw compliance; when the peg sits on the fixture top instead (detector error beyond the
 #     chamfer), spiral over the error region until it drops in, then engage.
 include: [conditions.yaml]
+# Named parameter sets (bt_assembly/skills/param_sets.py): the values the nodes of one kind
+# share, written once; a node takes a set with `use: NAME` and its own keys override the set's.
+param_sets:
+  # the probing site: 1.1 mm above the highest contact the declared tilts allow, beside the
+  # detected hole on the side where the fixture's tilt does not change its height
+  probe_site:
+    type: Approach
+    params: {height_m: 0.0011, declared_tilts: true, offset_m: [0.0, 0.041]}
+  # the guarded touch: 4.5 mm/s keeps the first tick's impact within 1.5x the contact set's 6 N
+  touch:
+    type: MakeContact
+    params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0, residual: shared}
+  # the tilt probe: the face turns at most 0.2 rad/s (a 0.04 rad lead), its far edge lands at
+  # 3 mm/s; a face that settles on its edge is turned on with a 0.03 N m kick
+  probe:
+    type: ProbeTilt
+    params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
+             edge_kick_nm: 0.03, follow_rotation: true, max_in_hand_turn_rad: 0.08,
+             settle_on_means: true, max_depth_m: 0.003,
+             landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003}
+  # centring over the detected entrance along the estimated axis, 0.8 mm above it
+  center:
+    type: CenterOverHole
+    params: {height_m: 0.0008, tol_m: 0.0008, clearance_m: 0.0008, residual: shared}
+  # the engage: lateral and yaw compliance, down to 4 mm into the bore; it runs on for up to
+  # grace_s past its time-out while the peg is still dropping in
+  engage:
+    type: Engage
+    params: {grace_s: 0.5, engage_depth_m: 0.004, max_pose_lead_m: 0.001, touch_n: 3.0,
+             residual: shared}
+  # the spiral over the detector's error region, for a peg that sits on the fixture top
+  spiral:
+    type: SpiralSearch
+    params: {pitch_m: 0.0008, capture_pitch_frac: 0.8, max_radius_m: 0.004, drop_m: 0.0003,
+             timeout_s: 8.0, residual: shared}
 skills:
   Align:
     pre: [{ref: grasped}, {ref: above_hole}]
@@ -46,9 +81,9 @@ skills:
       params: {memory: true}
       children:
         - {type: Approach, name: ApproachProbeSite,
-           params: {height_m: 0.0011, declared_tilts: true, offset_m: [0.0, 0.041], timeout_s: 8.0}}
+           params: {use: probe_site, timeout_s: 8.0}}
         - {type: MakeContact, name: TouchFixture,
-           params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0, residual: shared}}
+           params: {use: touch}}
         - type: Choose
           name: ChooseStrategy
           params: {}
@@ -67,8 +102,7 @@ skills:
                     children:
                       - {type: Retract, name: LiftDirect, params: {lift_m: 0.003}}
                       - {type: CenterOverHole, name: CenterDirect,
-                         params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
-                                  clearance_m: 0.0008, residual: shared}}
+                         params: {use: center, timeout_s: 4.0}}
                       # when the peg sits on the fixture top instead (a detector error
                       # beyond the chamfer), spiral over the error region as the probing
                       # path does, then engage
@@ -84,20 +118,15 @@ skills:
                           # its time-out while the peg is still dropping in (a fallback's
                           # lift would pull a peg half in the bore out against its walls)
                           - {type: Engage, name: EngageDirect,
-                             params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 1.5,
-                                      max_pose_lead_m: 0.0012, touch_n: 3.0, residual: shared}}
+                             params: {use: engage, timeout_s: 1.5, max_pose_lead_m: 0.0012}}
                           - type: Sequence
                             name: SearchDirect
                             params: {memory: true}
                             children:
                               - {type: SpiralSearch, name: SpiralDirect,
-                                 params: {pitch_m: 0.0008, capture_pitch_frac: 0.8,
-                                          max_radius_m: 0.004, drop_m: 0.0003, timeout_s: 8.0,
-                                          residual: shared}}
+                                 params: {use: spiral}}
                               - {type: Engage, name: EngageFoundDirect,
-                                 params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0,
-                                          max_pose_lead_m: 0.001, touch_n: 3.0,
-                                          residual: shared}}
+                                 params: {use: engage, timeout_s: 3.0}}
                   # fallback: re-estimate by probing at the site, then centre and engage;
                   # lifted first, since a direct engage that failed may have left the peg
                   # in the chamfer, and the free-space move back would drag it out sideways
@@ -107,38 +136,28 @@ skills:
                     children:
                       - {type: Retract, name: LiftFromDirect, params: {lift_m: 0.006}}
                       - {type: Approach, name: ReturnToProbeSite,
-                         params: {height_m: 0.0011, declared_tilts: true, offset_m: [0.0, 0.041], timeout_s: 4.0}}
+                         params: {use: probe_site, timeout_s: 4.0}}
                       - {type: MakeContact, name: TouchAgain,
-                         params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0, residual: shared}}
+                         params: {use: touch}}
                       - {type: ProbeTilt, name: ProbeAgain,
-                         params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
-                                  edge_kick_nm: 0.03, follow_rotation: true,
-                                  max_in_hand_turn_rad: 0.08, settle_on_means: true,
-                                  landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003,
-                                  max_depth_m: 0.003}}
+                         params: {use: probe}}
                       - {type: Retract, name: LiftAgain, params: {lift_m: 0.006}}
                       - {type: CenterOverHole, name: CenterAgain,
-                         params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
-                                  clearance_m: 0.0008, residual: shared}}
+                         params: {use: center, timeout_s: 4.0}}
                       - type: Selector
                         name: EngageOrSearchAgain
                         params: {memory: true}
                         children:
                           - {type: Engage, name: EngageAgain,
-                             params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0,
-                                      max_pose_lead_m: 0.001, touch_n: 3.0, residual: shared}}
+                             params: {use: engage, timeout_s: 3.0}}
                           - type: Sequence
                             name: SearchAgain
                             params: {memory: true}
                             children:
                               - {type: SpiralSearch, name: SpiralAgain,
-                                 params: {pitch_m: 0.0008, capture_pitch_frac: 0.8,
-                                          max_radius_m: 0.004, drop_m: 0.0003, timeout_s: 8.0,
-                                          residual: shared}}
+                                 params: {use: spiral}}
                               - {type: Engage, name: EngageFoundAgain,
-                                 params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0,
-                                          max_pose_lead_m: 0.001, touch_n: 3.0,
-                                          residual: shared}}
+                                 params: {use: engage, timeout_s: 3.0}}
             - else:
                 type: Sequence
                 name: Search
@@ -155,11 +174,7 @@ skills:
                     params: {memory: true}
                     children:
                       - {type: ProbeTilt, name: ProbeTilt,
-                         params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
-                                  edge_kick_nm: 0.03, follow_rotation: true,
-                                  max_in_hand_turn_rad: 0.08, settle_on_means: true,
-                                  landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003,
-                                  max_depth_m: 0.003, pivot_margin_rad: 0.03}}
+                         params: {use: probe, pivot_margin_rad: 0.03}}
                       # a short or slender peg (atan(side / 2L) below the 0.2 rad the envelope
                       # allows) tilted in the grasp past that pivot tilt holds its whole face to
                       # one side of the tool axis, so torques about the nominal tip never null
@@ -178,24 +193,16 @@ skills:
                               children:
                                 - {type: Retract, name: LiftFromProbe, params: {lift_m: 0.008}}
                                 - {type: Approach, name: MirrorAtProbeSite,
-                                   params: {height_m: 0.0011, declared_tilts: true,
-                                            offset_m: [0.0, 0.041], timeout_s: 4.0,
+                                   params: {use: probe_site, timeout_s: 4.0,
                                             mirror_tilt_rad: 0.2}}
                                 - {type: MakeContact, name: TouchMirrored,
-                                   params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0,
-                                            residual: shared}}
+                                   params: {use: touch}}
                                 - {type: ProbeTilt, name: ProbeMirroredTilt,
-                                   params: {timeout_s: 9.0, max_rot_lead_rad: 0.04,
-                                            max_flat_height_m: 0.0008, edge_kick_nm: 0.03,
-                                            follow_rotation: true, max_in_hand_turn_rad: 0.08,
-                                            settle_on_means: true, landing_speed_m_s: 0.003,
-                                            landing_ramp_s: 0.3, landing_flat_m: 0.0003,
-                                            max_depth_m: 0.003, pivot_margin_rad: 0.03,
+                                   params: {use: probe, pivot_margin_rad: 0.03,
                                             keep_tip_model: true}}
                   - {type: Retract, name: Lift, params: {lift_m: 0.003}}
                   - {type: CenterOverHole, name: CenterOverEntrance,
-                     params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 8.0,
-                              clearance_m: 0.0008, residual: shared}}
+                     params: {use: center, timeout_s: 8.0}}
                   # engage where the detector says; when the peg sits on the fixture top
                   # instead (detector error beyond the chamfer), spiral over the error region
                   # ... and if even that fails (a tilt estimate that settled while the peg
@@ -209,18 +216,15 @@ skills:
                         params: {memory: true}
                         children:
                           - {type: Engage, name: EngageEntrance,
-                             params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 1.0,
-                                      max_pose_lead_m: 0.001, touch_n: 3.0, residual: shared}}
+                             params: {use: engage, timeout_s: 1.0}}
                           - type: Sequence
                             name: SearchEntrance
                             params: {memory: true}
                             children:
                               - {type: SpiralSearch, name: SpiralSearch,
-                                 params: {pitch_m: 0.0008, capture_pitch_frac: 0.8, max_radius_m: 0.004,
-                                          drop_m: 0.0003, timeout_s: 8.0, residual: shared}}
+                                 params: {use: spiral}}
                               - {type: Engage, name: EngageFound,
-                                 params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
-                                      touch_n: 3.0, residual: shared}}
+                                 params: {use: engage, timeout_s: 3.0}}
                       - type: Sequence
                         name: ReprobeAfterSearch
                         params: {memory: true}
@@ -230,20 +234,14 @@ skills:
                           # may have settled on the edge under the pivot, the twin of a tilt
                           # beyond it: probe again from that mirrored tilt
                           - {type: Approach, name: BackToProbeSite,
-                             params: {height_m: 0.0011, declared_tilts: true, offset_m: [0.0, 0.041], timeout_s: 4.0,
+                             params: {use: probe_site, timeout_s: 4.0,
                                       mirror_tilt_rad: 0.2, mirror_estimate: true}}
                           - {type: MakeContact, name: TouchOnceMore,
-                             params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0, residual: shared}}
+                             params: {use: touch}}
                           - {type: ProbeTilt, name: ProbeOnceMore,
-                             params: {timeout_s: 9.0, max_rot_lead_rad: 0.04, max_flat_height_m: 0.0008,
-                                      edge_kick_nm: 0.03, follow_rotation: true,
-                                      max_in_hand_turn_rad: 0.08, settle_on_means: true,
-                                      landing_speed_m_s: 0.003, landing_ramp_s: 0.3, landing_flat_m: 0.0003,
-                                      max_depth_m: 0.003, keep_tip_model: true}}
+                             params: {use: probe, keep_tip_model: true}}
                           - {type: Retract, name: LiftOnceMore, params: {lift_m: 0.006}}
                           - {type: CenterOverHole, name: CenterOnceMore,
-                             params: {height_m: 0.0008, tol_m: 0.0008, timeout_s: 4.0,
-                                      clearance_m: 0.0008, residual: shared}}
+                             params: {use: center, timeout_s: 4.0}}
                           - {type: Engage, name: EngageOnceMore,
-                             params: {grace_s: 0.5, engage_depth_m: 0.004, timeout_s: 3.0, max_pose_lead_m: 0.001,
-                                      touch_n: 3.0, residual: shared}}
+                             params: {use: engage, timeout_s: 3.0}}

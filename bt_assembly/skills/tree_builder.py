@@ -20,7 +20,7 @@ from py_trees.behaviour import Behaviour
 
 from bt_assembly.config import LineDict, check_params, did_you_mean, line_of
 from bt_assembly.errors import ConfigError
-from bt_assembly.skills import registry
+from bt_assembly.skills import param_sets, registry
 from bt_assembly.skills.guards import Skill, build_skill
 from bt_assembly.skills.tree_format import (
     BRANCH_KEYS,
@@ -248,8 +248,9 @@ class Builder:
         elif not fits(TYPE_NODE.key("params"), raw):
             raise must_be(TYPE_NODE.key("params"), raw, file, line_of(data, "params"),
                           f"{path}/params")
-        values = check_params(raw, cls.PARAMS, where=f"{path}/params",  # type: ignore[attr-defined]
-                              file=file)
+        decl = cls.PARAMS  # type: ignore[attr-defined]
+        raw = param_sets.resolve(raw, self.lib, type_name, decl, file, f"{path}/params")
+        values = check_params(raw, decl, where=f"{path}/params", file=file)
         name = name or type_name
         line = getattr(data, "line", None)
 

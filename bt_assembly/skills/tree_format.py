@@ -23,10 +23,12 @@ from typing import Any
 
 VALUES: tuple[str, ...] = (
     "node", "condition", "action", "conditions", "name", "paths", "condition definitions",
-    "skill definitions", "type", "condition name", "skill name", "params", "children", "child")
+    "skill definitions", "param set definitions", "type", "condition name", "skill name",
+    "params", "children", "child")
 """What a key's value may be: any node, a condition node, a node that is no condition, a list
 of conditions, a non-empty string, a list of file paths, a mapping of names to condition
-definitions or to skill definitions, a registered node type, the name of a defined condition
+definitions, to skill definitions or to parameter sets
+(:mod:`bt_assembly.skills.param_sets`), a registered node type, the name of a defined condition
 or skill, the node type's parameters, its children, its one child."""
 
 
@@ -90,6 +92,10 @@ FILE = Form("file", (
     Key("include", "paths", "a list of file paths",
         "files whose conditions and skills are merged in (relative to this file)"),
     Key("skills", "skill definitions", "a mapping of name -> definition", "named skills"),
+    Key("param_sets", "param set definitions",
+        "a mapping of name -> {type: NODE_TYPE, params: {...}}",
+        "named parameter sets that a node's params take with use: NAME "
+        "(bt_assembly/skills/param_sets.py)"),
     Key("root", "action", "a node", "the tree's root node"),
 ), "A behaviour-tree file (format: bt_assembly/skills/loader.py).")
 """The file's top-level keys."""
@@ -183,7 +189,7 @@ def fits(key: Key, value: Any) -> bool:
     v = key.value
     if v in ("conditions", "paths", "children"):
         return isinstance(value, list)
-    if v in ("condition definitions", "skill definitions", "params"):
+    if v in ("condition definitions", "skill definitions", "param set definitions", "params"):
         return isinstance(value, Mapping)
     if v == "name":
         return isinstance(value, str) and bool(value.strip())

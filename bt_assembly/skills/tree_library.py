@@ -1,7 +1,8 @@
-"""The definitions a tree file provides: its named conditions and skills, includes followed.
+"""The definitions a tree file provides: its named conditions, skills and parameter sets,
+includes followed.
 
-:func:`collect` reads a tree file's ``conditions:`` and ``skills:`` (and those of every file it
-includes, relative paths under the including file) into a :class:`Library` of
+:func:`collect` reads a tree file's ``conditions:``, ``skills:`` and ``param_sets:`` (and
+those of every file it includes, relative paths under the including file) into a :class:`Library` of
 :class:`Definition` entries, each remembering the file and line it came from; the node
 mappings themselves are built later (:mod:`bt_assembly.skills.tree_builder`). Refused with a
 one-line :class:`~bt_assembly.errors.ConfigError`: an unknown top-level key, a malformed
@@ -62,11 +63,13 @@ class Library:
 
     conditions: dict[str, Definition] = field(default_factory=dict)
     skills: dict[str, Definition] = field(default_factory=dict)
+    param_sets: dict[str, Definition] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
 
 
 def _stores(lib: Library) -> dict[str, dict[str, Definition]]:
-    return {"condition definitions": lib.conditions, "skill definitions": lib.skills}
+    return {"condition definitions": lib.conditions, "skill definitions": lib.skills,
+            "param set definitions": lib.param_sets}
 
 
 def collect(data: Any, file: str, lib: Library, stack: list[tuple[str, str]],

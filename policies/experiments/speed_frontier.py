@@ -50,32 +50,32 @@ class Edit:
 
 
 def probe_lead(rad: float) -> Edit:
-    return Edit("align.yaml", r"max_rot_lead_rad: 0\.04\b", f"max_rot_lead_rad: {rad}", 4,
+    return Edit("align.yaml", r"max_rot_lead_rad: 0\.04\b", f"max_rot_lead_rad: {rad}", 1,
                 f"the probes' orientation lead 0.04 -> {rad} rad")
 
 
 PROBE_FAST_LANDING = Edit(
     "align.yaml", r"landing_speed_m_s: 0\.003,(\s*)landing_ramp_s: 0\.3,",
-    r"landing_speed_m_s: 0.006,\1landing_ramp_s: 0.1,", 4,
+    r"landing_speed_m_s: 0.006,\1landing_ramp_s: 0.1,", 1,
     "the probes' landing: 6 mm/s over a 0.1 s ramp (shipped: 3 mm/s, 0.3 s)")
 PROBE_NO_LANDING = Edit(
     "align.yaml", r"landing_speed_m_s: 0\.003,(\s*)landing_ramp_s: 0\.3, landing_flat_m: 0\.0003",
-    r"landing_speed_m_s: 0.0,\1landing_ramp_s: 0.0, landing_flat_m: 0.0", 4,
+    r"landing_speed_m_s: 0.0,\1landing_ramp_s: 0.0, landing_flat_m: 0.0", 1,
     "the probes' landing control off")
 PROBE_SHORT_SETTLE = Edit(
-    "align.yaml", r"(max_rot_lead_rad: [0-9.]+),", r"\1, settle_periods: 3,", 4,
+    "align.yaml", r"(max_rot_lead_rad: [0-9.]+),", r"\1, settle_periods: 3,", 1,
     "the probes' settle window 3 periods (shipped: 6)")
 
 
 def contact_speeds(k: int) -> tuple[Edit, ...]:
     """Every guarded touch, engage and the push ``k`` times as fast (their speed or lead)."""
     return (
-        Edit("align.yaml", r"\bspeed_m_s: 0\.0045\b", f"speed_m_s: {0.0045 * k:g}", 4,
+        Edit("align.yaml", r"\bspeed_m_s: 0\.0045\b", f"speed_m_s: {0.0045 * k:g}", 1,
              f"touch descent x{k}"),
         Edit("align.yaml", r"max_pose_lead_m: 0\.0012\b", f"max_pose_lead_m: {0.0012 * k:g}", 1,
              f"direct engage lead x{k}"),
         Edit("align.yaml", r"max_pose_lead_m: 0\.001(?=[,}])", f"max_pose_lead_m: {0.001 * k:g}",
-             6, f"engage lead x{k}"),
+             1, f"engage lead x{k}"),
         Edit("insert.yaml", r"blend_rate: 3\.0\b", f"blend_rate: {3.0 * k:.1f}", 1,
              f"push blend rate x{k}"),
         Edit("insert.yaml", r"max_pose_lead_m: 0\.008\b",
