@@ -102,7 +102,7 @@ class _LimitedComposer(Composer):
             text += p if glued else f".{p}"
         return text or None
 
-    def compose_node(self, parent: Node | None, index: Any) -> Node | None:
+    def compose_node(self, parent: Node | None, index: Any) -> Node | None:  # type: ignore[override]  # stubs differ by version
         event = self.peek_event()  # type: ignore[attr-defined]  # the parser's
         line = event.start_mark.line + 1 if event.start_mark is not None else None
         if isinstance(index, ScalarNode):
