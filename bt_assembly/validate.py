@@ -17,7 +17,7 @@ Kinds (:data:`KINDS`) and the top-level keys that identify them:
 
 A file's kind is the one that claims most of its top-level keys (``seed`` is a scenario and
 a training field, ``conditions`` a tree and a suite key); the file's folder (``trees/``,
-``controllers/``, ``policies/``, ``scenarios/``) breaks ties, then the order of
+``controllers/``, ``policies/``, ``suites/`` or ``scenarios/``) breaks ties, then the order of
 :data:`KINDS`. A file whose keys all miss is read as the kind of the closest key (so a
 misspelt key gets that kind's did-you-mean); with no close key it is an error that lists the
 kinds. Every error is one :class:`~bt_assembly.errors.ConfigError` line, ``file:line: field:
@@ -75,7 +75,7 @@ def _folder_hint(path: str) -> tuple[str, ...]:
         return ("training config", "policy manifest")
     if "trees" in parts:
         return ("tree",)
-    if "scenarios" in parts:
+    if "suites" in parts or "scenarios" in parts:  # scenarios: the suites' old folder
         return ("suite",)
     return ()
 

@@ -100,7 +100,7 @@ def test_the_spiral_finds_the_entrance_on_a_tilted_fixture_under_noise(seed: int
     # 0.8-2 mm, friction 0.2-0.3, 0.1 mm clearance.
     from bt_assembly.suites.suite import load_suite
 
-    hard = load_suite(resource("tests", "scenarios", "hard.yaml")).get("combined")
+    hard = load_suite(resource("suites", "hard.yaml")).get("combined")
     r = Runner(TREE, hard.scenario(), seed, GAINS)
     spiral = next(n for n in r.root.iterate() if n.name == "SpiralSearch")
     found: list[float] = []
@@ -628,7 +628,7 @@ def test_centring_aims_at_the_entrance_a_search_found_and_a_resume_keeps_it() ->
 def _envelope_all(seed: int) -> Runner:
     from bt_assembly.suites.suite import load_suite
 
-    row = load_suite(resource("tests", "scenarios", "envelope.yaml")).get("all")
+    row = load_suite(resource("suites", "envelope.yaml")).get("all")
     return Runner(TREE, row.scenario(), seed, GAINS)
 
 
@@ -766,7 +766,7 @@ def test_the_workspace_box_leaves_room_for_the_probes_swing_of_a_long_peg() -> N
     # A 60 mm box stopped it there (tip model at 60.8 mm); with 80 mm it inserts.
     from bt_assembly.suites.suite import load_suite
 
-    row = load_suite(resource("tests", "scenarios", "envelope.yaml")).get("deep_bore")
+    row = load_suite(resource("suites", "envelope.yaml")).get("deep_bore")
     r = Runner(TREE, row.scenario(), 9032, GAINS)
     r.run()
     assert r.success(), r.failure_reason()
@@ -782,7 +782,7 @@ def test_a_jammed_push_releases_its_servo_lead_at_once(confirm_ticks: int) -> No
     # released at the first two ticks above the jam force, the push restarts and inserts.
     from bt_assembly.suites.suite import load_suite
 
-    row = load_suite(resource("tests", "scenarios", "hard.yaml")).get("combined")
+    row = load_suite(resource("suites", "hard.yaml")).get("combined")
     r = Runner(TREE, row.scenario(), 7081, GAINS)
     push = next(n for n in r.root.iterate() if n.name == "PushAlongBore")
     push.params["confirm_ticks"] = confirm_ticks

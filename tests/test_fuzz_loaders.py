@@ -145,7 +145,7 @@ def sandbox(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("fuzz")
     shutil.copytree(REPO / "trees", root / "trees")
     (root / "suites").mkdir()
-    for f in sorted((REPO / "tests" / "scenarios").glob("*.yaml")):
+    for f in sorted((REPO / "suites").glob("*.yaml")):
         shutil.copy(f, root / "suites" / f.name)
     shutil.copy(REPO / "assets" / "paper.yaml", root / "scenario.yaml")
     return root

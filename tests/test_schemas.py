@@ -145,7 +145,7 @@ def test_schema_keys_are_the_loaders() -> None:
 def _shipped() -> list[Path]:
     out: list[Path] = []
     for pattern in ("trees/**/*.yaml", "controllers/*.yaml", "policies/**/*.yaml",
-                    "tests/scenarios/*.yaml", "assets/*.yaml"):
+                    "suites/*.yaml", "assets/*.yaml"):
         out += sorted(ROOT.glob(pattern))
     return out
 

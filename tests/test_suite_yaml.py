@@ -12,7 +12,7 @@ from bt_assembly.errors import ConfigError
 from bt_assembly.suites.controllers import parse_controllers
 from bt_assembly.suites.suite import load_suite
 
-SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "suites"
 
 GOOD = """\
 suite: tiny
@@ -173,6 +173,29 @@ def test_seed_offset_shifts_every_seed(tmp_path: Path,
     assert "straight: 3 episodes (seeds 107-109)" in capsys.readouterr().out
     assert main(["eval", "--suite", good, "--list", "--seed-offset", "-8"]) == 2
     assert "seed 7 + -8 is outside [0, " in capsys.readouterr().err
+
+
+def test_shipped_suites_are_found_by_name_in_suites_and_at_their_old_path(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A bare ``--suite NAME`` reads ``suites/NAME.yaml`` of the resource root (the wheel
+    ships the folder as ``bt_assembly/data/suites``); ``tests/scenarios`` is a link to it, and a
+    resource home that still has only the old ``tests/scenarios/`` is read there."""
+    from bt_assembly.suites.suite import find_suite, suites_dir
+
+    assert suites_dir() == SCENARIOS_DIR
+    assert Path(find_suite("sanity")) == SCENARIOS_DIR / "sanity.yaml"
+    old = Path(__file__).resolve().parent / "scenarios"
+    assert old.is_symlink() and old.resolve() == SCENARIOS_DIR.resolve()
+    assert load_suite(old / "hard.yaml").name == "hard"
+    legacy = tmp_path / "tests" / "scenarios"
+    legacy.mkdir(parents=True)
+    write(legacy, GOOD, "tiny.yaml")
+    monkeypatch.setenv("BT_ASSEMBLY_HOME", str(tmp_path))
+    assert suites_dir() == legacy and find_suite("tiny") == str(legacy / "tiny.yaml")
+    (tmp_path / "suites").mkdir()
+    assert suites_dir() == tmp_path / "suites"
+    with pytest.raises(ConfigError, match="no suite file 'tiny'"):
+        find_suite("tiny")
 
 
 @pytest.mark.parametrize("name", ["sanity", "paper", "hard", "faults", "residual"])

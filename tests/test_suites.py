@@ -1,6 +1,6 @@
 """The scenario suites as tests, and the evaluation machinery they rest on.
 
-Each scenario of each suite in ``tests/scenarios`` is a test per controller, parametrised as
+Each scenario of each suite in ``suites/`` is a test per controller, parametrised as
 ``<suite>/<scenario>/<controller>``: it runs the scenario's episodes and asserts its
 expectations; a failure names the expectation, the measured value and the failing seeds. By
 default (CI) each scenario runs its ``episodes_ci`` episodes (scenarios with 0 are left out);
@@ -37,7 +37,7 @@ from bt_assembly.suites.expectations import failure_lines
 from bt_assembly.suites.suite import PAIRED_EXPECTATIONS, given, load_suite
 from bt_assembly.suites.summary import failure_key, summarize, wilson_interval
 
-SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "suites"
 SUITE_FILES = sorted(SCENARIOS_DIR.glob("*.yaml"))
 TREE = str(resource("trees", "assembly.yaml"))
 GAINS = str(resource("controllers", "nominal.yaml"))

@@ -18,8 +18,9 @@ ROOT = resource()
 SHIPPED = {
     "tree": ["trees/assembly.yaml", "trees/conditions.yaml", "trees/per_skill/assembly.yaml"],
     "scenario": ["assets/paper.yaml"],
-    "suite": ["tests/scenarios/hard.yaml", "tests/scenarios/sanity.yaml",
-              "tests/scenarios/faults.yaml"],
+    "suite": ["suites/hard.yaml", "suites/sanity.yaml", "suites/faults.yaml",
+              # the folder's old path, a link to suites/ kept so that older commands still work
+              "tests/scenarios/hard.yaml"],
     "gains": ["controllers/nominal.yaml"],
     "training config": ["policies/paper.yaml", "policies/fast.yaml", "policies/fast_wide.yaml",
                         "policies/fast_wide_fused.yaml", "policies/panda_finetune.yaml",
@@ -39,7 +40,7 @@ def test_shipped_files_are_recognised(kind: str, rel: str, capsys) -> None:
 
 
 def test_every_yaml_in_the_checkout_has_a_kind() -> None:
-    dirs = ["trees", "controllers", "policies", "assets", "tests/scenarios"]
+    dirs = ["trees", "controllers", "policies", "assets", "suites"]
     files = sorted(p for d in dirs for p in (ROOT / d).rglob("*.yaml"))
     assert len(files) > 10
     kinds = {validate_any(p) for p in files}

@@ -198,7 +198,7 @@ def add_ray_option(p: argparse.ArgumentParser) -> None:
 
 def _add_suite_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--suite", required=True, metavar="FILE",
-                   help="suite YAML, or the name of a shipped suite (tests/scenarios/NAME.yaml)")
+                   help="suite YAML, or the name of a shipped suite (suites/NAME.yaml)")
 
 
 def _add_seed_offset_option(p: argparse.ArgumentParser) -> None:

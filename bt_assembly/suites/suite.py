@@ -1,6 +1,7 @@
 """Scenario suites: named sets of conditions, seeds and per-controller expectations (YAML).
 
-A suite file (``tests/scenarios/<name>.yaml``) is a mapping::
+A suite file (``suites/<name>.yaml``; ``tests/scenarios`` is a link to that folder, kept so
+that older paths still work) is a mapping::
 
     suite: paper                      # optional; default: the file name without .yaml
     description: the paper's training conditions
@@ -353,8 +354,14 @@ def load_suite(path: str | os.PathLike[str]) -> Suite:
 
 
 def suites_dir() -> Path:
-    """Where the shipped suites live (``tests/scenarios`` of the checkout)."""
-    return resource_root() / "tests" / "scenarios"
+    """Where the shipped suites live: ``suites/`` under the resource root (the checkout's
+    top-level ``suites/``, or the wheel's ``bt_assembly/data/suites``). A ``BT_ASSEMBLY_HOME``
+    laid out before the suites moved, with only ``tests/scenarios/``, is still read there."""
+    root = resource_root()
+    legacy = root / "tests" / "scenarios"
+    if not (root / "suites").is_dir() and legacy.is_dir():
+        return legacy
+    return root / "suites"
 
 
 def find_suite(name_or_path: str) -> str:
