@@ -1,7 +1,7 @@
 # policies/fast_wide.yaml with fused updates, for issue #11 item 4. Differences from
 # fast_wide.yaml, nothing else:
 #   train_freq 32, gradient_steps 32 (1, 1): still one update per env step, but 32 in one
-#     jitted call after every 32 env steps. Measured (policies/experiments/README.md, "Fused
+#     jitted call after every 32 env steps. Measured (experiments/fused_updates/README.md, "Fused
 #     updates"): the same learning curve shape over 30k env steps on one seed, 1.12x less
 #     wall time; paper-size SAC updates at 0.94 of the matmul FLOP rate fused against 0.67
 #     one at a time (bench/train_speed.py --quick).

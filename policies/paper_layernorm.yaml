@@ -5,7 +5,7 @@
 # error compounds through bootstrapping: on the fast skill the median Q(s, a) was 2.2x the
 # observed discounted return at 10k env steps, 22x at 20k and 83x at 30k, while the policy's
 # entropy bonus was negative (so the true soft Q lies below the return), and the evaluations
-# fell from 20/20 to 0/20 (bt-assembly audit; policies/experiments/README.md). Normalised
+# fell from 20/20 to 0/20 (bt-assembly audit; experiments/sac_stability/README.md). Normalised
 # critic features bound how far Q can extrapolate to the actions the actor picks; with them
 # the same run stays 20/20 at every evaluation to 1e5 env steps, its Q at most 1.8x the return.
 # The actor, the reward and every other value are the paper's.

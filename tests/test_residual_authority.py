@@ -194,7 +194,7 @@ def test_wide_zero_policy_on_every_residual_leaf_is_the_nominal_episode() -> Non
 
 def test_the_fast_skill_consults_the_residual_wherever_it_is_in_contact() -> None:
     """trees/assembly.yaml: every contact leaf but the tilt probe (left nominal on a
-    measurement: policies/experiments/README.md, "The residual in the tilt probe") asks the
+    measurement: experiments/probe_residual/README.md) asks the
     shared policy."""
     from bt_assembly.skills.actions import ControlAction, residual_leaves
     from bt_assembly.skills.loader import load_tree

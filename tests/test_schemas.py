@@ -144,8 +144,9 @@ def test_schema_keys_are_the_loaders() -> None:
 
 def _shipped() -> list[Path]:
     out: list[Path] = []
+    # experiments/ is not shipped, but its configs are read by the same loaders
     for pattern in ("trees/**/*.yaml", "controllers/*.yaml", "policies/**/*.yaml",
-                    "suites/*.yaml", "assets/*.yaml"):
+                    "suites/*.yaml", "assets/*.yaml", "experiments/*/*.yaml"):
         out += sorted(ROOT.glob(pattern))
     return out
 

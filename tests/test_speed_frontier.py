@@ -1,5 +1,5 @@
-"""policies/experiments/speed_frontier.py: its variant trees are the shipped trees with exactly
-the speeds it names changed, and a tree that no longer holds an edited node is an error."""
+"""experiments/speed_frontier/speed_frontier.py: its variant trees are the shipped trees with
+exactly the speeds it names changed, and a tree that no longer holds an edited node is an error."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def frontier() -> ModuleType:
-    path = ROOT / "policies" / "experiments" / "speed_frontier.py"
+    path = ROOT / "experiments" / "speed_frontier" / "speed_frontier.py"
     spec = importlib.util.spec_from_file_location("speed_frontier", path)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)

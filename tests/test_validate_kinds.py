@@ -40,7 +40,7 @@ def test_shipped_files_are_recognised(kind: str, rel: str, capsys) -> None:
 
 
 def test_every_yaml_in_the_checkout_has_a_kind() -> None:
-    dirs = ["trees", "controllers", "policies", "assets", "suites"]
+    dirs = ["trees", "controllers", "policies", "assets", "suites", "experiments"]
     files = sorted(p for d in dirs for p in (ROOT / d).rglob("*.yaml"))
     assert len(files) > 10
     kinds = {validate_any(p) for p in files}

@@ -144,8 +144,8 @@ skills:
                 name: Search
                 params: {memory: true}
                 children:
-                  # no residual while probing (measured: policies/experiments/README.md, "The
-                  # residual in the tilt probe"): exploration on Sigma mixes position control
+                  # no residual while probing (measured: experiments/probe_residual/README.md,
+                  # "The residual in the tilt probe"): exploration on Sigma mixes position control
                   # into the torque-nulling tilt axes and no probe settles; with Sigma kept
                   # nominal a trained residual made the probe slower; the fastest gains take
                   # only 0.09 s off it, and with its lead raised and its landing control off

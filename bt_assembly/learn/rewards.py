@@ -19,7 +19,8 @@ Collision, as the environments define it (:func:`is_collision`): in one policy p
 Not the paper's, and off unless a training config asks for it: :func:`peak_force_penalty`, a
 price on the episode's peak contact force, the quantity the suites compare (``p95 peak
 force``). The paper's dense term charges ``0.005`` per N per step, so a residual that trades a
-10 N impact for 0.15 s is paid for it (``policies/experiments/README.md``).
+10 N impact for 0.15 s is paid for it (the checkout's
+``experiments/crossq_wide_nocenter/README.md``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-# The fused-updates experiment (policies/experiments/README.md, "Fused updates"): the wide
+# The fused-updates experiment (experiments/fused_updates/README.md): the wide
 # residual's CrossQ (policies/fast_wide.yaml) cut to 30k env steps. Differences from
 # fast_wide.yaml:
 #   total_steps 30000, eval_every 2500, checkpoint_every 10000, save_replay_buffer false.

@@ -1,6 +1,6 @@
 """How fast the shipped skill can run at all, and what each gain in time costs in peak force.
 
-    python policies/experiments/speed_frontier.py [--episodes 100] [--workers 2]
+    python experiments/speed_frontier/speed_frontier.py [--episodes 100] [--workers 2]
         [--out runs/speed_frontier]
 
 Builds nominal variants of the shipped trees (``trees/``) whose contact leaves run faster than
@@ -34,7 +34,7 @@ from pathlib import Path
 
 from bt_assembly.atomic import atomic_write, atomic_write_text
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[2]  # experiments/speed_frontier/ -> the checkout
 TREES = ROOT / "trees"
 
 
@@ -143,10 +143,10 @@ def write_gains(out: Path) -> Path:
 def write_suite(out: Path, gains: Path) -> Path:
     """The skill suite with ``gains`` as its gain file (every controller reads the same file;
     the nominal's sets in it are the shipped ones)."""
-    text = (ROOT / "tests" / "scenarios" / "skill.yaml").read_text()
+    text = (ROOT / "suites" / "skill.yaml").read_text()
     text, n = re.subn(r"^suite: skill$", f"suite: skill\ngains: {gains}", text, flags=re.M)
     if n != 1:
-        raise SystemExit(f"{ROOT / 'tests/scenarios/skill.yaml'}: no 'suite: skill' line")
+        raise SystemExit(f"{ROOT / 'suites/skill.yaml'}: no 'suite: skill' line")
     return atomic_write_text(out / "skill.yaml", text)
 
 

@@ -1,6 +1,6 @@
-# A training scenario over the hard suite's envelope (tests/scenarios/hard.yaml): each range
+# A training scenario over the hard suite's envelope (suites/hard.yaml): each range
 # spans the paper's conditions and the hard suite's rows, sampled per episode
-# (policies/experiments/README.md, "The peak force priced").
+# (experiments/peak_force/README.md).
 # Units: metres, radians, newtons, seconds. A number or a [lo, hi] range (sampled per episode).
 name: hard_envelope  # scenario name
 peg_side_m: 0.0295  # square peg side

@@ -1,7 +1,7 @@
 # The residual in engaging, the spiral search and pushing (touches, centring and the tilt
 # probe nominal), with a price on the episode's peak contact force:
-# policies/experiments/README.md, "The peak force priced".
-# policies/experiments/crossq_wide_engage_push_s15.yaml with one difference (and
+# experiments/peak_force/README.md.
+# experiments/crossq_wide_engage_push_s15/crossq_wide_engage_push_s15.yaml with one difference (and
 # crossq_wide_engage_push_force.yaml with the weight 30 instead of 10):
 #   env_kwargs.peak_force_weight 30, peak_force_free_n 6: each episode pays 30 per N by which
 #     its true peak contact force rises above 6 N and above the peak reached before its first

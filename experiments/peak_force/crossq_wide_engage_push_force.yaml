@@ -1,7 +1,7 @@
 # The residual in engaging, the spiral search and pushing (touches, centring and the tilt
 # probe nominal), with a price on the episode's peak contact force:
-# policies/experiments/README.md, "The peak force priced".
-# policies/experiments/crossq_wide_engage_push_s15.yaml with one difference:
+# experiments/peak_force/README.md.
+# experiments/crossq_wide_engage_push_s15/crossq_wide_engage_push_s15.yaml with one difference:
 #   env_kwargs.peak_force_weight 10, peak_force_free_n 6: each episode pays 10 per N by which
 #     its true peak contact force rises above 6 N and above the peak reached before its first
 #     residual decision (bt_assembly.learn.rewards.peak_force_penalty); the paper's reward

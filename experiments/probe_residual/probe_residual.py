@@ -2,8 +2,8 @@
 action that is random noise (as a fresh policy explores) or constant, in the ProbeTilt leaves
 only (every other leaf nominal); prints success, the probe's median time and the peak force.
 
-    python policies/experiments/probe_residual.py --noise 0.3 --terms sigma
-    python policies/experiments/probe_residual.py --const 15+16=1 --keep-sigma
+    python experiments/probe_residual/probe_residual.py --noise 0.3 --terms sigma
+    python experiments/probe_residual/probe_residual.py --const 15+16=1 --keep-sigma
 
 ``--noise S``: each period's action N(0, S) per component (``--noise uniform``: U(-1, 1),
 as SAC's first steps), on the components ``--terms`` names (twist 0-5, gains 6-17, sigma
@@ -16,17 +16,21 @@ ProbeTilt leaves (written to a temporary directory); wide authority (``relative_
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from multiprocessing import Pool
 from pathlib import Path
 
 import numpy as np
-from speed_frontier import build_tree, leaf_params_edit
 
 from bt_assembly.learn.residual import apply_action
 from bt_assembly.paths import resource
 from bt_assembly.skills.runner import Runner
 from bt_assembly.suites.suite import load_suite
+
+# the tree edits are speed_frontier's (experiments/speed_frontier/speed_frontier.py)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "speed_frontier"))
+from speed_frontier import build_tree, leaf_params_edit  # noqa: E402
 
 TERMS = {"twist": slice(0, 6), "gains": slice(6, 18), "sigma": slice(18, 24),
          "all": slice(0, 24)}
@@ -42,7 +46,7 @@ def probe_tree(out: str, keep_sigma: bool) -> str:
 
 def episode(job: tuple[str, int, argparse.Namespace]) -> tuple[bool, float, float, float]:
     tree, seed, args = job
-    suite = load_suite(str(resource("tests", "scenarios", "skill.yaml")))
+    suite = load_suite(str(resource("suites", "skill.yaml")))
     row = suite.get("paper")
     rng = np.random.default_rng(seed)
     const = np.zeros(24)

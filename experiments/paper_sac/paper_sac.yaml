@@ -4,7 +4,7 @@
 # eval_episodes 8 (the same 8 fixed seeds, 1000000-1000007, as policies/shipped/shared.config.yaml
 # and shared_v2) and checkpoint_every 10000 (resume loses at most 10k steps).
 #
-#     bt-assembly train --config policies/experiments/paper_sac.yaml --out runs/train/paper_sac [--resume]
+#     bt-assembly train --config experiments/paper_sac/paper_sac.yaml --out runs/train/paper_sac [--resume]
 #
 # The paper's residual-SAC preset ("Learning-based Strategy for Composite Robot Assembly Skill
 # Adaptation"; /work/shared/paper.md): SAC (sbx), actor and critics [400, 400, 200],

@@ -1,7 +1,7 @@
 # The residual in engaging, the spiral search and pushing only, retrained on the skill of
 # 7404204 (4.5 mm/s touches over the declared tilts' band, the gentler direct engage):
-# policies/experiments/README.md, "The engage-and-push residual on the gentler skill".
-# policies/experiments/crossq_wide_engage_push.yaml with one difference: total_steps 60000.
+# experiments/crossq_wide_engage_push_s15/README.md.
+# experiments/crossq_wide_engage_push/crossq_wide_engage_push.yaml with one difference: total_steps 60000.
 #   env_kwargs.tree runs/trees_engage_push/assembly.yaml: trees/ with "residual: shared"
 #     removed from the four CenterOverHole leaves and the three guarded touches (the README
 #     gives the command); run with --n-envs 2.

@@ -1,6 +1,6 @@
 # The per-skill counterpart of crossq_wide_engage_push_force.yaml (one model for Align's
-# engage and spiral leaves; policies/experiments/README.md, "Shared and per-skill models on the
-# fast skill"). Differences: env_id bt_assembly/Align-v0, and env_kwargs.tree
+# engage and spiral leaves; experiments/per_skill/README.md). Differences: env_id
+# bt_assembly/Align-v0, and env_kwargs.tree
 # runs/trees_ps_fast/align_only.yaml (runs/trees_engage_push with "residual: skill" for
 # "residual: shared"; the README gives the commands). Run with --n-envs 2.
 algo: crossq

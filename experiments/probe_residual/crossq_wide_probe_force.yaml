@@ -1,7 +1,7 @@
 # The residual in the tilt probe, engaging, the spiral search and pushing (touches and
 # centring nominal), with a price on the episode's peak contact force:
-# policies/experiments/README.md, "The residual in the probe, with the peak force priced".
-# policies/experiments/crossq_wide_engage_push_s15.yaml with two differences:
+# experiments/probe_residual/README.md.
+# experiments/crossq_wide_engage_push_s15/crossq_wide_engage_push_s15.yaml with two differences:
 #   env_kwargs.tree runs/trees_probe_res/assembly.yaml: that tree plus "residual: shared,
 #     residual_selection: false" on the four ProbeTilt leaves (the README gives the
 #     commands); run with --n-envs 2.

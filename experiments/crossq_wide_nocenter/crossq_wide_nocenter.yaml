@@ -1,5 +1,5 @@
 # The wide residual retrained on this session's fast skill without a residual in centring
-# (policies/experiments/README.md, "The wide residual again"): policies/fast_wide_fused.yaml
+# (experiments/crossq_wide_nocenter/README.md): policies/fast_wide_fused.yaml
 # with these differences:
 #   env_kwargs.tree runs/trees_nocenter/assembly.yaml: trees/ with "residual: shared"
 #     removed from the four CenterOverHole leaves (the README gives the command);

@@ -1,5 +1,5 @@
 # The wide residual on this session's fast skill in engaging, the spiral search and pushing
-# only (policies/experiments/README.md, "The wide residual again"): policies/fast_wide_fused.yaml
+# only (experiments/crossq_wide_engage_push/README.md): policies/fast_wide_fused.yaml
 # with these differences:
 #   env_kwargs.tree runs/trees_engage_push/assembly.yaml: trees/ with "residual: shared"
 #     removed from the four CenterOverHole leaves and the three guarded touches (the README

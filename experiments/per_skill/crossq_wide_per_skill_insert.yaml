@@ -1,6 +1,6 @@
 # The per-skill counterpart of crossq_wide_engage_push_force.yaml for Insert's push (the
-# Align leaves run nominal): policies/experiments/README.md, "Shared and per-skill models on
-# the fast skill". Differences: env_id bt_assembly/Insert-v0; env_kwargs.tree
+# Align leaves run nominal): experiments/per_skill/README.md. Differences: env_id
+# bt_assembly/Insert-v0; env_kwargs.tree
 # runs/trees_ps_fast/assembly.yaml; total_steps 15000 with evaluations and checkpoints every
 # 3000 (an Insert episode has about 14 decisions against the assembly's 70). Run with
 # --n-envs 2.
