@@ -1,8 +1,9 @@
 """Default locations of user-editable resources, in a checkout and in an installed wheel.
 
-In a source checkout the folders ``trees/``, ``controllers/``, ``policies/`` and ``assets/`` sit
-next to the package; a wheel carries copies under ``bt_assembly/data/`` (see
-``pyproject.toml``). ``BT_ASSEMBLY_HOME=<dir>`` overrides both.
+In a source checkout the folders ``trees/``, ``controllers/``, ``policies/``, ``suites/`` and
+``assets/`` sit next to the package; a wheel carries copies under ``bt_assembly/data/`` (links
+in the checkout; see ``pyproject.toml``). ``BT_ASSEMBLY_HOME=<dir>`` overrides both. The
+checkout's ``experiments/`` is not a resource: nothing in the package reads it.
 """
 
 from __future__ import annotations
@@ -14,9 +15,9 @@ _PKG = Path(__file__).resolve().parent
 
 
 def resource_root() -> Path:
-    """The folder holding ``trees/``, ``controllers/``, ``policies/`` and ``assets/``:
-    ``$BT_ASSEMBLY_HOME`` if set, else the checkout when the package runs from one, else the
-    wheel's ``bt_assembly/data``."""
+    """The folder holding ``trees/``, ``controllers/``, ``policies/``, ``suites/`` and
+    ``assets/``: ``$BT_ASSEMBLY_HOME`` if set, else the checkout when the package runs from
+    one, else the wheel's ``bt_assembly/data``."""
     env = os.environ.get("BT_ASSEMBLY_HOME")
     if env:
         return Path(env)
