@@ -12,12 +12,12 @@ import mujoco
 import numpy as np
 
 from bt_assembly.control.ik import dls_step, posture_step
+from bt_assembly.geometry import rot_z
 from bt_assembly.sim.cell import Cell, make_cell
 from bt_assembly.sim.cell_spec import Geometry, entrance_height
 from bt_assembly.sim.faults import GraspLoosen
 from bt_assembly.sim.plant import SimPlant
 from bt_assembly.sim.robots import HOME_Q
-from bt_assembly.sim.rotations import rot_z
 from bt_assembly.sim.scenario import EpisodeParams, Scenario
 from bt_assembly.sim.sensors import Faults, Sensors
 

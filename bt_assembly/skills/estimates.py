@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bt_assembly.sim.rotations import rot_x, rot_y
+from bt_assembly.geometry import rot_x, rot_y
 
 if TYPE_CHECKING:
     from bt_assembly.control.loop import ControlLoop
