@@ -411,9 +411,9 @@ def test_a_fragile_parts_insertion_slows_with_its_limit(full_speed_n, monkeypatc
     # A nearly aligned peg (its tilts never probed) at a 10 N limit, seed 7009: pushed at
     # 10 / 16 of the full speed it strikes the bore wall at 23 N; at 10 / 40 (the speed in
     # proportion to the limit, below the default 40 N) its peak is the engage's, 9.6 N.
-    from bt_assembly.skills import contact_leaves
+    from bt_assembly.skills import push
 
-    monkeypatch.setattr(contact_leaves, "PUSH_FULL_SPEED_N", full_speed_n)
+    monkeypatch.setattr(push, "PUSH_FULL_SPEED_N", full_speed_n)
     r = _run(FRAGILE_ALIGNED, 7009)
     assert r.success(), r.failure_reason()
     peak = r.record()["peak_force_n"]
@@ -538,10 +538,10 @@ def test_the_edge_kick_stays_below_the_torque_a_settled_face_may_show(capped, mo
     # 0.5 x 3.4 N x 8 mm = 0.014 N m of tilting torque, less than the 0.03 N m kick that the
     # face holds once it lands; it timed out at 9 s showing 0.034 N m. Capped at 0.8 of that
     # limit the face lands, settles and the peg inserts.
-    from bt_assembly.skills import contact_leaves
+    from bt_assembly.skills import tilt_probe
 
     if not capped:
-        monkeypatch.setattr(contact_leaves, "KICK_SETTLE_FRAC", 100.0)
+        monkeypatch.setattr(tilt_probe, "KICK_SETTLE_FRAC", 100.0)
     r = _touch_of_0_2_rad(Runner(TREE, default_scenario().with_overrides(
         {"force_limit_n": 10.0, "peg_side_m": [0.015, 0.025]}), 40018, GAINS))
     r.run()

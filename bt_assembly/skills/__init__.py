@@ -4,7 +4,10 @@ registry and the YAML loader. Importing this package registers every built-in no
 from bt_assembly.skills import (  # noqa: F401  (each registers its node types)
     composites,
     conditions,
-    contact_leaves,
     decorators,
+    entrance,
     motion_leaves,
+    push,
+    tilt_probe,
+    touch,
 )

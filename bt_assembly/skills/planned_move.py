@@ -26,12 +26,11 @@ if TYPE_CHECKING:  # the context needs MuJoCo; loading a tree does not
 
 BLOCKED_M = 0.006
 BLOCKED_TICKS = 2
-BLOCKED_MIN_N = 10.0  # above the F/T's reading of the tool's inertia at 2 m/s^2 (~5 N)
+BLOCKED_MIN_N = 10.0  # well above the F/T's reading of the tool's own inertia in free space
 BLOCKED_FORCE_TICKS = 2  # a force above the limit on 2 ticks: one F/T spike is not a collision
 BLOCKED_FORCE_WINDOW = (3, 8)  # ... or on 3 of the last 8 ticks (16 ms): a contact that
-# chatters is one (a scrape along the fixture top rose above 40 N every second or third tick
-# with 2-12 N between, faults/hole_far seed 3009); isolated spikes in 1 % of the ticks
-# (faults/wrench_spikes) come 3 in 8 about once in 18,000 ticks
+# chatters (a scrape, above the limit every second or third tick) is a collision too, while
+# isolated sensor spikes only rarely fall 3 in 8
 BLOCKED_CLEAR_M = 0.002
 
 Plan = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -92,7 +91,7 @@ class PlannedMove:
 
     def _blocked(self, obs: Any, planned: np.ndarray, path: bool = True) -> bool:
         """Guard of a free-space move: with servo-lag feed-forward the tip tracks its plan
-        within about 3 mm at 0.25 m/s (measured), so once the plan is
+        well within :data:`BLOCKED_M`, so once the plan is
         :data:`BLOCKED_CLEAR_M` from its start, a tip more than :data:`BLOCKED_M` off the plan
         on :data:`BLOCKED_TICKS` consecutive ticks, or a contact force above half the part's
         force limit (at least :data:`BLOCKED_MIN_N`) on :data:`BLOCKED_FORCE_TICKS`

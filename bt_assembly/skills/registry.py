@@ -45,7 +45,10 @@ BUILTIN_MODULES: tuple[str, ...] = (
     "bt_assembly.skills.decorators",
     "bt_assembly.skills.conditions",
     "bt_assembly.skills.motion_leaves",
-    "bt_assembly.skills.contact_leaves",
+    "bt_assembly.skills.touch",
+    "bt_assembly.skills.tilt_probe",
+    "bt_assembly.skills.entrance",
+    "bt_assembly.skills.push",
 )
 
 _TYPES: dict[str, type] = {}

@@ -67,10 +67,10 @@ def collect_finished_runs() -> None:
     A finished run's objects form reference cycles (py_trees' parent links, the context its
     behaviours share, a training env's policy callback), so only the cyclic collector frees
     them, and with them the episode's MuJoCo model and data. Beside the large heap of the
-    imported libraries, Python's thresholds put that collection off for dozens of episodes:
-    measured, 8.5 MB per suite episode and 24 MB per training-env episode stayed allocated
-    (a training run's two env processes had reached 4 GB each at 75k env steps). One full
-    collection took about 130 ms there, about 7 ms per episode every 20.
+    imported libraries, Python's generation thresholds put that collection off for dozens of
+    episodes, so a long suite or training run would hold many finished episodes' memory. A
+    full collection every :data:`GC_EVERY` runners bounds what is held to that many
+    episodes, at a cost per episode of a twentieth of one collection.
     """
     global _runners_built
     _runners_built += 1
