@@ -28,7 +28,7 @@ def main() -> int:
     a = ap.parse_args()
     os.environ.setdefault("MENAGERIE_ROOT", os.path.join(os.path.dirname(__file__), "..", "..",
                                                          "shared", "menagerie"))
-    from bt_assembly.cli import load_policies
+    from bt_assembly.learn.policy_select import load_policies
     from bt_assembly.paths import resource
     from bt_assembly.sim.scenario import default_scenario
     from bt_assembly.skills.runner import Runner

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from collections.abc import Callable
@@ -16,17 +15,14 @@ from typing import TYPE_CHECKING, Any
 
 from bt_assembly.argtypes import SEED_MAX, float_range, int_range
 from bt_assembly.errors import BtAssemblyError
-from bt_assembly.paths import resource, shipped_policy_tree
+from bt_assembly.learn.policy_select import load_policies  # also importable from here
+from bt_assembly.paths import resource
 from bt_assembly.reader import check_writable
 
 if TYPE_CHECKING:
     from bt_assembly.skills.runner import Runner
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-
-
-def _default_policy() -> str:
-    return str(resource("policies", "shipped", "policy.npz"))
 
 
 def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -58,30 +54,6 @@ def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="with --monitor: wait up to S seconds for a browser to open the page "
                         "before the first tick (default 0: start at once)")
     p.set_defaults(func=cmd_run)
-
-
-def _trained_on(tree_file: str) -> bool:
-    """Whether ``tree_file`` is the tree the shipped policy was trained on (the probing
-    strategy, trees/probe/assembly.yaml): 'auto' uses the shipped policy only there, since
-    a residual trained on one skill is not known to help another."""
-    try:
-        return os.path.samefile(tree_file, shipped_policy_tree())
-    except OSError:
-        return False
-
-
-def load_policies(spec: str, tree_file: str) -> tuple[dict[str, Any], str]:
-    """Policies for the tree's residual leaves from ``spec`` ('none', 'auto' or a path)."""
-    if spec == "none":
-        return {}, "none"
-    path = _default_policy() if spec == "auto" else spec
-    if spec == "auto" and not os.path.exists(path):
-        return {}, "none (no shipped policy)"
-    if spec == "auto" and not _trained_on(tree_file):
-        return {}, "none (the shipped policy was trained on trees/probe/assembly.yaml)"
-    from bt_assembly.learn.runtime import policies_from_file
-
-    return policies_from_file(path), path
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -221,20 +193,72 @@ def _start_monitor(runner: Any, args: argparse.Namespace) -> Any:
     return monitor
 
 
+SUBCOMMAND_MODULES: dict[str, tuple[str, ...]] = {
+    "bt_assembly.cli_trees": ("validate", "render", "replay"),
+    "bt_assembly.learn.cli": ("train", "curves", "audit"),
+    "bt_assembly.suites.cli": ("sweep", "eval"),
+    "bt_assembly.monitor.cli": ("view",),
+    "bt_assembly.cli_schema": ("schema",),
+}
+"""The modules that register the subcommands beside ``run``, and the subcommands each one
+registers (named here so that a module that fails to import still leaves its subcommands
+in place, each saying why it cannot run)."""
+
+
+def _import_failure(module: str, exc: BaseException) -> tuple[str, bool]:
+    """Why ``module`` failed to import, in one line, and whether a third-party package is
+    missing (``ModuleNotFoundError`` for a module outside ``bt_assembly``: an optional
+    dependency not installed) rather than the project's own code failing."""
+    missing = exc.name if isinstance(exc, ModuleNotFoundError) else None
+    if missing and missing.split(".")[0] != "bt_assembly":
+        return (f"{module} needs the package {missing.split('.')[0]!r}, which is not "
+                "installed (pip install -e '.[dev]' installs every optional dependency)"), True
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return f"{module} failed to import: {type(exc).__name__}" + (f": {first}" if first else ""), \
+        False
+
+
+def _add_unavailable(sub: argparse._SubParsersAction, names: tuple[str, ...],  # type: ignore[type-arg]
+                     why: str) -> None:
+    """Registers each of ``names`` not yet registered as a subcommand that takes any
+    arguments and exits 2 with ``why`` on one line."""
+    for name in names:
+        if name in sub.choices:
+            continue
+        # no option prefix: every argument (-h included) is one of the ignored ``args``
+        p = sub.add_parser(name, help=f"(unavailable: {why})", add_help=False,
+                           prefix_chars="\0")
+        p.add_argument("args", nargs="*", help=argparse.SUPPRESS)
+        p.set_defaults(func=lambda args, name=name: _unavailable(name, why))
+
+
+def _unavailable(name: str, why: str) -> int:
+    print(f"bt-assembly: error: {name} is unavailable: {why}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """The ``bt-assembly`` argument parser: ``run`` and the subcommands of the tree, training, suite
-    and monitor modules (a module whose optional dependencies are missing is left out)."""
+    """The ``bt-assembly`` argument parser: ``run`` and the subcommands of the tree, training,
+    suite, monitor and schema modules (:data:`SUBCOMMAND_MODULES`). A module that fails to import
+    leaves its subcommands in place, each exiting 2 with the reason on one line; when the
+    project's own code failed (not a missing optional package) that line is also printed on
+    stderr now, as a warning."""
+    import importlib
+
     parser = argparse.ArgumentParser(prog="bt-assembly", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     _add_run(sub)
-    for extra in ("bt_assembly.cli_trees", "bt_assembly.learn.cli", "bt_assembly.suites.cli",
-                  "bt_assembly.monitor.cli", "bt_assembly.cli_schema"):
+    for extra, names in SUBCOMMAND_MODULES.items():
         try:
-            mod = __import__(extra, fromlist=["add_subcommands"])
-        except ImportError:
-            continue
-        register = getattr(mod, "add_tree_subcommands", None) or mod.add_subcommands
-        register(sub)
+            mod = importlib.import_module(extra)
+            register = getattr(mod, "add_tree_subcommands", None) or mod.add_subcommands
+            register(sub)
+        except Exception as exc:  # noqa: BLE001 - reported on one line, never a traceback
+            why, optional = _import_failure(extra, exc)
+            if not optional:
+                print(f"bt-assembly: warning: {why} ({', '.join(names)} unavailable)",
+                      file=sys.stderr)
+            _add_unavailable(sub, names, why)
     return parser
 
 

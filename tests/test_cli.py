@@ -74,3 +74,63 @@ def test_video_records_frames(tmp_path) -> None:  # type: ignore[no-untyped-def]
                  "--video", str(out)])
     assert code == 1  # 0.5 s is too short to insert; the video is still written
     assert out.exists() and out.stat().st_size > 1000
+
+
+def test_every_subcommand_module_registers_the_names_the_parser_lists() -> None:
+    # SUBCOMMAND_MODULES names each module's subcommands so that a module that fails to
+    # import still leaves them in place; it must name what the modules really register.
+    from bt_assembly.cli import SUBCOMMAND_MODULES, build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    listed = [n for names in SUBCOMMAND_MODULES.values() for n in names]
+    assert list(sub.choices) == ["run", *listed]  # type: ignore[union-attr]
+
+
+def _broken_module(tmp_path, monkeypatch, name: str, body: str) -> None:  # type: ignore[no-untyped-def]
+    """Points the eval/sweep entry of SUBCOMMAND_MODULES at a module ``name`` whose import
+    runs ``body``."""
+    import sys
+
+    from bt_assembly import cli
+
+    (tmp_path / f"{name}.py").write_text(body)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, name, raising=False)
+    table = {(name if m == "bt_assembly.suites.cli" else m): names
+             for m, names in cli.SUBCOMMAND_MODULES.items()}
+    monkeypatch.setattr(cli, "SUBCOMMAND_MODULES", table)
+
+
+@pytest.mark.parametrize("body, reason", [
+    ("x = undefined_name\n", "failed to import: NameError: name 'undefined_name' is not defined"),
+    ("from bt_assembly import no_such_module\n", "failed to import: ImportError: cannot import"),
+    ("import bt_assembly.no_such_module\n", "failed to import: ModuleNotFoundError: No module"),
+])
+def test_a_broken_subcommand_module_is_a_one_line_error_not_a_vanished_command(
+        tmp_path, monkeypatch, capsys, body: str, reason: str) -> None:  # type: ignore[no-untyped-def]
+    # A bug in the suites' CLI module must not make `eval` vanish (argparse would answer
+    # "invalid choice"): the warning names the module and the reason on one line, and
+    # `eval` itself exits 2 with that reason.
+    _broken_module(tmp_path, monkeypatch, "broken_suites_cli", body)
+    assert main(["eval", "--suite", "sanity", "--episodes", "1"]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 2 and "Traceback" not in err, err
+    assert lines[0].startswith("bt-assembly: warning: broken_suites_cli " + reason)
+    assert lines[0].endswith("(sweep, eval unavailable)")
+    assert lines[1].startswith("bt-assembly: error: eval is unavailable: broken_suites_cli "
+                               + reason)
+
+
+def test_a_missing_optional_package_is_named_when_its_subcommand_runs(
+        tmp_path, monkeypatch, capsys) -> None:  # type: ignore[no-untyped-def]
+    _broken_module(tmp_path, monkeypatch, "needs_extra_cli", "import not_installed_pkg_xyz\n")
+    assert main(["sweep", "--grid", "a=0:1:2"]) == 2
+    err = capsys.readouterr().err
+    assert err == ("bt-assembly: error: sweep is unavailable: needs_extra_cli needs the package "
+                   "'not_installed_pkg_xyz', which is not installed (pip install -e '.[dev]' "
+                   "installs every optional dependency)\n")
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "(unavailable: needs_extra_cli needs the package" in capsys.readouterr().out

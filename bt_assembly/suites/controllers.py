@@ -178,11 +178,12 @@ _POLICY_CACHE: dict[tuple[str, str], dict[str, Any]] = {}
 
 
 def cached_policies(spec: str, tree: str) -> dict[str, Any]:
-    """The policies of ``spec`` for ``tree`` (:func:`bt_assembly.cli.load_policies`), loaded
-    once per process; a missing optional dependency is a :class:`PolicyError`."""
+    """The policies of ``spec`` for ``tree``
+    (:func:`bt_assembly.learn.policy_select.load_policies`), loaded once per process; a
+    missing optional dependency is a :class:`PolicyError`."""
     key = (spec, tree)
     if key not in _POLICY_CACHE:
-        from bt_assembly.cli import load_policies
+        from bt_assembly.learn.policy_select import load_policies
 
         try:
             policies, _ = load_policies(spec, tree)
