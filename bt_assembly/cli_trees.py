@@ -7,6 +7,10 @@
     no known kind lists the kinds). Exit 0 when all are valid, 2 otherwise.
 ``bt-assembly render TREE [-o OUT.dot|OUT.svg|OUT.png] [--ascii]``
     Writes the tree's graph (py_trees' ``dot_tree``, the graph ``render_dot_tree`` writes).
+    A file with skills but no ``root:`` (a skill library such as ``trees/insert.yaml``) is
+    drawn as one diagram of the skills it defines, each expanded as a tree's use of it
+    expands it: one skill is the diagram's root; several are subtrees of one root node named
+    ``skills of FILE`` (:func:`bt_assembly.skills.loader.load_skills`).
     ``.dot`` needs only pydot. ``.svg``/``.png`` are laid out by Graphviz's ``dot`` program
     when it is installed, else (or with ``--engine python``) by the pure-Python tree layout of
     :mod:`bt_assembly.treelayout`, with the same labels, shapes and colours. ``--ascii`` (the
@@ -65,10 +69,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     without Graphviz, an output that cannot be written or a failed rendering."""
     import py_trees
 
-    from bt_assembly.skills.loader import load_tree
+    from bt_assembly.skills.loader import load_skills
 
     try:
-        tree = load_tree(args.tree)
+        tree = load_skills(args.tree)
     except ConfigError as exc:
         print(str(exc), file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -145,8 +149,10 @@ def add_tree_subcommands(subparsers: argparse._SubParsersAction) -> None:  # typ
     p.set_defaults(func=cmd_validate)
 
     p = subparsers.add_parser("render", help="draw a tree (.dot/.svg/.png or text)",
-                              description="Draw a tree file as a graph or as text.")
-    p.add_argument("tree", metavar="TREE", help="tree YAML")
+                              description="Draw a tree file as a graph or as text. A file "
+                              "with skills but no root: draws the skills it defines, as one "
+                              "diagram (several: each a subtree of one root).")
+    p.add_argument("tree", metavar="TREE", help="tree YAML (or a skill library)")
     p.add_argument("-o", "--output", metavar="OUT",
                    help="output file: .dot, .svg or .png (no Graphviz needed)")
     p.add_argument("--ascii", action="store_true",

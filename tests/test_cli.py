@@ -44,6 +44,33 @@ def test_render_dot_and_ascii(tmp_path, capsys) -> None:  # type: ignore[no-unty
     assert "ProbeTilt" in capsys.readouterr().out
 
 
+def test_render_draws_the_skills_of_a_file_without_root(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    # trees/insert.yaml defines one skill and no root: the skill is the diagram's root.
+    svg = tmp_path / "insert.svg"
+    assert main(["render", str(resource("trees", "insert.yaml")), "-o", str(svg),
+                 "--engine", "python"]) == 0
+    text = svg.read_text()
+    assert text.startswith("<svg") or "<svg" in text[:200]
+    assert "PushAlongBore" in text and "Insert" in text
+    capsys.readouterr()
+    # Several skills (the file's own, not those of its includes): one diagram, each skill a
+    # subtree of a root named after the file, in file order.
+    lib = tmp_path / "lib.yaml"
+    lib.write_text(f"include: [{resource('trees', 'align.yaml')}]\n"
+                   "skills:\n"
+                   "  Touch: {action: {type: MakeContact}}\n"
+                   "  Press: {pre: [{ref: grasped}], action: {type: Push, name: P}}\n")
+    assert main(["render", str(lib)]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert "skills of lib.yaml" in lines[0]
+    assert "Touch" in out and "Press" in out and "MakeContact" in out
+    assert out.index("Touch") < out.index("Press") and "ProbeTilt" not in out
+    # Nothing to draw: conditions only.
+    assert main(["render", str(resource("trees", "conditions.yaml"))]) == 2
+    assert "no 'root:' and no skills: nothing to draw" in capsys.readouterr().err
+
+
 def test_run_failed_insertion_exits_1_and_logs(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     log = tmp_path / "run.jsonl"
     code = main(["run", "--json", "--policy", "none", "--seed", "1", *STRAIGHT,

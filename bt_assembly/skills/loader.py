@@ -161,6 +161,50 @@ def load_tree(path: str | os.PathLike[str], *,
     return build_tree_from_mapping(load_yaml(path), path, context_factory=context_factory)
 
 
+class SkillLibrary(Behaviour):
+    """The root of a skill library's diagram (:func:`load_skills`): it only holds the skills
+    as its children, to be drawn; it is not a tree to run (it never ticks them)."""
+
+    def __init__(self, name: str, children: list[Behaviour]) -> None:
+        super().__init__(name)
+        for child in children:
+            child.parent = self
+            self.children.append(child)
+
+    def update(self) -> py_trees.common.Status:
+        """FAILURE: a library is drawn, not run."""
+        return py_trees.common.Status.FAILURE
+
+
+def load_skills(path: str | os.PathLike[str]) -> LoadedTree:
+    """The tree of ``path`` to draw: its ``root:`` when it has one (as :func:`load_tree`),
+    else the skills the file defines (its own ``skills:``; those of its includes when it
+    defines none), each built as a tree's use of it would build it. One skill is the
+    diagram's root; several hang, in file order, under a :class:`SkillLibrary` named after
+    the file. A file with neither is a :class:`ConfigError`."""
+    path = os.fspath(path)
+    data = load_yaml(path)
+    if isinstance(data, Mapping) and "root" in data:
+        return build_tree_from_mapping(data, path)
+    registry.load_builtin_types()
+    _build(data, path, require_root=False)  # checks the whole file, as validate does
+    lib = Library()
+    collect(data, path, lib, [], set())
+    own = [d for d in lib.skills.values() if os.path.abspath(d.file) == os.path.abspath(path)]
+    defs = own or list(lib.skills.values())
+    if not defs:
+        raise ConfigError("no 'root:' and no skills: nothing to draw (a file of conditions "
+                          "only is drawn where a tree uses them)", file=path,
+                          line=getattr(data, "line", None))
+    builder = Builder(lib)
+    for d in lib.conditions.values():
+        builder.condition_def(d)
+    built: list[Behaviour] = [builder.skill(d, f"skills/{d.name}") for d in defs]
+    root = (built[0] if len(built) == 1
+            else SkillLibrary(f"skills of {os.path.basename(path)}", built))
+    return LoadedTree(root=root, skills=skills_in(root), file=path, files=lib.files)
+
+
 def _looks_like_tree(data: Any) -> bool:
     if not isinstance(data, Mapping) or not data:
         return False
