@@ -137,7 +137,7 @@ def test_ray_retries_an_episode_whose_worker_is_killed(ray_local, suite_file: Pa
     deadline = time.monotonic() + 60
     while killed is None and time.monotonic() < deadline and th.is_alive():
         for pid, cmd in _descendants(os.getpid()).items():
-            if cmd.startswith("ray::_indexed"):  # a worker running an episode right now
+            if cmd.startswith("ray::run_indexed"):  # a worker running an episode right now
                 os.kill(pid, signal.SIGKILL)
                 killed = pid
                 break
@@ -288,7 +288,9 @@ def test_pool_workers_start_with_their_warmed_heap_frozen_and_the_parent_does_no
 def test_freeze_heap_freezes_once_per_process(monkeypatch: pytest.MonkeyPatch) -> None:
     import gc
 
-    monkeypatch.setattr(backends, "_heap_frozen", False)
+    from bt_assembly.suites import worker
+
+    monkeypatch.setattr(worker, "_heap_frozen", False)
     try:
         backends.freeze_heap()
         frozen = gc.get_freeze_count()

@@ -176,7 +176,7 @@ def _start_ray(args: argparse.Namespace) -> None:
     """With ``--ray``, imports Ray now: a missing extra is a one-line error before anything
     runs."""
     if args.ray is not None:
-        from bt_assembly.suites.backends import import_ray
+        from bt_assembly.suites.ray_backend import import_ray
 
         import_ray()
 

@@ -120,19 +120,21 @@ def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 1, progress: bool = F
     """Runs the tasks and returns the results in task order: with ``ray`` (an address, or
     ``local`` for a local instance of ``workers`` CPUs) as Ray tasks, else in this process
     for one worker, else in a pool of ``workers`` processes
-    (:mod:`bt_assembly.suites.backends`). The records are the same either way."""
+    (:mod:`bt_assembly.suites.pool`, :mod:`bt_assembly.suites.ray_backend`). The records are
+    the same either way."""
     from tqdm import tqdm
 
-    from bt_assembly.suites import backends
+    from bt_assembly.suites.pool import LocalPool
+    from bt_assembly.suites.ray_backend import RaySession, run_ray
 
     def bar() -> Any:
         return tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress,
                     dynamic_ncols=True)
 
     if ray is not None:
-        with backends.RaySession(ray, num_cpus=workers if ray == "local" else None), \
+        with RaySession(ray, num_cpus=workers if ray == "local" else None), \
                 bar() as b:
-            return backends.run_ray(tasks, on_result=lambda i, r: b.update(1))
+            return run_ray(tasks, on_result=lambda i, r: b.update(1))
     if workers <= 1 or len(tasks) <= 1:
         out = []
         with bar() as b:
@@ -141,7 +143,7 @@ def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 1, progress: bool = F
                 b.update(1)
         return out
     # The pool first: forked workers (LocalPool(start_method="fork")) want no thread running.
-    with backends.LocalPool(min(workers, len(tasks)), warm_tasks=tasks) as pool, bar() as b:
+    with LocalPool(min(workers, len(tasks)), warm_tasks=tasks) as pool, bar() as b:
         return pool.run(tasks, on_result=lambda i, r: b.update(1))
 
 
