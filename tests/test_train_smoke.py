@@ -81,6 +81,40 @@ def test_outputs(run):
     assert TrainConfig.from_yaml(out / "config.yaml") == small_config()
 
 
+def test_train_command_ends_with_a_summary_or_json(run, tmp_path, capsys, monkeypatch):
+    """`bt-assembly train` ends with lines a person reads (not the TrainResult's repr), and
+    with --json with one JSON object of the result on stdout, nothing else."""
+    from bt_assembly.cli import main
+    from bt_assembly.learn.cli import train_summary
+
+    _, res = run
+    text = train_summary(res)
+    assert "TrainResult(" not in text and "PosixPath" not in text
+    assert text.splitlines()[0].startswith("trained: 600 env steps in ")
+    assert str(res.out_dir) in text
+    assert f"best: step {res.best_step}, eval success" in text and str(res.policy_path) in text
+
+    monkeypatch.setitem(gym.registry, "toy/Reach-v0",
+                        gym.envs.registration.EnvSpec("toy/Reach-v0", entry_point=Reach))
+    cfg = tmp_path / "toy.yaml"
+    cfg.write_text("env_id: toy/Reach-v0\ntotal_steps: 200\nnet_arch: [16, 16]\n"
+                   "batch_size: 32\nbuffer_size: 1000\nlearning_starts: 50\n"
+                   f"eval_every: 100\neval_episodes: 2\ncheckpoint_every: 100\n"
+                   f"history_len: {HISTORY}\n")
+    out = tmp_path / "run"
+    capsys.readouterr()
+    assert main(["train", "--config", str(cfg), "--out", str(out), "--no-nominal",
+                 "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)  # the whole of stdout is the one object
+    assert got["num_timesteps"] == 200 and got["out_dir"] == str(out)
+    assert got["policy_path"] == str(out / "policy.npz") and (out / "policy.npz").is_file()
+    assert [r["step"] for r in got["evals"]] == [100, 200]
+    assert got["interrupted"] is None and got["resume_command"] is None
+    assert got["nominal"] is None and got["resumed_from"] is None
+    assert set(got) >= {"best_step", "best_success_rate", "best_mean_return", "wall_s",
+                        "best_model_path"}
+
+
 def test_checkpoints(run):
     out, _ = run
     ckpts = list_checkpoints(out)

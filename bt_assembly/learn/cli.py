@@ -7,12 +7,15 @@ import json
 import os
 import shlex
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bt_assembly.argtypes import int_range
 from bt_assembly.reader import check_writable
+
+if TYPE_CHECKING:
+    from bt_assembly.learn.train import TrainResult
 
 MAX_STEPS = 10**10
 """Most env steps ``--steps`` takes."""
@@ -51,6 +54,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         "observation and actions must fit the config (not with --resume)")
     p.add_argument("--no-nominal", action="store_true",
                    help="skip evaluating the nominal controller on the eval seeds")
+    p.add_argument("--json", action="store_true",
+                   help="print the result as one JSON object on stdout (no progress bar; "
+                        "the other lines go to stderr)")
     p.set_defaults(func=cmd_train)
     c = sub.add_parser("curves", help="plot the training curves of several runs on one figure",
                        description="Success rate and mean return against env steps of each "
@@ -195,6 +201,40 @@ def cmd_audit(args: argparse.Namespace) -> int:
     return 0
 
 
+def train_summary(result: TrainResult) -> str:
+    """The lines ``bt-assembly train`` ends with (a :class:`~bt_assembly.learn.train.TrainResult`
+    for a person): the steps, the time and the folder, then the best evaluation and the policy
+    exported from it."""
+    resumed = f", resumed from step {result.resumed_from}" if result.resumed_from else ""
+    lines = [f"trained: {result.num_timesteps} env steps in {result.wall_s:.1f} s into "
+             f"{result.out_dir}{resumed}"]
+    success = ("n/a" if result.best_success_rate is None
+               else f"{result.best_success_rate:.2f}")
+    lines.append(f"  best: step {result.best_step}, eval success {success}, mean return "
+                 f"{result.best_mean_return:.1f} ({len(result.evals)} evaluation(s))")
+    lines.append(f"  policy: {result.policy_path} (model {result.best_model_path})")
+    return "\n".join(lines)
+
+
+def train_result_json(result: TrainResult, nominal: dict[str, Any] | None = None,
+                      resume_command: str | None = None) -> dict[str, Any]:
+    """``bt-assembly train --json``'s object: every field of the
+    :class:`~bt_assembly.learn.train.TrainResult` (paths as strings, ``evals`` the evaluation
+    rows), the nominal controller's evaluation on the eval seeds (``nominal``, or null) and,
+    after a stop, the command that continues the run (``resume_command``, else null)."""
+    from dataclasses import fields
+
+    from bt_assembly.learn.train_config import to_plain
+
+    out: dict[str, Any] = {}
+    for f in fields(result):
+        value = getattr(result, f.name)
+        out[f.name] = str(value) if isinstance(value, os.PathLike) else to_plain(value)
+    out["nominal"] = to_plain(nominal)
+    out["resume_command"] = resume_command
+    return out
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     """Trains; the nominal controller is evaluated on the eval seeds once (at the first
     evaluation, or read back from ``nominal.json`` on resume) and ``curve.png`` is redrawn
@@ -255,16 +295,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     steps = args.steps
     if steps is None and saved_cfg is not None:
         steps = saved_cfg.total_steps  # the run's own target
-    result = train(cfg, out, steps=steps, resume=args.resume, on_eval=redraw, init=args.init)
+    result = train(cfg, out, steps=steps, resume=args.resume, on_eval=redraw, init=args.init,
+                   progress=not args.json)
     try:  # after a stop, no nominal evaluation: the process was asked to end
         redraw(with_nominal=result.interrupted is None)
     except Exception as exc:  # noqa: BLE001 - the run itself is saved; say so and go on
         print(f"warning: could not draw {os.path.join(out, 'curve.png')}: {exc}",
               file=sys.stderr)
-    print(f"trained: {result}")
-    if nominal is not None:
-        print(f"nominal on the eval seeds: success {nominal['success_rate']}, "
-              f"mean return {nominal['mean_return']:.1f}")
+    resume_cmd = None
     if result.interrupted is not None:
         again = ["--config", args.config, "--out", out, "--resume"]
         if args.env:
@@ -273,8 +311,18 @@ def cmd_train(args: argparse.Namespace) -> int:
             again += ["--n-envs", str(cfg.n_envs)]
         if args.no_nominal:
             again.append("--no-nominal")
+        resume_cmd = "bt-assembly train " + shlex.join(str(a) for a in again)
+    if args.json:
+        print(json.dumps(train_result_json(result, nominal, resume_cmd)))
+    else:
+        print(train_summary(result))
+    if nominal is not None:
+        print(f"nominal on the eval seeds: success {nominal['success_rate']}, "
+              f"mean return {nominal['mean_return']:.1f}",
+              file=sys.stderr if args.json else sys.stdout)
+    if result.interrupted is not None:
         print(f"interrupted by {result.interrupted} at step {result.num_timesteps} of "
-              f"{steps or cfg.total_steps}; continue with: bt-assembly train "
-              + shlex.join(str(a) for a in again))
+              f"{steps or cfg.total_steps}; continue with: {resume_cmd}",
+              file=sys.stderr if args.json else sys.stdout)
         return 128 + int(signal.Signals[result.interrupted])
     return 0
