@@ -2,8 +2,10 @@
 Each tick runs one policy period (12 or 13 control ticks at 500 Hz) of the hybrid controller,
 plus the residual policy when the leaf's ``residual`` parameter names one that the context
 provides. The leaves themselves: :mod:`bt_assembly.skills.motion_leaves` (free-space moves)
-and :mod:`bt_assembly.skills.contact_leaves` (contact, probing, search, insertion); their
-planned moves: :mod:`bt_assembly.skills.planned_move`.
+and the contact leaves: :mod:`bt_assembly.skills.touch` (contact),
+:mod:`bt_assembly.skills.tilt_probe` (probing), :mod:`bt_assembly.skills.entrance` (engaging,
+search) and :mod:`bt_assembly.skills.push` (insertion); their planned moves:
+:mod:`bt_assembly.skills.planned_move`.
 
 Lifecycle (py_trees): nothing is touched in ``__init__``; ``setup(context=...)`` stores the
 context; ``initialise()`` latches the leaf's goal from the current observation;
