@@ -41,7 +41,7 @@ class PegGrasped(ConditionBehaviour):
         """The in-hand peg pose against its pose when the run started: position slip [m] and
         rotation [rad], each within its limit."""
         ctx = self.context
-        pos, _ = ctx.episode.peg_in_mount()
+        pos, _ = ctx.part.in_hand_pose()
         slip = float(np.linalg.norm(pos - ctx.estimates.grasp_ref[0]))
         ang = ctx.estimates.in_hand_turn()
         ok = slip <= self.params["max_slip_m"] and ang <= self.params["max_rot_rad"]
@@ -155,7 +155,7 @@ class FlatContact(ConditionBehaviour):
         """The tip height (task z) against ``peg_side sin(max_tilt_rad) + margin_m``."""
         ctx = self.context
         o = _obs(ctx)
-        side = float(ctx.episode.params.peg_side)
+        side = ctx.part.peg_side
         p = self.params
         limit = side * float(np.sin(p["max_tilt_rad"])) + p["margin_m"]
         h = float(o.pos[2])
@@ -199,7 +199,7 @@ class Inserted(ConditionBehaviour):
     def goal(self) -> float:
         """The depth goal [m]: ``depth_m`` when set, else the episode's sampled insertion depth."""
         d = self.params["depth_m"]
-        return float(d) if d > 0 else float(self.context.episode.params.insert_depth)
+        return float(d) if d > 0 else self.context.part.insert_depth
 
     def evaluate(self) -> tuple[bool, str]:
         """The slip-corrected tip depth (or the kinematic one) against :meth:`goal` less
@@ -251,10 +251,7 @@ class InWorkspace(ConditionBehaviour):
         o = _obs(self.context)
         p = dict(self.params)
         if not p["below_m"]:
-            from bt_assembly.config import as_range
-
-            deepest = as_range(self.context.episode.scenario["insert_depth_m"])[1]
-            p["below_m"] = float(deepest) + 0.025
+            p["below_m"] = self.context.part.deepest_insert_depth + 0.025
         lat = float(max(abs(o.pos[0]), abs(o.pos[1])))
         ok = lat <= p["lateral_m"] and -p["below_m"] <= o.pos[2] <= p["above_m"]
         return ok, (f"tip at ({o.pos[0] * 1e3:.1f}, {o.pos[1] * 1e3:.1f}, {o.pos[2] * 1e3:.1f}) mm"

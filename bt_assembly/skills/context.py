@@ -31,6 +31,7 @@ from bt_assembly.errors import SimulationError
 from bt_assembly.sim.episode import Episode
 from bt_assembly.skills.estimates import Estimates
 from bt_assembly.skills.obs import ObservationHistory
+from bt_assembly.skills.part import Part
 from bt_assembly.skills.run_log import RunLog, Violation
 
 CONTROL_HZ = 500
@@ -80,12 +81,16 @@ class SkillContext:
     """The samples ``S_t`` of the action leaves' periods (the policy's observation)."""
     estimates: Estimates = field(init=False)
     """Tilts, tip model, align goal and in-hand slip (:mod:`bt_assembly.skills.estimates`)."""
+    part: Part = field(init=False)
+    """The declared part and its sensing (:mod:`bt_assembly.skills.part`): what the leaves and
+    conditions read of the part, instead of the episode."""
     period: PeriodStats = field(default_factory=PeriodStats)
     log: RunLog = field(default_factory=RunLog)
 
     def __post_init__(self, history_len: int) -> None:
         self.history = ObservationHistory(history_len)
         self.estimates = Estimates(self.episode, self.loop)
+        self.part = Part(self.episode)
 
     @property
     def sim_time(self) -> float:

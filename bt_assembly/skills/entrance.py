@@ -160,8 +160,8 @@ class SpiralSearch(ControlAction):
         frac = p["capture_pitch_frac"]
         if not frac:
             return float(p["pitch_m"])
-        part = self.context.episode.params
-        return min(float(p["pitch_m"]), frac * (float(part.chamfer) + float(part.clearance)))
+        part = self.context.part
+        return min(float(p["pitch_m"]), frac * (part.chamfer + part.clearance))
 
     def _point(self, z: float) -> np.ndarray:
         r = self.pitch * self.theta / (2 * math.pi)

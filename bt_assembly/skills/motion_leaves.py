@@ -98,7 +98,7 @@ class Approach(ReachPose):
             if self.params["reset_tip_model"]:
                 est.clear_tilt()
             bound = self.params["mirror_tilt_rad"]
-            side = float(self.context.episode.params.peg_side)
+            side = self.context.part.peg_side
             if (bound and self.params["mirror_estimate"] and est.tilt is not None
                     and 0.0 < abs(est.tilt[0]) < est.pivot_tilt(side) < bound):
                 est.mirror_sense = -math.copysign(1.0, est.tilt[0])
@@ -123,7 +123,7 @@ class Approach(ReachPose):
         height = self.params["height_m"]
         in_hand, surface = self.clearance_tilts()
         if in_hand or surface:
-            side = float(self.context.episode.params.peg_side)
+            side = self.context.part.peg_side
             height += (self.context.estimates.corner_drop(side, in_hand)
                        + side / 2.0 * math.sin(surface))
         self.goal_pos = np.array([off[0], off[1], height])

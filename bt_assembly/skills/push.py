@@ -58,7 +58,7 @@ class Push(ControlAction):
     def depth_goal(self) -> float:
         """The depth goal [m]: ``depth_m`` when set, else the episode's sampled insertion depth."""
         d = self.params["depth_m"]
-        return float(d) if d > 0 else float(self.context.episode.params.insert_depth)
+        return float(d) if d > 0 else self.context.part.insert_depth
 
     def start(self, obs: Any) -> None:
         """Latches ``x_g^align`` (the context's align goal, else the current pose) and

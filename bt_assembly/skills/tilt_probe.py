@@ -122,7 +122,7 @@ class ProbeTilt(ControlAction):
         obs = self.context.loop.last_obs
         if p["landing_height_m"] and (obs is None or obs.pos[2] > p["landing_height_m"]):
             return base.w_max
-        return min(base.w_max, land / float(self.context.episode.params.peg_side))
+        return min(base.w_max, land / self.context.part.peg_side)
 
     def landing_scale(self, g: HybridGains) -> float:
         """The factor (0, 1] on the torque-nulling gain of the tilt axes near the landing
@@ -141,7 +141,7 @@ class ProbeTilt(ControlAction):
                  + 2.0 * max(h - p["landing_flat_m"], 0.0) / p["landing_ramp_s"])
         err = g.f_des[3:5] - ctx.period.wrench_mean[3:5]
         rate = float(np.hypot(g.kp_f[3] * err[0], g.kp_f[4] * err[1]))
-        cap = speed / float(ctx.episode.params.peg_side)
+        cap = speed / ctx.part.peg_side
         return 1.0 if rate <= cap else max(round(cap / rate, 2), 0.01)
 
     def gains(self) -> HybridGains:
@@ -199,7 +199,7 @@ class ProbeTilt(ControlAction):
             return None
         est = self.context.estimates
         turn = tilt_from_rotation(rot)[0] - self.alpha0
-        limit = est.pivot_tilt(float(self.context.episode.params.peg_side)) + margin
+        limit = est.pivot_tilt(self.context.part.peg_side) + margin
         if abs(turn) <= limit:
             return None
         est.mirror_sense = -math.copysign(1.0, turn)
@@ -281,7 +281,7 @@ class ProbeTilt(ControlAction):
         min_push = threshold_for_limit(p["min_push_n"], self.context.force_limit, 0.4)
         full = len(self.window) == self.window.maxlen
         rate, tau = self._settling()
-        edge = max(push, 0.0) * float(self.context.episode.params.peg_side) / 2
+        edge = max(push, 0.0) * self.context.part.peg_side / 2
         tau_max = min(p["max_torque_nm"], p["max_torque_frac"] * edge)
         ok = full and tau <= tau_max and rate <= p["max_rate_rad_s"] and push >= min_push
         self.feedback_message = (f"tilting torque {tau:.3f} N m (max {tau_max:.3f}), "
