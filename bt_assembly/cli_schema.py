@@ -1,5 +1,6 @@
 """``bt-assembly schema``: writes the JSON Schema files of the YAML kinds and, with
-``--readme``, regenerates the README's reference tables (:mod:`bt_assembly.schemas`,
+``--readme FILE``, regenerates the marked reference tables of a Markdown page
+(``docs/reference.md``) (:mod:`bt_assembly.schemas`,
 :mod:`bt_assembly.schema_docs`)."""
 
 from __future__ import annotations
@@ -54,5 +55,6 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
     p.add_argument("--out", default="schemas", metavar="DIR",
                    help="folder to write the *.schema.json files into (default: schemas)")
     p.add_argument("--readme", metavar="FILE",
-                   help="also regenerate the marked reference tables in this README")
+                   help="also regenerate the marked reference tables in this Markdown page "
+                        "(docs/reference.md)")
     p.set_defaults(func=cmd_schema)

@@ -1,6 +1,8 @@
-"""The README's reference tables, generated from the JSON Schemas (:mod:`bt_assembly.schemas`).
+"""The documentation's reference tables, generated from the JSON Schemas
+(:mod:`bt_assembly.schemas`).
 
-README.md holds each table between two markers, e.g. ::
+A Markdown page (the YAML reference, ``docs/reference.md``) holds each table between two
+markers, e.g. ::
 
     <!-- generated: scenario-fields -->
     ...
@@ -8,8 +10,9 @@ README.md holds each table between two markers, e.g. ::
 
 :data:`BLOCKS` names the tables (``scenario-fields``: the scenario fields; ``node-params``: the
 node types of a tree file with their parameters); :func:`update_readme` rewrites the text
-between the markers (``bt-assembly schema --readme README.md``), and a test checks that the
-committed README equals the generated one, so the tables cannot drift from the declarations.
+between the markers (``bt-assembly schema --readme docs/reference.md``), and a test checks that
+the committed page equals the generated one, so the tables cannot drift from the declarations.
+The functions keep their ``readme`` names, as does the command's ``--readme`` flag.
 """
 
 from __future__ import annotations
@@ -117,7 +120,7 @@ def node_params() -> str:
 
 BLOCKS: dict[str, Callable[[], str]] = {"scenario-fields": scenario_fields,
                                         "node-params": node_params}
-"""The generated README blocks by marker name."""
+"""The generated blocks by marker name."""
 
 
 def _pattern(name: str) -> re.Pattern[str]:

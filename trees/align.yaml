@@ -3,12 +3,11 @@
 #  1. fast planned approach to a probing site on the fixture top, beside the detected hole on
 #     the side where the fixture's tilt does not change its height, 1.1 mm above the highest
 #     contact that the scenario's declared in-hand and fixture tilts allow (declared_tilts:
-#     0.6 mm of band for a cell declared within 0.02 rad, 3.7 mm at the paper's 0.15 rad);
+#     the band grows with the declared tilts);
 #  2. guarded descent to contact (slow only where contact is possible, stopped at 500 Hz), at
-#     4.5 mm/s: the impact in the first 2 ms tick of contact is about 1.6-1.8 N per mm/s, so
-#     the touch stays within 1.5x the contact set's 6 N (p95 8.0 N over 100 paper seeds); a
-#     corner that lands softer than the detection threshold counts as contact once the tip
-#     stalls (stall_s);
+#     a speed whose first-tick impact stays within 1.5x the contact set's force (the impact
+#     grows with the speed); a corner that lands softer than the detection threshold counts
+#     as contact once the tip stalls (stall_s);
 #  3. choose:
 #     - the peg already dropped into the bore: done;
 #     - the contact is as low as a nearly untilted peg makes it (flat_contact): engage
@@ -25,10 +24,10 @@
 #       face centre (and the re-probe after a failed engage and spiral starts from the
 #       mirrored estimate when the pivot tilt lies within the 0.2 rad bound); from then on
 #       the tip model follows the peg's in-hand rotation that the slip sensor reads. The
-#       face turns at most 0.2 rad/s (a 0.04 rad orientation lead: faster, the
-#       corner-to-edge landing on the way peaks at 15-16 N), and near its landing the
+#       face turns at most 0.2 rad/s (the orientation lead caps the turn, since a faster
+#       corner-to-edge landing raises the peak force), and near its landing the
 #       torque-nulling gain is scaled so that the far edge comes down at 3 mm/s
-#       (landing_ramp_s: the slap of a faster landing was the peak force);
+#       (landing_ramp_s: the landing's slap is otherwise the episode's peak force);
 #  4. lift 3 mm (the probed face already lies square to the fixture: no corner swings down),
 #     centre over the detected entrance along the estimated axis and engage with lateral and
 #     yaw compliance; when the peg sits on the fixture top instead (detector error beyond the
@@ -42,7 +41,7 @@ param_sets:
   probe_site:
     type: Approach
     params: {height_m: 0.0011, declared_tilts: true, offset_m: [0.0, 0.041]}
-  # the guarded touch: 4.5 mm/s keeps the first tick's impact within 1.5x the contact set's 6 N
+  # the guarded touch: its speed keeps the first tick's impact within 1.5x the contact set's 6 N
   touch:
     type: MakeContact
     params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0, residual: shared}
@@ -112,11 +111,11 @@ skills:
                         children:
                           # comes down at 6 mm/s (a 1.2 mm lead) until the chamfer is
                           # touched: the unestimated in-hand tilt leaves the tip up to
-                          # L sin(alpha), 1.1 mm at 0.016 rad, off the entrance, so the corner
-                          # often lands on the chamfer's slope, and at 7.5 mm/s that landing
-                          # peaked at 14-19 N; every engage runs on for up to grace_s past
-                          # its time-out while the peg is still dropping in (a fallback's
-                          # lift would pull a peg half in the bore out against its walls)
+                          # L sin(alpha) off the entrance, so the corner may land on the
+                          # chamfer's slope, and the lead bounds that landing's impact;
+                          # every engage runs on for up to grace_s past its time-out while
+                          # the peg is still dropping in (a fallback's lift would pull a peg
+                          # half in the bore out against its walls)
                           - {type: Engage, name: EngageDirect,
                              params: {use: engage, timeout_s: 1.5, max_pose_lead_m: 0.0012}}
                           - type: Sequence
@@ -163,12 +162,9 @@ skills:
                 name: Search
                 params: {memory: true}
                 children:
-                  # no residual while probing (measured: experiments/probe_residual/README.md,
-                  # "The residual in the tilt probe"): exploration on Sigma mixes position control
-                  # into the torque-nulling tilt axes and no probe settles; with Sigma kept
-                  # nominal a trained residual made the probe slower; the fastest gains take
-                  # only 0.09 s off it, and with its lead raised and its landing control off
-                  # it is only 0.19 s shorter ("How fast this tree can run at all")
+                  # no residual while probing: exploration on Sigma mixes position control
+                  # into the torque-nulling tilt axes, and a probe that is not torque-nulled
+                  # does not settle (experiments/probe_residual/README.md)
                   - type: Selector
                     name: ProbeOrMirror
                     params: {memory: true}

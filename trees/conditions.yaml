@@ -9,16 +9,15 @@ conditions:
   inserted: {type: Inserted, params: {tol_m: 0.001}}
   force_ok: {type: ForceBelowLimit}
   # the box bounds the tip model, which the probe swings sideways by L sin(a) as it turns the
-  # tool (20 mm for a 120 mm peg at 0.2 rad) while the true tip stays at the probing site,
-  # 41 mm off the axis: 60 mm stopped such probes mid-landing (envelope seed 9032, at 60.8 mm)
+  # tool while the true tip stays at the probing site, 41 mm off the axis: the box holds the
+  # site plus the longest declared peg's swing at the largest declared tilt
   in_workspace: {type: InWorkspace, params: {lateral_m: 0.08}}
   on_time: {type: WithinTimeBudget}
   healthy: {type: SimHealthy}
   progressing: {type: NotJammed, params: {window_s: 1.5, min_progress_m: 0.0005}}
-  # margin: the settled grasp leaves the peg 0.48-0.66 mm further out of the hand than the
-  # nominal tip model (measured at the first touch, 4 seeds each of three peg sizes), which
-  # the contact height adds to the tilts' (s/2)(sin a + sin b)
   # the last probe turned the peg face away from flat (ProbeTilt.pivot_margin_rad)
   turned_away: {type: ProbeTurnedAway}
+  # margin: how much further out of the hand the settled grasp leaves the peg than the
+  # nominal tip model does, which the contact height adds to the tilts' (s/2)(sin a + sin b)
   flat_contact: {type: FlatContact, params: {max_tilt_rad: 0.02, margin_m: 0.0006}}
   clear_to_align: {type: ClearToAlign, params: {radius_m: 0.008, min_height_m: 0.002}}
