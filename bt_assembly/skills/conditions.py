@@ -147,7 +147,7 @@ class FlatContact(ConditionBehaviour):
               "small [rad]", lo=0.0, hi=0.3),
         Param("margin_m", "float", 0.0003, "allowance for the contact's penetration, the "
               "joint noise and how far the settled grasp leaves the peg out of the hand "
-              "beyond the nominal tip model (0.48-0.66 mm measured with the 2F-85) [m]",
+              "beyond the nominal tip model (a property of the gripper) [m]",
               lo=0.0, hi=0.005),
     )
 
