@@ -81,6 +81,8 @@ class Cell:
         self.peg_dof_adr = int(m.joint("peg_free").dofadr[0])
         self.peg_body = m.body("peg").id
         self.peg_geom = m.geom("peg").id
+        self.peg_geoms = np.array([i for i in range(m.ngeom) if m.geom_bodyid[i]
+                                   == self.peg_body])
         self.hole_body = m.body("hole").id
         self.mount_body = m.body(robot.mount).id
         self.tcp_site = m.site("tcp").id
@@ -182,7 +184,8 @@ class Cell:
     def set_materials(self, friction_peg: float, friction_hole: float) -> None:
         """Sets the sliding friction coefficients of the peg and of every hole fixture geom."""
         m = self.model
-        m.geom_friction[self.peg_geom, 0] = friction_peg
+        for g in self.peg_geoms:
+            m.geom_friction[g, 0] = friction_peg
         for g in self.hole_geoms:
             m.geom_friction[g, 0] = friction_hole
 
@@ -193,7 +196,8 @@ class Cell:
         q_tilt = _quat_axis_angle(np.array([0.0, 1.0, 0.0]), beta)
         q = np.zeros(4)
         mujoco.mju_mulQuat(q, q_yaw, q_tilt)
-        self.model.body_pos[self.hole_body] = [x, y, entrance_height(self.geometry.depth)]
+        self.model.body_pos[self.hole_body] = [x, y, entrance_height(self.geometry.depth,
+                                                                     self.geometry.support_gap)]
         self.model.body_quat[self.hole_body] = q
 
     def set_arm(self, q: np.ndarray) -> None:

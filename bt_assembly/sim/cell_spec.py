@@ -27,6 +27,9 @@ from dataclasses import dataclass
 
 import mujoco
 
+from bt_assembly.sim.bore import add_bore
+from bt_assembly.sim.part_rules import DEFAULT_GRASP_DEPTH_M
+from bt_assembly.sim.parts import STIFF_SOLIMP, STIFF_SOLREF, add_peg_geoms, contact_settings
 from bt_assembly.sim.robots import ROBOTS, robot_spec
 from bt_assembly.sim.scenario import EpisodeParams
 
@@ -34,14 +37,15 @@ ENTRANCE_HEIGHT = 0.05  # height of the bore entrance above the table [m]
 FLOOR_BELOW_BORE = 0.005  # fixture material under the deepest bore [m]
 
 
-def entrance_height(depth: float) -> float:
-    """Height [m] of the bore entrance above the table for a bore ``depth`` [m] deep: the
+def entrance_height(depth: float, support_gap: float = 0.0) -> float:
+    """Height [m] of the bore entrance above the table for a bore ``depth`` [m] deep (a
+    through hole's plate that thick, with its support ``support_gap`` [m] below it): the
     standard :data:`ENTRANCE_HEIGHT`, raised where a deeper bore needs a taller fixture."""
-    return max(ENTRANCE_HEIGHT, float(depth) + FLOOR_BELOW_BORE)
+    return max(ENTRANCE_HEIGHT, float(depth) + float(support_gap) + FLOOR_BELOW_BORE)
 
 
-PEG_SOLREF = (0.004, 1.0)
-PEG_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+PEG_SOLREF = STIFF_SOLREF
+PEG_SOLIMP = STIFF_SOLIMP
 FIXTURE_WALL = 0.05  # width of the fixture top around the bore (room to probe on) [m]
 PEG_TOP_ABOVE_PADS = 0.002  # the peg's top sits this far above the pads' top edge [m]
 
@@ -57,53 +61,30 @@ class Geometry:
     depth: float = 0.03
     chamfer: float = 0.001
     robot: str = "ur5e"
+    shape: str = "square"
+    peg_width: float = 0.0
+    peg_depth: float = 0.0
+    pin_chamfer: float = 0.0
+    grasp_depth: float = DEFAULT_GRASP_DEPTH_M
+    through: bool = False
+    support_gap: float = 0.0
 
     @staticmethod
     def of(ep: EpisodeParams, robot: str = "ur5e") -> Geometry:
         """The model-shaping values of one sampled episode ``ep`` on ``robot``."""
         return Geometry(ep.peg_side, ep.peg_length, ep.peg_mass, ep.clearance, ep.depth,
-                        ep.chamfer, robot)
+                        ep.chamfer, robot, ep.peg_shape, ep.peg_width, ep.peg_depth,
+                        ep.pin_chamfer, ep.grasp_depth, ep.through, ep.support_gap)
 
 
 def _add_hole(spec: mujoco.MjSpec, g: Geometry) -> None:
-    top = entrance_height(g.depth)
+    top = entrance_height(g.depth, g.support_gap)
     body = spec.worldbody.add_body(name="hole", pos=[0.0, 0.0, top])
-    b = g.peg_side / 2 + g.clearance  # bore half-width
-    c = g.chamfer
-    w = b + c + FIXTURE_WALL  # outer half-width
     # contype 2 / conaffinity 3: touches the peg and the robot, never the table.
-    common = dict(solref=PEG_SOLREF, solimp=PEG_SOLIMP, rgba=[0.55, 0.6, 0.7, 1.0],
+    solref, solimp = contact_settings(g)
+    common = dict(solref=solref, solimp=solimp, rgba=[0.55, 0.6, 0.7, 1.0],
                   condim=3, contype=2, conaffinity=3)
-
-    def box(name: str, x0: float, x1: float, y0: float, y1: float, z0: float, z1: float,
-            **kw: object) -> None:
-        body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
-                      pos=[(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2],
-                      size=[(x1 - x0) / 2, (y1 - y0) / 2, (z1 - z0) / 2], **common, **kw)
-
-    # Walls: the +x/-x walls span the full width, the +y/-y walls fit between them.
-    for zlo, zhi, inner, tag in ((-g.depth, -c, b, "low"), (-c, 0.0, b + c, "top")):
-        if zhi - zlo <= 1e-9:
-            continue
-        box(f"wall_px_{tag}", inner, w, -w, w, zlo, zhi)
-        box(f"wall_nx_{tag}", -w, -inner, -w, w, zlo, zhi)
-        box(f"wall_py_{tag}", -inner, inner, inner, w, zlo, zhi)
-        box(f"wall_ny_{tag}", -inner, inner, -w, -inner, zlo, zhi)
-    box("floor", -w, w, -w, w, -top + 0.001, -g.depth)
-    if c > 0:
-        # Chamfer: triangular prisms whose hypotenuse is the 45-degree entrance face.
-        tri = [(b, -c), (b + c, -c), (b + c, 0.0)]
-        half = b + c
-        for k, yaw in enumerate((0.0, math.pi / 2, math.pi, 3 * math.pi / 2)):
-            verts = []
-            for along in (-half, half):
-                for r, z in tri:
-                    x, y = r, along
-                    verts += [x * math.cos(yaw) - y * math.sin(yaw),
-                              x * math.sin(yaw) + y * math.cos(yaw), z]
-            spec.add_mesh(name=f"chamfer_{k}", uservert=verts)
-            body.add_geom(name=f"chamfer_{k}", type=mujoco.mjtGeom.mjGEOM_MESH,
-                          meshname=f"chamfer_{k}", **common)
+    add_bore(spec, body, g, top, FIXTURE_WALL, common)
 
 
 def build_spec(g: Geometry, timestep: float) -> tuple[mujoco.MjSpec, dict[str, float]]:
@@ -143,8 +124,11 @@ def build_spec(g: Geometry, timestep: float) -> tuple[mujoco.MjSpec, dict[str, f
         zs.append(local[2] + probe.geom_size[gid][2])
     pad_top, pad_bottom = min(zs), max(zs)  # along mount z (pointing to the finger tips)
     peg_top = pad_top - PEG_TOP_ABOVE_PADS
+    if g.grasp_depth < DEFAULT_GRASP_DEPTH_M:  # a shallower grasp: the top sits lower
+        peg_top += DEFAULT_GRASP_DEPTH_M - g.grasp_depth
     grasp = {"peg_top": peg_top, "peg_centre": peg_top + g.peg_length / 2,
-             "tcp": peg_top + g.peg_length, "pad_mid": (pad_top + pad_bottom) / 2}
+             "tcp": peg_top + g.peg_length,
+             "pad_mid": (max(pad_top, peg_top) + pad_bottom) / 2}
     # Nominal tip frame: z along the peg towards the gripper (= -mount z), x = the pad
     # normal (mount x: pi about x; mount y: pi about (x + y) / sqrt 2).
     quat = [0, 1, 0, 0] if robot.pad_axis == 0 else [0, math.sqrt(0.5), math.sqrt(0.5), 0]
@@ -152,10 +136,9 @@ def build_spec(g: Geometry, timestep: float) -> tuple[mujoco.MjSpec, dict[str, f
                    size=[0.003, 0.003, 0.003])
     peg = world.add_body(name="peg", pos=[0, 0, 0.5])
     peg.add_freejoint(name="peg_free")
-    half = g.peg_side / 2
-    peg.add_geom(name="peg", type=mujoco.mjtGeom.mjGEOM_BOX,
-                 size=[half, half, g.peg_length / 2], mass=g.peg_mass, solref=PEG_SOLREF,
-                 solimp=PEG_SOLIMP, rgba=[0.85, 0.55, 0.2, 1.0], condim=3)
+    solref, solimp = contact_settings(g)
+    add_peg_geoms(arm, peg, g, dict(solref=solref, solimp=solimp,
+                                    rgba=[0.85, 0.55, 0.2, 1.0], condim=3))
     peg.add_site(name="peg_tip", pos=[0, 0, g.peg_length / 2], size=[0.002, 0.002, 0.002])
     arm.add_equality(name="grasp_weld", type=mujoco.mjtEq.mjEQ_WELD,
                      name1="peg", name2=robot.mount,

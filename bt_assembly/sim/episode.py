@@ -16,6 +16,7 @@ from bt_assembly.geometry import rot_z
 from bt_assembly.sim.cell import Cell, make_cell
 from bt_assembly.sim.cell_spec import Geometry, entrance_height
 from bt_assembly.sim.faults import GraspLoosen
+from bt_assembly.sim.part_rules import fitting_yaw
 from bt_assembly.sim.plant import SimPlant
 from bt_assembly.sim.robots import HOME_Q
 from bt_assembly.sim.scenario import EpisodeParams, Scenario
@@ -145,8 +146,9 @@ def setup_episode(scenario: Scenario, rng: np.random.Generator,
     cell.set_materials(ep.friction_peg, ep.friction_hole)
     cell.set_hole_pose(ep.hole_xy[0], ep.hole_xy[1], ep.hole_yaw, ep.beta)
     det_pos = np.array([ep.hole_xy[0] + ep.detector_xy_err[0],
-                        ep.hole_xy[1] + ep.detector_xy_err[1], entrance_height(ep.depth)])
-    det_rot = rot_z(ep.hole_yaw + ep.detector_yaw_err)
+                        ep.hole_xy[1] + ep.detector_xy_err[1],
+                        entrance_height(ep.depth, ep.support_gap)])
+    det_rot = rot_z(fitting_yaw(ep.peg_shape, ep.hole_yaw + ep.detector_yaw_err))
     start_task = np.array([ep.start_offset[0], ep.start_offset[1], ep.start_height])
     q = solve_ik(cell, det_pos + det_rot @ start_task, det_rot, np.array(cell.robot.home_q))
     cell.set_arm(q)

@@ -32,23 +32,33 @@ import numpy as np
 
 from bt_assembly.config import Param, as_range, check_params, line_of, load_yaml, parse_override
 from bt_assembly.errors import ConfigError
+from bt_assembly.sim.part_rules import (
+    DEFAULT_GRASP_DEPTH_M,
+    PART_PARAMS,
+    check_part,
+    part_values,
+)
 
 R = "range"
 SCENARIO_PARAMS: tuple[Param, ...] = (
     Param("name", "str", "paper", "scenario name"),
-    Param("peg_side_m", R, (0.0295, 0.0295), "square peg side", lo=0.015, hi=0.045),
+    Param("peg_side_m", R, (0.0295, 0.0295), "square peg side; a round peg's diameter "
+          "(unused by a rectangular one)", lo=0.004, hi=0.09),
     Param("peg_length_m", R, (0.08, 0.08), "peg length (the gripper holds its top "
-          "GRASPED_LENGTH_M)", lo=0.06, hi=0.12),
-    Param("peg_mass_kg", R, (0.12, 0.12), "peg mass", lo=0.01, hi=0.5),
+          "grasp_depth_m)", lo=0.03, hi=0.12),
+    Param("peg_mass_kg", R, (0.12, 0.12), "peg mass", lo=0.002, hi=0.5),
     Param("hole_clearance_m", R, (0.00025, 0.00025), "radial clearance per side",
           lo=0.00005, hi=0.003),
-    Param("hole_depth_m", R, (0.03, 0.03), "bore depth", lo=0.01, hi=0.08),
+    Param("hole_depth_m", R, (0.03, 0.03), "bore depth (a through hole: the plate's "
+          "thickness)", lo=0.005, hi=0.08),
     Param("hole_chamfer_m", R, (0.001, 0.001), "45-degree chamfer width at the entrance",
           lo=0.0, hi=0.003),
     Param("hole_x_m", R, (-0.13, -0.13), "hole centre x in the world (UR5e base) frame",
           lo=-0.6, hi=0.6),
     Param("hole_y_m", R, (0.49, 0.49), "hole centre y in the world frame", lo=-0.7, hi=0.7),
-    Param("hole_yaw_rad", R, (0.0, 0.0), "hole yaw about world z", lo=-0.5, hi=0.5),
+    Param("hole_yaw_rad", R, (0.0, 0.0), "hole yaw about world z (the tool turns to the "
+          "nearest yaw the part fits: a quarter turn for a square, half for a rectangle, none "
+          "for a round pin)", lo=-3.1416, hi=3.1416),
     Param("friction_peg", R, (0.0, 0.2), "sliding friction of the peg (peg-hole contacts use "
           "the larger of peg and hole)", lo=0.0, hi=1.0),
     Param("friction_hole", R, (0.0, 0.2), "sliding friction of the hole fixture", lo=0.0,
@@ -97,14 +107,14 @@ SCENARIO_PARAMS: tuple[Param, ...] = (
     Param("fault_hole_shift_m", "float", 0.0, "hole moved by this much from where the "
           "detector says, beyond detector error", lo=0.0, hi=0.05),
     Param("seed", "int", 0, "base seed of the episode's random generator", lo=0),
-)
+) + PART_PARAMS
 
 _PARAMS_BY_NAME = {p.name: p for p in SCENARIO_PARAMS}
 
-GRASPED_LENGTH_M = 0.042
-"""How much of the peg the 2F-85 holds, from the peg's top: the pads' length (37.6 mm) plus
-:data:`~bt_assembly.sim.cell_spec.PEG_TOP_ABOVE_PADS`, rounded up (``tests/test_cell.py`` checks it
-against the model)."""
+GRASPED_LENGTH_M = DEFAULT_GRASP_DEPTH_M
+"""How much of the peg the 2F-85 holds by default (``grasp_depth_m``), from the peg's top: the
+pads' length (37.6 mm) plus :data:`~bt_assembly.sim.cell_spec.PEG_TOP_ABOVE_PADS`, rounded up
+(``tests/test_cell.py`` checks it against the model)."""
 FINGER_CLEARANCE_M = 0.018  # the free peg length beyond the goal depth (fingertips clear)
 FLOOR_CLEARANCE_M = 0.002  # the depth goal stays this far above the bore's floor
 
@@ -114,8 +124,10 @@ def check_consistency(values: dict[str, Any], file: str | None = None,
     """Cross-field checks of a scenario's ranges, so that every value inside them builds a
     cell the skill can work in. Raises :class:`ConfigError` naming the field:
 
-    * ``insert_depth_m`` at most ``hole_depth_m`` less :data:`FLOOR_CLEARANCE_M`;
-    * the peg's free length (``peg_length_m`` less :data:`GRASPED_LENGTH_M`) at least
+    * the part's rules (:func:`~bt_assembly.sim.part_rules.check_part`: shape, stroke, pin
+      chamfer, grasp depth, a through hole's support);
+    * on a blind bore, ``insert_depth_m`` at most ``hole_depth_m`` less :data:`FLOOR_CLEARANCE_M`;
+    * the peg's free length (``peg_length_m`` less ``grasp_depth_m``) at least
       ``insert_depth_m`` plus :data:`FINGER_CLEARANCE_M`, or the fingers reach the fixture.
 
     Ranges are compared at their worst ends (the deepest goal against the shallowest bore).
@@ -128,16 +140,18 @@ def check_consistency(values: dict[str, Any], file: str | None = None,
         return float(as_range(values[key])[1])
 
     pre = (f"{where} " if where.startswith("--") else f"{where}.") if where else ""
-    if hi("insert_depth_m") > lo("hole_depth_m") - FLOOR_CLEARANCE_M + 1e-12:
+    check_part(values, file=file, pre=pre, lines=lines)
+    blind = values.get("hole_type", "blind") == "blind"  # through: check_part bounds the goal
+    if blind and hi("insert_depth_m") > lo("hole_depth_m") - FLOOR_CLEARANCE_M + 1e-12:
         raise ConfigError(f"depth goal up to {hi('insert_depth_m') * 1e3:.1f} mm, but the bore "
                           f"may be only {lo('hole_depth_m') * 1e3:.1f} mm deep (the goal must "
                           f"stay {FLOOR_CLEARANCE_M * 1e3:.0f} mm above its floor)",
                           file=file, line=line_of(lines, "insert_depth_m"),
                           field=pre + "insert_depth_m")
-    free = lo("peg_length_m") - GRASPED_LENGTH_M
+    free = lo("peg_length_m") - float(values.get("grasp_depth_m", GRASPED_LENGTH_M))
     if hi("insert_depth_m") + FINGER_CLEARANCE_M > free + 1e-12:
         raise ConfigError(f"a {lo('peg_length_m') * 1e3:.0f} mm peg leaves {free * 1e3:.0f} mm "
-                          f"below the gripper, short of the depth goal "
+                          f"below the gripper (grasp_depth_m), short of the depth goal "
                           f"{hi('insert_depth_m') * 1e3:.1f} mm plus "
                           f"{FINGER_CLEARANCE_M * 1e3:.0f} mm for the fingers",
                           file=file, line=line_of(lines, "peg_length_m"),
@@ -205,6 +219,7 @@ class Scenario:
                              det * math.sin(phi_d) - shift * math.sin(phi_s)),
             detector_yaw_err=signed("detector_yaw_err_rad"),
             insert_depth=u("insert_depth_m"),
+            **part_values(v, rng),
         )
 
     def resolved(self) -> dict[str, Any]:
@@ -238,11 +253,20 @@ class EpisodeParams:
     detector_xy_err: tuple[float, float]
     detector_yaw_err: float
     insert_depth: float
+    peg_shape: str = "square"
+    peg_width: float = 0.0
+    peg_depth: float = 0.0
+    pin_chamfer: float = 0.0
+    grasp_depth: float = 0.042
+    through: bool = False
+    support_gap: float = 0.0
 
     def geometry_key(self) -> tuple[float, ...]:
         """Values that need a model rebuild when they change."""
         return (round(self.peg_side, 7), round(self.peg_length, 7), round(self.peg_mass, 6),
-                round(self.clearance, 7), round(self.depth, 7), round(self.chamfer, 7))
+                round(self.clearance, 7), round(self.depth, 7), round(self.chamfer, 7),
+                round(self.peg_width, 7), round(self.peg_depth, 7), round(self.pin_chamfer, 7),
+                round(self.grasp_depth, 7), round(self.support_gap, 7))
 
     def as_dict(self) -> dict[str, Any]:
         """The values as a JSON-ready mapping (tuples as lists)."""
