@@ -92,8 +92,12 @@ def test_ci_selection_covers_sanity_and_every_fault() -> None:
     assert {("faults", s.name) for s in faults.scenarios} <= ci
     assert ("sanity", "straight") in ci
     total = sum(load_suite(f).get(n).episodes_ci for f in SUITE_FILES
-                for (stem, n) in ci if stem == Path(f).stem)
+                for (stem, n) in ci if stem == Path(f).stem and stem != "nist_atb1")
     assert total <= 12  # the default selection stays a few minutes on 2 cores
+    # the board suite: one episode per row (16 rows, 2-6 s of wall time each)
+    board = load_suite(SCENARIOS_DIR / "nist_atb1.yaml")
+    assert {("nist_atb1", s.name) for s in board.scenarios} <= ci
+    assert all(s.episodes_ci == 1 for s in board.scenarios)
 
 
 # -- statistics and verdicts ----------------------------------------------------------------

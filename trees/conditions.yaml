@@ -20,5 +20,10 @@ conditions:
   # the contact height adds to the tilts' (s/2)(sin a + sin b)
   # the last probe turned the peg face away from flat (ProbeTilt.pivot_margin_rad)
   turned_away: {type: ProbeTurnedAway}
-  flat_contact: {type: FlatContact, params: {max_tilt_rad: 0.02, margin_m: 0.0006}}
+  # max_admitted_rad: the smallest square peg the skill was measured on (15 mm) admits tilts up
+  # to asin(0.9 / 7.5) = 0.120 rad within its 0.9 mm limit; a smaller face, whose limit admits
+  # more, has its tilt probed instead (a 4 mm pin's 0.68 mm limit admits 0.35 rad)
+  flat_contact:
+    type: FlatContact
+    params: {max_tilt_rad: 0.02, margin_m: 0.0006, max_admitted_rad: 0.125}
   clear_to_align: {type: ClearToAlign, params: {radius_m: 0.008, min_height_m: 0.002}}

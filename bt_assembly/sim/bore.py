@@ -36,7 +36,8 @@ def bore_half_widths(g: Geometry) -> tuple[float, float]:
     """The bore's half-widths along the fixture's x and y [m] (a round hole: its radius on
     both): the peg's half-extent there plus the radial clearance."""
     if g.shape == "rectangular":
-        return g.peg_depth / 2 + g.clearance, g.peg_width / 2 + g.clearance
+        return (g.peg_depth / 2 + g.clearance,
+                g.peg_width / 2 + (g.clearance_width or g.clearance))
     b = g.peg_side / 2 + g.clearance
     return b, b
 

@@ -64,6 +64,7 @@ class Geometry:
     shape: str = "square"
     peg_width: float = 0.0
     peg_depth: float = 0.0
+    clearance_width: float = 0.0
     pin_chamfer: float = 0.0
     grasp_depth: float = DEFAULT_GRASP_DEPTH_M
     through: bool = False
@@ -74,7 +75,8 @@ class Geometry:
         """The model-shaping values of one sampled episode ``ep`` on ``robot``."""
         return Geometry(ep.peg_side, ep.peg_length, ep.peg_mass, ep.clearance, ep.depth,
                         ep.chamfer, robot, ep.peg_shape, ep.peg_width, ep.peg_depth,
-                        ep.pin_chamfer, ep.grasp_depth, ep.through, ep.support_gap)
+                        ep.clearance_width, ep.pin_chamfer, ep.grasp_depth, ep.through,
+                        ep.support_gap)
 
 
 def _add_hole(spec: mujoco.MjSpec, g: Geometry) -> None:

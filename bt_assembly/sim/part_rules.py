@@ -49,6 +49,9 @@ PART_PARAMS: tuple[Param, ...] = (
           "(task y); 0 for the other shapes", lo=0.0, hi=0.12),
     Param("peg_depth_m", R, (0.0, 0.0), "rectangular peg: its side between the pads (along "
           "their normal, task x); 0 for the other shapes", lo=0.0, hi=0.12),
+    Param("hole_clearance_width_m", R, (0.0, 0.0), "rectangular: the radial clearance along "
+          "the width (task y), where it differs from hole_clearance_m (0: the same)", lo=0.0,
+          hi=0.003),
     Param("peg_chamfer_m", R, (0.0, 0.0), "45-degree chamfer on the pin's tip edges (the "
           "hole's is hole_chamfer_m)", lo=0.0, hi=0.005),
     Param("grasp_depth_m", "float", DEFAULT_GRASP_DEPTH_M, "how much of the peg, from its "
@@ -95,7 +98,7 @@ def check_part(values: dict[str, Any], file: str | None = None, pre: str = "",
         between, smallest, across_key = hi("peg_depth_m"), min(lo("peg_width_m"),
                                                                lo("peg_depth_m")), "peg_depth_m"
     else:
-        for key in ("peg_width_m", "peg_depth_m"):
+        for key in ("peg_width_m", "peg_depth_m", "hole_clearance_width_m"):
             if hi(key) != 0.0:
                 raise fail(f"{key} is for a rectangular peg (peg_shape is {shape}; "
                            f"peg_side_m is its {'diameter' if shape == 'round' else 'side'})",
@@ -133,7 +136,8 @@ def part_values(v: dict[str, Any], rng: np.random.Generator) -> dict[str, Any]:
 
     through = v.get("hole_type", "blind") == "through"
     return {"peg_shape": str(v.get("peg_shape", "square")), "peg_width": u("peg_width_m"),
-            "peg_depth": u("peg_depth_m"), "pin_chamfer": u("peg_chamfer_m"),
+            "peg_depth": u("peg_depth_m"), "clearance_width": u("hole_clearance_width_m"),
+            "pin_chamfer": u("peg_chamfer_m"),
             "grasp_depth": float(v.get("grasp_depth_m", DEFAULT_GRASP_DEPTH_M)),
             "through": through,
             "support_gap": float(v.get("support_gap_m", 0.02)) if through else 0.0}

@@ -48,7 +48,7 @@ SCENARIO_PARAMS: tuple[Param, ...] = (
           "grasp_depth_m)", lo=0.03, hi=0.12),
     Param("peg_mass_kg", R, (0.12, 0.12), "peg mass", lo=0.002, hi=0.5),
     Param("hole_clearance_m", R, (0.00025, 0.00025), "radial clearance per side",
-          lo=0.00005, hi=0.003),
+          lo=0.00001, hi=0.003),
     Param("hole_depth_m", R, (0.03, 0.03), "bore depth (a through hole: the plate's "
           "thickness)", lo=0.005, hi=0.08),
     Param("hole_chamfer_m", R, (0.001, 0.001), "45-degree chamfer width at the entrance",
@@ -256,6 +256,7 @@ class EpisodeParams:
     peg_shape: str = "square"
     peg_width: float = 0.0
     peg_depth: float = 0.0
+    clearance_width: float = 0.0
     pin_chamfer: float = 0.0
     grasp_depth: float = 0.042
     through: bool = False
@@ -265,7 +266,8 @@ class EpisodeParams:
         """Values that need a model rebuild when they change."""
         return (round(self.peg_side, 7), round(self.peg_length, 7), round(self.peg_mass, 6),
                 round(self.clearance, 7), round(self.depth, 7), round(self.chamfer, 7),
-                round(self.peg_width, 7), round(self.peg_depth, 7), round(self.pin_chamfer, 7),
+                round(self.peg_width, 7), round(self.peg_depth, 7), round(self.clearance_width, 7),
+                round(self.pin_chamfer, 7),
                 round(self.grasp_depth, 7), round(self.support_gap, 7))
 
     def as_dict(self) -> dict[str, Any]:

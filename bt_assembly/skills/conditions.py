@@ -149,15 +149,36 @@ class FlatContact(ConditionBehaviour):
               "joint noise and how far the settled grasp leaves the peg out of the hand "
               "beyond the nominal tip model (0.48-0.66 mm measured with the 2F-85) [m]",
               lo=0.0, hi=0.005),
+        Param("max_admitted_rad", "float", 0.0, "the test bounds the tilts only for a face "
+              "wide enough: a face of side s lets the height limit admit in-hand tilts up to "
+              "asin(limit / (s / 2)); when that exceeds this bound and the scenario declares "
+              "in-hand tilts beyond max_tilt_rad, a low contact says nothing of the tilt and the "
+              "test fails (the tree probes) [rad] (0: no check)", lo=0.0, hi=1.6),
     )
 
+    def admitted_tilt(self, side: float, limit: float) -> float:
+        """The largest in-hand tilt [rad] whose lowest edge stays within ``limit`` [m] of the
+        centre of a face of side ``side`` [m]: ``asin(limit / (side / 2))``, pi / 2 for a
+        face too small to reach it."""
+        return float(np.arcsin(min(1.0, limit / max(side / 2, 1e-9))))
+
     def evaluate(self) -> tuple[bool, str]:
-        """The tip height (task z) against ``peg_side sin(max_tilt_rad) + margin_m``."""
+        """The tip height (task z) against ``peg_side sin(max_tilt_rad) + margin_m``; with
+        ``max_admitted_rad``, false for a face too small for that height to bound the
+        declared in-hand tilts (:meth:`admitted_tilt`)."""
         ctx = self.context
         o = _obs(ctx)
         side = ctx.part.peg_side
         p = self.params
         limit = side * float(np.sin(p["max_tilt_rad"])) + p["margin_m"]
+        bound = p["max_admitted_rad"]
+        if bound and ctx.declared_tilts()[0] > p["max_tilt_rad"]:
+            admitted = self.admitted_tilt(side, limit)
+            if admitted > bound:
+                return False, (f"a {side * 1e3:.1f} mm face admits in-hand tilts up to "
+                               f"{admitted:.3f} rad within the {limit * 1e3:.2f} mm height "
+                               f"limit (max {bound:.3f}): the contact height cannot bound "
+                               "the tilt")
         h = float(o.pos[2])
         return h <= limit, (f"contact height {h * 1e3:.2f} mm (max {limit * 1e3:.2f} for tilts "
                             f"up to {p['max_tilt_rad']:.3f} rad)")

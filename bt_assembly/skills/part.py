@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 
 
 class Part:
-    """The declared part of one run (over its ``episode``): the peg's side, the hole's chamfer
+    """The declared part of one run (over its ``episode``): the peg's shape and side, the chamfer
     and radial clearance, the insertion depth the task asks for and the scenario's deepest,
     and the in-hand slip sensor's reading."""
 
@@ -27,19 +27,40 @@ class Part:
         self._episode = episode
 
     @property
+    def shape(self) -> str:
+        """The peg's declared cross-section: ``square``, ``round`` or ``rectangular``."""
+        return str(self._episode.params.peg_shape)
+
+    @property
     def peg_side(self) -> float:
-        """The peg's side [m] (a square peg)."""
-        return float(self._episode.params.peg_side)
+        """The side [m] of the peg's face that the in-hand tilt rocks it over (the tilt probe's
+        and the flat-contact test's lever): a square's side, a round pin's diameter, a
+        rectangle's width (across the fingers, task y, the plane the in-hand tilt turns in)."""
+        ep = self._episode.params
+        return float(ep.peg_width if ep.peg_shape == "rectangular" else ep.peg_side)
+
+    @property
+    def yaw_period(self) -> float:
+        """The yaw symmetry of the cross-section [rad] (a quarter turn for a square, half for a
+        rectangle; 0 for a round pin, which has no yaw to align)."""
+        from bt_assembly.sim.part_rules import yaw_period
+
+        return yaw_period(self.shape)
 
     @property
     def chamfer(self) -> float:
-        """The hole's chamfer [m]."""
-        return float(self._episode.params.chamfer)
+        """The entrance's chamfer [m]: the hole's plus the pin's (either widens the width the
+        entrance captures the tip over)."""
+        ep = self._episode.params
+        return float(ep.chamfer + ep.pin_chamfer)
 
     @property
     def clearance(self) -> float:
-        """The hole's radial clearance [m]."""
-        return float(self._episode.params.clearance)
+        """The hole's radial clearance [m] (a rectangle's: the smaller of its two)."""
+        ep = self._episode.params
+        if ep.clearance_width:
+            return float(min(ep.clearance, ep.clearance_width))
+        return float(ep.clearance)
 
     @property
     def insert_depth(self) -> float:
