@@ -66,6 +66,7 @@ nav:
   - Command line: cli.md
   - User guide:
       - The cell: cell.md
+      - "Parts: round pins, keys, NIST ATB1": parts.md
       - The controller: controller.md
       - Skills and tree YAML: skills.md
       - Scenario suites: suites.md

@@ -8,7 +8,8 @@
 # gripper holds each pin's top 15 mm, so that 18 mm of pin stays free below the fingertips
 # beyond the 15 mm depth goal (the pin through the plate and 6 mm beyond it: seated). Two
 # tighter variants of each round pin at 0.5x and 0.2x the clearance.
-# Expectations: set from the measured runs written above each row (docs/parts.md).
+# Expectations: only the safety one (measured, seeds 3600-3603: 0 unsafe in 64 episodes; success
+# 0-100 % per row, no row at 95 %: the table in docs/parts.md).
 suite: nist_atb1
 description: >-
   The NIST Assembly Task Board 1 pins (round 4-16 mm, rectangular keys 4x4 to 16x10 mm) at
