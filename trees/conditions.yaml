@@ -18,6 +18,11 @@ conditions:
   # the last probe turned the peg face away from flat (ProbeTilt.pivot_margin_rad)
   turned_away: {type: ProbeTurnedAway}
   # margin: how much further out of the hand the settled grasp leaves the peg than the
-  # nominal tip model does, which the contact height adds to the tilts' (s/2)(sin a + sin b)
-  flat_contact: {type: FlatContact, params: {max_tilt_rad: 0.02, margin_m: 0.0006}}
+  # nominal tip model does, which the contact height adds to the tilts' (s/2)(sin a + sin b);
+  # max_admitted_rad: the largest in-hand tilt a face's height limit may admit before its tilt
+  # is probed instead (the smallest square peg the skill is validated on, 15 mm, admits
+  # asin(0.9 / 7.5) = 0.120 rad; a smaller face admits more)
+  flat_contact:
+    type: FlatContact
+    params: {max_tilt_rad: 0.02, margin_m: 0.0006, max_admitted_rad: 0.125}
   clear_to_align: {type: ClearToAlign, params: {radius_m: 0.008, min_height_m: 0.002}}
