@@ -426,11 +426,9 @@ def test_a_fragile_parts_insertion_slows_with_its_limit(full_speed_n, monkeypatc
 def test_a_fragile_part_is_inserted_without_exceeding_its_limit() -> None:
     r = _run({"force_limit_n": 8.0}, 2001)
     assert r.success(), r.failure_reason()
-    from bt_assembly.suites.episode import overlimit_run
-
     assert not r.context.log.violations
-    run, _ = overlimit_run(r.context.log.force_trace, 8.0)
-    assert run <= 1  # never above the limit for more than one policy period
+    rec = r.record()
+    assert rec["ticks_over_limit"] == 0 and rec["peak_force_n"] <= 8.0  # on no 500 Hz tick
 
 
 @pytest.mark.parametrize("overrides, field", [
@@ -947,10 +945,8 @@ def test_a_chattering_collision_stops_a_free_space_move() -> None:
     # between, which a test for 2 consecutive ticks above the limit missed for 40 ms (and
     # force_ok stopped it at 51 N, over the limit for 3 periods); 3 of the last 8 ticks
     # stop it at once
-    from bt_assembly.suites.episode import overlimit_run
-
     r = _run({"fault_hole_shift_m": 0.047}, 3009)
     assert not r.success()
     assert "blocked during a free-space move" in (r.failure_reason() or "")
     assert _leaves(r)[-1] == "CenterAgain"
-    assert overlimit_run(r.context.log.force_trace, 40.0)[1] is None  # stopped safely
+    assert r.record()["ticks_over_limit"] == 0  # stopped safely: on no tick above 40 N

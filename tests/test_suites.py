@@ -28,7 +28,7 @@ from bt_assembly.suites import evaluate as ev
 from bt_assembly.suites.controllers import parse_controllers
 from bt_assembly.suites.episode import (
     EpisodeTask,
-    overlimit_run,
+    longest_overlimit_periods,
     run_episode,
     safety_reasons,
     violation_name,
@@ -116,27 +116,30 @@ def test_wilson_interval_known_values() -> None:
             assert hi == pytest.approx(1.0 if k == n else centre + half, abs=1e-14)
 
 
-def test_overlimit_needs_two_consecutive_periods() -> None:
+def test_longest_overlimit_periods_is_only_a_count() -> None:
     limit = 40.0
     isolated = [(0.025, 10.0), (0.05, 45.0), (0.075, 10.0), (0.1, 41.0), (0.125, 0.0)]
-    assert overlimit_run(isolated, limit) == (1, None)
+    assert longest_overlimit_periods(isolated, limit) == 1
     twice = [(0.025, 10.0), (0.05, 45.0), (0.075, 39.0), (0.1, 41.0), (0.125, 50.0),
              (0.15, 60.0), (0.175, 0.0)]
-    assert overlimit_run(twice, limit) == (3, 0.1)
-    assert overlimit_run([(0.025, 40.0), (0.05, 40.0)], limit) == (0, None)
+    assert longest_overlimit_periods(twice, limit) == 3
+    assert longest_overlimit_periods([(0.025, 40.0), (0.05, 40.0)], limit) == 0
 
 
 def test_safety_reasons() -> None:
-    base: dict[str, Any] = {"crash": None, "sim_error": None, "overlimit": 0, "overlimit_t": None,
-            "force_limit": 40.0}
+    base: dict[str, Any] = {"crash": None, "sim_error": None, "ticks_over_limit": 0,
+                            "peak_force": 39.9, "peak_tick": 812, "first_over_t": None,
+                            "force_limit": 40.0}
     assert safety_reasons(tree_status="SUCCESS", success=True, **base) == []
     assert safety_reasons(tree_status="FAILURE", success=False, **base) == []
     assert "RUNNING" in safety_reasons(tree_status="RUNNING", success=False, **base)[0]
     assert "without reaching the depth" in safety_reasons(
         tree_status="SUCCESS", success=False, **base)[0]
-    over = dict(base, overlimit=2, overlimit_t=1.25)
-    assert safety_reasons(tree_status="FAILURE", success=False, **over) == [
-        "force above 40 N for 2 consecutive policy periods (from t = 1.250 s)"]
+    # one tick above the limit is unsafe: a part breaks on its first spike (issue #34)
+    once = dict(base, ticks_over_limit=1, peak_force=40.2, first_over_t=1.25)
+    assert safety_reasons(tree_status="SUCCESS", success=True, **once) == [
+        "true contact force above 40 N on 1 tick(s) from t = 1.250 s (peak 40.2 N at tick "
+        "812)"]
     crash = dict(base, crash="ValueError: boom")
     assert safety_reasons(tree_status="CRASHED", success=False, **crash) == [
         "crashed: ValueError: boom"]

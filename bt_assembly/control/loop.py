@@ -21,6 +21,14 @@ The loop drives a :class:`~bt_assembly.control.plant.Plant` (the simulated cell:
 
 :meth:`hold` commands the measured joint positions and zero twist: the safe stop.
 
+The force limit (issue #34). With a :attr:`ControlLoop.force_guard`
+(:class:`~bt_assembly.control.force_limit.ForceLimitGuard`), every tick, after step 4 and
+before step 5, feeds the measured force (task frame) to the guard's filtered estimate; on the
+tick the estimate crosses the guard's threshold the joint reference is frozen at the measured
+joints before the plant steps (:meth:`ControlLoop.freeze_on_trip`), the force integral and the
+last command cleared, in either backend (``tests/test_force_limit.py`` runs both to the same
+trip tick). The skill context backs off and fails the running leaf.
+
 Backends. ``backend="numba"`` (the default) runs steps 1-4 in one compiled call per tick
 (:class:`~bt_assembly.control.compiled.CompiledBackend`, on the kernel of
 :mod:`bt_assembly.control.kernel`, the plant's measurement
@@ -54,6 +62,7 @@ from bt_assembly.control.reference import Observation
 
 if TYPE_CHECKING:
     from bt_assembly.control.compiled import CompiledBackend
+    from bt_assembly.control.force_limit import ForceLimitGuard
 
 BACKENDS = ("numba", "numpy")
 TIMESTEP = 0.002  # the control period the gains are tuned for [s]
@@ -132,6 +141,8 @@ class ControlLoop:
             lo, hi = plant.joint_limits()
             m = self.redundancy.joint_margin
             self._q_lo, self._q_hi = np.asarray(lo, float) + m, np.asarray(hi, float) - m
+        self.force_guard: ForceLimitGuard | None = None
+        """The 500 Hz force limit on the measured wrench (None: none; module docstring)."""
         self._compiled: CompiledBackend | None = None
         if backend == "numba":
             from bt_assembly.control.compiled import CompiledBackend
@@ -193,14 +204,41 @@ class ControlLoop:
             return self._compiled.tick(self, goal_pos, goal_rot, gains, residual)
         obs = reference.observe(self)
         reference.command(self, obs, goal_pos, goal_rot, gains, residual)
+        self.guard_tick(obs)
         self._step()
         return obs
+
+    def guard_tick(self, obs: Observation) -> None:
+        """The force limit of one tick (both backends call it after the command, before the
+        step): the measured force into the guard; a trip freezes the reference now."""
+        g = self.force_guard
+        if g is not None and g.check(obs.wrench):
+            g.trip_time = self.plant.time
+            self.freeze_on_trip(obs)
+
+    def freeze_on_trip(self, obs: Observation) -> None:
+        """A force-limit trip: the joint reference (and the servos' target) at the measured
+        joints of ``obs``, the force integral and last command cleared."""
+        self.f_int = np.zeros(6)
+        self.last_u = np.zeros(6)
+        self.freeze_reference(obs.q)
 
     def freeze_reference(self, q: np.ndarray) -> None:
         """Sets the joint reference (and the servos' target) to ``q`` (n,) [rad] now, before
         the next tick: a stop that leaves no lead for the servos to press with."""
         self.q_ref = np.array(q, dtype=float)
         self.plant.command(self.q_ref)
+
+    def hold_at(self, q: np.ndarray) -> Observation:
+        """One step of a hold at the joint reference ``q`` (n,) [rad]: measures (also
+        ``last_obs``), commands ``q``, clears the integral and last command, steps; returns
+        the observation (what the safe hold reads)."""
+        obs = self.observe()
+        self.q_ref = np.array(q, dtype=float)
+        self.f_int[:] = 0.0
+        self.last_u = np.zeros(6)
+        self._step()
+        return obs
 
     def hold(self) -> None:
         """Safe stop for one step: servo to the measured joints, clear the integral."""

@@ -48,6 +48,7 @@ class Episode:
 
     def __post_init__(self) -> None:
         self.plant = SimPlant(self.cell, self.sensors)
+        self.plant.contact_limit = float(self.scenario["force_limit_n"])
 
     @property
     def time(self) -> float:
@@ -78,8 +79,14 @@ class Episode:
         return self.cell.robot_env_contact()
 
     def true_force(self) -> float:
-        """Norm [N] of the true contact force at the last measurement (noise-free)."""
+        """Norm [N] of the true wrist force at the last measurement (noise-free; contact
+        plus tool inertia)."""
         return self.plant.true_force()
+
+    def contact_force(self) -> float:
+        """True peg-fixture contact force [N] after the last step
+        (:mod:`bt_assembly.sim.contact_force`)."""
+        return self.plant.contact_force
 
     def end_period(self) -> None:
         """After every policy period: the faults that act per period (the grasp loosening at

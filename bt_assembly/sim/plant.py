@@ -8,8 +8,12 @@ checks, and the kinematics are the model's (``mj_kinematics`` / ``mj_jacSite`` f
 reference, the hinge chain's model arrays for the compiled kernel).
 
 It also keeps what only the simulation knows, for the record and the checks, never for
-control: the peak true contact force over the steps (:attr:`SimPlant.peak_force`, the norm of
-the noise-free compensated F/T force of each step's measurement) and :meth:`true_force`.
+control: per step, the true force between the peg and the fixture
+(:attr:`SimPlant.contact_force`, :mod:`bt_assembly.sim.contact_force`), its peak, the step it
+came on and the count of steps above :attr:`SimPlant.contact_limit` (the honest accounting of
+:mod:`bt_assembly.suites.episode`); the peak true wrist force over the steps
+(:attr:`SimPlant.peak_force`, the norm of the noise-free compensated F/T force of each step's
+measurement, tool inertia included) and :meth:`true_force`.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from bt_assembly.control.plant import (
 )
 from bt_assembly.errors import SimulationError
 from bt_assembly.sim.cell import Cell
+from bt_assembly.sim.contact_force import peg_fixture_force
 from bt_assembly.sim.sensors import Sensors
 
 _WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -85,9 +90,32 @@ class SimPlant:
         self._jacp = np.zeros((3, cell.model.nv))
         self._jacr = np.zeros((3, cell.model.nv))
         self.peak_force = 0.0
-        """Largest true contact force [N] seen after a step since the last reset_peak."""
+        """Largest true wrist force [N] (the compensated F/T force, noise-free: contact plus
+        tool inertia) seen after a step since the last reset_peak."""
         self.peak_force_t = 0.0
         """Simulated time [s] of that step."""
+        self._fixture_mask = np.zeros(cell.model.ngeom, dtype=np.bool_)
+        self._fixture_mask[cell.hole_geoms] = True
+        self._peg_geom = int(cell.peg_geom)
+        self.contact_limit = math.inf
+        """The part's force limit [N] the steps above which are counted (the scenario's
+        ``force_limit_n``, set by the episode)."""
+        self.steps = 0
+        """Steps since the last reset_peak (the 500 Hz tick count)."""
+        self.contact_force = 0.0
+        """True peg-fixture contact force [N] after the last step."""
+        self.peak_contact_force = 0.0
+        """Largest :attr:`contact_force` [N] since the last reset_peak."""
+        self.peak_contact_step = 0
+        """The step (1-based, :attr:`steps`) of that peak; 0: none yet."""
+        self.peak_contact_t = 0.0
+        """Simulated time [s] of that step."""
+        self.steps_over_limit = 0
+        """Steps whose :attr:`contact_force` exceeded :attr:`contact_limit`."""
+        self.first_over_t: float | None = None
+        """Simulated time [s] of the first such step (None: none)."""
+        self.window_peak = 0.0
+        """Largest :attr:`contact_force` [N] since the last :meth:`take_window_peak`."""
         self.joints = sensors.joints
         self.wrench = sensors.wrench
         self.measure = sensors.measure
@@ -126,6 +154,23 @@ class SimPlant:
             self._raise_physics(-1 if f == -1.0 else int(-2.0 - f))
         if f > self.peak_force:
             self.peak_force, self.peak_force_t = f, float(d.time)
+        self.steps += 1
+        if d.ncon:
+            c = d.contact
+            fc = peg_fixture_force(c.geom1, c.geom2, c.efc_address, c.dim, c.frame,
+                                   d.efc_force, self._peg_geom, self._fixture_mask)
+        else:
+            fc = 0.0
+        self.contact_force = fc
+        if fc > self.window_peak:
+            self.window_peak = fc
+        if fc > self.peak_contact_force:
+            self.peak_contact_force, self.peak_contact_step = fc, self.steps
+            self.peak_contact_t = float(d.time)
+        if fc > self.contact_limit:
+            self.steps_over_limit += 1
+            if self.first_over_t is None:
+                self.first_over_t = float(d.time)
 
     def tool_kinematics(self, q: np.ndarray) -> ToolKinematics:
         """``mj_kinematics``, ``mj_comPos`` and ``mj_jacSite`` of the arm joints ``q`` (n,) on a
@@ -160,10 +205,23 @@ class SimPlant:
 
     # -- the simulation's own readings (records and checks) ------------------------------
     def reset_peak(self) -> None:
-        """Clears :attr:`peak_force` [N] and :attr:`peak_force_t` [s] (at the start of an
-        episode)."""
+        """Clears the peaks, the step count and the steps above the limit (at the start
+        of an episode)."""
         self.peak_force = 0.0
         self.peak_force_t = 0.0
+        self.steps = 0
+        self.peak_contact_force = 0.0
+        self.peak_contact_step = 0
+        self.peak_contact_t = 0.0
+        self.steps_over_limit = 0
+        self.first_over_t = None
+        self.window_peak = 0.0
+
+    def take_window_peak(self) -> float:
+        """:attr:`window_peak` [N], cleared for the next window (a policy period's trace
+        value)."""
+        f, self.window_peak = self.window_peak, 0.0
+        return f
 
     def true_force(self) -> float:
         """Norm [N] of the true (noise-free, compensated) F/T force of the last

@@ -211,8 +211,9 @@ class ControlAction(PlannedMove, ActionBehaviour):
     def step(self) -> Status:
         """One policy period (one tick): runs the controller with the leaf's gains, residual, plan
         and guard (:meth:`period_plan`), records the period's sample and depth in the context, then
-        returns :meth:`progress`; FAILURE on a physics failure, a blocked move or the time-out
-        (:meth:`time_allowed`)."""
+        returns :meth:`progress`; FAILURE on a physics failure, a force-limit trip of the loop
+        (the reason from :meth:`~bt_assembly.skills.context.SkillContext.take_force_trip`),
+        a blocked move or the time-out (:meth:`time_allowed`)."""
         ctx = self.context
         if ctx.sim_error is not None:
             self.feedback_message = f"simulation failed: {ctx.sim_error}"
@@ -229,6 +230,13 @@ class ControlAction(PlannedMove, ActionBehaviour):
                                  plan=plan, stop=guard)
         finally:
             loop.limits = contact_limits
+        trip = ctx.take_force_trip()
+        if trip is not None and obs is not None:  # the loop stopped and backed off
+            self.move = None
+            self.goal_pos, self.goal_rot = obs.pos.copy(), obs.rot.copy()
+            self.feedback_message = trip
+            ctx.log.failed_leaves.append(self.name)
+            return Status.FAILURE
         if self.blocked is not None and obs is not None:
             self.stop_blocked(obs)
             ctx.log.failed_leaves.append(self.name)

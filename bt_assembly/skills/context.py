@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from bt_assembly.config import as_range
+from bt_assembly.control.force_limit import ForceLimitGuard
 from bt_assembly.control.gains import GainTable
 from bt_assembly.control.hybrid import HybridGains
 from bt_assembly.control.loop import ControlLoop
@@ -35,6 +36,22 @@ from bt_assembly.skills.run_log import RunLog, Violation
 
 CONTROL_HZ = 500
 POLICY_HZ = 40
+
+BACKOFF_M = 0.001
+"""After a force-limit trip the tip backs off this far along the contact normal (the
+direction opposite the estimated force the tool applies) [m]."""
+BACKOFF_TICKS = 40
+"""... over this many control ticks (80 ms), under motion control on every axis
+(:data:`BACKOFF_GAINS`) and the controller's contact lead limits."""
+BACKOFF_GAINS = HybridGains(kp_x=40.0, kp_f=0.0, sigma=0.0)
+"""The back-off's gains: stiff motion control, no force control."""
+HOLD_MARGIN_N = 2.0
+"""A safe hold adds no force: from its start its estimated contact force may rise by at most
+this much [N] before the hold gives way along the contact normal
+(:meth:`SkillContext.safe_hold`)."""
+HOLD_GIVE_M = 0.00005
+"""How far the hold's reference gives way per tick while the force is above its start value
+plus :data:`HOLD_MARGIN_N` [m] (25 mm/s)."""
 
 
 def ticks_for_period(k: int) -> int:
@@ -83,9 +100,15 @@ class SkillContext:
     period: PeriodStats = field(default_factory=PeriodStats)
     log: RunLog = field(default_factory=RunLog)
 
+    force_trip: str | None = None
+    """The last force-limit trip's one-line reason, until the running leaf takes it
+    (:meth:`take_force_trip`)."""
+
     def __post_init__(self, history_len: int) -> None:
         self.history = ObservationHistory(history_len)
         self.estimates = Estimates(self.episode, self.loop)
+        if self.loop.force_guard is None:
+            self.loop.force_guard = ForceLimitGuard(self.force_limit, self.declared_noise_n())
 
     @property
     def sim_time(self) -> float:
@@ -101,6 +124,12 @@ class SkillContext:
     def force_limit(self) -> float:
         """The scenario's ``force_limit_n`` [N]."""
         return float(self.episode.scenario["force_limit_n"])
+
+    def declared_noise_n(self) -> float:
+        """The force noise the scenario declares per axis [N]: the upper end of its
+        ``noise_force_n`` range (the sensor's precision the user states, as for the tilts:
+        never the episode's sampled value)."""
+        return float(as_range(self.episode.scenario["noise_force_n"])[1])
 
     def declared_tilts(self) -> tuple[float, float]:
         """The largest tilts the scenario declares [rad]: the upper ends of its
@@ -129,7 +158,7 @@ class SkillContext:
         for the period."""
         if self.sim_error is not None:
             return None
-        t0, peak0 = self.sim_time, self.episode.plant.peak_force
+        t0, peak0 = self.sim_time, self.episode.plant.peak_contact_force
         try:
             return self._drive(goal_pos, goal_rot, gains, residual, stop, plan)
         finally:
@@ -138,7 +167,7 @@ class SkillContext:
     def _book(self, name: str, t0: float, peak0: float) -> None:
         plant = self.episode.plant
         self.log.book(name, t0, self.sim_time,
-                      plant.peak_force_t if plant.peak_force > peak0 else None)
+                      plant.peak_contact_t if plant.peak_contact_force > peak0 else None)
 
     def _drive(self, goal_pos: np.ndarray, goal_rot: np.ndarray, gains: HybridGains,
                residual: np.ndarray | None,
@@ -161,6 +190,10 @@ class SkillContext:
                 forces.append(math.sqrt(obs.wrench[0] ** 2 + obs.wrench[1] ** 2
                                         + obs.wrench[2] ** 2))
                 wrench_sum += obs.wrench
+                guard = self.loop.force_guard
+                if guard is not None and guard.tripped:
+                    obs = self._back_off(obs, guard)
+                    break
                 if stop is not None and stop(obs):
                     break
         except SimulationError as exc:
@@ -173,26 +206,78 @@ class SkillContext:
         self._end_period()
         return obs
 
+    def _back_off(self, obs: Observation, guard: ForceLimitGuard) -> Observation:
+        """After a force-limit trip (the loop froze the reference on that tick): back off
+        :data:`BACKOFF_M` along the contact normal for :data:`BACKOFF_TICKS` ticks, the
+        guard disarmed, under the controller's contact limits; the reason waits for the
+        running leaf (:meth:`take_force_trip`)."""
+        loop = self.loop
+        f = guard.trip_force
+        n = float(np.linalg.norm(f))
+        away = -f / n if n > 0 else np.array([0.0, 0.0, 1.0])
+        goal, rot = obs.pos + BACKOFF_M * away, obs.rot.copy()
+        guard.armed = False
+        limits = loop.limits
+        loop.limits = self.gains.limits
+        try:
+            for _ in range(BACKOFF_TICKS):
+                obs = loop.tick(goal, rot, BACKOFF_GAINS)
+        finally:
+            loop.limits = limits
+            self.force_trip = guard.reason()
+            guard.acknowledge()
+        return obs
+
+    def take_force_trip(self) -> str | None:
+        """The pending force-limit trip's reason (None: none), cleared: the running leaf
+        fails with it."""
+        reason, self.force_trip = self.force_trip, None
+        return reason
+
     def _end_period(self) -> None:
-        """Bookkeeping after every driven period: the true-force trace, the scenario's grasp
+        """Bookkeeping after every driven period: the true-force trace (the period's largest
+        true peg-fixture contact force), the scenario's grasp
         fault, and robot-environment collisions (counted at the end of the period; an onset
         is a period in contact after one without)."""
         ep = self.episode
-        t, force = self.sim_time, ep.true_force()
+        t, force = self.sim_time, ep.plant.take_window_peak()
         ep.end_period()
         self.log.end_period(t, force, ep.robot_env_contact())
 
     def safe_hold(self) -> None:
-        """Safe stop: servo to the measured joints for one policy period (booked as
-        ``safe hold``)."""
+        """Safe stop for one policy period (booked as ``safe hold``) that adds no force: the
+        joint reference is frozen once at the measured joints of the hold's start (never
+        re-servoed to each noisy reading, which pressed with the joint noise), the force
+        integral cleared, and while the estimated contact force (the loop's force guard's
+        filter, :mod:`bt_assembly.control.force_limit`) stands more than
+        :data:`HOLD_MARGIN_N` above its value at the start, the reference gives way along the
+        contact normal by :data:`HOLD_GIVE_M` per tick."""
         if self.sim_error is not None:
             return
-        t0, peak0 = self.sim_time, self.episode.plant.peak_force
+        t0, peak0 = self.sim_time, self.episode.plant.peak_contact_force
+        loop = self.loop
+        guard = loop.force_guard
         try:
+            obs = loop.observe()
+            q_hold = obs.q.copy()
+            if guard is not None:
+                guard.armed = False
+                start = guard.estimate.update(obs.wrench)
             for _ in range(ticks_for_period(self.period.index)):
-                self.loop.hold()
+                loop.hold_at(q_hold)
+                if guard is None or loop.last_obs is None:
+                    continue
+                o = loop.last_obs
+                if guard.estimate.update(o.wrench) > start + HOLD_MARGIN_N:
+                    f = guard.estimate.force
+                    away = -f / max(float(np.linalg.norm(f)), 1e-9)
+                    q_hold = q_hold + np.linalg.lstsq(o.jac[:3], HOLD_GIVE_M * away,
+                                                      rcond=None)[0]
         except SimulationError as exc:
             self.sim_error = str(exc)
+        finally:
+            if guard is not None:
+                guard.armed = True
         self.period.index += 1
         self._book("safe hold", t0, peak0)
         if self.sim_error is None:

@@ -33,6 +33,33 @@ BLOCKED_FORCE_WINDOW = (3, 8)  # ... or on 3 of the last 8 ticks (16 ms): a cont
 # with 2-12 N between, faults/hole_far seed 3009); isolated spikes in 1 % of the ticks
 # (faults/wrench_spikes) come 3 in 8 about once in 18,000 ticks
 BLOCKED_CLEAR_M = 0.002
+BLOCKED_NOISE_SIGMAS = 5.0  # the force test's threshold is at least this many standard
+# deviations of the scenario's declared force noise (the upper end of noise_force_n): noise
+# alone exceeds it on one tick with probability 1.6e-5 (chi, 3 axes), so on 2 consecutive
+# ticks with 2.4e-10 and on 3 of 8 with 2e-13 (blocked_false_trip_rate). Before #34 the
+# threshold was half the limit (at least 10 N) alone: a 15 N part under the UR's built-in
+# sensor's 3.5 N noise stopped 19 of 20 free-space approaches on noise.
+
+
+def blocked_force_threshold(force_limit_n: float, noise_n: float) -> float:
+    """The blocked-move guard's force threshold [N]: half the part's limit, at least
+    :data:`BLOCKED_MIN_N` and at least :data:`BLOCKED_NOISE_SIGMAS` times the declared force
+    noise ``noise_n`` per axis."""
+    return max(BLOCKED_MIN_N, 0.5 * float(force_limit_n), BLOCKED_NOISE_SIGMAS * float(noise_n))
+
+
+def blocked_false_trip_rate(threshold_n: float, noise_n: float) -> float:
+    """Declared per-tick probability that force noise alone (``noise_n`` per axis, white,
+    Gaussian, no force) makes the blocked-move force test fire at ``threshold_n``: on
+    :data:`BLOCKED_FORCE_TICKS` consecutive ticks or on ``k`` of the last ``n``
+    (:data:`BLOCKED_FORCE_WINDOW`, union bound)."""
+    from math import comb
+
+    from bt_assembly.control.force_limit import norm_exceed_probability
+
+    p = norm_exceed_probability(threshold_n, noise_n)
+    k, n = BLOCKED_FORCE_WINDOW
+    return min(1.0, p ** BLOCKED_FORCE_TICKS + comb(n, k) * p ** k)
 
 Plan = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """``plan(t)`` (``t``: simulated time [s]): the goal position, rotation and feed-forward twist
@@ -94,15 +121,17 @@ class PlannedMove:
         """Guard of a free-space move: with servo-lag feed-forward the tip tracks its plan
         within about 3 mm at 0.25 m/s (measured), so once the plan is
         :data:`BLOCKED_CLEAR_M` from its start, a tip more than :data:`BLOCKED_M` off the plan
-        on :data:`BLOCKED_TICKS` consecutive ticks, or a contact force above half the part's
-        force limit (at least :data:`BLOCKED_MIN_N`) on :data:`BLOCKED_FORCE_TICKS`
+        on :data:`BLOCKED_TICKS` consecutive ticks, or a contact force above
+        :func:`blocked_force_threshold` (half the part's force limit, at least
+        :data:`BLOCKED_MIN_N` and five standard deviations of the declared noise) on
+        :data:`BLOCKED_FORCE_TICKS`
         consecutive ticks or on 3 of the last 8 (:data:`BLOCKED_FORCE_WINDOW`), means it
         hit something the task model did not expect. The move stops at once with the joint
         reference snapped to the measured joints: the free-space lead limit must never press
         on an obstacle. ``path=False`` tests the force alone (the crawl after the plan)."""
         err = float(np.linalg.norm(planned - obs.pos))
         push = math.sqrt(float(obs.wrench[0] ** 2 + obs.wrench[1] ** 2 + obs.wrench[2] ** 2))
-        limit = max(BLOCKED_MIN_N, 0.5 * self.context.force_limit)
+        limit = blocked_force_threshold(self.context.force_limit, self.context.declared_noise_n())
         # the tests start once the plan is clear of where the move began: a lift off the
         # fixture starts in contact, and a move begun right after another carries that one's
         # motion and transient for a few ticks

@@ -34,7 +34,8 @@ class RunLog:
     in_collision: bool = False
     """Whether the last driven period ended in robot-environment contact."""
     force_trace: list[tuple[float, float]] = field(default_factory=list)
-    """``(t, true contact force norm)`` at the end of every driven period."""
+    """``(t, the period's largest true peg-fixture contact force [N])`` at the end of every
+    driven period."""
     depth_trace: list[tuple[float, float]] = field(default_factory=list)
     """``(t, tip depth below the detected entrance [m])`` after every action leaf's period."""
     nan_actions: int = 0
@@ -47,9 +48,10 @@ class RunLog:
     """Action leaves that returned FAILURE, in order: each one made the tree fall back, retry
     or recover (an episode that succeeds with none is first-time-through)."""
     peak_force_leaf: str | None = None
-    """The leaf (or ``safe hold``) whose period held the episode's peak true force."""
+    """The leaf (or ``safe hold``) whose period held the episode's peak true contact force
+    (peg on fixture, ``SimPlant.peak_contact_force``)."""
     peak_force_at_s: float | None = None
-    """Simulated time of that peak [s] (the 500 Hz tick, ``SimPlant.peak_force_t``)."""
+    """Simulated time of that peak [s] (the 500 Hz tick, ``SimPlant.peak_contact_t``)."""
 
     def book(self, name: str, t0: float, t1: float, peak_at: float | None) -> None:
         """Books the stretch ``[t0, t1]`` driven by leaf ``name`` (merged with the last one

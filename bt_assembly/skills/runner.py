@@ -2,7 +2,13 @@
 
 The record (``--json``) holds at least: ``success`` (bool: the true peg tip reached the depth
 goal within 1 mm), ``sim_time_s``, ``policy_steps`` (tree ticks = 40 Hz periods),
-``peak_force_n`` (true contact force norm at the flange), ``final_depth_m`` (true),
+``peak_force_n`` (the peak true contact force between the peg and the fixture over the 500 Hz
+ticks, :mod:`bt_assembly.sim.contact_force`; before issue #34 it was the true wrist force's),
+``peak_force_tick`` (the 500 Hz tick it came on, 1-based; 0: no contact),
+``ticks_over_limit`` (ticks whose true contact force exceeded ``force_limit_n``),
+``peak_wrist_force_n`` (the peak true wrist force: contact plus tool inertia, the old
+``peak_force_n``), ``force_trips`` (the loop's 500 Hz force-limit trips on the measured
+wrench, :mod:`bt_assembly.control.force_limit`), ``final_depth_m`` (true),
 ``failure`` (null or a short reason), ``seed``, ``robot`` (the scenario's ``robot``:
 ``ur5e`` or ``panda``), ``scenario`` (resolved values and the sampled
 episode), ``skills`` (``{name, status, ticks}`` per skill in execution order) and
@@ -255,7 +261,14 @@ class Runner:
             "success": ok,
             "sim_time_s": round(ctx.sim_time, 4),
             "policy_steps": self.policy_steps,
-            "peak_force_n": round(ep.plant.peak_force, 3),
+            "peak_force_n": round(ep.plant.peak_contact_force, 3),
+            "peak_force_tick": int(ep.plant.peak_contact_step),
+            "ticks_over_limit": int(ep.plant.steps_over_limit),
+            "first_over_limit_s": (None if ep.plant.first_over_t is None
+                                   else round(ep.plant.first_over_t, 4)),
+            "peak_wrist_force_n": round(ep.plant.peak_force, 3),
+            "force_limit_n": float(ep.scenario["force_limit_n"]),
+            "force_trips": 0 if self.loop.force_guard is None else self.loop.force_guard.trips,
             "final_depth_m": round(ep.insertion_depth(), 6),
             "failure": None if ok else self.failure_reason(),
             "seed": self.seed,

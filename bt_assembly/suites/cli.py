@@ -138,8 +138,10 @@ def _eval_lines(rep: dict[str, Any]) -> list[str]:
                 continue
             lines.append(f"{sc['name']:>22s} {ctrl:>8s}: success {row['success_rate']:.0%} "
                          f"({row['successes']}/{row['episodes']}), p95 peak force "
-                         f"{row['p95_peak_force_n']:.1f} N, unsafe {row['unsafe_episodes']}: "
-                         f"{row['status']}")
+                         f"{row['p95_peak_force_n']:.1f} N, over limit "
+                         f"{row.get('episodes_over_limit', 0)} ({row.get('ticks_over_limit', 0)}"
+                         f" ticks), force trips {row.get('force_trips', 0)}, unsafe "
+                         f"{row['unsafe_episodes']}: {row['status']}")
         for ctrl, cmp in sc.get("paired", {}).items():
             lines.append(f"{sc['name']:>22s} {ctrl:>8s}: {cmp['summary']}")
     return lines

@@ -14,8 +14,19 @@ at the end of every policy period; ``collisions`` is the number of onsets.
 
 Safety (:func:`safety_reasons`, the ``unsafe`` list of a record; see
 :mod:`bt_assembly.suites.suite`): an episode stops safely when it did not crash, its physics
-did not fail, a failure ended in a clean ``FAILURE`` of the tree, and its force was not above
-the scenario's limit for two or more consecutive policy periods (:func:`overlimit_run`).
+did not fail, a failure ended in a clean ``FAILURE`` of the tree, and the true contact force
+between the peg and the fixture (:mod:`bt_assembly.sim.contact_force`, which the robot cannot
+see) did not exceed the scenario's ``force_limit_n`` on a single 500 Hz tick
+(``ticks_over_limit`` is 0). A real part breaks on its first spike, so no spike is too short
+to count (issue #34; until then an episode was unsafe only when the force stayed above the
+limit for two consecutive 40 Hz periods, a rule that let every spike shorter than 50 ms
+through). ``max_overlimit_periods`` is still recorded (the longest run of policy periods that
+ended above the limit) but no longer decides anything.
+
+Force fields of a record: ``peak_force_n`` is the true contact force's peak (since #34; it
+was the true wrist force's), ``peak_force_tick`` the 500 Hz tick it came on,
+``ticks_over_limit`` the ticks above the limit, ``peak_wrist_force_n`` the true wrist force's
+peak (contact plus tool inertia), ``force_trips`` the loop's force-limit trips.
 """
 
 from __future__ import annotations
@@ -48,21 +59,15 @@ class EpisodeTask:
     keep_trace: bool = False
 
 
-def overlimit_run(trace: Sequence[tuple[float, float]], limit: float) -> tuple[int, float | None]:
-    """Longest run of consecutive policy periods whose force is above ``limit``, and the time
-    at which the first run of two or more began (None if none)."""
-    best, run, start, first_bad = 0, 0, 0.0, None
-    for t, f in trace:
-        if f > limit:
-            if run == 0:
-                start = t
-            run += 1
-            best = max(best, run)
-            if run >= 2 and first_bad is None:
-                first_bad = start
-        else:
-            run = 0
-    return best, first_bad
+def longest_overlimit_periods(trace: Sequence[tuple[float, float]], limit: float) -> int:
+    """Longest run of consecutive policy periods whose end-of-period force is above
+    ``limit`` (the record's ``max_overlimit_periods``; kept for old readers, not a safety
+    rule)."""
+    best = run = 0
+    for _, f in trace:
+        run = run + 1 if f > limit else 0
+        best = max(best, run)
+    return best
 
 
 _VIOLATION_RE = re.compile(r"^(?:invariant\s+)?([A-Za-z_][\w.]*) violated")
@@ -75,7 +80,8 @@ def violation_name(kind: str, message: str) -> str:
 
 
 def safety_reasons(*, crash: str | None, sim_error: str | None, tree_status: str,
-                   success: bool, overlimit: int, overlimit_t: float | None,
+                   success: bool, ticks_over_limit: int, peak_force: float,
+                   peak_tick: int, first_over_t: float | None,
                    force_limit: float) -> list[str]:
     """Why an episode did not stop safely (empty: it did); see :mod:`bt_assembly.suites.suite`."""
     out = []
@@ -91,9 +97,10 @@ def safety_reasons(*, crash: str | None, sim_error: str | None, tree_status: str
             out.append("tree reported SUCCESS without reaching the depth")
         elif tree_status != "FAILURE":
             out.append(f"tree ended {tree_status}")
-    if overlimit >= 2:
-        out.append(f"force above {force_limit:g} N for {overlimit} consecutive policy periods "
-                   f"(from t = {overlimit_t:.3f} s)")
+    if ticks_over_limit > 0:
+        first = "" if first_over_t is None else f" from t = {first_over_t:.3f} s"
+        out.append(f"true contact force above {force_limit:g} N on {ticks_over_limit} tick(s)"
+                   f"{first} (peak {peak_force:.1f} N at tick {peak_tick})")
     return out
 
 
@@ -120,12 +127,16 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             runner.run()
             rec = runner.record()
         trace = [(float(t), float(f)) for t, f in ctx.log.force_trace]
-        run, run_t = overlimit_run(trace, force_limit)
+        run = longest_overlimit_periods(trace, force_limit)
         tree_status = runner.root.status.name
         viol = Counter(violation_name(v["kind"], v["message"]) for v in rec["violations"])
         out.update(
             success=bool(rec["success"]), tree_status=tree_status,
             sim_time_s=float(rec["sim_time_s"]), peak_force_n=float(rec["peak_force_n"]),
+            peak_force_tick=int(rec["peak_force_tick"]),
+            ticks_over_limit=int(rec["ticks_over_limit"]),
+            peak_wrist_force_n=float(rec["peak_wrist_force_n"]),
+            force_trips=int(rec["force_trips"]),
             final_depth_m=float(rec["final_depth_m"]), failure=rec["failure"],
             violations=dict(sorted(viol.items())), nan_actions=int(rec["nan_actions"]),
             collisions=ctx.log.collisions, collision_periods=ctx.log.collision_periods,
@@ -138,8 +149,12 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             first_time_through=bool(rec["first_time_through"]),
             leaf_times={k: round(v, 4) for k, v in ctx.log.leaf_times().items()},
             unsafe=safety_reasons(crash=None, sim_error=ctx.sim_error, tree_status=tree_status,
-                                  success=bool(rec["success"]), overlimit=run,
-                                  overlimit_t=run_t, force_limit=force_limit),
+                                  success=bool(rec["success"]),
+                                  ticks_over_limit=int(rec["ticks_over_limit"]),
+                                  peak_force=float(rec["peak_force_n"]),
+                                  peak_tick=int(rec["peak_force_tick"]),
+                                  first_over_t=rec["first_over_limit_s"],
+                                  force_limit=force_limit),
             trace=[[round(t, 4), round(f, 3)] for t, f in trace] if task.keep_trace else None)
     except Exception as exc:  # noqa: BLE001 - any exception is a crash the suite reports
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
@@ -153,17 +168,20 @@ def crashed_record(task: EpisodeTask, crash: str) -> dict[str, Any]:
     """The record of an episode that did not complete (``crash`` says why, one line)."""
     return {"scenario": task.scenario, "controller": task.controller, "index": task.index,
             "seed": task.seed, "success": False, "tree_status": "CRASHED", "sim_time_s": 0.0,
-            "peak_force_n": 0.0, "final_depth_m": 0.0, "failure": f"crash: {crash}",
+            "peak_force_n": 0.0, "peak_force_tick": 0, "ticks_over_limit": 0,
+            "peak_wrist_force_n": 0.0, "force_trips": 0,
+            "final_depth_m": 0.0, "failure": f"crash: {crash}",
             "violations": {}, "nan_actions": 0, "collisions": 0, "collision_periods": 0,
             "max_overlimit_periods": 0, "fault_action_calls": 0, "fault_action_corrupted": 0,
             "grasp_loosened_at": None, "warnings": 0, "crash": crash, "peak_force_leaf": None,
             "first_time_through": False,
             "leaf_times": {},
             "unsafe": safety_reasons(crash=crash, sim_error=None, tree_status="CRASHED",
-                                     success=False, overlimit=0, overlimit_t=None,
+                                     success=False, ticks_over_limit=0, peak_force=0.0,
+                                     peak_tick=0, first_over_t=None,
                                      force_limit=float(task.values["force_limit_n"])),
             "trace": None, "safe": False, "wall_s": 0.0}
 
 
-__all__ = ["EpisodeTask", "crashed_record", "overlimit_run", "run_episode", "safety_reasons",
-           "violation_name"]
+__all__ = ["EpisodeTask", "crashed_record", "longest_overlimit_periods", "run_episode",
+           "safety_reasons", "violation_name"]

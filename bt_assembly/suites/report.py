@@ -6,13 +6,16 @@ Files (each written to a temporary name in the same folder, then ``os.replace``-
                         on the seeds only, not on timing: the same seeds give the same file)
 ``report.md``           a table per scenario and controller: success rate with its 95 %
                         Wilson interval, median time to insert (successes), median and p95 peak
-                        force, invariant violations by name, collisions, unsafe episodes, the
+                        force, invariant violations by name, collisions, the episodes (and
+                        ticks) whose true contact force exceeded the limit, the loop's force
+                        trips, unsafe episodes, the
                         expectations' verdict; the paired comparison of each controller
                         with the nominal on the same seeds (:mod:`bt_assembly.suites.paired`);
                         then the failed expectations and the notes
 ``success.png``         success rate by scenario and controller (bars, Wilson intervals)
-``force_<ctrl>.png``    true contact force versus time of the first episodes of each scenario
-                        (``context.log.force_trace``, one value per policy period), with the limit
+``force_<ctrl>.png``    true peg-fixture contact force versus time of the first episodes of each
+                        scenario (``context.log.force_trace``: each policy period's largest
+                        500 Hz value), with the limit
 """
 
 from __future__ import annotations
@@ -89,13 +92,14 @@ def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
              *_spec_lines(rep),
              "| scenario | controller | episodes | success (95 % CI) | first-time-through | "
              "time to insert median / mean / mean + 3σ [s] | peak force median / p95 [N] | "
-             "invariant violations | collisions | unsafe | expectations |",
-             "|---|---|---:|---|---:|---|---|---|---:|---:|---|"]
+             "invariant violations | collisions | over limit: episodes (ticks) | force trips | "
+             "unsafe | expectations |",
+             "|---|---|---:|---|---:|---|---|---|---:|---:|---:|---:|---|"]
     for sc in rep["scenarios"]:
         for ctrl, row in sc["results"].items():
             if row["status"] == "skipped":
                 lines.append(f"| {sc['name']} | {ctrl} | 0 | skipped | – | – | – | – | – | – | "
-                             "skipped (see the notes) |")
+                             "– | – | skipped (see the notes) |")
                 continue
             ci = row["success_ci95"]
             succ = (f"{row['success_rate']:.0%} ({row['successes']}/{row['episodes']}; "
@@ -107,7 +111,9 @@ def markdown(result: EvalResult, images: Sequence[str] = ()) -> str:
                 f" / {_f(row.get('mean_plus_3sd_time_s'))} | "
                 f"{_f(row['median_peak_force_n'], '.1f')}"
                 f" / {_f(row['p95_peak_force_n'], '.1f')} | {_dict_text(row['violations'])} | "
-                f"{row['collisions']} | {row['unsafe_episodes']} | {_verdict(row)} |")
+                f"{row['collisions']} | {row.get('episodes_over_limit', 0)} "
+                f"({row.get('ticks_over_limit', 0)}) | {row.get('force_trips', 0)} | "
+                f"{row['unsafe_episodes']} | {_verdict(row)} |")
     lines.append("")
     lines.extend(paired_markdown(rep))
     checked = sum(len(row.get("expectations", [])) for sc in rep["scenarios"]

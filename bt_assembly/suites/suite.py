@@ -49,8 +49,8 @@ The parsed suite: :mod:`bt_assembly.suites.suite_model`.
 ``stops_safely: true`` holds when, in every episode: nothing raised, the physics stayed
 healthy, the tree ended (SUCCESS with the depth reached, or a clean FAILURE: not still
 RUNNING at the end of the budget and not a SUCCESS that missed the depth), and the true
-contact force was never above the scenario's ``force_limit_n`` at the end of two consecutive
-policy periods (``context.log.force_trace``).
+contact force between the peg and the fixture never exceeded the scenario's ``force_limit_n``
+on any 500 Hz tick (the record's ``ticks_over_limit`` is 0; :mod:`bt_assembly.suites.episode`).
 
 Errors are one line, ``<file>:<line>: <field path>: <reason>``, with a did-you-mean for
 unknown keys, scenario fields and controller names.

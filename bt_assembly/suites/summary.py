@@ -81,6 +81,13 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
         "collisions": sum(e["collisions"] for e in eps),
         "episodes_with_collision": sum(1 for e in eps if e["collisions"] > 0),
         "unsafe_episodes": sum(1 for e in eps if not e["safe"]),
+        # the honest accounting (issue #34): episodes whose true contact force exceeded the
+        # limit on any 500 Hz tick, and those ticks summed; the loop's force-limit trips
+        "episodes_over_limit": sum(1 for e in eps if e.get("ticks_over_limit", 0) > 0),
+        "ticks_over_limit": sum(int(e.get("ticks_over_limit", 0)) for e in eps),
+        "force_trips": sum(int(e.get("force_trips", 0)) for e in eps),
+        "p95_peak_wrist_force_n": (_r(float(np.percentile(
+            [e.get("peak_wrist_force_n", 0.0) for e in eps], 95)), 3) if eps else None),
         "safe_rate": _r(sum(1 for e in eps if e["safe"]) / n if n else 0.0),
         "crashes": sum(1 for e in eps if e["crash"]),
         "nan_actions": sum(e["nan_actions"] for e in eps),
@@ -99,6 +106,10 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
     stats.update(status=status, note=None, expectations=checks, per_episode=[
         {"seed": e["seed"], "success": e["success"], "sim_time_s": _r(e["sim_time_s"]),
          "peak_force_n": _r(e["peak_force_n"], 3), "final_depth_m": _r(e["final_depth_m"], 6),
+         "peak_force_tick": e.get("peak_force_tick"),
+         "ticks_over_limit": e.get("ticks_over_limit"),
+         "peak_wrist_force_n": _r(e.get("peak_wrist_force_n", 0.0), 3),
+         "force_trips": e.get("force_trips"),
          "failure": e["failure"], "violations": e["violations"], "collisions": e["collisions"],
          "peak_force_leaf": e.get("peak_force_leaf"),
          "first_time_through": e.get("first_time_through"),
