@@ -18,6 +18,7 @@ import py_trees
 from bt_assembly.config import Param
 from bt_assembly.control.hybrid import rotation_error
 from bt_assembly.skills.actions import COMMON, ControlAction
+from bt_assembly.skills.force_scaling import PUSH_FULL_SPEED_N, speed_for_limit
 from bt_assembly.skills.registry import register
 
 Status = py_trees.common.Status
@@ -74,7 +75,8 @@ class Approach(ReachPose):
               "declared tilt bounds instead of tilt_clearance_rad: the upper end of "
               "tilt_alpha_rad for the tilt in the grasp, of tilt_beta_rad for the surface "
               "(SkillContext.declared_tilts), so the guarded touch that follows crosses only "
-              "the band the declared envelope leaves"),
+              "the band the declared envelope leaves; the clearance also covers the rise of "
+              "the tilted fixture top over the declared fault_hole_shift_m"),
         Param("mirror_tilt_rad", "float", 0.0, "after a probe that turned the face away from "
               "flat (ProbeTilt.pivot_margin_rad): the tip model assumes the in-hand tilt "
               "beyond the grasp pivot in the sense that probe recorded, the middle of the "
@@ -126,6 +128,13 @@ class Approach(ReachPose):
             side = float(self.context.episode.params.peg_side)
             height += (self.context.estimates.corner_drop(side, in_hand)
                        + side / 2.0 * math.sin(surface))
+        if self.params["declared_tilts"]:
+            # the fixture tilts about an axis through the true bore: a hole moved by up to the
+            # declared shift puts the site that far off that axis, where the top rises by
+            # shift sin(beta) (faults/hole_far: 47 mm at 0.15 rad, 7 mm; the approach struck
+            # it at free-space speed, 76-87 N in one or two ticks)
+            shift = float(self.context.episode.scenario["fault_hole_shift_m"])
+            height += shift * math.sin(surface)
         self.goal_pos = np.array([off[0], off[1], height])
         self.goal_rot = np.eye(3)
         if self.params["planned"]:
@@ -160,6 +169,14 @@ class Retract(ControlAction):
         return Status.SUCCESS if e <= self.params["tol_m"] else Status.RUNNING
 
 
+SHIFTED_CENTER_SPEED = 0.03
+"""The centring move's speed [m/s] (at the 40 N limit, slower in proportion below it) where
+the scenario's declared hole shift lets the tilted fixture top rise above the move's end
+(:meth:`CenterOverHole.start`): the move still runs under the blocked-move guard, but meets
+the top slowly. At free-space speed it scraped along it at 58-62 N (faults/hole_far seeds
+3000, 3009); the top rises at 0.15 rad, so at 30 mm/s the tip closes on it at 4.5 mm/s."""
+
+
 @register("CenterOverHole")
 class CenterOverHole(ReachPose):
     """Move the (corrected) tip to ``height_m`` above the entrance along the estimated bore
@@ -178,12 +195,27 @@ class CenterOverHole(ReachPose):
 
     def start(self, obs: Any) -> None:
         """Goal: ``height_m`` above the entrance on the estimated bore axis, the peg along it; a
-        planned move ends ``clearance_m`` higher, the rest runs under the contact lead limit."""
+        planned move ends ``clearance_m`` higher, the rest runs under the contact lead limit.
+        The plan is a free-space one, at :data:`SHIFTED_CENTER_SPEED` where
+        :meth:`top_may_rise_above` its end."""
         est = self.context.estimates
         r, off = est.bore_rotation(), est.entrance_offset()
         goal = r @ (off + np.array([0.0, 0.0, self.params["height_m"]]))
         if self.params["planned"]:
             above = r @ (off + np.array([0.0, 0.0, self.params["height_m"]
                                          + self.params["clearance_m"]]))
-            self.plan_move(obs.pos, obs.rot, above, r)  # sets the goal to the plan's end
+            speed = None
+            if self.top_may_rise_above(self.params["height_m"] + self.params["clearance_m"]):
+                speed = speed_for_limit(SHIFTED_CENTER_SPEED, self.context.force_limit,
+                                        PUSH_FULL_SPEED_N)
+            self.plan_move(obs.pos, obs.rot, above, r, speed=speed)  # the goal: the plan's end
+            self.move_free = True  # nothing is expected in the way: the blocked-move guard
         self.goal_pos, self.goal_rot = goal, r
+
+    def top_may_rise_above(self, height: float) -> bool:
+        """Whether the declared hole shift (``fault_hole_shift_m``) lets the fixture top,
+        tilted by up to the declared ``tilt_beta_rad`` about the true bore, rise more than
+        ``height`` [m] above the detected entrance where the move ends."""
+        ctx = self.context
+        shift = float(ctx.episode.scenario["fault_hole_shift_m"])
+        return shift * math.sin(ctx.declared_tilts()[1]) > height
