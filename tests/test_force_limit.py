@@ -241,3 +241,46 @@ def test_the_record_counts_the_true_contact_force_on_every_tick() -> None:
     assert plant.peak_contact_force > 10.0 and plant.steps_over_limit >= 1
     assert 0 < plant.peak_contact_step <= plant.steps
     assert math.isclose(plant.peak_contact_t, plant.peak_contact_step * 0.002, abs_tol=1e-9)
+
+
+INVARIANT_KINDS = ["PegGrasped", "ForceBelowLimit", "InWorkspace", "WithinTimeBudget",
+                   "SimHealthy"]  # every kind the shipped skills hold as invariants
+
+
+@pytest.mark.parametrize("kind", INVARIANT_KINDS)
+@pytest.mark.parametrize("t_stop", [0.8, 1.3, 1.9])
+def test_a_safe_hold_adds_no_force(kind: str, t_stop: float, monkeypatch) -> None:
+    # the invariant of ``kind`` fails at ``t_stop`` (the peg on the fixture while the probe
+    # turns it, and pushed down the bore): the halted leaf and the safe hold stop the arm;
+    # the true contact force stays within HOLD_MARGIN_N of its value at the stop (a jump of
+    # the reference to the measured joints had it at 30 N from 3.5 N at 1.0 s)
+    from bt_assembly.paths import resource
+    from bt_assembly.sim.scenario import default_scenario
+    from bt_assembly.skills import conditions
+    from bt_assembly.skills.context import HOLD_MARGIN_N
+    from bt_assembly.skills.runner import Runner
+
+    r = Runner("trees/assembly.yaml", default_scenario(), 5,
+               str(resource("controllers", "nominal.yaml")))
+    ep = r.episode
+    assert ep is not None
+    plant = ep.plant
+    while r.context.sim_time < t_stop:
+        assert r.tick().name == "RUNNING"
+    start = plant.contact_force
+    assert start > 2.0  # in contact
+    seen: list[float] = []
+    step = plant.step
+
+    def spy() -> None:
+        step()
+        seen.append(plant.contact_force)
+
+    monkeypatch.setattr(plant, "step", spy)
+    monkeypatch.setattr(getattr(conditions, kind), "evaluate",
+                        lambda self: (False, "forced by the test"))
+    r.tick()
+    assert r.context.log.violations[-1].message.endswith("forced by the test")
+    assert r.record()["leaves"][-1]["name"] == "safe hold"
+    assert len(seen) >= 12
+    assert max(seen) <= start + HOLD_MARGIN_N, (start, max(seen))

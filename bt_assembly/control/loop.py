@@ -66,6 +66,13 @@ if TYPE_CHECKING:
 
 BACKENDS = ("numba", "numpy")
 TIMESTEP = 0.002  # the control period the gains are tuned for [s]
+STOP_S = 0.08
+"""Duration [s] of a smooth stop's deceleration (:meth:`ControlLoop.begin_stop`), at most:
+measured over a probe and an insertion (seed 5, stops at 0.8-2.5 s), 80 ms kept the true
+contact force within 1.3 N of its value at the stop, 40 ms within 2.6 N, 20 ms within 4 N."""
+STOP_TRAVEL_M = 0.002
+"""... and shorter where the tip moves faster: it travels at most this far [m] while it
+decelerates (a free-space move at 0.25 m/s stops in 16 ms)."""
 
 
 @dataclass(frozen=True)
@@ -141,6 +148,7 @@ class ControlLoop:
             lo, hi = plant.joint_limits()
             m = self.redundancy.joint_margin
             self._q_lo, self._q_hi = np.asarray(lo, float) + m, np.asarray(hi, float) - m
+        self._stop: tuple[np.ndarray, np.ndarray, np.ndarray, float, float, int] | None = None
         self.force_guard: ForceLimitGuard | None = None
         """The 500 Hz force limit on the measured wrench (None: none; module docstring)."""
         self._compiled: CompiledBackend | None = None
@@ -198,8 +206,10 @@ class ControlLoop:
              residual: np.ndarray | None = None) -> Observation:
         """One 2 ms control step towards the goal (task frame) with ``gains``.
 
-        ``residual`` is an extra twist ``u_rl`` (6,) added to ``u_nom``.
+        ``residual`` is an extra twist ``u_rl`` (6,) added to ``u_nom``. A smooth stop in
+        progress (:meth:`begin_stop`) ends.
         """
+        self._stop = None
         if self._compiled is not None:
             return self._compiled.tick(self, goal_pos, goal_rot, gains, residual)
         obs = reference.observe(self)
@@ -228,6 +238,48 @@ class ControlLoop:
         the next tick: a stop that leaves no lead for the servos to press with."""
         self.q_ref = np.array(q, dtype=float)
         self.plant.command(self.q_ref)
+
+    def begin_stop(self, servo_lag_s: float, stop_s: float = STOP_S,
+                   in_contact: bool = True) -> None:
+        """Starts a smooth stop (:meth:`stop_target`) from the last observation (measured
+        now when there is none) and the current joint reference. ``servo_lag_s``: the
+        servos' time constant ``kv / kp`` [s] (the reference leads a joint moving at ``qd``
+        by ``servo_lag_s qd``); ``stop_s``: the deceleration's longest duration [s], > 0,
+        shortened so that the tip travels at most :data:`STOP_TRAVEL_M`; ``in_contact``
+        false (nothing to press on) stops at once instead: the reference (and the servos'
+        target) is the measured joints now, whether a hold follows or another leaf."""
+        if not stop_s > 0:
+            raise ValueError(f"stop_s must be > 0, got {stop_s!r}")
+        obs = self.last_obs if self.last_obs is not None else self.observe()
+        q0, v0 = np.array(obs.q, dtype=float), np.array(obs.qd, dtype=float)
+        speed = float(np.linalg.norm(obs.twist[:3]))
+        if not in_contact:  # nothing to press on: the shortest stop, the measured joints now
+            stop_s = self.dt
+            self.freeze_reference(q0)
+        elif speed > 0.0:  # a fast arm stops sooner: at most STOP_TRAVEL_M further
+            stop_s = max(self.dt, min(stop_s, 2.0 * STOP_TRAVEL_M / speed))
+        static = np.asarray(self.q_ref, dtype=float) - q0 - servo_lag_s * v0
+        self._stop = (q0, v0, static, float(servo_lag_s), float(stop_s), 0)
+
+    @property
+    def stopping(self) -> bool:
+        """Whether a smooth stop has begun (:meth:`begin_stop`) and no tick has run since."""
+        return self._stop is not None
+
+    def stop_target(self) -> np.ndarray:
+        """The next tick's joint target of the smooth stop: the joints decelerate linearly
+        from the measured ``qd`` to rest over ``stop_s`` (travelling ``qd stop_s / 2``), and
+        the reference's lead beyond the velocity's (``servo_lag_s qd``: the part that holds a
+        contact force) shrinks linearly to zero over the same time, so the stop neither yanks
+        the arm (a jump of the target to the measured joints brakes it within a tick: the
+        peg, pivoting on the fixture, took a 30 N impulse) nor presses further; after
+        ``stop_s`` the target rests where the arm stops."""
+        assert self._stop is not None, "stop_target() needs begin_stop() first"
+        q0, v0, static, lag, stop_s, k = self._stop
+        k += 1
+        self._stop = (q0, v0, static, lag, stop_s, k)
+        t = min(k * self.dt, stop_s)
+        return q0 + v0 * (t - t * t / (2.0 * stop_s)) + (lag * v0 + static) * (1.0 - t / stop_s)
 
     def hold_at(self, q: np.ndarray) -> Observation:
         """One step of a hold at the joint reference ``q`` (n,) [rad]: measures (also

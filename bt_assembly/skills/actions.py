@@ -135,14 +135,17 @@ class ControlAction(PlannedMove, ActionBehaviour):
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        """On a halt while RUNNING (``new_status`` INVALID) freezes the joint reference at the last
-        measured joints, so the robot holds; finished leaves reaching INVALID are left alone."""
+        """On a halt while RUNNING (``new_status`` INVALID) begins a smooth stop of the loop
+        (:meth:`~bt_assembly.skills.context.SkillContext.stop`: in contact the motion
+        decelerates over the next ticks, whoever drives them, the safe hold included, and
+        the contact force is released gradually, not in a jump; in free space the reference
+        is the measured joints at once); finished leaves reaching INVALID
+        are left alone. (It froze the reference at the measured joints: that braked the arm
+        within a tick, and a peg pivoting on the fixture took a 30 N impulse, issue #34.)"""
         # Halted while moving (py_trees also calls terminate(INVALID) on finished leaves).
         if (new_status == Status.INVALID and self.status == Status.RUNNING
                 and self.context is not None):
-            obs = self.context.loop.last_obs
-            if obs is not None:
-                self.context.loop.freeze_reference(obs.q)
+            self.context.stop()
 
     def contact_limits(self, base: CommandLimits) -> CommandLimits:
         """``base`` with this leaf's lead limits where it sets them, the position lead scaled

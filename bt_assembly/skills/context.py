@@ -49,6 +49,12 @@ HOLD_MARGIN_N = 2.0
 """A safe hold adds no force: from its start its estimated contact force may rise by at most
 this much [N] before the hold gives way along the contact normal
 (:meth:`SkillContext.safe_hold`)."""
+STOP_CONTACT_N = 2.0
+"""Above this estimated contact force [N] a stop is one in contact (:meth:`SkillContext.stop`):
+smooth, so that it does not press; below it the arm stops at once."""
+STOP_FAST_M_S = 0.02
+"""... and the tip slower than this [m/s]: the contact moves run at 10 mm/s at most, the
+free-space ones at up to 0.25 m/s, where the wrist reads about 5 N of the tool's inertia."""
 HOLD_GIVE_M = 0.00005
 """How far the hold's reference gives way per tick while the force is above its start value
 plus :data:`HOLD_MARGIN_N` [m] (25 mm/s)."""
@@ -245,34 +251,38 @@ class SkillContext:
         self.log.end_period(t, force, ep.robot_env_contact())
 
     def safe_hold(self) -> None:
-        """Safe stop for one policy period (booked as ``safe hold``) that adds no force: the
-        joint reference is frozen once at the measured joints of the hold's start (never
-        re-servoed to each noisy reading, which pressed with the joint noise), the force
-        integral cleared, and while the estimated contact force (the loop's force guard's
-        filter, :mod:`bt_assembly.control.force_limit`) stands more than
-        :data:`HOLD_MARGIN_N` above its value at the start, the reference gives way along the
-        contact normal by :data:`HOLD_GIVE_M` per tick."""
+        """Safe stop for one policy period (booked as ``safe hold``) that adds no force: a
+        smooth stop of the loop (:meth:`~bt_assembly.control.loop.ControlLoop.begin_stop`,
+        begun here unless a halted leaf began it): the motion decelerates to rest over
+        ``STOP_S`` while the reference's lead that holds a contact force shrinks to zero over
+        the same time; never re-servoed to each noisy reading nor jumped to the measured
+        joints (both pressed: the first with the joint noise, the second by braking the arm
+        within a tick). While
+        the estimated contact force (the loop's force guard's filter,
+        :mod:`bt_assembly.control.force_limit`) stands more than :data:`HOLD_MARGIN_N` above
+        its value at the start, the reference gives way along the contact normal by
+        :data:`HOLD_GIVE_M` per tick."""
         if self.sim_error is not None:
             return
         t0, peak0 = self.sim_time, self.episode.plant.peak_contact_force
         loop = self.loop
         guard = loop.force_guard
+        give = np.zeros(loop.plant.n_joints)
         try:
-            obs = loop.observe()
-            q_hold = obs.q.copy()
+            if not loop.stopping:
+                self.stop()
+            start = guard.estimate.norm if guard is not None else 0.0
             if guard is not None:
                 guard.armed = False
-                start = guard.estimate.update(obs.wrench)
             for _ in range(ticks_for_period(self.period.index)):
-                loop.hold_at(q_hold)
-                if guard is None or loop.last_obs is None:
+                o = loop.hold_at(loop.stop_target() + give)
+                if guard is None:
                     continue
-                o = loop.last_obs
                 if guard.estimate.update(o.wrench) > start + HOLD_MARGIN_N:
                     f = guard.estimate.force
                     away = -f / max(float(np.linalg.norm(f)), 1e-9)
-                    q_hold = q_hold + np.linalg.lstsq(o.jac[:3], HOLD_GIVE_M * away,
-                                                      rcond=None)[0]
+                    give = give + np.linalg.lstsq(o.jac[:3], HOLD_GIVE_M * away,
+                                                  rcond=None)[0]
         except SimulationError as exc:
             self.sim_error = str(exc)
         finally:
@@ -282,6 +292,16 @@ class SkillContext:
         self._book("safe hold", t0, peak0)
         if self.sim_error is None:
             self._end_period()
+
+    def stop(self) -> None:
+        """Begins the loop's stop (:meth:`~bt_assembly.control.loop.ControlLoop.begin_stop`):
+        smooth in contact (the guard's estimate above :data:`STOP_CONTACT_N` with the tip
+        slower than :data:`STOP_FAST_M_S`), at once in free space."""
+        guard = self.loop.force_guard
+        obs = self.loop.last_obs
+        slow = obs is None or float(np.linalg.norm(obs.twist[:3])) < STOP_FAST_M_S
+        contact = slow and (guard is None or guard.estimate.norm > STOP_CONTACT_N)
+        self.loop.begin_stop(self.gains.free_space.servo_lag_s, in_contact=contact)
 
     def record_violation(self, kind: str, message: str) -> None:
         """Logs a :class:`~bt_assembly.skills.run_log.Violation` of ``kind`` with ``message``
