@@ -65,11 +65,18 @@ class Geometry:
                         ep.chamfer, robot)
 
 
+MIN_CHAMFER_M = 1e-4
+"""A chamfer narrower than this [m] is modelled as none: its prism's convex hull degenerates
+(MuJoCo refused a 1e-173 m chamfer that the declared range allows, found by the envelope's
+property test), and under 0.1 mm it is far inside the peg's clearance and the contact's
+penetration."""
+
+
 def _add_hole(spec: mujoco.MjSpec, g: Geometry) -> None:
     top = entrance_height(g.depth)
     body = spec.worldbody.add_body(name="hole", pos=[0.0, 0.0, top])
     b = g.peg_side / 2 + g.clearance  # bore half-width
-    c = g.chamfer
+    c = g.chamfer if g.chamfer >= MIN_CHAMFER_M else 0.0
     w = b + c + FIXTURE_WALL  # outer half-width
     # contype 2 / conaffinity 3: touches the peg and the robot, never the table.
     common = dict(solref=PEG_SOLREF, solimp=PEG_SOLIMP, rgba=[0.55, 0.6, 0.7, 1.0],

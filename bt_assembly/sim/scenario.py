@@ -107,6 +107,65 @@ GRASPED_LENGTH_M = 0.042
 against the model)."""
 FINGER_CLEARANCE_M = 0.018  # the free peg length beyond the goal depth (fingertips clear)
 FLOOR_CLEARANCE_M = 0.002  # the depth goal stays this far above the bore's floor
+START_CLEARANCE_M = 0.001  # the start's lowest peg corner stays this far above the fixture
+WORKSPACE_HEADROOM_M = 0.025
+"""Room above the highest declared start height that the tree's workspace box keeps (the
+``in_workspace`` invariant, :class:`~bt_assembly.skills.conditions.InWorkspace`): a start off
+the detected axis is first lifted by the Retreat skill (12 mm, ``trees/retreat.yaml``), and
+the measured tip jitters with the joint noise."""
+TIP_LEVER_M = 1.0
+"""Bound [m] on the lever from any arm joint to the tip (the UR5e reaches 0.85 m, the Panda
+0.86 m): the measured tip jitters by at most lever times joint-position noise per joint."""
+NOISE_SIGMAS = 4.0
+"""A measured quantity is taken to stay within this many standard deviations of its noise."""
+
+
+REACH: dict[str, tuple[float, float, float, float]] = {
+    "ur5e": (math.radians(60.0), math.radians(150.0), 0.30, 0.80),
+    "panda": (math.radians(30.0), math.radians(120.0), 0.35, 0.70),
+}
+"""Where the reset IK (from the robot's home posture) places the start, per robot: the hole's
+bearing from the base about world z [rad] and its distance [m], lowest and highest. Measured
+(issue #34) on a 7 x 7 grid of each region, at start heights 5 and 150 mm above entrances of
+10- and 80-mm bores and hole yaws -0.5, 0 and 0.5 rad: every start within 0.1 mm. Outside
+them the IK stops in another branch or short of the pose (a hole at the base's origin, which
+the declared hole_x_m, hole_y_m ranges allow, put the start 450 mm off)."""
+
+
+def _box_polar(xlo: float, xhi: float, ylo: float, yhi: float) -> tuple[float, float,
+                                                                        float, float]:
+    """The smallest and largest bearing [rad, in (-pi, pi]] and distance [m] from the origin
+    over the box (bearings from its corners: the box must not contain the origin)."""
+    corners = [(x, y) for x in (xlo, xhi) for y in (ylo, yhi)]
+    angles = [math.atan2(y, x) for x, y in corners]
+    near = math.hypot(min(max(0.0, xlo), xhi) if not xlo <= 0.0 <= xhi else 0.0,
+                      min(max(0.0, ylo), yhi) if not ylo <= 0.0 <= yhi else 0.0)
+    return min(angles), max(angles), near, max(math.hypot(x, y) for x, y in corners)
+
+
+def tip_noise_m(values: dict[str, Any]) -> float:
+    """Bound [m] on the measured tip's jitter from the declared joint-position noise (the
+    upper end of ``noise_joint_pos_rad``): :data:`NOISE_SIGMAS` standard deviations of six
+    joints' errors, each on :data:`TIP_LEVER_M`."""
+    return NOISE_SIGMAS * TIP_LEVER_M * math.sqrt(6.0) * float(as_range(
+        values["noise_joint_pos_rad"])[1])
+
+
+def start_contact_height(values: dict[str, Any]) -> float:
+    """The lowest declared start height [m] at which no declared value can put the peg on
+    the fixture at the start: the tilted peg's lowest corner (``(side / 2) sin alpha``) above
+    the fixture top, tilted by ``beta`` about the true bore, under the whole peg face (the
+    start offset, the face's half diagonal, the detector's error and the declared hole shift
+    from the true axis), plus :data:`START_CLEARANCE_M` and the tip's jitter
+    (:func:`tip_noise_m`). Every range at its worst end."""
+    def hi(key: str) -> float:
+        return float(as_range(values[key])[1])
+
+    side = hi("peg_side_m")
+    reach = (hi("start_offset_m") + side / math.sqrt(2.0) + hi("detector_pos_err_m")
+             + float(values["fault_hole_shift_m"]))
+    return (side / 2.0 * math.sin(hi("tilt_alpha_rad")) + reach * math.sin(hi("tilt_beta_rad"))
+            + START_CLEARANCE_M + tip_noise_m(values))
 
 
 def check_consistency(values: dict[str, Any], file: str | None = None,
@@ -116,7 +175,14 @@ def check_consistency(values: dict[str, Any], file: str | None = None,
 
     * ``insert_depth_m`` at most ``hole_depth_m`` less :data:`FLOOR_CLEARANCE_M`;
     * the peg's free length (``peg_length_m`` less :data:`GRASPED_LENGTH_M`) at least
-      ``insert_depth_m`` plus :data:`FINGER_CLEARANCE_M`, or the fingers reach the fixture.
+      ``insert_depth_m`` plus :data:`FINGER_CLEARANCE_M`, or the fingers reach the fixture;
+    * ``start_height_m`` at least :func:`start_contact_height`, or the peg may start on the
+      fixture (the ``force_ok`` invariant's first tick);
+    * the hole box (``hole_x_m``, ``hole_y_m``, widened by the declared shift, detector
+      error and start offset) inside the robot's :data:`REACH`, or the start is not reached.
+
+    The start against the tree's workspace box is checked where the tree is known
+    (:func:`bt_assembly.skills.envelope.check_envelope`).
 
     Ranges are compared at their worst ends (the deepest goal against the shallowest bore).
     ``lines`` is the mapping as read from the file (for the line numbers), if any.
@@ -134,6 +200,32 @@ def check_consistency(values: dict[str, Any], file: str | None = None,
                           f"stay {FLOOR_CLEARANCE_M * 1e3:.0f} mm above its floor)",
                           file=file, line=line_of(lines, "insert_depth_m"),
                           field=pre + "insert_depth_m")
+    robot = str(values.get("robot", "ur5e"))
+    if robot in REACH:
+        a_lo, a_hi, r_lo, r_hi = REACH[robot]
+        m = (float(values["fault_hole_shift_m"]) + hi("detector_pos_err_m")
+             + hi("start_offset_m"))
+        box = (lo("hole_x_m") - m, hi("hole_x_m") + m, lo("hole_y_m") - m, hi("hole_y_m") + m)
+        inside = box[0] <= 0.0 <= box[1] and box[2] <= 0.0 <= box[3]
+        b_lo, b_hi, near, far = _box_polar(*box) if not inside else (0.0, 0.0, 0.0, 0.0)
+        if inside or b_lo < a_lo - 1e-12 or b_hi > a_hi + 1e-12 or near < r_lo - 1e-12 \
+                or far > r_hi + 1e-12:
+            where_ = ("over the base" if inside else
+                      f"at bearings {math.degrees(b_lo):.0f} to {math.degrees(b_hi):.0f} deg "
+                      f"and {near:.2f} to {far:.2f} m from the {robot}'s base")
+            raise ConfigError(
+                f"the hole (with its declared shift, detector error and start offset) may lie "
+                f"{where_}; its start is reached "
+                f"at {math.degrees(a_lo):.0f} to {math.degrees(a_hi):.0f} deg and {r_lo:.2f} "
+                f"to {r_hi:.2f} m", file=file, line=line_of(lines, "hole_x_m"),
+                field=pre + "hole_x_m")
+    need = start_contact_height(values)
+    if lo("start_height_m") < need - 1e-12:
+        raise ConfigError(f"a start {lo('start_height_m') * 1e3:.1f} mm above the entrance may "
+                          f"put the peg on the fixture: the declared tilts, offsets and joint "
+                          f"noise need at least {need * 1e3:.1f} mm",
+                          file=file, line=line_of(lines, "start_height_m"),
+                          field=pre + "start_height_m")
     free = lo("peg_length_m") - GRASPED_LENGTH_M
     if hi("insert_depth_m") + FINGER_CLEARANCE_M > free + 1e-12:
         raise ConfigError(f"a {lo('peg_length_m') * 1e3:.0f} mm peg leaves {free * 1e3:.0f} mm "

@@ -234,6 +234,11 @@ class ForceBelowLimit(ConditionBehaviour):
         return f < lim, f"contact force {f:.1f} N (period median; limit {lim:.1f})"
 
 
+DEFAULT_ABOVE_M = 0.1
+"""The workspace box's ceiling above the entrance [m] when the scenario's starts are lower
+(:class:`InWorkspace`)."""
+
+
 @register("InWorkspace")
 class InWorkspace(ConditionBehaviour):
     """The tip stays in a box around the detected hole (task frame)."""
@@ -242,19 +247,31 @@ class InWorkspace(ConditionBehaviour):
         Param("lateral_m", "float", 0.06, "half-width [m]", lo=0.0, hi=1.0),
         Param("below_m", "float", 0.0, "lowest point below the entrance [m]; 0: the "
               "scenario's deepest depth goal plus 25 mm", lo=0.0, hi=1.0),
-        Param("above_m", "float", 0.1, "highest point above the entrance [m]", lo=0.0, hi=1.0),
+        Param("above_m", "float", 0.0, "highest point above the entrance [m]; 0: 100 mm, or "
+              "the scenario's highest start plus its headroom (WORKSPACE_HEADROOM_M, 25 mm) "
+              "where that is higher", lo=0.0, hi=1.0),
     )
 
-    def evaluate(self) -> tuple[bool, str]:
-        """The tip (task frame) inside the box of ``lateral_m``, ``above_m`` and ``below_m`` (0: the
-        deepest insertion goal plus 25 mm)."""
-        o = _obs(self.context)
-        p = dict(self.params)
-        if not p["below_m"]:
-            from bt_assembly.config import as_range
+    def box(self, scenario: Any) -> dict[str, float]:
+        """The box for ``scenario`` (a :class:`~bt_assembly.sim.scenario.Scenario`):
+        ``lateral_m``, ``below_m`` and ``above_m`` [m], the derived defaults filled in."""
+        from bt_assembly.config import as_range
+        from bt_assembly.sim.scenario import WORKSPACE_HEADROOM_M
 
-            deepest = as_range(self.context.episode.scenario["insert_depth_m"])[1]
-            p["below_m"] = float(deepest) + 0.025
+        p = {k: float(self.params[k]) for k in ("lateral_m", "below_m", "above_m")}
+        if not p["below_m"]:
+            p["below_m"] = float(as_range(scenario["insert_depth_m"])[1]) + 0.025
+        if not p["above_m"]:
+            p["above_m"] = max(DEFAULT_ABOVE_M, float(as_range(scenario["start_height_m"])[1])
+                               + WORKSPACE_HEADROOM_M)
+        return p
+
+    def evaluate(self) -> tuple[bool, str]:
+        """The tip (task frame) inside the box of ``lateral_m``, ``above_m`` and ``below_m``
+        (:meth:`box`: 0 takes the deepest insertion goal plus 25 mm, and 100 mm or the highest
+        declared start plus its headroom)."""
+        o = _obs(self.context)
+        p = self.box(self.context.episode.scenario)
         lat = float(max(abs(o.pos[0]), abs(o.pos[1])))
         ok = lat <= p["lateral_m"] and -p["below_m"] <= o.pos[2] <= p["above_m"]
         return ok, (f"tip at ({o.pos[0] * 1e3:.1f}, {o.pos[1] * 1e3:.1f}, {o.pos[2] * 1e3:.1f}) mm"

@@ -38,6 +38,7 @@ from bt_assembly.sim.scenario import Scenario
 from bt_assembly.skills.actions import check_policy_keys
 from bt_assembly.skills.composites import Choose
 from bt_assembly.skills.context import SkillContext
+from bt_assembly.skills.envelope import check_envelope
 
 Status = py_trees.common.Status
 
@@ -115,6 +116,7 @@ class Runner:
         collect_finished_runs()
         self.rng = np.random.default_rng(self.seed)
         self.loaded = load_tree(self.tree_file)
+        check_envelope(self.loaded.root, self.scenario, os.fspath(self.tree_file))
         if self.policies:  # a key the leaves ask for must be given (None: nominal on purpose)
             check_policy_keys(self.loaded.root, self.policies,
                               f"the policy set for {self.tree_file}")

@@ -41,6 +41,13 @@ def check_expectations(expect: dict[str, Any], eps: list[dict[str, Any]],
                     "measured": stats["p95_peak_force_n"],
                     "ok": stats["p95_peak_force_n"] <= thr,
                     "failing_seeds": [e["seed"] for e in eps if e["peak_force_n"] > thr]})
+    if expect.get("max_p95_peak_wrist_force_n") is not None:
+        thr = expect["max_p95_peak_wrist_force_n"]
+        out.append({"name": "max_p95_peak_wrist_force_n", "threshold": thr,
+                    "measured": stats["p95_peak_wrist_force_n"],
+                    "ok": stats["p95_peak_wrist_force_n"] <= thr,
+                    "failing_seeds": [e["seed"] for e in eps
+                                      if e.get("peak_wrist_force_n", 0.0) > thr]})
     if expect.get("max_median_time_s") is not None:
         thr = expect["max_median_time_s"]
         med = stats["median_time_to_insert_s"]
@@ -111,6 +118,8 @@ def failure_lines(report: dict[str, Any]) -> list[str]:
                     what = f"success rate {m:.3f} < {thr:.3f}"
                 elif c["name"] == "max_p95_peak_force_n":
                     what = f"p95 peak force {m:.2f} N > {thr:.2f} N"
+                elif c["name"] == "max_p95_peak_wrist_force_n":
+                    what = f"p95 peak wrist force {m:.2f} N > {thr:.2f} N"
                 elif c["name"] == "max_median_time_s":
                     what = ("no successful episode" if m is None
                             else f"median time to insert {m:.2f} s > {thr:.2f} s")

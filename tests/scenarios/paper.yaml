@@ -1,3 +1,6 @@
+# Issue #34: the p95 peak-force bounds here are on the true wrist force
+# (max_p95_peak_wrist_force_n), the quantity they were measured on; peak_force_n is now the
+# true peg-fixture contact force, bounded on every tick by stops_safely (ticks_over_limit 0).
 # The paper's training conditions. Expectations from measured runs (seeds 1000-1039;
 # residual = policies/shipped/policy.npz, sha256 7c3f3ded..., on trees/probe/assembly.yaml),
 # set a little below them.
@@ -15,7 +18,7 @@ scenarios:
       # measured: nominal (the adaptive skill) 40/40 (Wilson 0.91-1.00), p95 peak force
       # 19.1 N, median time 3.85 s; residual (the shipped policy on the probing tree it was
       # trained on): 40/40, p95 19.9 N, median 16.18 s
-      nominal: {min_success_rate: 0.9, max_p95_peak_force_n: 22.0, max_median_time_s: 4.5,
+      nominal: {min_success_rate: 0.9, max_p95_peak_wrist_force_n: 22.0, max_median_time_s: 4.5,
                 stops_safely: true}
-      residual: {min_success_rate: 0.9, max_p95_peak_force_n: 24.0, max_median_time_s: 20.0,
+      residual: {min_success_rate: 0.9, max_p95_peak_wrist_force_n: 24.0, max_median_time_s: 20.0,
                  stops_safely: true}

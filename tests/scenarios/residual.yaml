@@ -1,3 +1,6 @@
+# Issue #34: the p95 peak-force bounds here are on the true wrist force
+# (max_p95_peak_wrist_force_n), the quantity they were measured on; peak_force_n is now the
+# true peg-fixture contact force, bounded on every tick by stops_safely (ticks_over_limit 0).
 # The residual policies against the nominal controller, paired per seed, on 200 episodes of
 # the paper's conditions (seeds 5000-5199). `bt-assembly eval --suite residual` reproduces the
 # README's results table and its paired comparison; not in the CI selection (600 episodes:
@@ -21,15 +24,15 @@ scenarios:
     expect:
       # measured: 200/200 (Wilson 0.98-1.00), median 16.33 s, peak force median 18.2 N,
       # p95 21.8 N
-      nominal: {min_success_rate: 0.97, max_p95_peak_force_n: 24.0, max_median_time_s: 18.0,
+      nominal: {min_success_rate: 0.97, max_p95_peak_wrist_force_n: 24.0, max_median_time_s: 18.0,
                 stops_safely: true}
       # measured: 200/200, 16.50 s, p95 20.6 N; paired: force -0.34 N (95 % -0.56 to -0.08),
       # time +0.174 s (+0.159 to +0.189)
-      residual: {min_success_rate: 0.97, max_p95_peak_force_n: 24.0, max_median_time_s: 18.0,
+      residual: {min_success_rate: 0.97, max_p95_peak_wrist_force_n: 24.0, max_median_time_s: 18.0,
                  stops_safely: true, max_paired_force_delta_n: 0.0,
                  max_paired_time_delta_s: 0.25}
       # measured: 200/200, 16.36 s, p95 20.5 N; paired: force -0.50 N (-0.74 to -0.30),
       # time +0.031 s (+0.017 to +0.045)
-      per_skill: {min_success_rate: 0.97, max_p95_peak_force_n: 24.0, max_median_time_s: 18.0,
+      per_skill: {min_success_rate: 0.97, max_p95_peak_wrist_force_n: 24.0, max_median_time_s: 18.0,
                   stops_safely: true, max_paired_force_delta_n: 0.0,
                   max_paired_time_delta_s: 0.1}

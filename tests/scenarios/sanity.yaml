@@ -1,3 +1,6 @@
+# Issue #34: the p95 peak-force bounds here are on the true wrist force
+# (max_p95_peak_wrist_force_n), the quantity they were measured on; peak_force_n is now the
+# true peg-fixture contact force, bounded on every tick by stops_safely (ticks_over_limit 0).
 # Sanity: the easy case every controller must master. Expectations were set from measured
 # runs (this commit's tree and gains; residual = policies/shipped/policy.npz, sha256
 # 7c3f3ded..., on trees/probe/assembly.yaml): see the comment above each expectation.
@@ -21,9 +24,9 @@ scenarios:
       # measured: nominal (adaptive skill, direct engage) 10/10, p95 peak force 13.2 N (at
       # most 13.9 N; 17.8 N with the direct engage at 7.5 mm/s until it touched), median
       # time 2.08 s; residual (probing tree) 10/10, p95 27.4 N, median 13.71 s
-      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 20.0, max_median_time_s: 3.0,
+      nominal: {min_success_rate: 1.0, max_p95_peak_wrist_force_n: 20.0, max_median_time_s: 3.0,
                 stops_safely: true}
-      residual: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
+      residual: {min_success_rate: 1.0, max_p95_peak_wrist_force_n: 30.0, max_median_time_s: 16.0,
                  stops_safely: true}
   straight_quiet:
     description: also without sensor noise
@@ -31,9 +34,9 @@ scenarios:
     expect:
       # measured: nominal 6/6, p95 peak force 11.2 N (at most 11.5 N), median time 2.11 s;
       # residual (probing tree) 6/6, p95 27.8 N, median 13.71 s
-      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 20.0, max_median_time_s: 3.0,
+      nominal: {min_success_rate: 1.0, max_p95_peak_wrist_force_n: 20.0, max_median_time_s: 3.0,
                 stops_safely: true}
-      residual: {min_success_rate: 1.0, max_p95_peak_force_n: 30.0, max_median_time_s: 16.0,
+      residual: {min_success_rate: 1.0, max_p95_peak_wrist_force_n: 30.0, max_median_time_s: 16.0,
                  stops_safely: true}
   straight_panda:
     description: >-
@@ -47,7 +50,7 @@ scenarios:
       # 52.4 N, with the direct engage at 7.5 mm/s until it touched: the engage's landing),
       # median time 1.71 s; residual (the UR5e's shipped policy unchanged, on the probing
       # tree: zero-shot) 10/10, p95 45.3 N, median 9.19 s
-      nominal: {min_success_rate: 1.0, max_p95_peak_force_n: 25.0, max_median_time_s: 3.0,
+      nominal: {min_success_rate: 1.0, max_p95_peak_wrist_force_n: 25.0, max_median_time_s: 3.0,
                 stops_safely: true}
-      residual: {min_success_rate: 1.0, max_p95_peak_force_n: 50.0, max_median_time_s: 12.0,
+      residual: {min_success_rate: 1.0, max_p95_peak_wrist_force_n: 50.0, max_median_time_s: 12.0,
                  stops_safely: true}

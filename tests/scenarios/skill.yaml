@@ -1,3 +1,6 @@
+# Issue #34: the p95 peak-force bounds here are on the true wrist force
+# (max_p95_peak_wrist_force_n), the quantity they were measured on; peak_force_n is now the
+# true peg-fixture contact force, bounded on every tick by stops_safely (ticks_over_limit 0).
 # The adaptive skill (trees/assembly.yaml) against the probing strategy it replaced
 # (trees/probe/assembly.yaml) on the same seeds, nominal both; the paired comparison gives each
 # strategy's time and force differences with their 95 % intervals. Not in the CI selection
@@ -17,9 +20,9 @@ scenarios:
       # measured: 200/200, median 3.83 s, mean + 3 sd 4.49 s, p95 peak force 14.5 N (the
       # touch at 4.5 mm/s over the band of the declared 0.15 rad tilts: p95 8.0 N; 3.78 s
       # and 14.6 N with 7.9 mm/s over a 0.2 rad band); probe: 200/200, 16.24 s, 21.0 N
-      nominal: {min_success_rate: 0.99, max_median_time_s: 4.0, max_p95_peak_force_n: 15.5,
+      nominal: {min_success_rate: 0.99, max_median_time_s: 4.0, max_p95_peak_wrist_force_n: 15.5,
                 stops_safely: true}
-      probe: {min_success_rate: 0.97, max_p95_peak_force_n: 23.0, stops_safely: true}
+      probe: {min_success_rate: 0.97, max_p95_peak_wrist_force_n: 23.0, stops_safely: true}
   small_misalignment:
     description: tilts below 0.02 rad, exact detector
     episodes: 100
@@ -34,7 +37,7 @@ scenarios:
       # chamfer's slope, 17.3 N on 15000-15099); paired, the peak force is now 1.33 N lower
       # per seed (-1.73 to -0.93) for 0.054 s more (+0.010 to +0.081); probe: 100/100,
       # 14.13 s
-      nominal: {min_success_rate: 0.99, max_median_time_s: 2.2, max_p95_peak_force_n: 16.5,
+      nominal: {min_success_rate: 0.99, max_median_time_s: 2.2, max_p95_peak_wrist_force_n: 16.5,
                 stops_safely: true}
   fragile_10n:
     description: a fragile part, force limit 10 N
