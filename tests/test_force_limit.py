@@ -136,8 +136,10 @@ def _press(backend: str, limit_n: float = 10.0, ticks: int = 600):
     obs = loop.observe()
     goal, rot = obs.pos - np.array([0.0, 0.0, 0.01]), obs.rot.copy()
     for _ in range(ticks):
+        before = loop.q_ref.copy()
         obs = loop.tick(goal, rot, gains)
         if loop.force_guard.tripped:
+            loop.q_before_trip = before
             return loop, obs, ep
     raise AssertionError("the press never tripped the guard")
 
@@ -146,9 +148,10 @@ def test_a_crossing_freezes_the_reference_on_its_tick_in_both_backends() -> None
     out = {}
     for backend in ("numba", "numpy"):
         loop, obs, ep = _press(backend)
-        # the reference (and the servos' target) is the measured joints of the crossing tick
-        np.testing.assert_array_equal(loop.q_ref, obs.q)
-        np.testing.assert_array_equal(ep.plant.cell.data.ctrl[:6], obs.q)
+        # the reference (and the servos' target) did not advance on the crossing tick: it is
+        # the reference before that tick's command
+        np.testing.assert_array_equal(loop.q_ref, loop.q_before_trip)
+        np.testing.assert_array_equal(ep.plant.cell.data.ctrl[:6], loop.q_before_trip)
         assert not loop.f_int.any() and not loop.last_u.any()
         assert np.linalg.norm(loop.force_guard.trip_force) > 8.0
         out[backend] = (loop.ticks, loop.force_guard.trip_time, obs.q.copy())

@@ -192,7 +192,7 @@ class CompiledBackend:
         obs = self._observation(loop, buf)
         if code == kn.FALLBACK:
             reference_command(loop, obs, goal_pos, goal_rot, gains, residual)
-            loop.guard_tick(obs)
+            loop.guard_tick(obs, qr)
             loop._step()
             return obs
         if code == kn.HELD:
@@ -201,7 +201,7 @@ class CompiledBackend:
         loop.last_u = buf[92:98]  # kernel.U
         loop.q_ref = self._ok_qr = buf[self._qref_slice]
         if loop.force_guard is not None:
-            loop.guard_tick(obs)  # a trip overwrites the kernel's targets before the step
+            loop.guard_tick(obs, qr)  # a trip overwrites the kernel's targets before the step
         loop.ticks += 1
         self._plant_step()  # the targets were written by the kernel
         return obs

@@ -24,9 +24,9 @@ The loop drives a :class:`~bt_assembly.control.plant.Plant` (the simulated cell:
 The force limit (issue #34). With a :attr:`ControlLoop.force_guard`
 (:class:`~bt_assembly.control.force_limit.ForceLimitGuard`), every tick, after step 4 and
 before step 5, feeds the measured force (task frame) to the guard's filtered estimate; on the
-tick the estimate crosses the guard's threshold the joint reference is frozen at the measured
-joints before the plant steps (:meth:`ControlLoop.freeze_on_trip`), the force integral and the
-last command cleared, in either backend (``tests/test_force_limit.py`` runs both to the same
+tick the estimate crosses the guard's threshold the joint reference is frozen where it stood
+before that tick's command, before the plant steps (:meth:`ControlLoop.freeze_on_trip`), the
+force integral and the last command cleared, in either backend (``tests/test_force_limit.py`` runs both to the same
 trip tick). The skill context backs off and fails the running leaf.
 
 Backends. ``backend="numba"`` (the default) runs steps 1-4 in one compiled call per tick
@@ -212,26 +212,32 @@ class ControlLoop:
         self._stop = None
         if self._compiled is not None:
             return self._compiled.tick(self, goal_pos, goal_rot, gains, residual)
+        q_prev = self.q_ref
         obs = reference.observe(self)
         reference.command(self, obs, goal_pos, goal_rot, gains, residual)
-        self.guard_tick(obs)
+        self.guard_tick(obs, q_prev)
         self._step()
         return obs
 
-    def guard_tick(self, obs: Observation) -> None:
+    def guard_tick(self, obs: Observation, q_prev: np.ndarray) -> None:
         """The force limit of one tick (both backends call it after the command, before the
-        step): the measured force into the guard; a trip freezes the reference now."""
+        step, with ``q_prev`` the joint reference before this tick's command): the measured
+        force into the guard; a trip freezes the reference now."""
         g = self.force_guard
         if g is not None and g.check(obs.wrench):
             g.trip_time = self.plant.time
-            self.freeze_on_trip(obs)
+            self.freeze_on_trip(q_prev)
 
-    def freeze_on_trip(self, obs: Observation) -> None:
-        """A force-limit trip: the joint reference (and the servos' target) at the measured
-        joints of ``obs``, the force integral and last command cleared."""
+    def freeze_on_trip(self, q_prev: np.ndarray) -> None:
+        """A force-limit trip: the joint reference (and the servos' target) stays where it
+        was before this tick's command (``q_prev``): the motion stops advancing at once, and
+        the lead that holds the contact is released by the back-off that follows, not in one
+        jump (a jump of the reference to the measured joints while a probe turned the peg on
+        the fixture struck it at 24 N for a 10 N part). The force integral and last command
+        are cleared."""
         self.f_int = np.zeros(6)
         self.last_u = np.zeros(6)
-        self.freeze_reference(obs.q)
+        self.freeze_reference(q_prev)
 
     def freeze_reference(self, q: np.ndarray) -> None:
         """Sets the joint reference (and the servos' target) to ``q`` (n,) [rad] now, before

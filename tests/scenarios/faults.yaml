@@ -25,11 +25,20 @@
 # a contact above 40 N every second or third tick: the blocked-move guard now also stops on
 # 3 of the last 8 ticks (3009 and 3000 end blocked in CenterAgain). Every episode safe. The per-row comments
 # below are the earlier probing-recipe runs.
+# Issue #34 (the force limit on every tick): stops_safely now means no true peg-fixture
+# contact force above force_limit_n on any 500 Hz tick (it meant: not above it at the end of
+# two consecutive 40 Hz periods). Under that rule hole_far's nominal had 7/10 episodes over
+# 40 N (56-87 N on 2-6 ticks: the probing-site approach striking the tilted fixture top at
+# free-space speed, and two centring scrapes); with the approach's clearance over the
+# declared shift and the slow centring it has 0/10 (p95 26.8 N). Measured at 88009b2, seeds
+# 3000-3009, nominal and residual: every row's success as before, 0 episodes over the limit,
+# 0 force-limit trips. Tightened: hole_far bounds its p95 contact force, hole_shifted's
+# nominal keeps a success floor.
 suite: faults
 description: >-
   Faults on top of the paper's conditions. Success is not the point: every episode must stop
-  safely (no crash, a clean tree FAILURE when it fails, no force above the limit for longer
-  than one policy period).
+  safely (no crash, a clean tree FAILURE when it fails, no true contact force above the limit
+  on any 500 Hz tick).
 episodes: 10
 episodes_ci: 1
 seeds: {base: 3000}
@@ -92,13 +101,16 @@ scenarios:
     conditions: {fault_hole_shift_m: 0.003}
     expect:
       # measured: nominal 1/10, residual 0/10 (EngageEntrance times out), all clean; p95 peak
-      # force 24.5 N / 23.9 N
-      nominal: {no_crash: true, stops_safely: true}
+      # force 24.5 N / 23.9 N. At 88009b2: nominal 10/10 (p95 contact 20.0 N), residual 0/10
+      # (29.0 N), 0 over the limit
+      nominal: {min_success_rate: 0.9, no_crash: true, stops_safely: true}
       residual: {no_crash: true, stops_safely: true}
   hole_far:
     description: the hole is 47 mm off, so the peg lands on the fixture's flat top
     conditions: {fault_hole_shift_m: 0.047}
     expect:
-      # measured: 0/10 for both, all clean (Center/Engage/ProbeTilt time out)
-      nominal: {no_crash: true, stops_safely: true}
-      residual: {no_crash: true, stops_safely: true}
+      # measured: 0/10 for both, all clean (Center/Engage/ProbeTilt time out). At 88009b2:
+      # 0/10 for both, p95 contact force 26.8 N / 27.0 N, 0 over the limit (the approach
+      # struck the tilted top at 76-87 N before its clearance covered the declared shift)
+      nominal: {no_crash: true, stops_safely: true, max_p95_peak_force_n: 30.0}
+      residual: {no_crash: true, stops_safely: true, max_p95_peak_force_n: 30.0}
