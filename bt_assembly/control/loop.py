@@ -26,8 +26,8 @@ The force limit (issue #34). With a :attr:`ControlLoop.force_guard`
 before step 5, feeds the measured force (task frame) to the guard's filtered estimate; on the
 tick the estimate crosses the guard's threshold the joint reference is frozen where it stood
 before that tick's command, before the plant steps (:meth:`ControlLoop.freeze_on_trip`), the
-force integral and the last command cleared, in either backend (``tests/test_force_limit.py`` runs both to the same
-trip tick). The skill context backs off and fails the running leaf.
+force integral and the last command cleared, in either backend (``tests/test_force_limit.py``
+runs both to the same trip tick). The skill context backs off and fails the running leaf.
 
 Backends. ``backend="numba"`` (the default) runs steps 1-4 in one compiled call per tick
 (:class:`~bt_assembly.control.compiled.CompiledBackend`, on the kernel of
