@@ -160,8 +160,8 @@ def test_a_start_that_may_touch_the_fixture_is_refused() -> None:
     need = start_contact_height(v)
     assert need == pytest.approx(0.0295 / 2 * np.sin(0.15)
                                  + (0.004 + 0.0295 / np.sqrt(2) + 0.0008) * np.sin(0.15)
-                                 + 0.001 + 4.0 * np.sqrt(6) * 1e-4)
+                                 + 0.001)
     default_scenario().with_overrides({"start_height_m": need + 1e-6})
-    with pytest.raises(ConfigError, match=r"--set start_height_m: a start 8\.0 mm above the "
+    with pytest.raises(ConfigError, match=r"--set start_height_m: a start 7\.0 mm above the "
                        r"entrance may put the peg on the fixture"):
         default_scenario().with_overrides({"start_height_m": need - 1e-5})

@@ -156,8 +156,8 @@ def start_contact_height(values: dict[str, Any]) -> float:
     the fixture at the start: the tilted peg's lowest corner (``(side / 2) sin alpha``) above
     the fixture top, tilted by ``beta`` about the true bore, under the whole peg face (the
     start offset, the face's half diagonal, the detector's error and the declared hole shift
-    from the true axis), plus :data:`START_CLEARANCE_M` and the tip's jitter
-    (:func:`tip_noise_m`). Every range at its worst end."""
+    from the true axis), plus :data:`START_CLEARANCE_M`. Every range at its worst end. (The
+    joint noise moves the measured tip, not the arm: it is no part of this.)"""
     def hi(key: str) -> float:
         return float(as_range(values[key])[1])
 
@@ -165,7 +165,7 @@ def start_contact_height(values: dict[str, Any]) -> float:
     reach = (hi("start_offset_m") + side / math.sqrt(2.0) + hi("detector_pos_err_m")
              + float(values["fault_hole_shift_m"]))
     return (side / 2.0 * math.sin(hi("tilt_alpha_rad")) + reach * math.sin(hi("tilt_beta_rad"))
-            + START_CLEARANCE_M + tip_noise_m(values))
+            + START_CLEARANCE_M)
 
 
 def check_consistency(values: dict[str, Any], file: str | None = None,
@@ -222,8 +222,8 @@ def check_consistency(values: dict[str, Any], file: str | None = None,
     need = start_contact_height(values)
     if lo("start_height_m") < need - 1e-12:
         raise ConfigError(f"a start {lo('start_height_m') * 1e3:.1f} mm above the entrance may "
-                          f"put the peg on the fixture: the declared tilts, offsets and joint "
-                          f"noise need at least {need * 1e3:.1f} mm",
+                          f"put the peg on the fixture: the declared tilts, offsets and hole "
+                          f"shift need at least {need * 1e3:.1f} mm",
                           file=file, line=line_of(lines, "start_height_m"),
                           field=pre + "start_height_m")
     free = lo("peg_length_m") - GRASPED_LENGTH_M
