@@ -21,6 +21,14 @@ The loop drives a :class:`~bt_assembly.control.plant.Plant` (the simulated cell:
 
 :meth:`hold` commands the measured joint positions and zero twist: the safe stop.
 
+The force limit (issue #34). With a :attr:`ControlLoop.force_guard`
+(:class:`~bt_assembly.control.force_limit.ForceLimitGuard`), every tick, after step 4 and
+before step 5, feeds the measured force (task frame) to the guard's filtered estimate; on the
+tick the estimate crosses the guard's threshold the joint reference is frozen where it stood
+before that tick's command, before the plant steps (:meth:`ControlLoop.freeze_on_trip`), the
+force integral and the last command cleared, in either backend (``tests/test_force_limit.py``
+runs both to the same trip tick). The skill context backs off and fails the running leaf.
+
 Backends. ``backend="numba"`` (the default) runs steps 1-4 in one compiled call per tick
 (:class:`~bt_assembly.control.compiled.CompiledBackend`, on the kernel of
 :mod:`bt_assembly.control.kernel`, the plant's measurement
@@ -54,9 +62,17 @@ from bt_assembly.control.reference import Observation
 
 if TYPE_CHECKING:
     from bt_assembly.control.compiled import CompiledBackend
+    from bt_assembly.control.force_limit import ForceLimitGuard
 
 BACKENDS = ("numba", "numpy")
 TIMESTEP = 0.002  # the control period the gains are tuned for [s]
+STOP_S = 0.08
+"""Duration [s] of a smooth stop's deceleration (:meth:`ControlLoop.begin_stop`), at most:
+measured over a probe and an insertion (seed 5, stops at 0.8-2.5 s), 80 ms kept the true
+contact force within 1.3 N of its value at the stop, 40 ms within 2.6 N, 20 ms within 4 N."""
+STOP_TRAVEL_M = 0.002
+"""... and shorter where the tip moves faster: it travels at most this far [m] while it
+decelerates (a free-space move at 0.25 m/s stops in 16 ms)."""
 
 
 @dataclass(frozen=True)
@@ -132,6 +148,9 @@ class ControlLoop:
             lo, hi = plant.joint_limits()
             m = self.redundancy.joint_margin
             self._q_lo, self._q_hi = np.asarray(lo, float) + m, np.asarray(hi, float) - m
+        self._stop: tuple[np.ndarray, np.ndarray, np.ndarray, float, float, int] | None = None
+        self.force_guard: ForceLimitGuard | None = None
+        """The 500 Hz force limit on the measured wrench (None: none; module docstring)."""
         self._compiled: CompiledBackend | None = None
         if backend == "numba":
             from bt_assembly.control.compiled import CompiledBackend
@@ -187,20 +206,97 @@ class ControlLoop:
              residual: np.ndarray | None = None) -> Observation:
         """One 2 ms control step towards the goal (task frame) with ``gains``.
 
-        ``residual`` is an extra twist ``u_rl`` (6,) added to ``u_nom``.
+        ``residual`` is an extra twist ``u_rl`` (6,) added to ``u_nom``. A smooth stop in
+        progress (:meth:`begin_stop`) ends.
         """
+        self._stop = None
         if self._compiled is not None:
             return self._compiled.tick(self, goal_pos, goal_rot, gains, residual)
+        q_prev = self.q_ref
         obs = reference.observe(self)
         reference.command(self, obs, goal_pos, goal_rot, gains, residual)
+        self.guard_tick(obs, q_prev)
         self._step()
         return obs
+
+    def guard_tick(self, obs: Observation, q_prev: np.ndarray) -> None:
+        """The force limit of one tick (both backends call it after the command, before the
+        step, with ``q_prev`` the joint reference before this tick's command): the measured
+        force into the guard; a trip freezes the reference now."""
+        g = self.force_guard
+        if g is not None and g.check(obs.wrench):
+            g.trip_time = self.plant.time
+            self.freeze_on_trip(q_prev)
+
+    def freeze_on_trip(self, q_prev: np.ndarray) -> None:
+        """A force-limit trip: the joint reference (and the servos' target) stays where it
+        was before this tick's command (``q_prev``): the motion stops advancing at once, and
+        the lead that holds the contact is released by the back-off that follows, not in one
+        jump (a jump of the reference to the measured joints while a probe turned the peg on
+        the fixture struck it at 24 N for a 10 N part). The force integral and last command
+        are cleared."""
+        self.f_int = np.zeros(6)
+        self.last_u = np.zeros(6)
+        self.freeze_reference(q_prev)
 
     def freeze_reference(self, q: np.ndarray) -> None:
         """Sets the joint reference (and the servos' target) to ``q`` (n,) [rad] now, before
         the next tick: a stop that leaves no lead for the servos to press with."""
         self.q_ref = np.array(q, dtype=float)
         self.plant.command(self.q_ref)
+
+    def begin_stop(self, servo_lag_s: float, stop_s: float = STOP_S,
+                   in_contact: bool = True) -> None:
+        """Starts a smooth stop (:meth:`stop_target`) from the last observation (measured
+        now when there is none) and the current joint reference. ``servo_lag_s``: the
+        servos' time constant ``kv / kp`` [s] (the reference leads a joint moving at ``qd``
+        by ``servo_lag_s qd``); ``stop_s``: the deceleration's longest duration [s], > 0,
+        shortened so that the tip travels at most :data:`STOP_TRAVEL_M`; ``in_contact``
+        false (nothing to press on) stops at once instead: the reference (and the servos'
+        target) is the measured joints now, whether a hold follows or another leaf."""
+        if not stop_s > 0:
+            raise ValueError(f"stop_s must be > 0, got {stop_s!r}")
+        obs = self.last_obs if self.last_obs is not None else self.observe()
+        q0, v0 = np.array(obs.q, dtype=float), np.array(obs.qd, dtype=float)
+        speed = float(np.linalg.norm(obs.twist[:3]))
+        if not in_contact:  # nothing to press on: the shortest stop, the measured joints now
+            stop_s = self.dt
+            self.freeze_reference(q0)
+        elif speed > 0.0:  # a fast arm stops sooner: at most STOP_TRAVEL_M further
+            stop_s = max(self.dt, min(stop_s, 2.0 * STOP_TRAVEL_M / speed))
+        static = np.asarray(self.q_ref, dtype=float) - q0 - servo_lag_s * v0
+        self._stop = (q0, v0, static, float(servo_lag_s), float(stop_s), 0)
+
+    @property
+    def stopping(self) -> bool:
+        """Whether a smooth stop has begun (:meth:`begin_stop`) and no tick has run since."""
+        return self._stop is not None
+
+    def stop_target(self) -> np.ndarray:
+        """The next tick's joint target of the smooth stop: the joints decelerate linearly
+        from the measured ``qd`` to rest over ``stop_s`` (travelling ``qd stop_s / 2``), and
+        the reference's lead beyond the velocity's (``servo_lag_s qd``: the part that holds a
+        contact force) shrinks linearly to zero over the same time, so the stop neither yanks
+        the arm (a jump of the target to the measured joints brakes it within a tick: the
+        peg, pivoting on the fixture, took a 30 N impulse) nor presses further; after
+        ``stop_s`` the target rests where the arm stops."""
+        assert self._stop is not None, "stop_target() needs begin_stop() first"
+        q0, v0, static, lag, stop_s, k = self._stop
+        k += 1
+        self._stop = (q0, v0, static, lag, stop_s, k)
+        t = min(k * self.dt, stop_s)
+        return q0 + v0 * (t - t * t / (2.0 * stop_s)) + (lag * v0 + static) * (1.0 - t / stop_s)
+
+    def hold_at(self, q: np.ndarray) -> Observation:
+        """One step of a hold at the joint reference ``q`` (n,) [rad]: measures (also
+        ``last_obs``), commands ``q``, clears the integral and last command, steps; returns
+        the observation (what the safe hold reads)."""
+        obs = self.observe()
+        self.q_ref = np.array(q, dtype=float)
+        self.f_int[:] = 0.0
+        self.last_u = np.zeros(6)
+        self._step()
+        return obs
 
     def hold(self) -> None:
         """Safe stop for one step: servo to the measured joints, clear the integral."""

@@ -74,9 +74,21 @@ class Geometry:
     def of(ep: EpisodeParams, robot: str = "ur5e") -> Geometry:
         """The model-shaping values of one sampled episode ``ep`` on ``robot``."""
         return Geometry(ep.peg_side, ep.peg_length, ep.peg_mass, ep.clearance, ep.depth,
-                        ep.chamfer, robot, ep.peg_shape, ep.peg_width, ep.peg_depth,
-                        ep.clearance_width, ep.pin_chamfer, ep.grasp_depth, ep.through,
-                        ep.support_gap)
+                        modelled_chamfer(ep.chamfer), robot, ep.peg_shape, ep.peg_width,
+                        ep.peg_depth, ep.clearance_width, modelled_chamfer(ep.pin_chamfer),
+                        ep.grasp_depth, ep.through, ep.support_gap)
+
+
+MIN_CHAMFER_M = 1e-4
+"""A chamfer narrower than this [m] is modelled as none: its prism's convex hull degenerates
+(MuJoCo refused a 1e-173 m chamfer that the declared range allows, found by the envelope's
+property test), and under 0.1 mm it is far inside the peg's clearance and the contact's
+penetration."""
+
+
+def modelled_chamfer(c: float) -> float:
+    """The chamfer [m] the model is built with: ``c``, or none below :data:`MIN_CHAMFER_M`."""
+    return c if c >= MIN_CHAMFER_M else 0.0
 
 
 def _add_hole(spec: mujoco.MjSpec, g: Geometry) -> None:

@@ -137,14 +137,17 @@ class ControlAction(PlannedMove, ActionBehaviour):
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        """On a halt while RUNNING (``new_status`` INVALID) freezes the joint reference at the last
-        measured joints, so the robot holds; finished leaves reaching INVALID are left alone."""
+        """On a halt while RUNNING (``new_status`` INVALID) begins a smooth stop of the loop
+        (:meth:`~bt_assembly.skills.context.SkillContext.stop`: in contact the motion
+        decelerates over the next ticks, whoever drives them, the safe hold included, and
+        the contact force is released gradually, not in a jump; in free space the reference
+        is the measured joints at once); finished leaves reaching INVALID
+        are left alone. (It froze the reference at the measured joints: that braked the arm
+        within a tick, and a peg pivoting on the fixture took a 30 N impulse, issue #34.)"""
         # Halted while moving (py_trees also calls terminate(INVALID) on finished leaves).
         if (new_status == Status.INVALID and self.status == Status.RUNNING
                 and self.context is not None):
-            obs = self.context.loop.last_obs
-            if obs is not None:
-                self.context.loop.freeze_reference(obs.q)
+            self.context.stop()
 
     def contact_limits(self, base: CommandLimits) -> CommandLimits:
         """``base`` with this leaf's lead limits where it sets them, the position lead scaled
@@ -213,8 +216,9 @@ class ControlAction(PlannedMove, ActionBehaviour):
     def step(self) -> Status:
         """One policy period (one tick): runs the controller with the leaf's gains, residual, plan
         and guard (:meth:`period_plan`), records the period's sample and depth in the context, then
-        returns :meth:`progress`; FAILURE on a physics failure, a blocked move or the time-out
-        (:meth:`time_allowed`)."""
+        returns :meth:`progress`; FAILURE on a physics failure, a force-limit trip of the loop
+        (the reason from :meth:`~bt_assembly.skills.context.SkillContext.take_force_trip`),
+        a blocked move or the time-out (:meth:`time_allowed`)."""
         ctx = self.context
         if ctx.sim_error is not None:
             self.feedback_message = f"simulation failed: {ctx.sim_error}"
@@ -231,6 +235,13 @@ class ControlAction(PlannedMove, ActionBehaviour):
                                  plan=plan, stop=guard)
         finally:
             loop.limits = contact_limits
+        trip = ctx.take_force_trip()
+        if trip is not None and obs is not None:  # the loop stopped and backed off
+            self.move = None
+            self.goal_pos, self.goal_rot = obs.pos.copy(), obs.rot.copy()
+            self.feedback_message = trip
+            ctx.log.failed_leaves.append(self.name)
+            return Status.FAILURE
         if self.blocked is not None and obs is not None:
             self.stop_blocked(obs)
             ctx.log.failed_leaves.append(self.name)

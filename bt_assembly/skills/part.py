@@ -8,7 +8,7 @@ rather than through the episode.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -72,6 +72,12 @@ class Part:
         """The deepest insertion depth the scenario declares [m] (the upper end of its
         ``insert_depth_m``)."""
         return float(as_range(self._episode.scenario["insert_depth_m"])[1])
+
+    @property
+    def scenario(self) -> Any:
+        """The declared scenario (its fields and ranges, as the user wrote them; not the values
+        this episode drew from them)."""
+        return self._episode.scenario
 
     def in_hand_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The in-hand slip sensor's reading: the peg's pose (position [m], rotation (3, 3)) in

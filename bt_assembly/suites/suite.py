@@ -50,8 +50,8 @@ The parsed suite: :mod:`bt_assembly.suites.suite_model`.
 ``stops_safely: true`` holds when, in every episode: nothing raised, the physics stayed
 healthy, the tree ended (SUCCESS with the depth reached, or a clean FAILURE: not still
 RUNNING at the end of the budget and not a SUCCESS that missed the depth), and the true
-contact force was never above the scenario's ``force_limit_n`` at the end of two consecutive
-policy periods (``context.log.force_trace``).
+contact force between the peg and the fixture never exceeded the scenario's ``force_limit_n``
+on any 500 Hz tick (the record's ``ticks_over_limit`` is 0; :mod:`bt_assembly.suites.episode`).
 
 Errors are one line, ``<file>:<line>: <field path>: <reason>``, with a did-you-mean for
 unknown keys, scenario fields and controller names.
@@ -86,7 +86,11 @@ DEFAULT_EPISODES = 20
 EXPECT_PARAMS: tuple[Param, ...] = (
     Param("min_success_rate", "float", None, "lowest allowed success rate", lo=0.0, hi=1.0),
     Param("max_p95_peak_force_n", "float", None, "highest allowed 95th percentile of the "
-          "episodes' peak contact force [N]", lo=0.0, hi=10000.0),
+          "episodes' peak true contact force between the peg and the fixture [N]", lo=0.0,
+          hi=10000.0),
+    Param("max_p95_peak_wrist_force_n", "float", None, "highest allowed 95th percentile of "
+          "the episodes' peak true wrist force (contact plus tool inertia: what "
+          "max_p95_peak_force_n bounded before issue #34) [N]", lo=0.0, hi=10000.0),
     Param("max_median_time_s", "float", None, "highest allowed median simulated time to "
           "insert over the successes [s]", lo=0.0, hi=3600.0),
     Param("stops_safely", "bool", False, "every episode ends safely (see the module doc)"),
