@@ -133,7 +133,7 @@ class Approach(ReachPose):
             # declared shift puts the site that far off that axis, where the top rises by
             # shift sin(beta) (faults/hole_far: 47 mm at 0.15 rad, 7 mm; the approach struck
             # it at free-space speed, 76-87 N in one or two ticks)
-            shift = float(self.context.episode.scenario["fault_hole_shift_m"])
+            shift = float(self.context.part.scenario["fault_hole_shift_m"])
             height += shift * math.sin(surface)
         self.goal_pos = np.array([off[0], off[1], height])
         self.goal_rot = np.eye(3)
@@ -217,5 +217,5 @@ class CenterOverHole(ReachPose):
         tilted by up to the declared ``tilt_beta_rad`` about the true bore, rise more than
         ``height`` [m] above the detected entrance where the move ends."""
         ctx = self.context
-        shift = float(ctx.episode.scenario["fault_hole_shift_m"])
+        shift = float(ctx.part.scenario["fault_hole_shift_m"])
         return shift * math.sin(ctx.declared_tilts()[1]) > height
