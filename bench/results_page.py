@@ -235,9 +235,9 @@ def build_page(reports: Sequence[str], bench: Sequence[str] = (), *, commit: str
              "# Results", "", header, "",
              "Every figure on this page comes from the files named above; the page is "
              "regenerated, never edited. Time to insert is simulated time over the successful "
-             "episodes; peak force is each episode's largest true contact force at 500 Hz; "
-             "unsafe episodes held the contact force above the scenario's `force_limit_n` at "
-             "the end of two consecutive policy periods. To reproduce a section, run its suite "
+             "episodes; peak force is each episode's largest true contact force between the "
+             "peg and the fixture at 500 Hz; an episode is unsafe when that force exceeded the "
+             "scenario's `force_limit_n` on any 500 Hz tick. To reproduce a section, run its suite "
              "(`bt-assembly eval --suite NAME --out DIR`) and this script on the folders.", ""]
     for report in loaded:
         lines += report_section(report)
