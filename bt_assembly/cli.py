@@ -40,6 +40,9 @@ def _add_run(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                         "(trees/probe/assembly.yaml), else nominal")
     p.add_argument("--seed", type=int_range(0, SEED_MAX), default=None,
                    help="episode seed, 0 to 2**63-1 (default: scenario seed)")
+    p.add_argument("--adapted", metavar="DIR",
+                   help="an adapted skill folder (bt-assembly adapt): its overlay on the tree "
+                        "it was made for, and its residual policy unless --policy is given")
     p.add_argument("--json", action="store_true", help="print one JSON record on stdout")
     p.add_argument("--log", metavar="RUN.jsonl", help="write a per-tick log")
     p.add_argument("--live", action="store_true", help="show the tree with statuses as it ticks")
@@ -72,13 +75,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.set:
         scenario = scenario.with_overrides(args.set)
     seed = args.seed if args.seed is not None else int(scenario["seed"])
+    overlay = None
+    if args.adapted:
+        from bt_assembly.suites.adapted import load_adapted
+
+        adapted = load_adapted(args.adapted)
+        overlay, args.tree = adapted.overlay, adapted.tree or args.tree
+        if args.policy == "auto":
+            args.policy = adapted.policy
     policies, policy_name = load_policies(args.policy, args.tree)
     if scenario["fault_action"] != "none":
         from bt_assembly.learn.faults import policies_for_scenario
 
         policies = policies_for_scenario(policies, scenario["fault_action"], seed,
                                          policy_name if policies else "none")
-    runner = Runner(args.tree, scenario, seed, args.gains, policies=policies)
+    runner = Runner(args.tree, scenario, seed, args.gains, policies=policies, overlay=overlay)
     hooks: list[Callable[[Runner], Any]] = []
     logger = None
     if args.log:
@@ -199,6 +210,7 @@ SUBCOMMAND_MODULES: dict[str, tuple[str, ...]] = {
     "bt_assembly.suites.cli": ("sweep", "eval"),
     "bt_assembly.monitor.cli": ("view",),
     "bt_assembly.cli_schema": ("schema",),
+    "bt_assembly.adapt.cli": ("adapt",),
 }
 """The modules that register the subcommands beside ``run``, and the subcommands each one
 registers (named here so that a module that fails to import still leaves its subcommands

@@ -19,9 +19,11 @@ Optional: ``robot`` (``ur5e``, the default, or ``panda``: the arm whose servos t
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
-from bt_assembly.config import Param, check_params, line_of, load_yaml, params_of
+from bt_assembly.config import Param, check_params, did_you_mean, line_of, load_yaml, params_of
 from bt_assembly.control.hybrid import GAIN_PARAMS, CommandLimits, HybridGains
 from bt_assembly.control.loop import Redundancy
 from bt_assembly.control.trajectory import FreeSpaceLimits
@@ -76,15 +78,17 @@ class GainTable:
         """The gain set ``name``; an unknown name is a :class:`ConfigError` with a did-you-mean
         (``where`` is its field)."""
         if name not in self.gains:
-            from bt_assembly.config import did_you_mean
             raise ConfigError(f"no gain set {name!r} in {self.file}"
                               f"{did_you_mean(name, self.gains)}", field=where or None)
         return self.gains[name]
 
 
-def load_gains(path: str | os.PathLike[str]) -> GainTable:
+def load_gains(path: str | os.PathLike[str],
+               overlay: Mapping[str, Mapping[str, Any]] | None = None,
+               overlay_file: str = "<overlay>") -> GainTable:
     """Loads and validates a controller gain file (module docstring); errors name file, line and
-    field."""
+    field. ``overlay`` (an adapted skill's ``gains:``, :mod:`bt_assembly.skills.overlay`)
+    replaces fields of named gain sets; its errors name ``overlay_file``."""
     path = os.fspath(path)
     data = load_yaml(path)
     top = check_params(data, GAINS_FILE_PARAMS, where="", file=path)
@@ -97,8 +101,16 @@ def load_gains(path: str | os.PathLike[str]) -> GainTable:
         raise ConfigError("expected a non-empty mapping of gain sets", file=path,
                           line=line_of(data, "gains"), field="gains")
     table = {}
+    for name in overlay or {}:
+        if name not in raw:
+            raise ConfigError(f"no gain set {name!r} in {path}{did_you_mean(str(name), raw)}",
+                              file=overlay_file, field=f"gains.{name}")
     for name, entry in raw.items():
         vals = check_params(entry, GAIN_PARAMS, where=f"gains.{name}", file=path)
+        if overlay and name in overlay:
+            changed = check_params(overlay[name], GAIN_PARAMS, where=f"gains.{name}",
+                                   file=overlay_file)
+            vals.update({k: changed[k] for k in overlay[name]})
         table[str(name)] = HybridGains(**vals)
     red = Redundancy(**check_params(top["redundancy"], REDUNDANCY_PARAMS, where="redundancy",
                                     file=path))

@@ -94,6 +94,8 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
             ``peak_force_free_n`` (module docstring), finite and >= 0; 0 (the default): the
             paper's reward.
         peak_force_free_n: the peak force that costs nothing [N], finite and >= 0.
+        overlay: an adapted skill's overlay file (:mod:`bt_assembly.skills.overlay`) applied
+            to the tree and the gains (None: the files as they are).
     """
 
     metadata = {"render_modes": []}
@@ -101,7 +103,8 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
     def __init__(self, task: str = "assembly", scenario: Scenario | str | None = None,
                  overrides: dict[str, Any] | None = None, history_len: int = 4,
                  action_mode: str = "relative", tree: str | None = None,
-                 peak_force_weight: float = 0.0, peak_force_free_n: float = 0.0) -> None:
+                 peak_force_weight: float = 0.0, peak_force_free_n: float = 0.0,
+                 overlay: str | None = None) -> None:
         if task not in TASKS:
             raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
         if not 1 <= int(history_len) <= 50:
@@ -124,6 +127,14 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
         self._nominal_keys = sorted(set(residual_leaves(load_tree(self.tree).root))
                                     - set(self.keys))
         self.gains_file = str(resource("controllers", "nominal.yaml"))
+        # an adapted skill's overlay file (bt_assembly.skills.overlay): the residual learns on
+        # top of the tuned tree and gains (bt-assembly adapt --residual)
+        self.overlay: Any = None
+        if overlay:
+            from bt_assembly.skills.overlay import load_overlay
+
+            self.overlay = load_overlay(overlay)
+            load_tree(self.tree, overlay=self.overlay)
         self.history_len = int(history_len)
         self.action_mode = action_mode
         self.observation_space = gym.spaces.Box(-CLIP, CLIP, (18 * self.history_len,),
@@ -191,7 +202,8 @@ class SkillEnv(gym.Env):  # type: ignore[type-arg]
             policies: dict[str, Any] = dict.fromkeys(self._nominal_keys)
             policies.update({key: self._policy for key in self.keys})
             self.runner = Runner(self.tree, self.scenario, self._episode_seed, self.gains_file,
-                                 policies=policies, history_len=self.history_len)
+                                 policies=policies, history_len=self.history_len,
+                                 overlay=self.overlay)
             self._aligned_paid = False
             self._thread = threading.Thread(target=self._work, args=(self.runner,),
                                             daemon=True)

@@ -118,9 +118,14 @@ class LoadedTree:
 
 
 def _build(data: Any, file: str, *, require_root: bool,
-           context_factory: Callable[[], Any] | None = None) -> LoadedTree | None:
+           context_factory: Callable[[], Any] | None = None,
+           overlay: Any = None) -> LoadedTree | None:
     lib = Library()
     collect(data, file, lib, [], set())
+    if overlay is not None:  # an adapted skill's changes (bt_assembly.skills.overlay)
+        from bt_assembly.skills.overlay import apply_tree_overlay
+
+        apply_tree_overlay(overlay, lib, data.get("root") if isinstance(data, Mapping) else None)
     builder = Builder(lib)
     for d in lib.conditions.values():
         builder.condition_def(d)
@@ -146,19 +151,25 @@ def _build(data: Any, file: str, *, require_root: bool,
 
 
 def build_tree_from_mapping(data: Any, file: str = "<mapping>", *,
-                            context_factory: Callable[[], Any] | None = None) -> LoadedTree:
-    """Builds a tree from parsed YAML (``file`` names it in messages and anchors includes)."""
+                            context_factory: Callable[[], Any] | None = None,
+                            overlay: Any = None) -> LoadedTree:
+    """Builds a tree from parsed YAML (``file`` names it in messages and anchors includes),
+    with an :class:`~bt_assembly.skills.overlay.Overlay`'s changes when given."""
     registry.load_builtin_types()
-    tree = _build(data, file, require_root=True, context_factory=context_factory)
+    tree = _build(data, file, require_root=True, context_factory=context_factory,
+                  overlay=overlay)
     assert tree is not None  # require_root raised otherwise
     return tree
 
 
 def load_tree(path: str | os.PathLike[str], *,
-              context_factory: Callable[[], Any] | None = None) -> LoadedTree:
-    """Loads, validates and builds the tree file ``path`` (see the module docstring)."""
+              context_factory: Callable[[], Any] | None = None,
+              overlay: Any = None) -> LoadedTree:
+    """Loads, validates and builds the tree file ``path`` (see the module docstring), with
+    the tree part of ``overlay`` (:mod:`bt_assembly.skills.overlay`) applied when given."""
     path = os.fspath(path)
-    return build_tree_from_mapping(load_yaml(path), path, context_factory=context_factory)
+    return build_tree_from_mapping(load_yaml(path), path, context_factory=context_factory,
+                                   overlay=overlay)
 
 
 class SkillLibrary(Behaviour):

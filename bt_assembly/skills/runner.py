@@ -102,18 +102,24 @@ class Runner:
     episode: Episode | None = None
     on_tick: Callable[[Runner], None] | None = None
     resume_state: dict[str, Any] | None = None
+    overlay: Any = None
+    """An adapted skill's :class:`~bt_assembly.skills.overlay.Overlay` (None: the files as
+    they are)."""
 
     def __post_init__(self) -> None:
         from bt_assembly.skills.loader import load_tree
 
         collect_finished_runs()
         self.rng = np.random.default_rng(self.seed)
-        self.loaded = load_tree(self.tree_file)
+        self.loaded = load_tree(self.tree_file, overlay=self.overlay)
         if self.policies:  # a key the leaves ask for must be given (None: nominal on purpose)
             check_policy_keys(self.loaded.root, self.policies,
                               f"the policy set for {self.tree_file}")
         robot = str(self.scenario["robot"])
-        self.gains: GainTable = load_gains(robot_gains_file(self.gains_file, robot))
+        ov = self.overlay
+        self.gains: GainTable = load_gains(robot_gains_file(self.gains_file, robot),
+                                           ov.gains if ov is not None else None,
+                                           ov.file if ov is not None else "<overlay>")
         if self.gains.robot != robot:
             raise ConfigError(f"gains for robot {self.gains.robot!r}, but the scenario's robot "
                               f"is {robot!r}", file=self.gains.file, field="robot")

@@ -21,7 +21,9 @@ Each controller is also compared with ``nominal`` seed by seed (success, peak fo
 mean difference with a 95 % bootstrap interval), in the report and one line per controller.
 ``--controllers`` takes the built-in ``nominal``, ``residual`` (the shipped shared policy)
 and ``per_skill`` (the shipped per-skill models on the per-skill tree), or ``NAME=POLICY``
-for any policy file, ``NAME=POLICY@TREE`` to run it on another tree.
+for any policy file, ``NAME=POLICY@TREE`` to run it on another tree, ``NAME=adapted:DIR``
+for an adapted skill folder (``bt-assembly adapt``); ``--adapted DIR`` adds that folder as the
+controller ``adapted``.
 
 Exit codes: 0 every expectation holds, 1 an expectation failed, 2 bad input (malformed suite,
 unknown scenario or controller, unloadable tree or policy).
@@ -67,14 +69,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
     """``bt-assembly eval``: runs the suite (module docstring), writes the report and prints its
     lines; with ``--list`` only prints the selected scenarios. Returns 0 when every expectation
     holds, else 1."""
-    from bt_assembly.suites.controllers import parse_controllers
     from bt_assembly.suites.evaluate import episode_count, evaluate
     from bt_assembly.suites.report import write_report
     from bt_assembly.suites.suite import find_suite, given, load_suite
     from bt_assembly.suites.suite_model import seeds_text
 
     suite = load_suite(find_suite(args.suite)).with_seed_offset(args.seed_offset)
-    controllers = parse_controllers(args.controllers) if args.controllers else None
+    controllers = with_adapted(args, suite)
     names = list(args.scenario or [])
     chosen = suite.select(names)
     if args.list:
@@ -104,14 +105,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``bt-assembly sweep``: runs the grid (:mod:`bt_assembly.suites.sweep`), writes its outputs
     and prints one line per controller and cell; returns 0."""
-    from bt_assembly.suites.controllers import parse_controllers
     from bt_assembly.suites.suite import find_suite, load_suite
     from bt_assembly.suites.sweep import parse_grid, sweep
     from bt_assembly.suites.sweep_report import write_sweep
 
     suite = load_suite(find_suite(args.suite)).with_seed_offset(args.seed_offset)
     axes = parse_grid(args.grid)
-    controllers = parse_controllers(args.controllers) if args.controllers else None
+    controllers = with_adapted(args, suite)
     if args.scenario:
         suite.get(args.scenario)
     _start_ray(args)
@@ -126,6 +126,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     _show(rep, args.json, _sweep_lines(rep), paths)
     print(_run_line(result.episodes_run, result.wall_s, workers, args.ray), file=sys.stderr)
     return EXIT_OK
+
+
+def with_adapted(args: argparse.Namespace, suite: Any) -> Any:
+    """``--controllers`` (default: the suite's), plus the controller ``adapted`` for
+    ``--adapted DIR`` (None: the suite's controllers unchanged)."""
+    from bt_assembly.suites.controllers import adapted_spec, parse_controllers
+
+    controllers = parse_controllers(args.controllers) if args.controllers else None
+    if not getattr(args, "adapted", None):
+        return controllers
+    base = list(controllers or suite.controllers)
+    if any(c.name == "adapted" for c in base):
+        raise BtAssemblyError("--adapted: a controller is already named 'adapted'")
+    return tuple(base) + (adapted_spec("adapted", args.adapted),)
+
+
+def _add_adapted_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--adapted", metavar="DIR",
+                   help="also run the adapted skill folder DIR (bt-assembly adapt) as the "
+                   "controller 'adapted' (the same as adding adapted=adapted:DIR)")
 
 
 def _eval_lines(rep: dict[str, Any]) -> list[str]:
@@ -228,6 +248,7 @@ def _add_sweep_subcommand(subparsers: argparse._SubParsersAction) -> None:  # ty
                    help="the suite scenario the grid overrides (default: the first)")
     p.add_argument("--controllers", metavar="LIST",
                    help="comma-separated controllers (default: the suite's)")
+    _add_adapted_option(p)
     p.add_argument("--episodes", type=int_range(1, MAX_EPISODES), metavar="N",
                    help="episodes per cell (default: the scenario's)")
     _add_seed_offset_option(p)
@@ -249,7 +270,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
     _add_suite_option(p)
     p.add_argument("--controllers", metavar="LIST",
                    help="comma-separated controllers: nominal, residual, per_skill or "
-                   "NAME=POLICY[@TREE] (default: the suite's; nominal,residual)")
+                   "NAME=POLICY[@TREE], NAME=adapted:DIR (default: the suite's; "
+                   "nominal,residual)")
+    _add_adapted_option(p)
     p.add_argument("--episodes", type=int_range(1, MAX_EPISODES), metavar="N",
                    help="episodes per scenario (default: the suite's)")
     _add_seed_offset_option(p)

@@ -11,7 +11,10 @@ Controllers (every controller runs the same seeds):
   manifest), on ``TREE`` if given, else on the suite's tree, reported as ``NAME``. In a suite
   file relative paths are under the resource root; on the command line, under the working
   directory. Expectations may then name ``NAME``. ``NAME=none@TREE`` is the nominal controller
-  on another tree (a strategy variant, e.g. ``probe=none@trees/probe/assembly.yaml``).
+  on another tree (a strategy variant, e.g. ``probe=none@trees/probe/assembly.yaml``);
+* ``NAME=adapted:DIR``: an adapted skill folder written by ``bt-assembly adapt``
+  (:mod:`bt_assembly.suites.adapted`): its overlay on the tree it was made for, with its
+  residual policy when it has one.
 
 A shipped policy that is absent makes its rows skipped with a note (not counted as passes); a
 declared ``POLICY`` or ``TREE`` that does not exist is an error. A policy whose models do not
@@ -55,8 +58,12 @@ class ControllerSpec:
     name: str
     policy: str | None = None
     tree: str | None = None
+    adapted: str | None = None
+    """An adapted skill folder (``NAME=adapted:DIR``), absolute; None for none."""
 
     def __str__(self) -> str:
+        if self.adapted is not None:
+            return f"{self.name}=adapted:{self.adapted}"
         if self.policy is None:
             return self.name
         return f"{self.name}={self.policy}" + (f"@{self.tree}" if self.tree else "")
@@ -95,6 +102,8 @@ def _declared(text: str, base: str | os.PathLike[str] | None, where: str, file: 
     # POLICY@TREE: the whole text when it names a file, else the split at the right-most '@'
     # with a file on both sides (paths may hold '@', e.g. a CI workspace 'proj@2').
     policy, at, tree = rest, "", ""
+    if rest.startswith("adapted:"):
+        return adapted_spec(name, str(path_under(rest[8:].strip(), base)), where, file, line)
     if rest == "none" or rest.startswith("none@"):  # the nominal controller on another tree
         tree = rest[5:].strip()
         return ControllerSpec(name, "none", _controller_path(
@@ -134,13 +143,36 @@ def parse_controllers(text: str | Sequence[str | ControllerSpec], where: str = "
             out.append(ControllerSpec(t))
         else:
             raise ConfigError(f"unknown controller {t!r}{did_you_mean(t, BUILTIN_CONTROLLERS)} "
-                              "(or declare one as NAME=POLICY[@TREE])", file=file, line=line,
-                              field=where)
+                              "(or declare one as NAME=POLICY[@TREE] or NAME=adapted:DIR)",
+                              file=file, line=line, field=where)
     names = [c.name for c in out]
     if len(set(names)) != len(names):
         raise ConfigError(f"{text!r}: a controller is named twice", file=file, line=line,
                           field=where)
     return tuple(out)
+
+
+def adapted_spec(name: str, folder: str, where: str = "--adapted", file: str | None = None,
+                 line: int | None = None) -> ControllerSpec:
+    """The controller ``name`` of the adapted skill ``folder``
+    (:func:`bt_assembly.suites.adapted.load_adapted`; its errors at ``where``)."""
+    from bt_assembly.suites.adapted import load_adapted
+
+    try:
+        a = load_adapted(folder, where)
+    except ConfigError as exc:
+        if exc.file is not None:
+            raise
+        raise ConfigError(exc.reason, file=file, line=line, field=where) from None
+    return ControllerSpec(name, a.policy, a.tree, a.folder)
+
+
+def task_overlays(specs: Sequence[ControllerSpec]) -> dict[str, dict[str, Any]]:
+    """The overlay an episode task of each adapted controller carries, by name."""
+    from bt_assembly.suites.adapted import load_adapted
+
+    return {c.name: load_adapted(c.adapted).task_overlay() for c in specs
+            if c.adapted is not None}
 
 
 def shipped_policy_path(name: str = "policy.npz") -> str:

@@ -46,6 +46,9 @@ class EpisodeTask:
     gains: str
     policy: str
     keep_trace: bool = False
+    overlay: dict[str, Any] | None = None
+    """An adapted skill's overlay as plain data (:meth:`Overlay.as_data
+    <bt_assembly.skills.overlay.Overlay.as_data>`, with its ``file``), None for none."""
 
 
 def overlimit_run(trace: Sequence[tuple[float, float]], limit: float) -> tuple[int, float | None]:
@@ -114,8 +117,14 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             policies = policies_for_scenario(cached_policies(task.policy, task.tree),
                                              task.values["fault_action"], task.seed,
                                              task.policy)
+            overlay = None
+            if task.overlay is not None:
+                from bt_assembly.skills.overlay import overlay_from_mapping
+
+                data = dict(task.overlay)
+                overlay = overlay_from_mapping(data.get("data"), str(data.get("file")))
             runner = Runner(task.tree, Scenario(task.values, task.source), task.seed,
-                            task.gains, policies=policies)
+                            task.gains, policies=policies, overlay=overlay)
             ctx = runner.context
             runner.run()
             rec = runner.record()

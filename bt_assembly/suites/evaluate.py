@@ -30,6 +30,7 @@ from bt_assembly.suites.controllers import (
     parse_controllers,
     per_skill_tree_path,
     resolve_controller,
+    task_overlays,
 )
 from bt_assembly.suites.episode import EpisodeTask, run_episode
 from bt_assembly.suites.expectations import BASELINE, check_paired_expectations, failure_lines
@@ -82,18 +83,28 @@ def precheck(suite: Suite, controllers: Sequence[ControllerSpec]) -> Resolved:
     out: Resolved = {}
     for c in controllers:
         policy, tree, note = resolve_controller(c, suite.tree)
+        overlay = None
+        if c.adapted is not None:  # the overlay fits the tree and the gains
+            from bt_assembly.suites.adapted import load_adapted
+
+            overlay = load_adapted(c.adapted).overlay
+            load_gains(suite.gains, overlay.gains, overlay.file)
+            load_tree(tree, overlay=overlay)
         if policy is not None and policy != "none":
-            check_policy_keys(load_tree(tree).root, cached_policies(policy, tree),
+            check_policy_keys(load_tree(tree, overlay=overlay).root,
+                              cached_policies(policy, tree),
                               f"controller {c.name} ({policy})")
         out[c.name] = (policy, tree, note)
     return out
 
 
 def build_tasks(suite: Suite, scenarios: Sequence[SuiteScenario], controllers: Sequence[str],
-                specs: Resolved, episodes: int | None,
-                ci: bool) -> tuple[list[EpisodeTask], dict[tuple[str, str], str]]:
+                specs: Resolved, episodes: int | None, ci: bool,
+                overlays: dict[str, dict[str, Any]] | None = None,
+                ) -> tuple[list[EpisodeTask], dict[tuple[str, str], str]]:
     """The episode tasks and the notes of the rows that will not run (keyed by scenario and
-    controller name)."""
+    controller name); ``overlays`` holds the overlay of each adapted controller
+    (:func:`~bt_assembly.suites.controllers.task_overlays`)."""
     tasks, skipped = [], {}
     for sc in scenarios:
         n = episode_count(sc, episodes, ci)
@@ -111,7 +122,8 @@ def build_tasks(suite: Suite, scenarios: Sequence[SuiteScenario], controllers: S
             for i, seed in enumerate(seeds):
                 tasks.append(EpisodeTask(sc.name, name, i, seed, values,
                                          f"{suite.file}#{sc.name}", tree, suite.gains,
-                                         policy, keep_trace=i < TRACES_KEPT))
+                                         policy, keep_trace=i < TRACES_KEPT,
+                                         overlay=(overlays or {}).get(name)))
     return tasks, skipped
 
 
@@ -171,7 +183,8 @@ def evaluate(suite: Suite, *, controllers: Sequence[str | ControllerSpec] | None
         notes.append(f"per_skill ran on {per_skill_tree_path()}, not on the suite's tree "
                      f"{suite.tree} (declare NAME=POLICY@TREE to run a manifest on another "
                      "tree)")
-    tasks, skipped = build_tasks(suite, chosen, names, specs, episodes, ci)
+    tasks, skipped = build_tasks(suite, chosen, names, specs, episodes, ci,
+                                 task_overlays(ctrls))
     results = run_tasks(tasks, workers=workers, progress=progress, desc=f"eval {suite.name}",
                         ray=ray)
     by_row: dict[tuple[str, str], list[dict[str, Any]]] = {}

@@ -12,6 +12,9 @@ that older paths still work) is a mapping::
     episodes_ci: 0                    # optional default of the CI selection (0: not in CI)
     seeds: {base: 100}                # optional default: episode i gets seed base + i ...
                                       # ... or an explicit list: [3, 17, 42]
+    tuning_seeds: {base: 5000}        # optional: the seeds `adapt` tunes on (default: seeds)
+    heldout_seeds: {base: 6000}       # optional: the seeds `adapt` reports on (default: the
+                                      #   tuning seeds + 10**6); never a tuning seed
     conditions: {time_budget_s: 30}   # optional; merged under every scenario's conditions
     scenarios:                        # required, at least one; the keys are the names
       straight:
@@ -110,6 +113,10 @@ _RESERVED_FIELDS = {"seed": "the suite's 'seeds' decide the episode seeds",
 _SEED = Param("seed", "int", None, "an episode seed", lo=0, hi=2**63 - 1)
 _MAX_EPISODES = 100000
 _SEEDS_DOC = "{base: N} (episode i gets seed N + i) or a list of distinct seeds"
+_TUNING_DOC = ("the seeds bt-assembly adapt tunes on: " + _SEEDS_DOC
+               + " (default: the scenario's seeds)")
+_HELDOUT_DOC = ("the seeds adapt reports on, none of them a tuning seed: " + _SEEDS_DOC
+                + " (default: the tuning seeds shifted by 10**6)")
 _CONDITIONS_DOC = "scenario fields (any but seed and name): a number or a [lo, hi] range"
 # The JSON Schemas of seeds, conditions, a scenario and the expectations are definitions of
 # the suite's schema document (bt_assembly.schemas.suite_schema).
@@ -132,6 +139,8 @@ SUITE_PARAMS: tuple[Param, ...] = (
     Param("episodes_ci", "int", 0, "episodes of the CI selection (0: not in CI)", lo=0,
           hi=_MAX_EPISODES),
     Param("seeds", "any", None, _SEEDS_DOC, schema=_DEF_SEEDS),
+    Param("tuning_seeds", "any", None, _TUNING_DOC, schema=_DEF_SEEDS),
+    Param("heldout_seeds", "any", None, _HELDOUT_DOC, schema=_DEF_SEEDS),
     Param("conditions", "any", None, _CONDITIONS_DOC, schema=_DEF_CONDITIONS),
     Param("scenarios", "any", None, "the scenarios by name (at least one)", required=True,
           schema={"type": "object", "minProperties": 1,
@@ -149,6 +158,10 @@ SUITE_SCENARIO_PARAMS: tuple[Param, ...] = (
     Param("episodes_ci", "int", None, "episodes of the CI selection, at most episodes "
           "(default: the suite's, capped at episodes)", lo=0, hi=_MAX_EPISODES),
     Param("seeds", "any", None, _SEEDS_DOC + " (default: the suite's)",
+          schema=_DEF_SEEDS),
+    Param("tuning_seeds", "any", None, _TUNING_DOC + " (default: the suite's)",
+          schema=_DEF_SEEDS),
+    Param("heldout_seeds", "any", None, _HELDOUT_DOC + " (default: the suite's)",
           schema=_DEF_SEEDS),
     Param("expect", "any", None, "expectations per controller (a built-in one or one declared "
           "in the suite's controllers)", schema={
@@ -301,6 +314,8 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
     episodes_ci = _value(data, _TOP, "episodes_ci", "episodes_ci", file)
     seeds = (_seeds(data["seeds"], "seeds", file, line_of(data, "seeds"))
              if "seeds" in data else Seeds())
+    adapt_seeds = {k: _seeds(data[k], k, file, line_of(data, k)) if k in data else None
+                   for k in ("tuning_seeds", "heldout_seeds")}
     shared = _conditions(data.get("conditions"), "conditions", file, line_of(data, "conditions"))
     if "scenarios" not in data:
         raise ConfigError("missing required key 'scenarios'", file=file,
@@ -333,6 +348,14 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
             raise ConfigError(f"{n} episodes need {n} seeds; the list holds "
                               f"{len(sc_seeds.explicit)}", file=file, line=key_line,
                               field=f"{where}.seeds")
+        own = {k: _seeds(body[k], f"{where}.{k}", file, line_of(body, k)) if k in body
+               else adapt_seeds[k] for k in adapt_seeds}
+        tun, held = own["tuning_seeds"], own["heldout_seeds"]
+        if tun is not None and held is not None and tun.explicit and held.explicit and (
+                set(tun.explicit) & set(held.explicit)):
+            raise ConfigError(f"held-out seed {min(set(tun.explicit) & set(held.explicit))} "
+                              "is also a tuning seed", file=file, line=bline,
+                              field=f"{where}.heldout_seeds")
         conds = dict(shared)
         conds.update(_conditions(body.get("conditions"), f"{where}.conditions", file,
                                  line_of(body, "conditions")))
@@ -342,7 +365,7 @@ def suite_from_mapping(data: Any, file: str = "<suite>") -> Suite:
             name=sname, description=_value(body, _ENTRY, "description", f"{where}.description",
                                            file),
             conditions=conds, episodes=n, episodes_ci=n_ci, seeds=sc_seeds, expect=expect,
-            suite_name=name, file=file, line=bline))
+            suite_name=name, file=file, line=bline, tuning_seeds=tun, heldout_seeds=held))
     return Suite(name=name, file=file, description=description, tree=tree, gains=gains,
                  controllers=controllers, scenarios=tuple(scenarios))
 

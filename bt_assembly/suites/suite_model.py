@@ -14,6 +14,9 @@ from bt_assembly.errors import ConfigError
 from bt_assembly.sim.scenario import Scenario, default_scenario
 from bt_assembly.suites.controllers import ControllerSpec
 
+HELDOUT_SHIFT = 10**6
+"""The default held-out seeds of ``adapt``: the tuning seeds plus this."""
+
 
 @dataclass(frozen=True)
 class Seeds:
@@ -64,6 +67,23 @@ class SuiteScenario:
     suite_name: str = ""
     file: str = ""
     line: int | None = None
+    tuning_seeds: Seeds | None = None
+    heldout_seeds: Seeds | None = None
+
+    def adapt_seeds(self, tuning: int, heldout: int) -> tuple[list[int], list[int]]:
+        """The first ``tuning`` tuning seeds (default: the scenario's seeds) and the first
+        ``heldout`` held-out seeds (default: the tuning seeds + 10**6) of ``bt-assembly
+        adapt``; a seed in both is a :class:`ConfigError`."""
+        tun = (self.tuning_seeds or self.seeds).first(tuning)
+        held_from = self.heldout_seeds or (self.tuning_seeds or self.seeds).shifted(HELDOUT_SHIFT)
+        held = held_from.first(heldout)
+        both = sorted(set(tun) & set(held))
+        if both:
+            raise ConfigError(f"held-out seed {both[0]} is also a tuning seed (of "
+                              f"{tuning} tuning and {heldout} held-out seeds)",
+                              file=self.file, line=self.line,
+                              field=f"scenarios.{self.name}.heldout_seeds")
+        return tun, held
 
     def scenario(self) -> Scenario:
         """The scenario (defaults = the paper's conditions) with this scenario's conditions."""

@@ -154,6 +154,7 @@ def sweep(suite: Suite, axes: list[GridAxis], *, scenario: str | None = None,
           workers: int = 1, ray: str | None = None, progress: bool = False) -> SweepResult:
     """Runs every cell of the grid for each controller (one batch of tasks) and summarises
     each cell (:func:`bt_assembly.suites.summary.summarize`)."""
+    from bt_assembly.suites.controllers import task_overlays
     from bt_assembly.suites.episode import EpisodeTask
     from bt_assembly.suites.evaluate import precheck, run_tasks
     from bt_assembly.suites.summary import summarize
@@ -175,6 +176,7 @@ def sweep(suite: Suite, axes: list[GridAxis], *, scenario: str | None = None,
     notes = [specs[c.name][2] or "" for c in ctrls if specs[c.name][0] is None]
     names = [c.name for c in ctrls if specs[c.name][0] is not None]
     tasks: list[EpisodeTask] = []
+    overlays = task_overlays(ctrls)
     for cell in grid:
         values = base.with_overrides(cell, where="--grid").values
         label = cell_name(cell)
@@ -183,7 +185,8 @@ def sweep(suite: Suite, axes: list[GridAxis], *, scenario: str | None = None,
             assert policy is not None
             tasks.extend(EpisodeTask(label, ctrl, i, seed, values,
                                      f"{suite.file}#{sc.name}[{label}]", tree, suite.gains,
-                                     policy) for i, seed in enumerate(seeds))
+                                     policy, overlay=overlays.get(ctrl))
+                         for i, seed in enumerate(seeds))
     results = run_tasks(tasks, workers=workers, progress=progress, ray=ray,
                         desc=f"sweep {suite.name}/{sc.name}")
     by_cell: dict[tuple[str, str], list[dict[str, Any]]] = {}

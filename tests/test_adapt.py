@@ -1,0 +1,226 @@
+"""bt-assembly adapt: the search space, overlays, the adapted controller, the study's resume
+and a tiny study that must find a planted better parameter (toy episodes, no simulation,
+except the overlay round trip: 2 sanity episodes per controller)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from bt_assembly.adapt.space import build_space, overlay_of
+from bt_assembly.adapt.study import Row, best_feasible, completed, open_study, run_study
+from bt_assembly.errors import ConfigError
+from bt_assembly.paths import resource
+from bt_assembly.skills import registry
+
+TREE = os.fspath(resource("trees", "assembly.yaml"))
+GAINS = os.fspath(resource("controllers", "nominal.yaml"))
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_space_from_the_shipped_tree_ties_sets_and_keeps_declared_bounds() -> None:
+    dims = {d.key: d for d in build_space(TREE, GAINS)}
+    registry.load_builtin_types()
+    probe = {p.name: p for p in registry.get("ProbeTilt").PARAMS}
+    # one dimension per key of the probe set, however many nodes use it
+    d = dims["param_sets.probe.max_rot_lead_rad"]
+    assert (d.lo, d.hi, d.nominal) == (probe["max_rot_lead_rad"].lo,
+                                      probe["max_rot_lead_rad"].hi, 0.04)
+    assert not any(k.endswith(".max_rot_lead_rad") and k.startswith("nodes.") for k in dims)
+    for key in ("param_sets.spiral.max_radius_m", "param_sets.engage.grace_s",
+                "param_sets.touch.speed_m_s", "param_sets.probe.follow_rotation",
+                "nodes.EngageDirect.timeout_s", "gains.engage.f_des.2"):
+        assert key in dims
+    assert dims["param_sets.probe.follow_rotation"].choices == (False, True)
+    assert (dims["gains.engage.f_des.2"].lo, dims["gains.engage.f_des.2"].hi) == (-100, 100)
+    # names, residual switches and composites are not dimensions
+    assert not any(k.rsplit(".", 1)[-1] in ("residual", "gains", "memory") for k in dims)
+
+
+def test_space_file_narrows_and_refuses_in_one_line(tmp_path: Path) -> None:
+    good = tmp_path / "space.yaml"
+    good.write_text("only: [param_sets.spiral.*]\nfreeze: [param_sets.spiral.drop_m]\n"
+                    "ranges: {param_sets.spiral.max_radius_m: [0.002, 0.01]}\n")
+    dims = {d.key: d for d in build_space(TREE, GAINS, os.fspath(good))}
+    assert all(k.startswith("param_sets.spiral.") for k in dims)
+    assert "param_sets.spiral.drop_m" not in dims
+    assert (dims["param_sets.spiral.max_radius_m"].lo,
+            dims["param_sets.spiral.max_radius_m"].hi) == (0.002, 0.01)
+    for text, field in (("ranges: {param_sets.spiral.max_radius_m: [0.0, 0.5]}",
+                         "ranges.param_sets.spiral.max_radius_m"),
+                        ("only: [param_sets.spirl.*]", "only[0]"),
+                        ("frieze: [gains.*]", "frieze")):
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(text + "\n")
+        with pytest.raises(ConfigError) as exc:
+            build_space(TREE, GAINS, os.fspath(bad))
+        msg = str(exc.value)
+        assert "\n" not in msg and str(bad) in msg and field in msg
+
+
+def test_overlay_writes_only_what_changed_and_applies_on_load() -> None:
+    from bt_assembly.skills.loader import load_tree
+
+    dims = build_space(TREE, GAINS)
+    ov = overlay_of(dims, {"param_sets.engage.grace_s": 0.9, "nodes.EngageDirect.timeout_s":
+                           2.5, "gains.engage.f_des.2": -5.0, "param_sets.probe.timeout_s": 9.0},
+                    GAINS)
+    data = ov.as_data()
+    assert data["tree"] == {"param_sets": {"engage": {"grace_s": 0.9}},
+                            "nodes": {"EngageDirect": {"timeout_s": 2.5}}}
+    assert data["gains"] == {"engage": {"f_des": [0.0, 0.0, -5.0, 0.0, 0.0, 0.0]}}
+    tree = load_tree(TREE, overlay=ov)
+    nodes = {n.name: n for n in tree.root.iterate()}
+    assert nodes["EngageDirect"].params["timeout_s"] == 2.5
+    graces = {n.name: n.params["grace_s"] for n in nodes.values()
+              if type(n).__name__ == "Engage"}
+    assert len(graces) > 2 and set(graces.values()) == {0.9}  # the tied set: every user
+    from bt_assembly.control.gains import load_gains
+
+    g = load_gains(GAINS, ov.gains, "x.yaml")
+    assert float(g.gains["engage"].f_des[2]) == -5.0
+
+
+def _adapted(tmp_path: Path, text: str) -> Path:
+    folder = tmp_path / "skill"
+    folder.mkdir(exist_ok=True)
+    (folder / "overlay.yaml").write_text(textwrap.dedent(text))
+    return folder
+
+
+@pytest.mark.parametrize("text, field", [
+    ("tree: {nodes: {EngageNowhere: {timeout_s: 2}}}\n", "tree.nodes.EngageNowhere"),
+    ("tree: {param_sets: {probe: {max_rot_lead_rad: 0.9}}}\n",
+     "tree.param_sets.probe.max_rot_lead_rad"),
+    ("tree: {param_sets: {probe: {speed: 1}}}\n", "tree.param_sets.probe.speed"),
+    ("gains: {engag: {kp_x: 10}}\n", "gains.engag"),
+    ("tree: {param_set: {}}\n", "tree.param_set"),
+])
+def test_a_refused_overlay_key_is_one_line_and_exit_2(tmp_path: Path, text: str, field: str,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    from bt_assembly.cli import main
+
+    folder = _adapted(tmp_path, text)
+    rc = main(["run", "--adapted", os.fspath(folder), "--policy", "none"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert len(err.splitlines()) == 1 and field in err and "overlay.yaml" in err, err
+
+
+def test_an_empty_overlay_gives_identical_records(tmp_path: Path) -> None:
+    from bt_assembly.suites.evaluate import evaluate
+    from bt_assembly.suites.suite import find_suite, load_suite
+
+    folder = _adapted(tmp_path, "# nothing changed\n")
+    suite = load_suite(find_suite("sanity"))
+    res = evaluate(suite, controllers=["nominal", f"same=adapted:{folder}"],
+                   scenarios=["straight"], episodes=2)
+    rows = res.report["scenarios"][0]["results"]
+    a, b = rows["nominal"]["per_episode"], rows["same"]["per_episode"]
+    assert len(a) == len(b) == 2
+    for ea, eb in zip(a, b):
+        ka = {k: v for k, v in ea.items() if k not in ("wall_s", "controller")}
+        kb = {k: v for k, v in eb.items() if k not in ("wall_s", "controller")}
+        assert ka == kb
+
+
+# -- the study, on toy episodes: a planted better parameter ---------------------------------
+
+PLANT = "param_sets.spiral.max_radius_m"
+
+
+class ToyEpisodes:
+    """Episodes of a toy row: success when the spiral's radius reaches 6 mm; time grows with
+    the spiral's pitch away from 1 mm; the force is over the 40 N limit when the touch is
+    faster than 10 mm/s."""
+
+    def __init__(self, stop_after: int | None = None) -> None:
+        self.batches, self.stop_after = 0, stop_after
+
+    def run(self, tasks: list) -> list[dict]:
+        self.batches += 1
+        if self.stop_after is not None and self.batches > self.stop_after:
+            os.kill(os.getpid(), 9)  # a hard kill mid-trial
+        out = []
+        for t in tasks:
+            data = (t.overlay or {}).get("data") or {}
+            sets = data.get("tree", {}).get("param_sets", {})
+            radius = sets.get("spiral", {}).get("max_radius_m", 0.004)
+            pitch = sets.get("spiral", {}).get("pitch_m", 0.0008)
+            ok = radius >= 0.006
+            out.append({"seed": t.seed, "success": ok, "safe": True, "peak_force_n": 20.0,
+                        "sim_time_s": 5.0 + 2000.0 * abs(pitch - 0.001) if ok else 30.0})
+        return out
+
+
+def _toy_row() -> Row:
+    values = {"force_limit_n": 40.0, "time_budget_s": 30.0}
+    return Row("toy.yaml", "toy", TREE, GAINS, values, list(range(5)), [100, 101])
+
+
+def _toy_dims(tmp_path: Path) -> list:
+    space = tmp_path / "space.yaml"
+    space.write_text("only: [param_sets.spiral.max_radius_m, param_sets.spiral.pitch_m]\n"
+                     "ranges: {param_sets.spiral.max_radius_m: [0.002, 0.01], "
+                     "param_sets.spiral.pitch_m: [0.0004, 0.002]}\n")
+    return build_space(TREE, GAINS, os.fspath(space))
+
+
+def test_a_tiny_study_finds_the_planted_parameter(tmp_path: Path) -> None:
+    dims = _toy_dims(tmp_path)
+    study = open_study(os.fspath(tmp_path), "toy", {"row": "toy"}, seed=3)
+    run_study(study, _toy_row(), dims, 16, ToyEpisodes())
+    trials = completed(study)
+    assert len(trials) == 16 and trials[0].user_attrs["nominal"]
+    assert trials[0].values[0] == 1.0  # the nominal's 4 mm radius never succeeds
+    best = best_feasible(study)
+    assert best is not None and best.values[0] == 0.0
+    assert best.params[PLANT] >= 0.006
+
+
+def test_a_killed_study_resumes_and_counts_on(tmp_path: Path) -> None:
+    script = textwrap.dedent(f"""
+        import sys; sys.path.insert(0, {str(REPO)!r}); sys.path.insert(0, {str(REPO / 'tests')!r})
+        from pathlib import Path
+        from test_adapt import ToyEpisodes, _toy_dims, _toy_row
+        from bt_assembly.adapt.study import open_study, run_study
+        tmp = Path({str(tmp_path)!r})
+        study = open_study(str(tmp), "toy", {{"row": "toy"}}, seed=1)
+        run_study(study, _toy_row(), _toy_dims(tmp), 5, ToyEpisodes(stop_after=2))
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == -9, proc.stderr[-2000:]
+    study = open_study(os.fspath(tmp_path), "toy", {"row": "toy"}, seed=1)
+    assert len(completed(study)) == 2
+    assert [t.state.name for t in study.trials] == ["COMPLETE", "COMPLETE", "FAIL"]
+    run_study(study, _toy_row(), _toy_dims(tmp_path), 4, ToyEpisodes())
+    numbers = [t.number for t in completed(study)]
+    assert numbers == [0, 1, 3, 4]
+    assert sum(1 for t in completed(study) if t.user_attrs["nominal"]) == 1
+    with pytest.raises(ConfigError, match="another row"):
+        open_study(os.fspath(tmp_path), "toy", {"row": "other"}, seed=1)
+
+
+def test_suite_rows_declare_disjoint_tuning_and_heldout_seeds(tmp_path: Path) -> None:
+    from bt_assembly.suites.suite import find_suite, load_suite
+
+    sc = load_suite(find_suite("frontier")).scenarios[0]
+    tun, held = sc.adapt_seeds(10, 50)
+    assert tun[0] == 21000 and held[0] == 22000 and not set(tun) & set(held)
+    bad = tmp_path / "s.yaml"
+    bad.write_text("tuning_seeds: [1, 2, 3]\nheldout_seeds: [3, 4]\n"
+                   "scenarios: {a: {}}\n")
+    with pytest.raises(ConfigError, match="held-out seed 3 is also a tuning seed"):
+        load_suite(os.fspath(bad))
+    overlap = tmp_path / "o.yaml"
+    overlap.write_text("tuning_seeds: {base: 10}\nheldout_seeds: {base: 15}\n"
+                       "scenarios: {a: {}}\n")
+    with pytest.raises(ConfigError, match="also a tuning seed"):
+        load_suite(os.fspath(overlap)).scenarios[0].adapt_seeds(10, 5)
