@@ -71,6 +71,8 @@ nav:
       - Scenario suites: suites.md
       - Residual learning: learning.md
       - "Scale-out: pool, Ray, sweeps": scale-out.md
+      - Map of the envelope: envelope.md
+      - Adapting the skill to a new condition: adapting.md
       - The browser monitor: monitor.md
       - "Robots: UR5e and Panda": robots.md
   - Reference:

@@ -15,6 +15,9 @@ pydantic models, :func:`bt_assembly.param_schema.json_schema`):
 ``training config``  :data:`bt_assembly.learn.train_config.TRAIN_PARAMS` and what JSON Schema
                      can say of its :data:`~bt_assembly.learn.train_config.TRAIN_RULES`
 ``policy manifest``  :data:`bt_assembly.learn.runtime.MANIFEST_PARAMS`
+``adapt space``      the keys of :mod:`bt_assembly.adapt.space` (``only``, ``freeze``,
+                     ``ranges``)
+``overlay``          an adapted skill's ``overlay.yaml`` (:mod:`bt_assembly.skills.overlay`)
 
 The schemas describe what each loader accepts key by key (types, bounds, choices, defaults,
 descriptions); a few checks across keys stay with the loaders (a scenario's depth against its
@@ -43,6 +46,8 @@ FILES: dict[str, str] = {
     "gains": "gains.schema.json",
     "training config": "training-config.schema.json",
     "policy manifest": "policy-manifest.schema.json",
+    "adapt space": "adapt-space.schema.json",
+    "overlay": "overlay.schema.json",
 }
 """The file name of each kind's schema (in ``schemas/`` of the checkout)."""
 
@@ -254,10 +259,39 @@ def tree_schema() -> dict[str, Any]:
                               "$defs": defs})
 
 
+def space_schema() -> dict[str, Any]:
+    """The space file of ``bt-assembly adapt`` (:mod:`bt_assembly.adapt.space`)."""
+    names = {"anyOf": [{"type": "string"}, {"type": "array", "items": {"type": "string"}}]}
+    return _document("adapt space", {
+        "type": "object", "additionalProperties": False,
+        "description": "narrows the search space of bt-assembly adapt",
+        "properties": {
+            "only": names | {"description": "dimension names or globs: these alone"},
+            "freeze": names | {"description": "dimension names or globs held at nominal"},
+            "ranges": {"type": "object", "description": "narrower [lo, hi] or allowed values",
+                       "additionalProperties": {"type": "array", "minItems": 1}}}})
+
+
+def overlay_schema() -> dict[str, Any]:
+    """An adapted skill's overlay (:mod:`bt_assembly.skills.overlay`)."""
+    entries = {"type": "object", "additionalProperties": {"type": "object"}}
+    return _document("overlay", {
+        "type": "object", "additionalProperties": False,
+        "description": "what an adapted skill changes against the tree and gains in base",
+        "properties": {
+            "tree": {"type": "object", "additionalProperties": False,
+                     "properties": {"param_sets": entries, "nodes": entries,
+                                    "conditions": entries}},
+            "gains": entries,
+            "base": {"type": "object", "additionalProperties": False,
+                     "properties": {"tree": {"type": "string"}, "gains": {"type": "string"}}}}})
+
+
 BUILDERS: dict[str, Callable[[], dict[str, Any]]] = {
     "tree": tree_schema, "scenario": scenario_schema, "suite": suite_schema,
     "gains": gains_schema, "training config": training_schema,
-    "policy manifest": manifest_schema,
+    "policy manifest": manifest_schema, "adapt space": space_schema,
+    "overlay": overlay_schema,
 }
 
 

@@ -14,6 +14,11 @@ Kinds (:data:`KINDS`) and the top-level keys that identify them:
 ``policy manifest``   ``shared``, ``align``, ``insert`` (per-skill models,
                       :mod:`bt_assembly.learn.runtime`); each model file must exist and load
                       with the observation shape of its history length
+``adapt space``       ``only``, ``freeze``, ``ranges`` (:mod:`bt_assembly.adapt.space`),
+                      checked against the default tree and gains
+``overlay``           ``tree``, ``gains``, ``base`` (an adapted skill's ``overlay.yaml``,
+                      :mod:`bt_assembly.skills.overlay`), applied to the tree and gains of
+                      its ``base`` (default: the shipped ones)
 
 A file's kind is the one that claims most of its top-level keys (``seed`` is a scenario and
 a training field, ``conditions`` a tree and a suite key); the file's folder (``trees/``,
@@ -37,7 +42,8 @@ from typing import Any
 from bt_assembly.config import load_yaml
 from bt_assembly.errors import BtAssemblyError, ConfigError
 
-KINDS = ("tree", "scenario", "suite", "gains", "training config", "policy manifest")
+KINDS = ("tree", "scenario", "suite", "gains", "training config", "policy manifest",
+         "adapt space", "overlay")
 _GAINS_KEYS = ("gains", "limits", "free_space")
 
 
@@ -52,14 +58,16 @@ def kind_keys() -> dict[str, tuple[str, ...]]:
     return {"tree": tuple(TOP_KEYS), "scenario": tuple(p.name for p in SCENARIO_PARAMS),
             "suite": tuple(SUITE_KEYS), "gains": _GAINS_KEYS,
             "training config": tuple(p.name for p in TRAIN_PARAMS),
-            "policy manifest": tuple(MANIFEST_KEYS)}
+            "policy manifest": tuple(MANIFEST_KEYS), "adapt space": ("only", "freeze", "ranges"),
+            "overlay": ("tree", "gains", "base")}
 
 
 _SIGNATURES = {"tree": "root, skills, conditions, include",
                "scenario": "fields such as tilt_alpha_rad, friction_peg, seed",
                "suite": "suite, scenarios, seeds, ...", "gains": "gains, limits, free_space",
                "training config": "algo, total_steps, learning_rate, ...",
-               "policy manifest": "shared, align, insert"}
+               "policy manifest": "shared, align, insert",
+               "adapt space": "only, freeze, ranges", "overlay": "tree, gains, base"}
 
 
 def kinds_text() -> str:
@@ -77,6 +85,8 @@ def _folder_hint(path: str) -> tuple[str, ...]:
         return ("tree",)
     if "suites" in parts or "scenarios" in parts:  # scenarios: the suites' old folder
         return ("suite",)
+    if "adapted" in parts:
+        return ("overlay",)
     return ()
 
 
@@ -176,8 +186,29 @@ def _validators() -> dict[str, Callable[[str, Any], object]]:
 
         return TrainConfig.from_mapping(data, file=path)
 
+    def space(path: str, data: Any) -> object:
+        from bt_assembly.adapt.space import build_space
+        from bt_assembly.paths import resource
+
+        return build_space(os.fspath(resource("trees", "assembly.yaml")),
+                           os.fspath(resource("controllers", "nominal.yaml")), path)
+
+    def overlay(path: str, data: Any) -> object:
+        from bt_assembly.control.gains import load_gains
+        from bt_assembly.paths import resource
+        from bt_assembly.skills.loader import load_tree
+        from bt_assembly.skills.overlay import load_overlay
+        from bt_assembly.suites.adapted import base_path
+
+        ov = load_overlay(path)
+        tree = ov.base.get("tree", os.fspath(resource("trees", "assembly.yaml")))
+        gains = ov.base.get("gains", os.fspath(resource("controllers", "nominal.yaml")))
+        load_gains(base_path(gains), ov.gains, path)
+        return load_tree(base_path(tree), overlay=ov)
+
     return {"tree": tree, "scenario": scenario, "suite": suite, "gains": gains,
-            "training config": training, "policy manifest": _validate_manifest}
+            "training config": training, "policy manifest": _validate_manifest,
+            "adapt space": space, "overlay": overlay}
 
 
 def validate_any(path: str | os.PathLike[str]) -> str:

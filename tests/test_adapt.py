@@ -68,11 +68,12 @@ def test_overlay_writes_only_what_changed_and_applies_on_load() -> None:
 
     dims = build_space(TREE, GAINS)
     ov = overlay_of(dims, {"param_sets.engage.grace_s": 0.9, "nodes.EngageDirect.timeout_s":
-                           2.5, "gains.engage.f_des.2": -5.0, "param_sets.probe.timeout_s": 9.0},
-                    GAINS)
+                           2.5, "gains.engage.f_des.2": -5.0, "param_sets.probe.timeout_s": 9.0,
+                           "conditions.aligned.max_lateral_force_n": 16.0}, GAINS)
     data = ov.as_data()
     assert data["tree"] == {"param_sets": {"engage": {"grace_s": 0.9}},
-                            "nodes": {"EngageDirect": {"timeout_s": 2.5}}}
+                            "nodes": {"EngageDirect": {"timeout_s": 2.5}},
+                            "conditions": {"aligned": {"max_lateral_force_n": 16.0}}}
     assert data["gains"] == {"engage": {"f_des": [0.0, 0.0, -5.0, 0.0, 0.0, 0.0]}}
     tree = load_tree(TREE, overlay=ov)
     nodes = {n.name: n for n in tree.root.iterate()}
@@ -80,6 +81,8 @@ def test_overlay_writes_only_what_changed_and_applies_on_load() -> None:
     graces = {n.name: n.params["grace_s"] for n in nodes.values()
               if type(n).__name__ == "Engage"}
     assert len(graces) > 2 and set(graces.values()) == {0.9}  # the tied set: every user
+    aligned = [n for n in nodes.values() if type(n).__name__ == "Aligned"]
+    assert aligned and all(n.params["max_lateral_force_n"] == 16.0 for n in aligned)
     from bt_assembly.control.gains import load_gains
 
     g = load_gains(GAINS, ov.gains, "x.yaml")
@@ -100,6 +103,8 @@ def _adapted(tmp_path: Path, text: str) -> Path:
     ("tree: {param_sets: {probe: {speed: 1}}}\n", "tree.param_sets.probe.speed"),
     ("gains: {engag: {kp_x: 10}}\n", "gains.engag"),
     ("tree: {param_set: {}}\n", "tree.param_set"),
+    ("tree: {conditions: {aligned: {max_lateral_force_n: -1}}}\n",
+     "tree.conditions.aligned.max_lateral_force_n"),
 ])
 def test_a_refused_overlay_key_is_one_line_and_exit_2(tmp_path: Path, text: str, field: str,
                                                       capsys: pytest.CaptureFixture[str]
@@ -124,7 +129,7 @@ def test_an_empty_overlay_gives_identical_records(tmp_path: Path) -> None:
     rows = res.report["scenarios"][0]["results"]
     a, b = rows["nominal"]["per_episode"], rows["same"]["per_episode"]
     assert len(a) == len(b) == 2
-    for ea, eb in zip(a, b):
+    for ea, eb in zip(a, b, strict=True):
         ka = {k: v for k, v in ea.items() if k not in ("wall_s", "controller")}
         kb = {k: v for k, v in eb.items() if k not in ("wall_s", "controller")}
         assert ka == kb

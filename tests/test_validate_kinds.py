@@ -1,5 +1,6 @@
 """`bt-assembly validate` recognises every YAML kind the project reads and checks each fully:
-trees, scenarios, suites, controller gains, training configs and per-skill policy manifests.
+trees, scenarios, suites, controller gains, training configs, per-skill policy manifests,
+adapt space files and overlays.
 Malformed files give one `file:line: field: reason` line and exit 2."""
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ SHIPPED = {
                         "policies/fast_wide_fused.yaml", "policies/panda_finetune.yaml",
                         "policies/shipped/align.config.yaml"],
     "policy manifest": ["policies/shipped/per_skill.yaml"],
+    "adapt space": ["experiments/adapt/space_entrance.yaml"],
+    "overlay": ["experiments/adapt/overlay_example.yaml"],
 }
 
 

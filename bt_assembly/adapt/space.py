@@ -6,6 +6,8 @@ Dimensions (:class:`Dim`), each named by the overlay key it writes:
 * ``param_sets.SET.KEY``: one per key a named parameter set writes (the nodes that use the
   set share it: tied), bounds and type from the set's node type's declared ``Param``;
 * ``nodes.NODE.KEY``: one per key an action node writes itself (not through ``use:``);
+* ``conditions.NAME.KEY``: one per key a named condition writes (every ``ref:`` to it
+  shares it: tied);
 * ``gains.SET.kp_x`` (the motion stiffness, when one value for all axes), ``gains.SET.kp_f.I``
   and ``gains.SET.f_des.I`` (each non-zero force gain and set-point element): bounds from
   :data:`~bt_assembly.control.hybrid.GAIN_PARAMS`; the selection ``sigma`` is structure,
@@ -97,8 +99,8 @@ def _library(tree_file: str) -> tuple[Any, Any]:
 
 
 def tree_dims(tree_file: str) -> list[Dim]:
-    """The tree's dimensions: its parameter sets' keys (tied), then its action nodes' own
-    keys (module docstring)."""
+    """The tree's dimensions: its parameter sets' keys (tied), its named conditions' keys
+    (tied), then its action nodes' own keys (module docstring)."""
     from bt_assembly.skills import registry
     from bt_assembly.skills.overlay import node_index
     from bt_assembly.skills.param_sets import USE, set_params
@@ -112,6 +114,15 @@ def tree_dims(tree_file: str) -> list[Dim]:
             dim = _leaf_dim(f"param_sets.{name}.{key}", decl[key], value)
             if dim is not None:
                 out.append(dim)
+    for name, cd in lib.conditions.items():
+        if not isinstance(cd.data, Mapping) or not isinstance(cd.data.get("type"), str):
+            continue
+        decl = {p.name: p for p in registry.get(cd.data["type"]).PARAMS}  # type: ignore[attr-defined]
+        for key, value in (cd.data.get("params") or {}).items():
+            if key in decl:
+                dim = _leaf_dim(f"conditions.{name}.{key}", decl[key], value)
+                if dim is not None:
+                    out.append(dim)
     for name, nodes in node_index(lib, root).items():
         if len(nodes) != 1:  # a name the overlay cannot address
             continue
@@ -234,25 +245,27 @@ def overlay_of(dims: Sequence[Dim], values: Mapping[str, Any], gains_file: str,
 
     sets: dict[str, dict[str, Any]] = {}
     nodes: dict[str, dict[str, Any]] = {}
+    conds: dict[str, dict[str, Any]] = {}
     gains: dict[str, dict[str, Any]] = {}
-    table = None
+    gtable = None
     for d in dims:
         v = values.get(d.key, d.nominal)
         if v == d.nominal:
             continue
         head, name, rest = d.key.split(".", 2)
         if head == "gains":
-            table = table or load_gains(gains_file)
+            gtable = gtable or load_gains(gains_file)
             field, _, index = rest.partition(".")
             vec = gains.setdefault(name, {}).setdefault(
-                field, [float(x) for x in getattr(table.gains[name], field)])
+                field, [float(x) for x in getattr(gtable.gains[name], field)])
             if index:
                 vec[int(index)] = float(v)
             else:
                 gains[name][field] = [float(v)] * 6
         else:
-            (sets if head == "param_sets" else nodes).setdefault(name, {})[rest] = v
-    return Overlay(sets, nodes, gains, dict(base or {}), file)
+            table_of = {"param_sets": sets, "nodes": nodes, "conditions": conds}[head]
+            table_of.setdefault(name, {})[rest] = v
+    return Overlay(sets, nodes, gains, dict(base or {}), file, conds)
 
 
 def nominal_values(dims: Sequence[Dim]) -> dict[str, Any]:

@@ -228,7 +228,8 @@ def run_study(study: Any, row: Row, dims: Sequence[Dim], trials: int, episodes: 
             trial.set_user_attr(k, v)
         trial.set_user_attr("constraints", constraints(m))
         if SET_CONSTRAINT:
-            for key, value in zip(("unsafe_episodes", "p95_over_limit_n"), constraints(m)):
+            for key, value in zip(("unsafe_episodes", "p95_over_limit_n"), constraints(m),
+                                  strict=True):
                 trial.set_constraint(key, value)
         trial.set_user_attr("nominal", bool(values == nominal))
         trial.set_user_attr("overlay", ov.as_data())

@@ -6,6 +6,7 @@ adapt``) holds only the values that differ from the tree and gain files it was m
     tree:
       param_sets: {probe: {max_rot_lead_rad: 0.06}}   # a value of a named parameter set
       nodes: {EngageEntrance: {timeout_s: 2.0}}        # a node's own parameter, by node name
+      conditions: {aligned: {max_lateral_force_n: 16}} # a named condition's parameter
     gains:
       engage: {f_des: [0, 0, -6, 0, 0, 0]}             # a field of a gain set (6 values)
     base: {tree: trees/assembly.yaml, gains: controllers/nominal.yaml}  # what it was made for
@@ -13,8 +14,9 @@ adapt``) holds only the values that differ from the tree and gain files it was m
 It is applied on load (:func:`bt_assembly.skills.loader.load_tree` with ``overlay=``,
 :func:`bt_assembly.control.gains.load_gains` with ``overlay=``): a set's value changes every
 node that uses the set (unless the node writes the key itself); a node's value changes that
-node only. ``base`` is provenance (the adapted controller runs on that tree); loading ignores
-it. An empty overlay builds exactly the shipped tree and gains.
+node only; a named condition's value changes every ``ref:`` to it. ``base`` is provenance
+(the adapted controller runs on that tree); loading ignores it. An empty overlay builds
+exactly the shipped tree and gains.
 
 Refused, each with one line naming the overlay file and field: an unknown top-level key, a
 set, node or gain set the tree or gain file does not have, a key that is not a declared
@@ -34,26 +36,27 @@ from bt_assembly.config import did_you_mean, line_of, load_yaml
 from bt_assembly.errors import ConfigError
 
 TOP = ("tree", "gains", "base")
-TREE_KEYS = ("param_sets", "nodes")
+TREE_KEYS = ("param_sets", "nodes", "conditions")
 
 
 @dataclass(frozen=True)
 class Overlay:
-    """The changes of an overlay file: ``param_sets`` and ``nodes`` of the tree (name ->
-    key -> value), ``gains`` (gain set -> field -> value), ``base`` (the files it was made
-    for, as written), ``file`` (for messages)."""
+    """The changes of an overlay file: ``param_sets``, ``nodes`` and ``conditions`` of the
+    tree (name -> key -> value), ``gains`` (gain set -> field -> value), ``base`` (the files
+    it was made for, as written), ``file`` (for messages)."""
 
     param_sets: dict[str, dict[str, Any]] = field(default_factory=dict)
     nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
     gains: dict[str, dict[str, Any]] = field(default_factory=dict)
     base: dict[str, str] = field(default_factory=dict)
     file: str = "<overlay>"
+    conditions: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def empty(self) -> bool:
         """Whether it changes nothing."""
         return not (any(self.param_sets.values()) or any(self.nodes.values())
-                    or any(self.gains.values()))
+                    or any(self.gains.values()) or any(self.conditions.values()))
 
     def as_data(self) -> dict[str, Any]:
         """The overlay as plain data (its YAML, and what an episode task carries)."""
@@ -62,6 +65,8 @@ class Overlay:
             tree["param_sets"] = _plain(self.param_sets)
         if self.nodes:
             tree["nodes"] = _plain(self.nodes)
+        if self.conditions:
+            tree["conditions"] = _plain(self.conditions)
         out: dict[str, Any] = {}
         if tree:
             out["tree"] = tree
@@ -126,7 +131,9 @@ def overlay_from_mapping(data: Any, file: str = "<overlay>") -> Overlay:
                           "tree.param_sets", "parameter sets"),
         nodes=_table(tree.get("nodes"), file, line_of(tree, "nodes"), "tree.nodes", "nodes"),
         gains=_table(data.get("gains"), file, line_of(data, "gains"), "gains", "gain sets"),
-        base=dict(base), file=file)
+        base=dict(base), file=file,
+        conditions=_table(tree.get("conditions"), file, line_of(tree, "conditions"),
+                          "tree.conditions", "named conditions"))
 
 
 def load_overlay(path: str | os.PathLike[str]) -> Overlay:
@@ -195,6 +202,15 @@ def apply_tree_overlay(ov: Overlay, lib: Any, root: Any) -> None:
         decl = registry.get(type_name).PARAMS  # type: ignore[attr-defined]
         checked = _check_keys(ov, changes, decl, where)
         params.update(checked)  # type: ignore[attr-defined]
+    for name, changes in ov.conditions.items():
+        cd = lib.conditions.get(name)
+        where = f"tree.conditions.{name}"
+        if cd is None or not isinstance(cd.data, Mapping) or "type" not in cd.data:
+            known = sorted(lib.conditions)
+            raise ConfigError(f"the tree has no named condition {name!r}"
+                              f"{did_you_mean(name, known)}", file=ov.file, field=where)
+        decl = registry.get(cd.data["type"]).PARAMS  # type: ignore[attr-defined]
+        _set_params(cd.data, _check_keys(ov, changes, decl, where))
     index = node_index(lib, root) if ov.nodes else {}
     for name, changes in ov.nodes.items():
         where = f"tree.nodes.{name}"
@@ -208,15 +224,20 @@ def apply_tree_overlay(ov: Overlay, lib: Any, root: Any) -> None:
         node = found[0]
         checked = _check_keys(ov, changes, registry.get(node["type"]).PARAMS,  # type: ignore[attr-defined]
                               where)
-        own: Any = node.get("params")
-        if own is None:
-            from bt_assembly.config import LineDict
+        _set_params(node, checked)
 
-            own = LineDict()
-            own.line = getattr(node, "line", None)
-            own.key_lines = {}
-            node["params"] = own  # type: ignore[index]
-        own.update(checked)
+
+def _set_params(node: Any, values: Mapping[str, Any]) -> None:
+    """Writes ``values`` into a node mapping's ``params`` (made when it has none)."""
+    own: Any = node.get("params")
+    if own is None:
+        from bt_assembly.config import LineDict
+
+        own = LineDict()
+        own.line = getattr(node, "line", None)
+        own.key_lines = {}
+        node["params"] = own
+    own.update(values)
 
 
 __all__ = ["Overlay", "action_nodes", "apply_tree_overlay", "load_overlay", "node_index",
