@@ -87,7 +87,7 @@ def train_residual(row: Row, conditions: dict[str, Any], overlay_path: str, out:
     cfg = TrainConfig(env_kwargs={"task": "assembly", "tree": row.tree,
                                   "overrides": conditions, "overlay": overlay_path},
                       total_steps=steps, learning_starts=min(1000, max(1, steps // 5)),
-                      eval_every=max(1, steps // 4), eval_episodes=5,
+                      eval_every=max(1, steps // 2), eval_episodes=5,
                       checkpoint_every=steps, eval_seeds_base=7_000_000,
                       save_replay_buffer=False)
     res = train(cfg, os.path.join(out, "stage2"), resume=os.path.isdir(
