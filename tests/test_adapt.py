@@ -229,3 +229,32 @@ def test_suite_rows_declare_disjoint_tuning_and_heldout_seeds(tmp_path: Path) ->
                        "scenarios: {a: {}}\n")
     with pytest.raises(ConfigError, match="also a tuning seed"):
         load_suite(os.fspath(overlap)).scenarios[0].adapt_seeds(10, 5)
+
+
+def _recs(successes: list[bool], peak: float = 20.0, time: float = 5.0,
+          safe: bool = True) -> list[dict]:
+    return [{"seed": i, "success": ok, "safe": safe, "peak_force_n": peak,
+             "sim_time_s": time if ok else 30.0} for i, ok in enumerate(successes)]
+
+
+def test_the_verdict_ships_only_a_measurable_win() -> None:
+    from bt_assembly.adapt.study import metrics
+    from bt_assembly.adapt.verdict import judge
+
+    def verdict(nom: list[dict], arm: list[dict]) -> tuple[bool, str]:
+        runs = {"nominal": nom, "stage1": arm}
+        held = {k: metrics(r, 40.0, 30.0) for k, r in runs.items()}
+        won, _, detail = judge(runs, held, 40.0)
+        return won, detail["line"]
+
+    half = [i % 2 == 0 for i in range(20)]
+    assert verdict(_recs(half), _recs([True] * 20))[0]  # +0.5, interval above zero
+    won, line = verdict(_recs(half), _recs(half))
+    assert not won and line.startswith("not shipped: the adapted skill does not beat")
+    # more successes, but over the force limit: not shipped
+    won, line = verdict(_recs(half), _recs([True] * 20, peak=45.0))
+    assert not won and "p95 peak force 45.0 N" in line
+    # as many successes and measurably faster
+    assert verdict(_recs([True] * 20, time=8.0), _recs([True] * 20, time=6.0))[0]
+    # too few pairs to call it: not shipped
+    assert not verdict(_recs([False] * 5), _recs([True] * 5))[0]
