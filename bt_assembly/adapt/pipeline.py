@@ -158,7 +158,8 @@ def adapt(suite_file: str, scenario: str, out: str, *, trials: int = 20, episode
                 report["stage2"] = {"steps": residual, "init": init, "policy": policy,
                                     "wall_s": round(time.perf_counter() - t2, 1)}
                 arms["stage2"] = (ov, policy)
-            runs = {k: eps.run(tasks_for(row, o, row.heldout_seeds, k, p))
+            runs = {k: eps.run(tasks_for(row, o, row.heldout_seeds, k, p),
+                               f"held-out {k}" if progress else None)
                     for k, (o, p) in arms.items()}
             held = {k: metrics(r, row.force_limit, row.time_budget) for k, r in runs.items()}
             shipped, pick, verdict = judge(runs, held, row.force_limit)

@@ -112,17 +112,29 @@ class Episodes:
 
             self._pool = LocalPool(workers, warm_tasks=warm)
 
-    def run(self, tasks: Sequence[Any]) -> list[dict[str, Any]]:
-        """The records of ``tasks``, in task order."""
+    def run(self, tasks: Sequence[Any], desc: str | None = None) -> list[dict[str, Any]]:
+        """The records of ``tasks``, in task order (with a progress bar on stderr named
+        ``desc`` when given)."""
+        from tqdm import tqdm
+
         from bt_assembly.suites.episode import run_episode
 
-        if self._ray is not None:
-            from bt_assembly.suites.ray_backend import run_ray
+        with tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=desc is None,
+                  dynamic_ncols=True) as bar:
+            def tick(i: int, r: Any) -> None:
+                bar.update(1)
 
-            return run_ray(tasks)
-        if self._pool is not None:
-            return self._pool.run(tasks)
-        return [run_episode(t) for t in tasks]
+            if self._ray is not None:
+                from bt_assembly.suites.ray_backend import run_ray
+
+                return run_ray(tasks, on_result=tick)
+            if self._pool is not None:
+                return self._pool.run(tasks, on_result=tick)
+            out = []
+            for t in tasks:
+                out.append(run_episode(t))
+                bar.update(1)
+            return out
 
     def close(self) -> None:
         """Stops the pool or the Ray session."""
