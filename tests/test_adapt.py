@@ -258,3 +258,21 @@ def test_the_verdict_ships_only_a_measurable_win() -> None:
     assert verdict(_recs([True] * 20, time=8.0), _recs([True] * 20, time=6.0))[0]
     # too few pairs to call it: not shipped
     assert not verdict(_recs([False] * 5), _recs([True] * 5))[0]
+
+
+@pytest.mark.parametrize("folder", sorted(p.name for p in (REPO / "adapted").iterdir()
+                                          if (p / "overlay.yaml").is_file()))
+def test_shipped_adapted_skills_load_as_controllers(folder: str) -> None:
+    import json
+
+    from bt_assembly.suites.controllers import parse_controllers
+    from bt_assembly.suites.evaluate import precheck
+    from bt_assembly.suites.suite import find_suite, load_suite
+
+    path = REPO / "adapted" / folder
+    report = json.loads((path / "report.json").read_text())
+    assert report["shipped"] is True  # nothing is shipped that did not win on held-out seeds
+    assert not set(report["tuning_seeds"]) & set(report["heldout_seeds"])
+    suite = load_suite(find_suite(report["suite"]))
+    specs = precheck(suite, parse_controllers(f"x=adapted:{path}"))
+    assert specs["x"][1].endswith("trees/assembly.yaml")
