@@ -276,3 +276,30 @@ def test_shipped_adapted_skills_load_as_controllers(folder: str) -> None:
     suite = load_suite(find_suite(report["suite"]))
     specs = precheck(suite, parse_controllers(f"x=adapted:{path}"))
     assert specs["x"][1].endswith("trees/assembly.yaml")
+
+
+def test_adapt_that_cannot_beat_the_nominal_ships_nothing_and_exits_3(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """On the sanity row the peg never needs the spiral, so no spiral setting can beat the
+    nominal: adapt says so, writes its report and no overlay, and exits 3 (2 trials of 2
+    episodes, about 10 s)."""
+    import json
+
+    from bt_assembly.cli import main
+
+    space = tmp_path / "space.yaml"
+    space.write_text("only: [param_sets.spiral.max_radius_m]\n")
+    out = tmp_path / "out"
+    (out).mkdir()
+    (out / "overlay.yaml").write_text("{}\n")  # a stale adapted skill from an earlier run
+    rc = main(["adapt", "--suite", "sanity", "--scenario", "straight", "--out", str(out),
+               "--trials", "2", "--episodes", "2", "--heldout", "2", "--space", str(space),
+               "--quiet"])
+    text = capsys.readouterr().out
+    assert rc == 3
+    assert "not shipped: no feasible trial beat the nominal" in text
+    assert not (out / "overlay.yaml").exists()
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["shipped"] is False and rep["trials"] == 2
+    assert rep["tuning_seeds"] == [100, 101] and not set(rep["heldout_seeds"]) & {100, 101}
+    assert (out / "pareto.png").is_file() and (out / "study.db").is_file()

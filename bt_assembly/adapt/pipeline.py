@@ -115,11 +115,15 @@ def adapt(suite_file: str, scenario: str, out: str, *, trials: int = 20, episode
             "gains": row.base["gains"]}
     study = open_study(out, f"adapt-{suite.name}-{row.name}", meta, seed)
     t0 = time.perf_counter()
+    before = float(study.user_attrs.get("wall_s", study.user_attrs.get("wall_before_s", 0.0)))
+
+    def count_wall(_: Any) -> None:  # stage 1's wall time, over the runs that resumed it
+        study.set_user_attr("wall_s", before + time.perf_counter() - t0)
+
     warm = tasks_for(row, None, row.tuning_seeds[:1], "warm")
     with Episodes(workers, ray, warm) as eps:
-        run_study(study, row, dims, trials, eps, progress=progress)
-        stage1_s = time.perf_counter() - t0 + float(study.user_attrs.get("wall_before_s", 0))
-        study.set_user_attr("wall_before_s", stage1_s)
+        run_study(study, row, dims, trials, eps, progress=progress, on_trial=count_wall)
+        stage1_s = float(study.user_attrs.get("wall_s", before))
         files = [os.path.join(out, STUDY_FILE)]
         files.append(pareto_plot(completed(study), row.force_limit,
                                  os.path.join(out, "pareto.png")))

@@ -16,7 +16,10 @@ peak force is within the row's limit, and one of:
   p95 peak force above the limit) that it keeps.
 
 With stage 2, the residual arm is picked when it wins and succeeds at least as often as
-stage 1; otherwise stage 1 is judged alone.
+stage 1; otherwise stage 1 is judged alone. That choice between the two arms is made on the
+held-out seeds themselves, so the picked arm's held-out numbers are slightly optimistic (the
+report gives both arms, and stage 2 against stage 1 paired); an ``eval`` of the folder on the
+suite row's own ``seeds`` is a check on seeds neither stage saw.
 """
 
 from __future__ import annotations
