@@ -300,6 +300,32 @@ def test_adapt_that_cannot_beat_the_nominal_ships_nothing_and_exits_3(
     assert "not shipped: no feasible trial beat the nominal" in text
     assert not (out / "overlay.yaml").exists()
     rep = json.loads((out / "report.json").read_text())
-    assert rep["shipped"] is False and rep["trials"] == 2
+    assert rep["shipped"] is False and rep["trials"] == 2 and rep["scenario"] == "straight"
     assert rep["tuning_seeds"] == [100, 101] and not set(rep["heldout_seeds"]) & {100, 101}
     assert (out / "pareto.png").is_file() and (out / "study.db").is_file()
+
+
+def test_a_generalist_pools_rows_and_holds_each_row_to_its_own_limit() -> None:
+    from bt_assembly.adapt.study import constraints, pooled
+    from bt_assembly.adapt.verdict import judge
+
+    a = Row("s.yaml", "a", TREE, GAINS, {"force_limit_n": 40.0, "time_budget_s": 30.0},
+            [1, 2], [9])
+    b = Row("s.yaml", "b", TREE, GAINS, {"force_limit_n": 10.0, "time_budget_s": 30.0},
+            [1, 2], [9])
+    recs = ([{**r, "scenario": "a"} for r in _recs([True, True], peak=30.0)]
+            + [{**r, "scenario": "b"} for r in _recs([True, False], peak=12.0)])
+    m = pooled([a, b], recs)
+    assert (m["episodes"], m["successes"], m["failure_rate"]) == (4, 3, 0.25)
+    # row a is within its 40 N at 30 N, row b over its 10 N at 12 N: b decides
+    assert (m["p95_peak_force_n"], m["force_limit_n"]) == (12.0, 10.0)
+    assert constraints(m)[1] == 2.0 and m["per_row"]["b"]["successes"] == 1
+    # seeds repeat across rows: the verdict pairs the episodes by position
+    many = [{**r, "scenario": "a"} for r in _recs([i % 2 == 0 for i in range(12)])]
+    many += [{**r, "scenario": "b"} for r in _recs([i % 2 == 0 for i in range(12)])]
+    better = [{**r, "success": True, "sim_time_s": 5.0} for r in many]
+    runs = {"nominal": many, "stage1": better}
+    held = {k: pooled([a, b], v) for k, v in runs.items()}
+    held["stage1"]["p95_peak_force_n"] = 9.0  # within both limits
+    won, _, detail = judge(runs, held)
+    assert won and detail["arms"]["stage1"]["success_delta"]["pairs"] == 24

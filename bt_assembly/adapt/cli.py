@@ -5,10 +5,12 @@
                       [--residual STEPS] [--init POLICY] [--space FILE] [--seed S]
                       [--json] [--quiet] [--list-space]
 
-Stage 1 searches the tree's declared leaf parameters and the gain sets
-(:mod:`bt_assembly.adapt.space`, narrowed by ``--space``) with Optuna for ``N`` trials
-(default 20), the first the shipped nominal, each on the row's first ``K`` tuning seeds
-(default 10); objectives failure rate and median time, constraints 0 unsafe episodes and p95
+``ROW`` may name several rows joined by commas: one generalist is then tuned and judged on
+their union (each row on its own tuning and held-out seeds; the force constraint holds for
+every row against its own limit). Stage 1 searches the tree's declared leaf parameters and
+the gain sets (:mod:`bt_assembly.adapt.space`, narrowed by ``--space``) with Optuna for
+``N`` trials (default 20), the first the shipped nominal, each on the row's first ``K``
+tuning seeds (default 10); objectives failure rate and median time, constraints 0 unsafe episodes and p95
 peak force within the row's limit (:mod:`bt_assembly.adapt.study`). ``--residual STEPS``
 then trains a residual on the tuned tree and gains (``--init POLICY``: fine-tune that one).
 The adapted skill and the nominal then run on the row's first ``M`` held-out seeds (default
@@ -38,16 +40,16 @@ EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_BETTER = 0, 2, 3
 
 def cmd_adapt(args: argparse.Namespace) -> int:
     """Runs :func:`bt_assembly.adapt.pipeline.adapt` and prints its verdict."""
-    from bt_assembly.adapt.pipeline import adapt, check_out, load_row
+    from bt_assembly.adapt.pipeline import adapt, check_out, load_rows
     from bt_assembly.adapt.space import build_space
     from bt_assembly.reader import check_writable
 
     if args.list_space:
-        _, row = load_row(args.suite, args.scenario, args.episodes, args.heldout)
-        for d in build_space(row.tree, row.gains, args.space):
+        _, rows = load_rows(args.suite, args.scenario, args.episodes, args.heldout)
+        for d in build_space(rows[0].tree, rows[0].gains, args.space):
             print(d.text())
         return EXIT_OK
-    out = args.out or os.path.join("adapted", args.scenario)
+    out = args.out or os.path.join("adapted", args.scenario.replace(",", "+"))
     check_out(out)
     check_writable(out, "--out", folder=True)
     if args.ray is not None:
@@ -95,7 +97,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
         description=(__doc__ or "").split("\n\n")[2].replace("\n", " ").replace("``", ""))
     p.add_argument("--suite", required=True, metavar="FILE",
                    help="suite YAML, or the name of a shipped suite (suites/NAME.yaml)")
-    p.add_argument("--scenario", required=True, metavar="ROW", help="the suite row to adapt to")
+    p.add_argument("--scenario", required=True, metavar="ROW",
+                   help="the suite row to adapt to; several joined by commas tune one "
+                   "generalist on their union (each row's tuning and held-out seeds)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: adapted/<ROW>)")
     p.add_argument("--trials", type=int_range(1, 10000), default=20, metavar="N",
                    help="stage 1 trials, the nominal first (default 20)")

@@ -33,10 +33,11 @@ from bt_assembly.adapt.study import (
     Row,
     best_feasible,
     completed,
-    metrics,
     nominal_trial,
     open_study,
+    pooled,
     run_study,
+    tasks_all,
     tasks_for,
 )
 from bt_assembly.adapt.verdict import judge
@@ -76,6 +77,24 @@ def load_row(suite_file: str, scenario: str, tuning: int, heldout: int) -> tuple
                       tun, held, {"tree": _rel(suite.tree), "gains": _rel(suite.gains)})
 
 
+def load_rows(suite_file: str, scenarios: str, tuning: int,
+              heldout: int) -> tuple[Any, list[Row]]:
+    """The suite and the rows of ``scenarios`` (one name, or several joined by commas: a
+    generalist tuned on their union), each with its first ``tuning`` tuning and ``heldout``
+    held-out seeds."""
+    names = [n.strip() for n in scenarios.split(",")]
+    if not all(names) or len(set(names)) != len(names):
+        raise ConfigError(f"{scenarios!r}: expected distinct row names joined by commas",
+                          field="--scenario")
+    loaded = [load_row(suite_file, n, tuning, heldout) for n in names]
+    return loaded[0][0], [r for _, r in loaded]
+
+
+def _per(rows: list[Row], what: Any) -> Any:
+    """``what(row)`` for one row, else ``{name: what(row)}``."""
+    return what(rows[0]) if len(rows) == 1 else {r.name: what(r) for r in rows}
+
+
 def train_residual(row: Row, conditions: dict[str, Any], overlay_path: str, out: str,
                    steps: int, init: str | None, progress: bool) -> str:
     """Stage 2: trains a residual on the overlaid tree and gains on the row's conditions
@@ -99,21 +118,27 @@ def adapt(suite_file: str, scenario: str, out: str, *, trials: int = 20, episode
           heldout: int = 50, workers: int = 1, ray: str | None = None,
           residual: int = 0, space: str | None = None, init: str | None = None,
           seed: int = 0, progress: bool = False) -> AdaptResult:
-    """Adapts the skill to one suite row (module docstring)."""
+    """Adapts the skill to one suite row, or to the union of several (``scenario`` names
+    joined by commas; module docstring)."""
     from bt_assembly.adapt.plots import pareto_plot
     from bt_assembly.adapt.verdict import markdown
 
-    suite, row = load_row(suite_file, scenario, episodes, heldout)
+    suite, rows = load_rows(suite_file, scenario, episodes, heldout)
+    row, name = rows[0], "+".join(r.name for r in rows)
+    if residual and len(rows) > 1:
+        raise ConfigError("stage 2 trains on one row; give one --scenario with --residual",
+                          field="--residual")
     dims = build_space(row.tree, row.gains, space)
     os.makedirs(out, exist_ok=True)
     stale = os.path.join(out, OVERLAY_FILE)
-    for name in (OVERLAY_FILE, POLICY_FILE):  # only a won run leaves an adapted skill here
-        if os.path.exists(os.path.join(out, name)):
-            os.remove(os.path.join(out, name))
-    meta = {"suite": _rel(suite.file), "scenario": row.name, "tuning_seeds": row.tuning_seeds,
+    for file in (OVERLAY_FILE, POLICY_FILE):  # only a won run leaves an adapted skill here
+        if os.path.exists(os.path.join(out, file)):
+            os.remove(os.path.join(out, file))
+    meta = {"suite": _rel(suite.file), "scenario": name,
+            "tuning_seeds": _per(rows, lambda r: r.tuning_seeds),
             "space": [d.text() for d in dims], "tree": row.base["tree"],
             "gains": row.base["gains"]}
-    study = open_study(out, f"adapt-{suite.name}-{row.name}", meta, seed)
+    study = open_study(out, f"adapt-{suite.name}-{name}", meta, seed)
     t0 = time.perf_counter()
     before = float(study.user_attrs.get("wall_s", study.user_attrs.get("wall_before_s", 0.0)))
 
@@ -122,18 +147,18 @@ def adapt(suite_file: str, scenario: str, out: str, *, trials: int = 20, episode
 
     warm = tasks_for(row, None, row.tuning_seeds[:1], "warm")
     with Episodes(workers, ray, warm) as eps:
-        run_study(study, row, dims, trials, eps, progress=progress, on_trial=count_wall)
+        run_study(study, rows, dims, trials, eps, progress=progress, on_trial=count_wall)
         stage1_s = float(study.user_attrs.get("wall_s", before))
         files = [os.path.join(out, STUDY_FILE)]
-        files.append(pareto_plot(completed(study), row.force_limit,
+        files.append(pareto_plot(completed(study), min(r.force_limit for r in rows),
                                  os.path.join(out, "pareto.png")))
         nom, best = nominal_trial(study), best_feasible(study)
         report: dict[str, Any] = {
-            "suite": _rel(suite.file), "scenario": row.name,
-            "conditions": suite.get(row.name).conditions_json(),
-            "force_limit_n": row.force_limit, "tree": row.base["tree"],
-            "gains": row.base["gains"], "tuning_seeds": row.tuning_seeds,
-            "heldout_seeds": row.heldout_seeds, "space": meta["space"],
+            "suite": _rel(suite.file), "scenario": name,
+            "conditions": _per(rows, lambda r: suite.get(r.name).conditions_json()),
+            "force_limit_n": min(r.force_limit for r in rows), "tree": row.base["tree"],
+            "gains": row.base["gains"], "tuning_seeds": meta["tuning_seeds"],
+            "heldout_seeds": _per(rows, lambda r: r.heldout_seeds), "space": meta["space"],
             "trials": len(completed(study)), "stage1_wall_s": round(stage1_s, 1),
             "workers": workers, "ray": ray,
             "feasible_trials": sum(1 for t in completed(study)
@@ -162,11 +187,11 @@ def adapt(suite_file: str, scenario: str, out: str, *, trials: int = 20, episode
                 report["stage2"] = {"steps": residual, "init": init, "policy": policy,
                                     "wall_s": round(time.perf_counter() - t2, 1)}
                 arms["stage2"] = (ov, policy)
-            runs = {k: eps.run(tasks_for(row, o, row.heldout_seeds, k, p),
+            runs = {k: eps.run(tasks_all(rows, o, True, k, p),
                                f"held-out {k}" if progress else None)
                     for k, (o, p) in arms.items()}
-            held = {k: metrics(r, row.force_limit, row.time_budget) for k, r in runs.items()}
-            shipped, pick, verdict = judge(runs, held, row.force_limit)
+            held = {k: pooled(rows, r) for k, r in runs.items()}
+            shipped, pick, verdict = judge(runs, held)
             report["heldout"] = {"metrics": held, "verdict_detail": verdict, "picked": pick}
             report["verdict"] = verdict["line"]
             if shipped:
@@ -200,4 +225,4 @@ def check_out(out: str) -> None:
         raise ConfigError(f"{out} exists and is not a folder", field="--out")
 
 
-__all__ = ["AdaptResult", "adapt", "check_out", "load_row", "train_residual"]
+__all__ = ["AdaptResult", "adapt", "check_out", "load_row", "load_rows", "train_residual"]

@@ -63,6 +63,27 @@ def metrics(records: Sequence[dict[str, Any]], force_limit: float,
             "successes_by_seed": {str(r["seed"]): bool(r["success"]) for r in records}}
 
 
+def pooled(rows: Sequence[Row], records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """:func:`metrics` of a batch over one row, or pooled over several (the union a
+    generalist is tuned on): the failure rate and median time over every episode, the
+    unsafe episodes summed, and as ``p95_peak_force_n``/``force_limit_n`` those of the row
+    whose p95 lies highest against its own limit (the constraint holds when it holds for
+    every row); ``per_row`` gives each row's own numbers."""
+    if len(rows) == 1:
+        return metrics(records, rows[0].force_limit, rows[0].time_budget)
+    per = {row.name: metrics([r for r in records if r["scenario"] == row.name],
+                             row.force_limit, row.time_budget) for row in rows}
+    m = metrics(records, min(r.force_limit for r in rows), max(r.time_budget for r in rows))
+    worst = max(per.values(), key=lambda x: x["p95_peak_force_n"] - x["force_limit_n"])
+    m.update(p95_peak_force_n=worst["p95_peak_force_n"], force_limit_n=worst["force_limit_n"],
+             successes_by_seed={f"{r['scenario']}:{r['seed']}": bool(r["success"])
+                                for r in records},
+             per_row={k: {x: v[x] for x in ("episodes", "successes", "median_time_s",
+                                             "p95_peak_force_n", "unsafe")}
+                      for k, v in per.items()})
+    return m
+
+
 def feasible(m: dict[str, Any]) -> bool:
     """0 unsafe episodes and the p95 peak force within the limit."""
     return m["unsafe"] == 0 and m["p95_peak_force_n"] <= m["force_limit_n"]
@@ -160,6 +181,13 @@ def tasks_for(row: Row, overlay: Any, seeds: Sequence[int], label: str,
             for i, s in enumerate(seeds)]
 
 
+def tasks_all(rows: Sequence[Row], overlay: Any, heldout: bool, label: str,
+              policy: str = "none") -> list[Any]:
+    """The tasks of one overlay on every row's tuning (or ``heldout``) seeds."""
+    return [t for row in rows for t in tasks_for(
+        row, overlay, row.heldout_seeds if heldout else row.tuning_seeds, label, policy)]
+
+
 def suggest(trial: Any, dims: Sequence[Dim]) -> dict[str, Any]:
     """One value per dimension from the trial (its distribution from the dimension)."""
     out: dict[str, Any] = {}
@@ -218,10 +246,13 @@ def completed(study: Any) -> list[Any]:
     return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
 
 
-def run_study(study: Any, row: Row, dims: Sequence[Dim], trials: int, episodes: Episodes,
-              progress: bool = False,
+def run_study(study: Any, rows: Row | Sequence[Row], dims: Sequence[Dim], trials: int,
+              episodes: Episodes, progress: bool = False,
               on_trial: Callable[[Any], None] | None = None) -> None:
-    """Runs trials until ``trials`` are complete (the nominal first when none is)."""
+    """Runs trials until ``trials`` are complete (the nominal first when none is), each on
+    the tuning seeds of ``rows`` (one row, or several pooled: :func:`pooled`)."""
+    rows = [rows] if isinstance(rows, Row) else list(rows)
+    row = rows[0]
     from optuna.trial import TrialState
     from tqdm import tqdm
 
@@ -234,8 +265,7 @@ def run_study(study: Any, row: Row, dims: Sequence[Dim], trials: int, episodes: 
     def objective(trial: Any) -> tuple[float, float]:
         values = suggest(trial, dims)
         ov = overlay_of(dims, values, row.gains, row.base)
-        m = metrics(episodes.run(tasks_for(row, ov, row.tuning_seeds, f"trial{trial.number}")),
-                    row.force_limit, row.time_budget)
+        m = pooled(rows, episodes.run(tasks_all(rows, ov, False, f"trial{trial.number}")))
         for k, v in m.items():
             trial.set_user_attr(k, v)
         trial.set_user_attr("constraints", constraints(m))
@@ -248,7 +278,8 @@ def run_study(study: Any, row: Row, dims: Sequence[Dim], trials: int, episodes: 
         return m["failure_rate"], m["median_time_s"]
 
     left = max(0, trials - len(done))
-    with tqdm(total=trials, initial=trials - left, desc=f"adapt {row.name}", file=sys.stderr,
+    with tqdm(total=trials, initial=trials - left,
+              desc=f"adapt {'+'.join(r.name for r in rows)}", file=sys.stderr,
               disable=not progress, dynamic_ncols=True) as bar:
         while len(completed(study)) < trials:
             study.optimize(objective, n_trials=1, catch=())
@@ -275,5 +306,5 @@ def best_feasible(study: Any) -> Any:
 
 
 __all__ = ["STUDY_FILE", "Episodes", "Row", "best_feasible", "completed", "constraints",
-           "feasible", "metrics", "nominal_trial", "open_study", "run_study", "suggest",
-           "tasks_for"]
+           "feasible", "metrics", "nominal_trial", "open_study", "pooled", "run_study",
+           "suggest", "tasks_all", "tasks_for"]

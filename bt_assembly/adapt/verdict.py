@@ -75,10 +75,21 @@ def _arm(nom: list[dict[str, Any]], arm: list[dict[str, Any]], m_nom: dict[str, 
     return {"won": won, "line": reason, "paired": paired, "success_delta": sd}
 
 
+def _keyed(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The records with a pairing key in ``seed``: the seed itself when every seed is
+    distinct (one row), else the record's position (several rows share seeds; every arm's
+    tasks are built in the same order)."""
+    if len({r["seed"] for r in records}) == len(records):
+        return records
+    return [{**r, "seed": i} for i, r in enumerate(records)]
+
+
 def judge(runs: Mapping[str, list[dict[str, Any]]], held: Mapping[str, dict[str, Any]],
-          force_limit: float) -> tuple[bool, str, dict[str, Any]]:
+          force_limit: float | None = None) -> tuple[bool, str, dict[str, Any]]:
     """``(won, arm, detail)``: whether the adapted skill ships, which arm (``stage1`` or
-    ``stage2``) and, per arm, the paired comparison and the line (module docstring)."""
+    ``stage2``) and, per arm, the paired comparison and the line (module docstring). The
+    force limits are those in ``held`` (``force_limit`` is not used)."""
+    runs = {k: _keyed(v) for k, v in runs.items()}
     arms = {k: _arm(runs["nominal"], runs[k], held["nominal"], held[k])
             for k in runs if k != "nominal"}
     pick = "stage1"
@@ -100,10 +111,16 @@ def _row(name: str, m: Mapping[str, Any] | None) -> str:
             f"{m['p95_peak_force_n']:.1f} | {m['unsafe']} |")
 
 
-def _seeds(s: Sequence[int]) -> str:
+def _seeds(s: Sequence[int] | Mapping[str, Sequence[int]]) -> str:
     from bt_assembly.suites.suite_model import seeds_text
 
+    if isinstance(s, Mapping):
+        return "; ".join(f"{k} {seeds_text(list(v))}" for k, v in s.items())
     return seeds_text(list(s))
+
+
+def _count(s: Sequence[int] | Mapping[str, Sequence[int]]) -> int:
+    return sum(len(v) for v in s.values()) if isinstance(s, Mapping) else len(s)
 
 
 def markdown(rep: Mapping[str, Any]) -> str:
@@ -112,8 +129,9 @@ def markdown(rep: Mapping[str, Any]) -> str:
              f"**{rep['verdict']}**", "",
              f"- conditions: `{rep['conditions']}`; force limit {rep['force_limit_n']:g} N",
              f"- tree {rep['tree']}, gains {rep['gains']}; {len(rep['space'])} dimensions",
-             f"- tuning seeds ({len(rep['tuning_seeds'])}): {_seeds(rep['tuning_seeds'])}",
-             f"- held-out seeds ({len(rep['heldout_seeds'])}): {_seeds(rep['heldout_seeds'])}"
+             f"- tuning seeds ({_count(rep['tuning_seeds'])}): {_seeds(rep['tuning_seeds'])}",
+             f"- held-out seeds ({_count(rep['heldout_seeds'])}): "
+             f"{_seeds(rep['heldout_seeds'])}"
              " (none is a tuning seed)",
              f"- stage 1: {rep['trials']} trials ({rep['feasible_trials']} feasible) in "
              f"{rep['stage1_wall_s']:.0f} s wall on {rep['workers']} worker(s)"
@@ -133,6 +151,12 @@ def markdown(rep: Mapping[str, Any]) -> str:
                   "p95 peak [N] | unsafe |", "|---|---|---|---|---|"]
         lines += [_row(k, m) for k, m in held["metrics"].items()]
         lines.append("")
+        if "per_row" in held["metrics"]["nominal"]:
+            lines += ["| row | controller | success | median time [s] | p95 peak [N] | unsafe |",
+                      "|---|---|---|---|---|---|"]
+            for k, m in held["metrics"].items():
+                lines += [f"| {r} " + _row(k, v) for r, v in m["per_row"].items()]
+            lines.append("")
         for k, a in held["verdict_detail"]["arms"].items():
             sd = a["success_delta"]
             lines += [f"- {k} against nominal: {a['paired']['summary']}; success difference "
