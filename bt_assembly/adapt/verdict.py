@@ -57,9 +57,9 @@ def _arm(nom: list[dict[str, Any]], arm: list[dict[str, Any]], m_nom: dict[str, 
     faster = bool(t["measurable"] and t["ci95"] is not None and t["ci95"][1] < 0)
     reason = None
     if not safe:
-        reason = (f"not shipped: {m_arm['unsafe']} unsafe held-out episodes, p95 peak force "
-                  f"{m_arm['p95_peak_force_n']:.1f} N against the {m_arm['force_limit_n']:g} N "
-                  "limit")
+        reason = (f"not shipped: over the limits on the held-out seeds ({m_arm['unsafe']} "
+                  f"unsafe episodes, p95 peak force {m_arm['p95_peak_force_n']:.1f} N against "
+                  f"the {m_arm['force_limit_n']:g} N limit)")
     elif sd["above_zero"]:
         reason = "shipped: measurably more successes than the nominal"
     elif not_worse and faster:
