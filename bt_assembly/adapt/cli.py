@@ -11,11 +11,11 @@ every row against its own limit). Stage 1 searches the tree's declared leaf para
 the gain sets (:mod:`bt_assembly.adapt.space`, narrowed by ``--space``) with Optuna for
 ``N`` trials (default 20), the first the shipped nominal, each on the row's first ``K``
 tuning seeds (default 10); objectives failure rate and median time, constraints 0 unsafe
-episodes and p95 peak force within the row's limit (:mod:`bt_assembly.adapt.study`). ``--residual STEPS``
-then trains a residual on the tuned tree and gains (``--init POLICY``: fine-tune that one).
-The adapted skill and the nominal then run on the row's first ``M`` held-out seeds (default
-50), and the adapted skill is kept only when it beats the nominal there
-(:mod:`bt_assembly.adapt.verdict`).
+episodes and p95 peak force within the row's limit (:mod:`bt_assembly.adapt.study`).
+``--residual STEPS`` then trains a residual on the tuned tree and gains (``--init POLICY``:
+fine-tune that one). The adapted skill and the nominal then run on the row's first ``M``
+held-out seeds (default 50), and the adapted skill is kept only when it beats the nominal
+there (:mod:`bt_assembly.adapt.verdict`).
 
 Writes into ``DIR`` (default ``adapted/<row>``): ``study.db`` (resumed by a second run with
 the same inputs; ``optuna-dashboard sqlite:///DIR/study.db`` opens it), ``pareto.png``,
