@@ -81,6 +81,7 @@ from bt_assembly.suites.controllers import (
     path_under,
 )
 from bt_assembly.suites.paired import MIN_PAIRS
+from bt_assembly.suites.suite_files import find_suite, suites_dir  # noqa: F401 (re-exported)
 from bt_assembly.suites.suite_model import Seeds, Suite, SuiteScenario
 
 DEFAULT_EPISODES = 20
@@ -380,25 +381,3 @@ def load_suite(path: str | os.PathLike[str]) -> Suite:
     return suite_from_mapping(load_yaml(path), file=path)
 
 
-def suites_dir() -> Path:
-    """Where the shipped suites live: ``suites/`` under the resource root (the checkout's
-    top-level ``suites/``, or the wheel's ``bt_assembly/data/suites``). A ``BT_ASSEMBLY_HOME``
-    laid out before the suites moved, with only ``tests/scenarios/``, is still read there."""
-    root = resource_root()
-    legacy = root / "tests" / "scenarios"
-    if not (root / "suites").is_dir() and legacy.is_dir():
-        return legacy
-    return root / "suites"
-
-
-def find_suite(name_or_path: str) -> str:
-    """A suite file from a path, or from a bare name of a shipped suite (``paper``)."""
-    if os.path.exists(name_or_path) or os.sep in name_or_path or name_or_path.endswith(
-            (".yaml", ".yml")):
-        return name_or_path
-    candidate = suites_dir() / f"{name_or_path}.yaml"
-    if candidate.is_file():
-        return os.fspath(candidate)
-    shipped = sorted(p.stem for p in suites_dir().glob("*.yaml")) if suites_dir().is_dir() else []
-    raise ConfigError(f"no suite file {name_or_path!r}{did_you_mean(name_or_path, shipped)}",
-                      field="--suite")
