@@ -18,7 +18,9 @@ gains:
   approach: {kp_x: 100, kp_f: 0, sigma: 0, f_des: 0}
   contact:
     kp_x: 25
-    kp_f: [0, 0, 0.002, 0, 0, 0]
+    # the force law's free descent (kp_f * f_des: 6 mm/s) meets the fixture at half the
+    # UR5e's speed: the Panda's stiffer arm turns the same speed into a harder first tick
+    kp_f: [0, 0, 0.001, 0, 0, 0]
     sigma: [0, 0, 1, 0, 0, 0]
     f_des: [0, 0, -6, 0, 0, 0]
   probe:

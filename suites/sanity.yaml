@@ -52,10 +52,8 @@ scenarios:
       # tree: zero-shot) 10/10, p95 45.3 N, median 9.19 s
       nominal: {min_success_rate: 1.0, max_p95_peak_wrist_force_n: 25.0, max_median_time_s: 3.0,
                 stops_safely: true}
-      # issue #34, NOT MET (this expectation fails, on purpose not loosened): on the per-tick
-      # rule the zero-shot residual strikes the fixture above 40 N on one tick at ~3.4 s in 6
-      # of 10 episodes (44.7-51.7 N; seeds 100, 101, 102, 103, 106, 109; the loop's guard, a
-      # median of 5 ticks, does not see a one-tick strike), which the old two-period rule
-      # counted safe; the UR5e rows and the Panda's nominal have 0 ticks over the limit
+      # on the per-tick rule the probing tree's force-law touch (12 mm/s with the UR5e's contact
+      # set) struck the fixture above 40 N on one tick in 6 of 10 episodes; the Panda's contact
+      # set descends at 6 mm/s (controllers/panda.yaml): 10/10, 0 ticks over, p95 25.7 N
       residual: {min_success_rate: 1.0, max_p95_peak_wrist_force_n: 50.0, max_median_time_s: 12.0,
                  stops_safely: true}

@@ -22,8 +22,7 @@ skills:
       children:
         - {type: Approach, name: ApproachProbeSite,
            params: {height_m: 0.012, offset_m: [0.041, 0.0], timeout_s: 8.0, planned: false}}
-        - {type: MakeContact, name: TouchFixture,
-           params: {detect_n: 3.0, speed_m_s: 0.0045, timeout_s: 5.0}}
+        - {type: MakeContact, name: TouchFixture, params: {detect_n: 3.0, timeout_s: 5.0}}
         - type: Choose
           name: SearchUnlessEngaged
           params: {}
