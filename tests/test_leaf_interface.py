@@ -49,8 +49,8 @@ def test_every_skills_module_is_classified() -> None:
     """A new module under skills/ must be listed as a node module or a view (or as loading
     and logging code), so the rule above cannot be skipped by adding a file."""
     other = ("__init__.py", "contact_leaves.py", "envelope.py", "loader.py", "obs.py",
-             "overlay.py", "param_sets.py", "registry.py", "run_log.py", "ticklog.py", "tree_builder.py",
-             "tree_format.py", "tree_library.py")
+             "overlay.py", "param_sets.py", "registry.py", "run_log.py", "ticklog.py",
+             "tree_builder.py", "tree_format.py", "tree_library.py")
     known = set(NODE_MODULES) | set(VIEWS) | set(other)
     assert sorted(p.name for p in SKILLS.glob("*.py") if p.name not in known) == []
 
