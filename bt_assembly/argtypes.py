@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Callable
+from typing import Any
 
 SEED_MAX = 2**63 - 1
 """Largest seed (numpy's generators take any non-negative integer; the suites cap seeds here)."""
@@ -41,3 +43,21 @@ def float_range(lo: float, hi: float) -> Callable[[str], float]:
 
     parse.__name__ = "number"
     return parse
+
+
+def run_subcommand(command: str, add_subcommands: Callable[[Any], None],
+                   argv: list[str] | None = None) -> int:
+    """A subcommand module run on its own (``python -m bt_assembly.suites.cli ...``) as
+    ``bt-assembly COMMAND ...``: its parser built by ``add_subcommands``, ``argv`` (default:
+    the process's arguments) parsed after ``COMMAND``, and a
+    :class:`~bt_assembly.errors.BtAssemblyError` printed as one line, exit 2."""
+    from bt_assembly.errors import BtAssemblyError
+
+    parser = argparse.ArgumentParser(prog="bt-assembly")
+    add_subcommands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args([command, *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.func(args))
+    except BtAssemblyError as exc:
+        print(f"bt-assembly: error: {exc}", file=sys.stderr)
+        return 2

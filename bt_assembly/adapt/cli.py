@@ -33,7 +33,7 @@ import argparse
 import os
 import sys
 
-from bt_assembly.argtypes import int_range
+from bt_assembly.argtypes import int_range, run_subcommand
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_BETTER = 0, 2, 3
 
@@ -130,17 +130,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m bt_assembly.adapt.cli ...`` (the same as ``bt-assembly adapt ...``)."""
-    from bt_assembly.errors import BtAssemblyError
-
-    parser = argparse.ArgumentParser(prog="bt-assembly")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_subcommands(sub)
-    args = parser.parse_args(["adapt", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return int(args.func(args))
-    except BtAssemblyError as exc:
-        print(f"bt-assembly: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    return run_subcommand("adapt", add_subcommands, argv)
 
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ import os
 import sys
 from typing import Any
 
-from bt_assembly.argtypes import SEED_MAX, int_range
+from bt_assembly.argtypes import SEED_MAX, int_range, run_subcommand
 from bt_assembly.errors import BtAssemblyError
 from bt_assembly.reader import check_writable
 
@@ -295,15 +295,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:  # type: ig
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m bt_assembly.suites.cli ...`` (the same as ``bt-assembly eval ...``)."""
-    parser = argparse.ArgumentParser(prog="bt-assembly")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_subcommands(sub)
-    args = parser.parse_args(["eval", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return int(args.func(args))
-    except BtAssemblyError as exc:
-        print(f"bt-assembly: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    return run_subcommand("eval", add_subcommands, argv)
 
 
 if __name__ == "__main__":
