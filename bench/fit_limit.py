@@ -29,7 +29,7 @@ if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
 from bt_assembly.paths import resource  # noqa: E402
-from bt_assembly.sim.fit_check import allowed_excess, clearance_excess  # noqa: E402
+from bt_assembly.sim.fit_check import allowed_excess, watch_fit  # noqa: E402
 from bt_assembly.skills.runner import Runner  # noqa: E402
 from bt_assembly.suites.suite import load_suite  # noqa: E402
 
@@ -39,14 +39,7 @@ def episode_fit(scenario, seed: int) -> dict[str, object]:
     success and wall time."""
     runner = Runner(str(resource("trees", "assembly.yaml")), scenario, seed,
                     str(resource("controllers", "nominal.yaml")))
-    worst: list[float] = []
-
-    def on_tick(r: Runner) -> None:
-        ex = clearance_excess(r.context.episode.cell)
-        if ex is not None:
-            worst.append(ex)
-
-    runner.on_tick = on_tick
+    worst = watch_fit(runner)
     t0 = time.perf_counter()
     runner.run()
     rec = runner.record()

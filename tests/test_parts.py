@@ -15,7 +15,7 @@ from bt_assembly.errors import ConfigError
 from bt_assembly.sim.bore import ROUND_BORE_BOXES, bore_half_widths, support_depth
 from bt_assembly.sim.cell import make_cell
 from bt_assembly.sim.cell_spec import Geometry
-from bt_assembly.sim.fit_check import allowed_excess, clearance_excess
+from bt_assembly.sim.fit_check import allowed_excess, watch_fit
 from bt_assembly.sim.part_rules import fitting_yaw
 from bt_assembly.sim.scenario import default_scenario, load_scenario, scenario_from_mapping
 
@@ -157,14 +157,7 @@ def test_pin_axis_stays_within_its_clearance_over_a_whole_episode(row: str) -> N
     sc = load_suite(Path(__file__).resolve().parents[1] / "suites" / "nist_atb1.yaml").get(row)
     runner = Runner(str(resource("trees", "assembly.yaml")), sc.scenario(), sc.seeds.first(1)[0],
                     str(resource("controllers", "nominal.yaml")))
-    seen: list[float] = []
-
-    def on_tick(r: Runner) -> None:
-        ex = clearance_excess(r.context.episode.cell)
-        if ex is not None:
-            seen.append(ex)
-
-    runner.on_tick = on_tick
+    seen = watch_fit(runner)
     runner.run()
     assert seen, "the pin never entered the bore"
     assert max(seen) <= allowed_excess(runner.context.episode.cell), max(seen)

@@ -15,7 +15,7 @@ of the radius at 0.05 rad).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -63,4 +63,19 @@ def allowed_excess(cell: Cell) -> float:
     return FIT_TOLERANCE_FRAC * c
 
 
-__all__ = ["FIT_TOLERANCE_FRAC", "allowed_excess", "clearance_excess"]
+def watch_fit(runner: Any) -> list[float]:
+    """Sets ``runner.on_tick`` (a :class:`~bt_assembly.skills.runner.Runner`, not yet run) to
+    record :func:`clearance_excess` on every tree tick the pin is in the bore; returns the list
+    it fills."""
+    seen: list[float] = []
+
+    def on_tick(r: Any) -> None:
+        ex = clearance_excess(r.context.episode.cell)
+        if ex is not None:
+            seen.append(ex)
+
+    runner.on_tick = on_tick
+    return seen
+
+
+__all__ = ["FIT_TOLERANCE_FRAC", "allowed_excess", "clearance_excess", "watch_fit"]
