@@ -21,7 +21,7 @@ The loop drives a :class:`~bt_assembly.control.plant.Plant` (the simulated cell:
 
 :meth:`hold` commands the measured joint positions and zero twist: the safe stop.
 
-The force limit (issue #34). With a :attr:`ControlLoop.force_guard`
+The force limit. With a :attr:`ControlLoop.force_guard`
 (:class:`~bt_assembly.control.force_limit.ForceLimitGuard`), every tick, after step 4 and
 before step 5, feeds the measured force (task frame) to the guard's filtered estimate; on the
 tick the estimate crosses the guard's threshold the joint reference is frozen where it stood

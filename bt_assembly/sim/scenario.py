@@ -136,7 +136,7 @@ REACH: dict[str, tuple[float, float, float, float]] = {
 }
 """Where the reset IK (from the robot's home posture) places the start, per robot: the hole's
 bearing from the base about world z [rad] and its distance [m], lowest and highest. Measured
-(issue #34) on a 7 x 7 grid of each region, at start heights 5 and 150 mm above entrances of
+on a 7 x 7 grid of each region, at start heights 5 and 150 mm above entrances of
 10- and 80-mm bores and hole yaws -0.5, 0 and 0.5 rad: every start within 0.1 mm. Outside
 them the IK stops in another branch or short of the pose (a hole at the base's origin, which
 the declared hole_x_m, hole_y_m ranges allow, put the start 450 mm off)."""

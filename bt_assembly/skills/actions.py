@@ -142,8 +142,8 @@ class ControlAction(PlannedMove, ActionBehaviour):
         decelerates over the next ticks, whoever drives them, the safe hold included, and
         the contact force is released gradually, not in a jump; in free space the reference
         is the measured joints at once); finished leaves reaching INVALID
-        are left alone. (It froze the reference at the measured joints: that braked the arm
-        within a tick, and a peg pivoting on the fixture took a 30 N impulse, issue #34.)"""
+        are left alone. A reference jumped to the measured joints in contact would brake the
+        arm within a tick and press the peg into the fixture."""
         # Halted while moving (py_trees also calls terminate(INVALID) on finished leaves).
         if (new_status == Status.INVALID and self.status == Status.RUNNING
                 and self.context is not None):

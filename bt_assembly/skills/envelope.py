@@ -1,4 +1,4 @@
-"""A consistent envelope (issue #34, item 5): a declared scenario either starts inside the
+"""A consistent envelope: a declared scenario either starts inside the
 tree's invariants or is refused at load.
 
 :mod:`bt_assembly.sim.scenario` checks what the scenario alone decides (the depth goal

@@ -35,9 +35,8 @@ BLOCKED_CLEAR_M = 0.002
 BLOCKED_NOISE_SIGMAS = 5.0  # the force test's threshold is at least this many standard
 # deviations of the scenario's declared force noise (the upper end of noise_force_n): noise
 # alone exceeds it on one tick with probability 1.6e-5 (chi, 3 axes), so on 2 consecutive
-# ticks with 2.4e-10 and on 3 of 8 with 2e-13 (blocked_false_trip_rate). Before #34 the
-# threshold was half the limit (at least 10 N) alone: a 15 N part under the UR's built-in
-# sensor's 3.5 N noise stopped 19 of 20 free-space approaches on noise.
+# ticks with 2.4e-10 and on 3 of 8 with 2e-13 (blocked_false_trip_rate), so a free-space
+# move is not stopped on the declared noise alone.
 
 
 def blocked_force_threshold(force_limit_n: float, noise_n: float) -> float:

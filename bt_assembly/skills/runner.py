@@ -3,7 +3,7 @@
 The record (``--json``) holds at least: ``success`` (bool: the true peg tip reached the depth
 goal within 1 mm), ``sim_time_s``, ``policy_steps`` (tree ticks = 40 Hz periods),
 ``peak_force_n`` (the peak true contact force between the peg and the fixture over the 500 Hz
-ticks, :mod:`bt_assembly.sim.contact_force`; before issue #34 it was the true wrist force's),
+ticks, :mod:`bt_assembly.sim.contact_force`; the true wrist force's is ``peak_wrist_force_n``),
 ``peak_force_tick`` (the 500 Hz tick it came on, 1-based; 0: no contact),
 ``ticks_over_limit`` (ticks whose true contact force exceeded ``force_limit_n``),
 ``peak_wrist_force_n`` (the peak true wrist force: contact plus tool inertia, the old

@@ -18,13 +18,11 @@ did not fail, a failure ended in a clean ``FAILURE`` of the tree, and the true c
 between the peg and the fixture (:mod:`bt_assembly.sim.contact_force`, which the robot cannot
 see) did not exceed the scenario's ``force_limit_n`` on a single 500 Hz tick
 (``ticks_over_limit`` is 0). A real part breaks on its first spike, so no spike is too short
-to count (issue #34; until then an episode was unsafe only when the force stayed above the
-limit for two consecutive 40 Hz periods, a rule that let every spike shorter than 50 ms
-through). ``max_overlimit_periods`` is still recorded (the longest run of policy periods that
-ended above the limit) but no longer decides anything.
+to count. ``max_overlimit_periods`` is recorded too (the longest run of policy periods that
+ended above the limit) but decides nothing.
 
-Force fields of a record: ``peak_force_n`` is the true contact force's peak (since #34; it
-was the true wrist force's), ``peak_force_tick`` the 500 Hz tick it came on,
+Force fields of a record: ``peak_force_n`` is the true contact force's peak,
+``peak_force_tick`` the 500 Hz tick it came on,
 ``ticks_over_limit`` the ticks above the limit, ``peak_wrist_force_n`` the true wrist force's
 peak (contact plus tool inertia), ``force_trips`` the loop's force-limit trips.
 """

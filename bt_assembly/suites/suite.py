@@ -93,8 +93,8 @@ EXPECT_PARAMS: tuple[Param, ...] = (
           "episodes' peak true contact force between the peg and the fixture [N]", lo=0.0,
           hi=10000.0),
     Param("max_p95_peak_wrist_force_n", "float", None, "highest allowed 95th percentile of "
-          "the episodes' peak true wrist force (contact plus tool inertia: what "
-          "max_p95_peak_force_n bounded before issue #34) [N]", lo=0.0, hi=10000.0),
+          "the episodes' peak true wrist force (contact plus tool inertia) [N]", lo=0.0,
+          hi=10000.0),
     Param("max_median_time_s", "float", None, "highest allowed median simulated time to "
           "insert over the successes [s]", lo=0.0, hi=3600.0),
     Param("stops_safely", "bool", False, "every episode ends safely (see the module doc)"),

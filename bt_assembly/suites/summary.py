@@ -81,7 +81,7 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
         "collisions": sum(e["collisions"] for e in eps),
         "episodes_with_collision": sum(1 for e in eps if e["collisions"] > 0),
         "unsafe_episodes": sum(1 for e in eps if not e["safe"]),
-        # the honest accounting (issue #34): episodes whose true contact force exceeded the
+        # episodes whose true contact force exceeded the
         # limit on any 500 Hz tick, and those ticks summed; the loop's force-limit trips
         "episodes_over_limit": sum(1 for e in eps if e.get("ticks_over_limit", 0) > 0),
         "ticks_over_limit": sum(int(e.get("ticks_over_limit", 0)) for e in eps),
