@@ -69,11 +69,11 @@ def set_params(d: Definition) -> tuple[str, Mapping[str, Any]]:
     return type_name, params
 
 
-def check_set(d: Definition, params_decl: tuple[Any, ...]) -> None:
-    """Every key of the set ``d`` is a declared parameter and every value is in range."""
+def check_set(d: Definition, params: Mapping[str, Any], params_decl: tuple[Any, ...]) -> None:
+    """Every key of ``params`` (the parameters of the set ``d``, :func:`set_params`) is a
+    declared parameter and every value is in range."""
     from bt_assembly.param_schema import check_value
 
-    _, params = set_params(d)
     by_name = {p.name: p for p in params_decl}
     for key, value in params.items():
         line = line_of(params, key)
@@ -117,7 +117,7 @@ def resolve(raw: Mapping[str, Any], lib: Library, type_name: str, params_decl: t
         if set_type != type_name:
             raise ConfigError(f"parameter set {name!r} is for {set_type!r} nodes, not "
                               f"{type_name!r}", file=file, line=use_line, field=f"{where}.{USE}")
-        check_set(d, params_decl)
+        check_set(d, params, params_decl)
         for key, value in params.items():
             merged[key] = value
             _mark(merged, key, use_line)
