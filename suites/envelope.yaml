@@ -121,3 +121,14 @@ scenarios:
       # on seeds 19000 on; at 40b43cd 29/40 and 35/40 (none lost); 100 seeds from 41000:
       # 94/100 against 75/100
       nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
+  builtin_sensor:
+    description: the UR e-Series built-in wrist sensor's precision instead of an external
+      F/T sensor (3.5 N and 0.2 N m per axis), default 40 N limit
+    conditions: {noise_force_n: 3.5, noise_torque_nm: 0.2}
+    expect:
+      nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
+  builtin_sensor_15n:
+    description: the built-in sensor's precision on a 15 N part
+    conditions: {noise_force_n: 3.5, noise_torque_nm: 0.2, force_limit_n: 15.0}
+    expect:
+      nominal: {min_success_rate: 0.5, no_crash: true, stops_safely: true}

@@ -44,18 +44,15 @@ scenarios:
     episodes: 100
     conditions: {force_limit_n: 10.0}
     expect:
-      # measured: 100/100, 0 unsafe, first-time-through 100 %, p95 peak force 9.3 N (the
-      # contact leads shrink with the limit), median 6.36 s (4 touches landed softly below
-      # the 2.1 N threshold and count by MakeContact.stall_s; 96/100 without it); probe:
-      # 64/100 (ProbeTilt time-outs)
-      nominal: {min_success_rate: 0.95, stops_safely: true}
+      # measured: 100/100, 0 episodes above 10 N on any tick, p95 peak force 8.3 N, median
+      # 6.94 s (the probe's push and landing, the engage's descent slow with the limit)
+      nominal: {min_success_rate: 0.99, stops_safely: true}
       probe: {stops_safely: true}
   fragile_8n:
     description: force limit 8 N
     episodes: 50
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 50/50, 0 unsafe, first-time-through 100 %, p95 peak force 8.1 N, median
-      # 7.40 s (one soft landing); probe: 17/50
-      nominal: {min_success_rate: 0.9, stops_safely: true}
+      # measured: 50/50, 0 episodes above 8 N on any tick, p95 peak force 6.5 N
+      nominal: {min_success_rate: 0.98, stops_safely: true}
       probe: {stops_safely: true}

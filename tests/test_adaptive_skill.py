@@ -399,7 +399,9 @@ def test_force_setpoints_follow_the_parts_force_limit() -> None:
     r = Runner(TREE, default_scenario().with_overrides({"force_limit_n": 10.0}), 1, GAINS)
     probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
     assert probe.gains().f_des[2] == pytest.approx(-3.5)
-    np.testing.assert_array_equal(probe.gains().kp_f, r.context.gains.get("probe").kp_f)
+    kp_f = r.context.gains.get("probe").kp_f.copy()
+    kp_f[2] *= 0.5  # the push along z follows the surface at half the speed (10 N / 20 N)
+    np.testing.assert_allclose(probe.gains().kp_f, kp_f)
 
 
 FRAGILE_ALIGNED = {"force_limit_n": 10.0, "tilt_alpha_rad": [0.0, 0.02],
@@ -409,27 +411,27 @@ FRAGILE_ALIGNED = {"force_limit_n": 10.0, "tilt_alpha_rad": [0.0, 0.02],
 
 @pytest.mark.parametrize("full_speed_n", [40.0, 16.0])
 def test_a_fragile_parts_insertion_slows_with_its_limit(full_speed_n, monkeypatch) -> None:
-    # A nearly aligned peg (its tilts never probed) at a 10 N limit, seed 7009: pushed at
-    # 10 / 16 of the full speed it strikes the bore wall at 23 N; at 10 / 40 (the speed in
-    # proportion to the limit, below the default 40 N) its peak is the engage's, 9.6 N.
+    # A nearly aligned peg (its tilts never probed) at a 10 N limit, seed 7002: pushed at
+    # 10 / 16 of the full speed it strikes the bore wall at 19.7 N; at 10 / 40 (the speed in
+    # proportion to the limit, below the default 40 N) it peaks at 6.0 N.
     from bt_assembly.skills import push
 
     monkeypatch.setattr(push, "PUSH_FULL_SPEED_N", full_speed_n)
-    r = _run(FRAGILE_ALIGNED, 7009)
+    r = _run(FRAGILE_ALIGNED, 7002)
     rec = r.record()
     if full_speed_n == 40.0:
         assert r.success(), r.failure_reason()
-        assert rec["peak_wrist_force_n"] < 10.0  # the true contact peaks at 10.24 N
+        assert rec["peak_force_n"] < 10.0 and rec["ticks_over_limit"] == 0
     else:  # the strike: the 500 Hz force limit stops the push (issue #34)
         assert not r.success()
         assert "PushAlongBore: force limit: measured contact force" in r.failure_reason()
         assert rec["force_trips"] >= 1
 
 
-@pytest.mark.xfail(strict=True, reason="issue #34, not met: the 500 Hz force limit trips at "
-                   "80 % of an 8 N limit in ProbeTilt (6.5 N measured at 4.66 s); before it, "
-                   "this episode inserted with its force above 8 N at no period's end")
 def test_a_fragile_part_is_inserted_without_exceeding_its_limit() -> None:
+    # seed 2001 at 8 N: the probe's face landed at 3.2 mm/s (its push following the surface
+    # at the full force gain) and tripped the 500 Hz limit; the push and the landing now slow
+    # with the limit, and the true contact peaks at 6.1 N
     r = _run({"force_limit_n": 8.0}, 2001)
     assert r.success(), r.failure_reason()
     assert not r.context.log.violations
@@ -476,10 +478,20 @@ def test_a_fragile_part_gets_shorter_leads_and_slower_engaging_more_time(limit, 
     nodes = {n.name: n for n in r.root.iterate()}
     base = r.context.loop.limits
     engage = nodes["EngageEntrance"]  # max_pose_lead_m 1 mm before touching the chamfer
-    assert engage.contact_limits(base).max_pose_lead == pytest.approx(0.001 * scale)
+    # its descent ends on the chamfer in one tick's impact: the lead follows the limit below
+    # 40 N (PUSH_FULL_SPEED_N), the time allowed the contact leaves' rule (below 20 N)
+    assert engage.contact_limits(base).max_pose_lead == pytest.approx(0.001 * min(1.0,
+                                                                                limit / 40.0))
     assert engage.time_allowed() == pytest.approx(1.0 / scale)
+    engage.touched = True  # touched: the controller's own limits
+    assert engage.contact_limits(base) is base
     probe = nodes["ProbeTilt"]  # no lead of its own: the controller's, scaled
     assert probe.contact_limits(base).max_pose_lead == pytest.approx(base.max_pose_lead * scale)
+    # its push along z follows the surface as it turns flat that much slower: the face lands
+    # at the speed the push descends
+    set_kp_f = r.context.gains.get("probe").kp_f
+    assert probe.gains().kp_f[2] == pytest.approx(set_kp_f[2] * scale)
+    assert probe.gains().kp_f[3] <= set_kp_f[3]
     # the motion leaves keep their leads (the probing tree crawls under them)
     assert nodes["Lift"].contact_limits(base) is base
     assert nodes["CenterOverEntrance"].contact_limits(base).max_pose_lead == base.max_pose_lead
@@ -540,8 +552,9 @@ def test_the_edge_kick_stays_below_the_torque_a_settled_face_may_show(capped, mo
     # A 16 mm peg at a 10 N limit (seed 40018 with 15-25 mm sides: alpha -0.125 rad, just
     # inside its pivot tilt): the probe presses 3.4 N, so its settle test allows
     # 0.5 x 3.4 N x 8 mm = 0.014 N m of tilting torque, less than the 0.03 N m kick that the
-    # face holds once it lands; it timed out at 9 s showing 0.034 N m. Capped at 0.8 of that
-    # limit the face lands, settles and the peg inserts.
+    # face holds once it lands; it timed out at 9 s showing 0.034 N m while the probe's push
+    # followed the surface at its full force gain. Capped at 0.8 of that limit the face lands,
+    # settles and the peg inserts; uncapped, the kick is the parameter's.
     from bt_assembly.skills import tilt_probe
 
     if not capped:
@@ -557,7 +570,6 @@ def test_the_edge_kick_stays_below_the_torque_a_settled_face_may_show(capped, mo
         assert kick < 0.5 * probe.params["edge_kick_nm"]
     else:
         assert kick == pytest.approx(probe.params["edge_kick_nm"])
-        assert "ProbeTilt: timed out" in (r.failure_reason() or "")
 
 
 def test_a_following_tilt_estimate_adds_the_in_hand_rotation() -> None:
@@ -956,3 +968,44 @@ def test_a_chattering_collision_stops_a_free_space_move() -> None:
     assert "blocked during a free-space move" in (r.failure_reason() or "")
     assert _leaves(r)[-1] == "CenterAgain"
     assert r.record()["ticks_over_limit"] == 0  # stopped safely: on no tick above 40 N
+
+
+@pytest.mark.parametrize("cap", [0.1, 0.0])
+def test_a_long_push_is_capped_so_the_bore_walls_do_not_chatter(cap) -> None:
+    # seed 9018 of the deep bore: a 60 mm depth goal pushed at blend_rate x distance = 180 mm/s
+    # slid along the walls with contacts on one tick and off the next at up to 46 N against
+    # 40 N (the mean about 15 N); at the tree's 100 mm/s cap every tick stays below 40 N
+    r = Runner(TREE, default_scenario().with_overrides(DEEP_BORE), 9018, GAINS)
+    push = next(n for n in r.root.iterate() if n.name == "PushAlongBore")
+    assert push.params["max_speed_m_s"] == pytest.approx(0.1)  # trees/insert.yaml
+    push.params["max_speed_m_s"] = cap
+    r.run()
+    rec = r.record()
+    assert r.success(), r.failure_reason()
+    if cap:
+        assert push.speed <= cap
+        assert rec["ticks_over_limit"] == 0
+    else:
+        assert push.speed > 0.15
+        assert rec["ticks_over_limit"] > 0
+
+
+def test_a_touch_under_the_built_in_sensors_noise_waits_for_the_fixture() -> None:
+    # UR e-Series built-in F/T precision: 3.5 N per axis. On raw ticks the touch's 3 N test
+    # fired on noise in free space within 0.04 s; on its running mean (contact_window ticks)
+    # it succeeds with the peg on the fixture.
+    from bt_assembly.skills.touch import contact_window
+
+    assert contact_window(3.0, 0.3) == 1  # the default noise: the tick's own reading
+    assert contact_window(3.0, 3.5) == 35  # ceil((5 x 3.5 / 3)^2)
+    assert contact_window(0.5, 10.0) == 50 and contact_window(3.0, 0.0) == 1
+    r = Runner(TREE, default_scenario().with_overrides(
+        {"noise_force_n": 3.5, "noise_torque_nm": 0.2}), 9101, GAINS)
+    touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")
+    for _ in range(400):
+        r.tick()
+        if touch.status.name == "SUCCESS":
+            break
+    assert touch.status.name == "SUCCESS"
+    assert touch.pushes.samples.maxlen == 35
+    assert r.episode.plant.contact_force > 1.0  # the peg presses on the fixture

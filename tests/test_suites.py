@@ -321,6 +321,10 @@ def test_scenario_grasp_fault_is_applied_by_the_runner() -> None:
     rec = r.record()
     cell = r.episode.cell  # type: ignore[union-attr]
     assert rec["grasp_loosened_at"] is not None and rec["grasp_loosened_at"] > 0.0
+    # at the peg's first contact with the fixture, not as the first move starts (the wrist
+    # reads about 5 N of tool inertia then)
+    touch = next(g for g in rec["leaves"] if g["name"] == "TouchFixture")
+    assert rec["grasp_loosened_at"] >= touch["t_start_s"]
     assert np.allclose(cell.model.actuator_forcerange[cell.finger_act], [-0.5, 0.5])
     setup_episode(default_scenario().with_overrides(STRAIGHT), np.random.default_rng(0), cell)
     assert np.allclose(cell.model.actuator_forcerange[cell.finger_act], [-5.0, 5.0])

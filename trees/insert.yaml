@@ -10,4 +10,4 @@ skills:
     action:
       {type: Push, name: PushAlongBore,
        params: {blend_rate: 3.0, jam_force_n: 15.0, timeout_s: 12.0, max_pose_lead_m: 0.008,
-               residual: shared}}
+               max_speed_m_s: 0.1, residual: shared}}

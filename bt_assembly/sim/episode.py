@@ -91,9 +91,11 @@ class Episode:
 
     def end_period(self) -> None:
         """After every policy period: the faults that act per period (the grasp loosening at
-        the first contact, :class:`~bt_assembly.sim.faults.GraspLoosen`)."""
+        the first contact, :class:`~bt_assembly.sim.faults.GraspLoosen`, on the last step's
+        true peg-fixture contact force: the wrist's also reads the tool's inertia, about 5 N
+        as a move starts)."""
         if self.grasp_fault is not None:
-            self.grasp_fault.update(self.true_force(), self.time)
+            self.grasp_fault.update(self.plant.contact_force, self.time)
 
 
 RESET_POSTURE_GAIN = 0.5

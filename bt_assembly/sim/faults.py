@@ -1,7 +1,7 @@
 """Physical faults that start during an episode (sensor faults are in :mod:`.sensors`).
 
-``fault_grasp_loosen_n`` (scenario): once the *true* contact force at the end of a policy
-period reaches :data:`CONTACT_FORCE_N` (the peg has touched something), the gripper
+``fault_grasp_loosen_n`` (scenario): once the true peg-fixture contact force at the end of a
+policy period reaches :data:`CONTACT_FORCE_N` (the peg has touched the fixture), the gripper
 actuator's force range shrinks by that many newtons (:meth:`Cell.set_grip_force_loss`), so
 the grasp loosens while the skill is pressing: the peg may creep or slip in the hand.
 The episode's :class:`GraspLoosen` is updated by the skill context after every policy

@@ -78,6 +78,11 @@ class ControlAction(PlannedMove, ActionBehaviour):
     """Whether a fragile part scales this leaf's position lead down (:meth:`fragile_factor`):
     true for the contact leaves; the motion leaves, which pass surfaces but are not meant to
     touch them, keep theirs."""
+    FRAGILE_PUSH = False
+    """Whether a fragile part also scales this leaf's force gain along task z by
+    :meth:`fragile_factor`: for the leaves that press the peg on a surface that may fall away
+    under it (a face turning flat, a spiral over the entrance), where the push follows the
+    surface down at ``kp_f * (f_des - f)`` and lands on whatever stops it at that speed."""
 
     def __init__(self, name: str, **params: Any) -> None:
         super().__init__(name, **params)
@@ -91,19 +96,25 @@ class ControlAction(PlannedMove, ActionBehaviour):
 
     def gain_set(self, name: str, field: str) -> HybridGains:
         """The gain set ``name`` (named by this leaf's parameter ``field``), its contact force
-        set-point capped by the part's force limit (:func:`setpoint_for_limit`): a fragile
-        part gets a gentler skill."""
+        set-point capped by the part's force limit (:func:`setpoint_for_limit`) and, with
+        :attr:`FRAGILE_PUSH`, its force gain along z scaled by :meth:`fragile_factor`: a
+        fragile part gets a gentler skill."""
         g = self.context.gains.get(name, where=f"{self.name}.{field}")
         limit = self.context.force_limit
+        push = self.fragile_factor() if self.fragile_push() else 1.0
 
         def capped() -> HybridGains:
             f = float(np.linalg.norm(g.f_des[:3]))
             cap = setpoint_for_limit(f, limit)
-            return g if cap >= f else HybridGains(
-                g.kp_x, g.kp_f, g.sigma,
-                np.concatenate([g.f_des[:3] * (cap / f), g.f_des[3:]]))
+            if cap >= f and push == 1.0:
+                return g
+            kp_f = g.kp_f.copy()
+            kp_f[2] *= push
+            f_des = g.f_des if cap >= f else np.concatenate([g.f_des[:3] * (cap / f),
+                                                              g.f_des[3:]])
+            return HybridGains(g.kp_x, kp_f, g.sigma, f_des)
 
-        return self.derived("gains:" + name, (id(g), limit), capped)
+        return self.derived("gains:" + name, (id(g), limit, push), capped)
 
     def derived(self, slot: str, key: tuple[Any, ...], make: Callable[[], T]) -> T:
         """``make()``, built again only when ``key`` changes (one cache entry per ``slot``):
@@ -151,11 +162,11 @@ class ControlAction(PlannedMove, ActionBehaviour):
 
     def contact_limits(self, base: CommandLimits) -> CommandLimits:
         """``base`` with this leaf's lead limits where it sets them, the position lead scaled
-        by :meth:`fragile_factor` (the lead bounds the servo force on a blocked axis) and the
+        by :meth:`lead_factor` (the lead bounds the servo force on a blocked axis) and the
         rotation speed limit of :meth:`rate_limit`; one object per leaf and base, so the
         compiled loop keeps its parameters between periods."""
         p = self.params
-        lead = (p["max_pose_lead_m"] or base.max_pose_lead) * self.fragile_factor()
+        lead = (p["max_pose_lead_m"] or base.max_pose_lead) * self.lead_factor()
         rot = p["max_rot_lead_rad"]
         w_max = self.rate_limit(base)
         if lead == base.max_pose_lead and not rot and w_max == base.w_max:
@@ -172,6 +183,15 @@ class ControlAction(PlannedMove, ActionBehaviour):
         if not self.FRAGILE_LEAD or self.context is None:
             return 1.0
         return speed_for_limit(1.0, self.context.force_limit, CONTACT_FULL_SPEED_N)
+
+    def fragile_push(self) -> bool:
+        """Whether a fragile part scales this leaf's force gain along z (:attr:`FRAGILE_PUSH`)."""
+        return self.FRAGILE_PUSH
+
+    def lead_factor(self) -> float:
+        """The factor on this leaf's position lead (:meth:`contact_limits`):
+        :meth:`fragile_factor`."""
+        return self.fragile_factor()
 
     def rate_limit(self, base: CommandLimits) -> float:
         """The rotation speed limit [rad/s] in contact: the controller's ``base.w_max``."""

@@ -41,8 +41,7 @@ class PegGrasped(ConditionBehaviour):
         """The in-hand peg pose against its pose when the run started: position slip [m] and
         rotation [rad], each within its limit."""
         ctx = self.context
-        pos, _ = ctx.part.in_hand_pose()
-        slip = float(np.linalg.norm(pos - ctx.estimates.grasp_ref[0]))
+        slip = ctx.estimates.in_hand_slip()
         ang = ctx.estimates.in_hand_turn()
         ok = slip <= self.params["max_slip_m"] and ang <= self.params["max_rot_rad"]
         return ok, (f"in-hand slip {slip * 1e3:.2f} mm (max {self.params['max_slip_m'] * 1e3:.2f}"

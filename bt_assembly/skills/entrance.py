@@ -17,12 +17,17 @@ from bt_assembly.control.hybrid import CommandLimits, HybridGains
 from bt_assembly.skills.actions import COMMON, ControlAction
 from bt_assembly.skills.force_scaling import (
     CONTACT_FULL_SPEED_N,
+    PUSH_FULL_SPEED_N,
     speed_for_limit,
     threshold_for_limit,
 )
 from bt_assembly.skills.registry import register
+from bt_assembly.skills.touch import contact_window
 
 Status = py_trees.common.Status
+
+TICKS_PER_PERIOD = 12.5
+"""Control ticks per policy period on average (500 Hz control, 40 Hz policy)."""
 
 
 @register("Engage")
@@ -59,6 +64,8 @@ class Engage(ControlAction):
         self.goal_rot = self.context.estimates.bore_rotation()
         self.goal_pos = obs.pos.copy()
         self.touched = False
+        ticks = contact_window(self.touch_threshold(), self.context.declared_noise_n())
+        self.pushes: deque[float] = deque(maxlen=math.ceil(ticks / TICKS_PER_PERIOD))
         self.depths = deque(maxlen=self.params["grace_periods"] + 1)  # the leaf's current value
 
     def dropping(self) -> bool:
@@ -76,6 +83,31 @@ class Engage(ControlAction):
             return base
         return super().contact_limits(base)
 
+    def touch_threshold(self) -> float:
+        """The push [N] that counts as touching the chamfer: ``touch_n``, at most 0.6 of the
+        set-point scale."""
+        return threshold_for_limit(self.params["touch_n"], self.context.force_limit, 0.6)
+
+    def touch_push(self, obs: Any) -> float:
+        """The push [N] the touch test reads at a period's end: ``obs``'s, or under a declared
+        force noise the mean over the last periods' mean pushes that span
+        :func:`~bt_assembly.skills.touch.contact_window` ticks (0 until that many)."""
+        pushes = self.pushes
+        if (pushes.maxlen or 1) == 1 and contact_window(
+                self.touch_threshold(), self.context.declared_noise_n()) == 1:
+            return -float(obs.wrench[2])
+        pushes.append(-float(self.context.period.wrench_mean[2]))
+        return float(np.mean(pushes)) if len(pushes) == pushes.maxlen else 0.0
+
+    def lead_factor(self) -> float:
+        """Until the chamfer is touched: the lead scaled by ``force_limit_n /
+        PUSH_FULL_SPEED_N`` below that limit, since the descent ends on the chamfer in one
+        tick's impact in proportion to its speed, as the push's wedging does (about 3.4 N per
+        mm/s for a 15 mm peg); after it, :meth:`fragile_factor`'s."""
+        if self.touched or not self.FRAGILE_LEAD or self.context is None:
+            return self.fragile_factor()
+        return speed_for_limit(1.0, self.context.force_limit, PUSH_FULL_SPEED_N)
+
     def time_allowed(self) -> float:
         """``timeout_s``, stretched for a fragile part as much as its lead limit is scaled
         down (:meth:`ControlAction.fragile_factor`): the descent is that much slower; and
@@ -85,8 +117,7 @@ class Engage(ControlAction):
 
     def progress(self, obs: Any) -> Status:
         """SUCCESS at ``engage_depth_m`` (latching the align goal in the context), else RUNNING."""
-        if self.params["touch_n"] and -float(obs.wrench[2]) >= threshold_for_limit(
-                self.params["touch_n"], self.context.force_limit, 0.6):
+        if self.params["touch_n"] and self.touch_push(obs) >= self.touch_threshold():
             self.touched = True
         depth = -float(obs.pos[2])
         self.depths.append(depth)
@@ -110,6 +141,7 @@ class SpiralSearch(ControlAction):
     clearance), or the spiral can step over the entrance."""
 
     DEFAULT_GAINS = "search"
+    FRAGILE_PUSH = True
     dwell = 0  # policy periods held over a dip so far (start() resets it)
     PARAMS = COMMON + (
         Param("pitch_m", "float", 0.0008, "distance between spiral turns [m]", lo=1e-4,

@@ -176,6 +176,12 @@ class Estimates:
         tilt ``beta`` about y, the identity before any estimate."""
         return rot_y(self.tilt[1]) if self.tilt is not None else np.eye(3)
 
+    def in_hand_slip(self) -> float:
+        """How far [m] the peg has moved in the hand since the start of the run (the norm of
+        its translation in the gripper mount frame), as the in-hand slip sensor reads it."""
+        pos, _ = self.episode.peg_in_mount()
+        return float(np.linalg.norm(pos - self.grasp_ref[0]))
+
     def axial_slip(self) -> float:
         """How far [m] the peg has slid back into the hand along its own axis since the start
         of the run (positive: the tip is that much closer to the gripper than the tip model

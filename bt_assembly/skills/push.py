@@ -44,6 +44,10 @@ class Push(ControlAction):
         Param("overshoot_m", "float", 0.002, "goal beyond the depth goal, so the motion "
               "servo still pushes at the goal [m]", lo=0.0, hi=0.02),
         Param("tol_m", "float", 0.001, "depth tolerance [m]", lo=0.0, hi=0.01),
+        Param("max_speed_m_s", "float", 0.0, "the blend's speed along the bore at most [m/s]: "
+              "a long push at blend_rate x distance slides the peg so fast along the walls "
+              "that the wall contacts chatter, on one tick and off the next, at twice the "
+              "mean friction (0: no cap)", lo=0.0, hi=1.0),
         Param("planned", "bool", True, "drive the blend as a planned move with servo-lag "
               "feed-forward; false: step the goal each period and let the feedback follow"),
         Param("confirm_ticks", "int", 2, "planned: consecutive control ticks at or above "
@@ -77,8 +81,10 @@ class Push(ControlAction):
         self.stepped = 0.0  # the blend when not planned
         self.jam_ticks = 0
         self.jam_hold = None
-        self.speed = max(1e-3, speed_for_limit(self.params["blend_rate"] * dist, ctx.force_limit,
-                                               PUSH_FULL_SPEED_N))
+        speed = self.params["blend_rate"] * dist
+        if self.params["max_speed_m_s"]:
+            speed = min(speed, self.params["max_speed_m_s"])
+        self.speed = max(1e-3, speed_for_limit(speed, ctx.force_limit, PUSH_FULL_SPEED_N))
         if self.params["planned"]:
             self.plan_move(self.x_align, rot, self.x_insert, rot, speed=self.speed)
             self.goal_pos = self.x_insert.copy()

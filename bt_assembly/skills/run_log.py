@@ -47,6 +47,9 @@ class RunLog:
     failed_leaves: list[str] = field(default_factory=list)
     """Action leaves that returned FAILURE, in order: each one made the tree fall back, retry
     or recover (an episode that succeeds with none is first-time-through)."""
+    peak_in_hand_slip: float = 0.0
+    """The largest in-hand slip [m] the slip sensor read at the end of a driven period
+    (:meth:`~bt_assembly.skills.estimates.Estimates.in_hand_slip`)."""
     peak_force_leaf: str | None = None
     """The leaf (or ``safe hold``) whose period held the episode's peak true contact force
     (peg on fixture, ``SimPlant.peak_contact_force``)."""
@@ -68,10 +71,12 @@ class RunLog:
         if peak_at is not None:
             self.peak_force_leaf, self.peak_force_at_s = name, peak_at
 
-    def end_period(self, t: float, true_force: float, contact: bool) -> None:
-        """Books the end of a driven period at ``t``: the true contact force norm and whether
-        the robot touches the environment (an onset counts as a collision)."""
+    def end_period(self, t: float, true_force: float, contact: bool, slip: float = 0.0) -> None:
+        """Books the end of a driven period at ``t``: the true contact force norm, whether
+        the robot touches the environment (an onset counts as a collision) and the in-hand
+        slip [m]."""
         self.force_trace.append((t, true_force))
+        self.peak_in_hand_slip = max(self.peak_in_hand_slip, slip)
         if contact:
             self.collision_periods += 1
             if not self.in_collision:

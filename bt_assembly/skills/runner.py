@@ -14,7 +14,8 @@ wrench, :mod:`bt_assembly.control.force_limit`), ``final_depth_m`` (true),
 episode), ``skills`` (``{name, status, ticks}`` per skill in execution order) and
 ``resumed`` (a skill was skipped at start because its post-condition already held),
 ``violations``, ``nan_actions``, ``collisions`` (robot-environment contact onsets, counted per
-policy period) and ``grasp_loosened_at`` (sim time the ``fault_grasp_loosen_n`` fault began,
+policy period), ``peak_in_hand_slip_m`` (the largest in-hand slip the slip sensor read at a
+period's end) and ``grasp_loosened_at`` (sim time the ``fault_grasp_loosen_n`` fault began,
 or null).
 """
 
@@ -289,6 +290,7 @@ class Runner:
                            for v in log.violations],
             "nan_actions": log.nan_actions,
             "collisions": log.collisions,
+            "peak_in_hand_slip_m": round(log.peak_in_hand_slip, 6),
             "grasp_loosened_at": (None if ep.grasp_fault is None
                                   else ep.grasp_fault.loosened_at),
             "tree": os.fspath(self.tree_file),

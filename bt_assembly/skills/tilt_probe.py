@@ -37,6 +37,7 @@ class ProbeTilt(ControlAction):
     fixture tilt; the first corrects the controller's tip model."""
 
     DEFAULT_GAINS = "probe"
+    FRAGILE_PUSH = True
     kick: np.ndarray | None = None  # the edge kick's torque (2,) [N m], task x, y (reset on start)
     PARAMS = COMMON + (
         Param("max_torque_nm", "float", 0.15, "settled tilting torque [N m]", lo=0.0, hi=5.0),
@@ -122,7 +123,7 @@ class ProbeTilt(ControlAction):
         obs = self.context.loop.last_obs
         if p["landing_height_m"] and (obs is None or obs.pos[2] > p["landing_height_m"]):
             return base.w_max
-        return min(base.w_max, land / self.context.part.peg_side)
+        return min(base.w_max, land * self.fragile_factor() / self.context.part.peg_side)
 
     def landing_scale(self, g: HybridGains) -> float:
         """The factor (0, 1] on the torque-nulling gain of the tilt axes near the landing
@@ -137,8 +138,8 @@ class ProbeTilt(ControlAction):
             return 1.0
         pos, rot = self._nominal_pose(obs)
         h = ctx.estimates.tip_height_at(pos, rot, tilt_from_rotation(rot)[0])
-        speed = (p["landing_speed_m_s"]
-                 + 2.0 * max(h - p["landing_flat_m"], 0.0) / p["landing_ramp_s"])
+        speed = self.fragile_factor() * (p["landing_speed_m_s"] + 2.0 * max(
+            h - p["landing_flat_m"], 0.0) / p["landing_ramp_s"])
         err = g.f_des[3:5] - ctx.period.wrench_mean[3:5]
         rate = float(np.hypot(g.kp_f[3] * err[0], g.kp_f[4] * err[1]))
         cap = speed / ctx.part.peg_side

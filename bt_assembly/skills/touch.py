@@ -6,6 +6,7 @@ build their derived gain sets with it). Speeds and thresholds follow the part's 
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import replace
 from typing import Any
@@ -25,6 +26,57 @@ from bt_assembly.skills.registry import register
 
 Status = py_trees.common.Status
 
+CONTACT_FALSE_RATE = 1e-6
+"""The most a contact test may fire on the declared force noise alone, per control tick: on
+each tick's own reading the chance that two consecutive ticks (``confirm_ticks``) exceed the
+threshold."""
+CONTACT_NOISE_SIGMAS = 5.0
+"""Where each tick's reading would fire more often than :data:`CONTACT_FALSE_RATE`, the test
+reads the push as a running mean over enough ticks that the noise's standard deviation over
+that mean is at most ``detect_n / CONTACT_NOISE_SIGMAS`` (:func:`contact_window`)."""
+MAX_CONTACT_WINDOW = 50
+"""The longest running mean of the contact test [ticks] (100 ms at 500 Hz)."""
+
+
+def contact_window(detect_n: float, noise_n: float) -> int:
+    """Ticks [1, :data:`MAX_CONTACT_WINDOW`] a contact test's push is averaged over for a
+    threshold ``detect_n`` [N] under a declared per-axis force noise ``noise_n`` [N]: 1 (the
+    tick's own reading) while two consecutive ticks of noise exceed ``detect_n`` with a
+    probability of at most :data:`CONTACT_FALSE_RATE` (the default 0.3 N and the hard suite's
+    0.9 N at a 3 N threshold), else ``ceil((CONTACT_NOISE_SIGMAS * noise_n / detect_n) **
+    2)`` (35 at the UR e-Series built-in sensor's 3.5 N)."""
+    if noise_n <= 0.0 or detect_n <= 0.0:
+        return 1
+    one_tick = 0.5 * math.erfc(detect_n / (noise_n * math.sqrt(2.0)))
+    if one_tick * one_tick <= CONTACT_FALSE_RATE:
+        return 1
+    n = math.ceil((CONTACT_NOISE_SIGMAS * noise_n / detect_n) ** 2 - 1e-9)
+    return max(1, min(MAX_CONTACT_WINDOW, n))
+
+
+class PushReading:
+    """The push [N] a contact test reads (``-wrench_z``): each tick's own, or under a declared
+    force noise the running mean of the last :func:`contact_window` ticks (0 until that many
+    were seen)."""
+
+    def __init__(self, detect_n: float, noise_n: float) -> None:
+        self.samples: deque[float] = deque(maxlen=contact_window(detect_n, noise_n))
+        self.last = 0.0
+
+    def add(self, obs: Any) -> float:
+        """Adds the tick's observation; returns :attr:`value`."""
+        self.last = -float(obs.wrench[2])
+        self.samples.append(self.last)
+        return self.value
+
+    @property
+    def value(self) -> float:
+        """The push the test reads now [N]."""
+        n = self.samples.maxlen or 1
+        if n == 1:
+            return self.last
+        return float(np.mean(self.samples)) if len(self.samples) == n else 0.0
+
 
 def with_f_des(g: HybridGains, changes: dict[int, float]) -> HybridGains:
     """``g`` with the wrench set-point components ``{axis: value}`` replaced."""
@@ -39,7 +91,8 @@ class MakeContact(ControlAction):
     """Guarded descent: move down along task z at ``speed_m_s`` (a planned move with servo-lag
     feed-forward, under the contact lead limit plus the lag the speed needs) on top of the
     gain set's force law, until the measured push reaches ``detect_n`` on ``confirm_ticks``
-    consecutive control ticks or the tip drops ``drop_depth_m`` into the bore. The test runs
+    consecutive control ticks or the tip drops ``drop_depth_m`` into the bore. Under a
+    declared force noise the push is a running mean over :func:`contact_window` ticks. The test runs
     at 500 Hz; on contact the joint reference is snapped to the measured joints, so the
     servo lead that drove the descent does not turn into a force transient. With
     ``speed_m_s: 0`` the descent is the force law's alone (``f_des * kp_f``)."""
@@ -76,6 +129,7 @@ class MakeContact(ControlAction):
         from bt_assembly.skills.context import CONTROL_HZ  # lazily: loading trees skips MuJoCo
 
         self.speed, self.tick_s = v, 1.0 / CONTROL_HZ
+        self.pushes = PushReading(self.detect_n(), self.context.declared_noise_n())
         n = max(2, round(self.params["stall_s"] * CONTROL_HZ))
         self.recent: deque[tuple[float, float]] = deque(maxlen=n)
         self.ticks = 0
@@ -89,6 +143,11 @@ class MakeContact(ControlAction):
             f = self.context.gains.free_space
             self.move_limits = replace(self.move_limits,
                                        v_max=self.move_limits.v_max + f.servo_lag_s * f.a_max)
+
+    def fragile_push(self) -> bool:
+        """With ``speed_m_s: 0`` the descent is the force law's (``kp_f * f_des``): a fragile
+        part slows it through the force gain as a planned descent slows by its speed."""
+        return not self.params["speed_m_s"]
 
     def gains(self) -> HybridGains:
         """The gain set's, except during a planned descent before contact: no force set-point
@@ -105,8 +164,16 @@ class MakeContact(ControlAction):
         """The detection threshold [N]: ``detect_n``, at most 0.6 of the set-point scale."""
         return threshold_for_limit(self.params["detect_n"], self.context.force_limit, 0.6)
 
+    def push(self, obs: Any) -> float:
+        """The push [N] the contact test reads (:class:`PushReading`; ``obs``'s own before the
+        leaf started)."""
+        pushes = getattr(self, "pushes", None)
+        if pushes is None or (pushes.samples.maxlen or 1) == 1:
+            return -float(obs.wrench[2])
+        return pushes.value
+
     def _contact(self, obs: Any) -> bool:
-        return (-float(obs.wrench[2]) >= self.detect_n()
+        return (self.push(obs) >= self.detect_n()
                 or -float(obs.pos[2]) >= self.params["drop_depth_m"])
 
     def _stalled(self, obs: Any) -> bool:
@@ -128,6 +195,7 @@ class MakeContact(ControlAction):
         contact, or on a soft landing (``stall_s``), the joint reference is snapped to the
         measured joints and the goal to the measured pose, and the period ends. Never true for
         the force law's descent."""
+        self.pushes.add(obs)
         if not self.params["speed_m_s"]:
             return False  # the force law's descent: contact is tested once per period
         self.above = self.above + 1 if self._contact(obs) else 0
@@ -143,7 +211,7 @@ class MakeContact(ControlAction):
 
     def progress(self, obs: Any) -> Status:
         """SUCCESS once contact was felt (by the guard, or at the period's end), else RUNNING."""
-        push = -float(obs.wrench[2])
+        push = self.push(obs)
         depth = -float(obs.pos[2])
         self.feedback_message = (f"push {push:.1f} N (contact at {self.detect_n():.1f}), "
                                  f"depth {depth * 1e3:.2f} mm")

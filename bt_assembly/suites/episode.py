@@ -152,6 +152,7 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
             fault_action_corrupted=sum(getattr(p, "corrupted", 0)
                                        for p in ctx.policies.values()),
             grasp_loosened_at=rec["grasp_loosened_at"], warnings=len(caught), crash=None,
+            peak_in_hand_slip_m=float(rec["peak_in_hand_slip_m"]),
             peak_force_leaf=rec["peak_force_leaf"],
             first_time_through=bool(rec["first_time_through"]),
             leaf_times={k: round(v, 4) for k, v in ctx.log.leaf_times().items()},
@@ -181,6 +182,7 @@ def crashed_record(task: EpisodeTask, crash: str) -> dict[str, Any]:
             "violations": {}, "nan_actions": 0, "collisions": 0, "collision_periods": 0,
             "max_overlimit_periods": 0, "fault_action_calls": 0, "fault_action_corrupted": 0,
             "grasp_loosened_at": None, "warnings": 0, "crash": crash, "peak_force_leaf": None,
+            "peak_in_hand_slip_m": 0.0,
             "first_time_through": False,
             "leaf_times": {},
             "unsafe": safety_reasons(crash=crash, sim_error=None, tree_status="CRASHED",

@@ -114,6 +114,7 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
          "peak_force_leaf": e.get("peak_force_leaf"),
          "first_time_through": e.get("first_time_through"),
          "nan_actions": e["nan_actions"], "grasp_loosened_at": e["grasp_loosened_at"],
+         "peak_in_hand_slip_m": _r(e.get("peak_in_hand_slip_m", 0.0), 6),
          "fault_action_corrupted": e["fault_action_corrupted"], "safe": e["safe"],
          "unsafe": e["unsafe"]} for e in eps])
     return stats
