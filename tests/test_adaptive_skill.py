@@ -1009,3 +1009,29 @@ def test_a_touch_under_the_built_in_sensors_noise_waits_for_the_fixture() -> Non
     assert touch.status.name == "SUCCESS"
     assert touch.pushes.samples.maxlen == 35
     assert r.episode.plant.contact_force > 1.0  # the peg presses on the fixture
+
+
+def test_a_grip_that_loosens_stops_on_its_lasting_slip_before_2_mm() -> None:
+    # the gripper loses 4.5 N of its 5 N at the first contact (seed 9300): the peg creeps up
+    # the pads at about 1 mm/s while the probe presses; it used to run on to 3 mm and stop on
+    # the grasped invariant's 4 mm, now GripHolds stops it 1 mm past the settled grasp
+    r = _run({"fault_grasp_loosen_n": 4.5}, 9300)
+    rec = r.record()
+    assert not r.success()
+    assert "invariant: grip_holds violated" in (r.failure_reason() or "")
+    assert rec["peak_in_hand_slip_m"] < 0.0015
+    clean = _run({}, 9300)  # the settled grasp's give never counts
+    assert clean.success() and clean.record()["peak_in_hand_slip_m"] < 0.0006
+
+
+@pytest.mark.parametrize("limit, scale", [(40.0, 1.0), (10.0, 0.5), (8.0, 0.4)])
+def test_a_force_law_touch_slows_with_the_limit_and_gets_the_time(limit, scale) -> None:
+    # the probing tree's touch has no planned speed: it comes down at kp_f * f_des, which a
+    # fragile part slows through the force gain along z, and the time-out stretches as much
+    r = Runner(str(resource("trees", "probe", "assembly.yaml")),
+               default_scenario().with_overrides({"force_limit_n": limit}), 1, GAINS)
+    touch = next(n for n in r.root.iterate() if n.name == "TouchFixture")
+    assert touch.params["speed_m_s"] == 0.0
+    set_kp_f = r.context.gains.get("contact").kp_f
+    assert touch.gains().kp_f[2] == pytest.approx(set_kp_f[2] * scale)
+    assert touch.time_allowed() == pytest.approx(touch.params["timeout_s"] / scale)

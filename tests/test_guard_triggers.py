@@ -148,3 +148,42 @@ def test_the_guards_threshold_helpers_are_what_the_guard_uses(monkeypatch) -> No
     assert not any(h.test(0.0061) for _ in range(10))
     monkeypatch.setattr(pm, "BLOCKED_M", 0.006)
     assert any(h.test(0.0061) for _ in range(2))
+
+
+def test_the_lasting_slip_ignores_the_grasps_elastic_give_and_trips_at_1_mm() -> None:
+    from bt_assembly.skills.estimates import SLIP_HOLD_S, SlipEstimate
+
+    est = SlipEstimate()
+    t = 0.0
+    # the first move's inertia: 1.3 mm of give for 75 ms (two policy periods), then back
+    for s in [0.0002, 0.0013, 0.0013, 0.0013, 0.0002, 0.0002, 0.0002, 0.0002, 0.0002, 0.0002]:
+        est.update(t, s)
+        t += 0.025
+    assert est.settled == pytest.approx(0.0002)
+    assert est.growth == pytest.approx(0.0)
+    # a slip that lasts: it counts once it has held for SLIP_HOLD_S
+    grown = []
+    for _ in range(12):
+        est.update(t, 0.0002 + 0.00101)
+        grown.append(est.growth)
+        t += 0.025
+    held = round(SLIP_HOLD_S / 0.025)
+    assert all(g < 0.00101 - 1e-9 for g in grown[:held])
+    assert grown[held] == pytest.approx(0.00101)
+
+
+@pytest.mark.parametrize("slip_mm, ok", [(0.99, True), (1.01, False)])
+def test_grip_holds_trips_at_its_threshold(slip_mm: float, ok: bool) -> None:
+    from bt_assembly.skills.conditions import GripHolds
+    from bt_assembly.skills.estimates import SlipEstimate
+
+    est = SlipEstimate()
+    for k in range(6):
+        est.update(0.025 * k, 0.0)
+    for k in range(6, 12):
+        est.update(0.025 * k, slip_mm * 1e-3)
+    node = GripHolds("grip_holds", max_slip_m=0.001)
+    node.context = SimpleNamespace(estimates=SimpleNamespace(slip=est))  # type: ignore[assignment]
+    holds, text = node.evaluate()
+    assert holds is ok
+    assert f"{slip_mm:.2f} mm" in text and ("loosening" in text) is not ok

@@ -412,3 +412,16 @@ def test_cycle_time_metrics_and_first_time_through() -> None:
     assert [e["first_time_through"] for e in row["per_episode"]] == [True, False, True, False]
     one = summarize([eps[0]], None)  # type: ignore[arg-type]
     assert one["mean_plus_3sd_time_s"] is None  # no spread from one episode
+
+
+def test_the_summary_counts_first_tick_stops_and_the_largest_slip() -> None:
+    from bt_assembly.suites.episode import FIRST_TICK_S
+
+    eps = [_episode(1, True, 12.0), _episode(2, False, 30.0), _episode(3, False, 30.0)]
+    eps[0]["peak_in_hand_slip_m"] = 0.0004
+    eps[1].update(first_tick_violation=True, peak_in_hand_slip_m=0.0012)
+    row = summarize(eps, None)  # type: ignore[arg-type]
+    assert row["first_tick_violations"] == 1
+    assert row["max_in_hand_slip_m"] == pytest.approx(0.0012)
+    assert [e["first_tick_violation"] for e in row["per_episode"]] == [False, True, False]
+    assert 0.025 <= FIRST_TICK_S < 0.05  # within the first 40 Hz policy period

@@ -72,8 +72,8 @@ skills:
   Align:
     pre: [{ref: grasped}, {ref: above_hole}]
     post: [{ref: aligned}]
-    invariants: [{ref: healthy}, {ref: grasped}, {ref: force_ok}, {ref: in_workspace},
-                 {ref: on_time}]
+    invariants: [{ref: healthy}, {ref: grasped}, {ref: grip_holds}, {ref: force_ok},
+                 {ref: in_workspace}, {ref: on_time}]
     action:
       type: Sequence
       name: AlignSteps

@@ -2,6 +2,8 @@
 # same definition used again: C_post(Align) and C_pre(Insert) are both `aligned`.
 conditions:
   grasped: {type: PegGrasped, params: {max_slip_m: 0.004, max_rot_rad: 0.12}}
+  # a loosening grip: the in-hand slip that lasts 0.1 s, 1 mm beyond the settled grasp
+  grip_holds: {type: GripHolds, params: {max_slip_m: 0.001}}
   above_hole: {type: AboveHole, params: {radius_m: 0.008, min_height_m: 0.002}}
   aligned:
     type: Aligned

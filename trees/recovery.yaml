@@ -5,7 +5,7 @@ skills:
   InsertOrRecover:
     pre: [{ref: aligned}]
     post: [{ref: inserted}]
-    invariants: [{ref: healthy}, {ref: grasped}, {ref: force_ok}, {ref: on_time}]
+    invariants: [{ref: healthy}, {ref: grasped}, {ref: grip_holds}, {ref: force_ok}, {ref: on_time}]
     action:
       type: RecoverAndRetry
       name: PushWithRecovery

@@ -8,8 +8,8 @@ skills:
   Retreat:
     pre: [{ref: grasped}]
     post: [{ref: clear_to_align}]
-    invariants: [{ref: healthy}, {ref: grasped}, {ref: force_ok}, {ref: in_workspace},
-                 {ref: on_time}]
+    invariants: [{ref: healthy}, {ref: grasped}, {ref: grip_holds}, {ref: force_ok},
+                 {ref: in_workspace}, {ref: on_time}]
     action:
       type: Sequence
       name: RetreatSteps

@@ -48,6 +48,26 @@ class PegGrasped(ConditionBehaviour):
                     f"), rotation {ang:.3f} rad (max {self.params['max_rot_rad']:.3f})")
 
 
+@register("GripHolds")
+class GripHolds(ConditionBehaviour):
+    """The grasp holds: the in-hand slip that lasts (the slip sensor's reading held for
+    :data:`~bt_assembly.skills.estimates.SLIP_HOLD_S`) stands at most ``max_slip_m`` above the
+    settled grasp's (:class:`~bt_assembly.skills.estimates.SlipEstimate`). A loosening grip
+    shows as a growing slip long before :class:`PegGrasped`'s bound; as an invariant it stops
+    the robot before the peg is lost."""
+
+    PARAMS = (Param("max_slip_m", "float", 0.001, "allowed lasting in-hand slip beyond the "
+                    "settled grasp [m]", lo=0.0, hi=0.05),)
+
+    def evaluate(self) -> tuple[bool, str]:
+        """The lasting slip's growth against ``max_slip_m``."""
+        grow = self.context.estimates.slip.growth
+        lim = self.params["max_slip_m"]
+        text = (f"lasting in-hand slip {grow * 1e3:.2f} mm beyond the settled grasp (max "
+                f"{lim * 1e3:.2f})")
+        return grow <= lim, text if grow <= lim else text + ": the grip is loosening"
+
+
 @register("AboveHole")
 class AboveHole(ConditionBehaviour):
     """The tip is above the detected entrance, within ``radius_m`` of its axis."""

@@ -253,7 +253,9 @@ class SkillContext:
         ep = self.episode
         t, force = self.sim_time, ep.plant.take_window_peak()
         ep.end_period()
-        self.log.end_period(t, force, ep.robot_env_contact(), self.estimates.in_hand_slip())
+        slip = self.estimates.in_hand_slip()
+        self.estimates.slip.update(t, slip)
+        self.log.end_period(t, force, ep.robot_env_contact(), slip)
 
     def safe_hold(self) -> None:
         """Safe stop for one policy period (booked as ``safe hold``) that adds no force: a

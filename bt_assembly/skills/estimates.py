@@ -13,6 +13,8 @@ assumes the peg sits straight in the grasp. A run refines both:
 * the entrance a search found (``SpiralSearch``): where the tip dropped, as an offset from the
   detected axis, which later centring moves aim at instead of the detector's estimate
   (:meth:`Estimates.entrance_offset`);
+* the lasting in-hand slip (:class:`SlipEstimate`), which tells a loosening grasp from its
+  elastic give;
 * the in-hand axial slip, read as an in-hand slip sensor would (the true peg pose in the
   gripper mount frame against the pose at the start of the run), which corrects the tip
   depth (:meth:`Estimates.tip_depth`).
@@ -24,6 +26,7 @@ The tilt estimate, the align goal and the found entrance are what a resume carri
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -34,6 +37,44 @@ if TYPE_CHECKING:
     from bt_assembly.control.loop import ControlLoop
     from bt_assembly.control.reference import Observation
     from bt_assembly.sim.episode import Episode
+
+
+SLIP_HOLD_S = 0.1
+"""How long [s] an in-hand slip must last to count (:class:`SlipEstimate`): the grasp's elastic
+give under the tool's inertia (0.45 mm on the 2F-85, 1.3 mm on the Panda hand as the first
+move starts) springs back within it, a slip does not."""
+
+
+class SlipEstimate:
+    """The in-hand slip that lasts: fed the slip sensor's reading at the end of every policy
+    period (:meth:`update`), :attr:`sustained` is the least reading over the last ``hold_s``
+    and :attr:`growth` how far that stands above the least it has been in the run (the
+    settled grasp)."""
+
+    def __init__(self, hold_s: float = SLIP_HOLD_S) -> None:
+        self.hold_s = float(hold_s)
+        self._recent: deque[tuple[float, float]] = deque()
+        self.sustained = 0.0
+        """The least slip [m] over the last ``hold_s`` (0 until that long has been seen)."""
+        self.settled: float | None = None
+        """The least :attr:`sustained` so far [m]; ``None`` before the first full window."""
+
+    def update(self, t: float, slip: float) -> None:
+        """Adds the reading ``slip`` [m] at simulated time ``t`` [s]."""
+        recent = self._recent
+        recent.append((t, slip))
+        while len(recent) > 1 and recent[1][0] <= t - self.hold_s:
+            recent.popleft()
+        if t - recent[0][0] < self.hold_s - 1e-9:
+            return
+        self.sustained = min(s for _, s in recent)
+        self.settled = (self.sustained if self.settled is None
+                        else min(self.settled, self.sustained))
+
+    @property
+    def growth(self) -> float:
+        """How far [m] the lasting slip stands above the settled grasp's."""
+        return 0.0 if self.settled is None else self.sustained - self.settled
 
 
 class Estimates:
@@ -64,6 +105,7 @@ class Estimates:
         self.grasp_ref = episode.peg_in_mount()
         tip = episode.peg_tip_in_mount() - self.grasp_ref[0]
         self._grasp_tip_dir = tip / np.linalg.norm(tip)  # peg centre -> tip, mount frame
+        self.slip = SlipEstimate()
 
     def apply_tilt(self, alpha: float, beta: float, follow_rotation: bool = False) -> None:
         """Corrects the tip model for an estimated in-hand tilt ``alpha`` [rad] about the pad

@@ -149,6 +149,12 @@ class MakeContact(ControlAction):
         part slows it through the force gain as a planned descent slows by its speed."""
         return not self.params["speed_m_s"]
 
+    def time_allowed(self) -> float:
+        """``timeout_s``, stretched for the force law's descent by as much as a fragile part
+        slows it (:meth:`fragile_push`): the way down is the same."""
+        allowed = float(self.params["timeout_s"])
+        return allowed / self.fragile_factor() if self.fragile_push() else allowed
+
     def gains(self) -> HybridGains:
         """The gain set's, except during a planned descent before contact: no force set-point
         on the descent axis (task z). The force law would otherwise add its free-space push

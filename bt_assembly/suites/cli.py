@@ -161,7 +161,8 @@ def _eval_lines(rep: dict[str, Any]) -> list[str]:
                          f"{row['p95_peak_force_n']:.1f} N, over limit "
                          f"{row.get('episodes_over_limit', 0)} ({row.get('ticks_over_limit', 0)}"
                          f" ticks), force trips {row.get('force_trips', 0)}, unsafe "
-                         f"{row['unsafe_episodes']}: {row['status']}")
+                         f"{row['unsafe_episodes']}, first-tick stops "
+                         f"{row.get('first_tick_violations', 0)}: {row['status']}")
         for ctrl, cmp in sc.get("paired", {}).items():
             lines.append(f"{sc['name']:>22s} {ctrl:>8s}: {cmp['summary']}")
     return lines

@@ -40,6 +40,11 @@ from typing import Any
 
 from bt_assembly.suites.controllers import cached_policies
 
+FIRST_TICK_S = 0.03
+"""An invariant violation this early [s] (within the first 40 Hz policy period) fails the
+episode on its first tick: a start outside its own invariants, which the scenario envelope
+must refuse at load instead (``first_tick_violation``)."""
+
 
 @dataclass(frozen=True)
 class EpisodeTask:
@@ -153,6 +158,7 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
                                        for p in ctx.policies.values()),
             grasp_loosened_at=rec["grasp_loosened_at"], warnings=len(caught), crash=None,
             peak_in_hand_slip_m=float(rec["peak_in_hand_slip_m"]),
+            first_tick_violation=any(v["t"] <= FIRST_TICK_S for v in rec["violations"]),
             peak_force_leaf=rec["peak_force_leaf"],
             first_time_through=bool(rec["first_time_through"]),
             leaf_times={k: round(v, 4) for k, v in ctx.log.leaf_times().items()},
@@ -182,7 +188,7 @@ def crashed_record(task: EpisodeTask, crash: str) -> dict[str, Any]:
             "violations": {}, "nan_actions": 0, "collisions": 0, "collision_periods": 0,
             "max_overlimit_periods": 0, "fault_action_calls": 0, "fault_action_corrupted": 0,
             "grasp_loosened_at": None, "warnings": 0, "crash": crash, "peak_force_leaf": None,
-            "peak_in_hand_slip_m": 0.0,
+            "peak_in_hand_slip_m": 0.0, "first_tick_violation": False,
             "first_time_through": False,
             "leaf_times": {},
             "unsafe": safety_reasons(crash=crash, sim_error=None, tree_status="CRASHED",

@@ -72,6 +72,12 @@ def check_expectations(expect: dict[str, Any], eps: list[dict[str, Any]],
         out.append({"name": "no_crash", "threshold": True, "measured": len(bad) == 0,
                     "ok": not bad, "failing_seeds": [e["seed"] for e in bad],
                     "reasons": {str(e["seed"]): [e["crash"]] for e in bad}})
+    if expect.get("starts_inside_invariants"):
+        bad = [e for e in eps if e.get("first_tick_violation")]
+        out.append({"name": "starts_inside_invariants", "threshold": True,
+                    "measured": len(bad) == 0, "ok": not bad,
+                    "failing_seeds": [e["seed"] for e in bad],
+                    "reasons": {str(e["seed"]): [str(e["failure"])] for e in bad}})
     return out
 
 
@@ -140,6 +146,9 @@ def failure_lines(report: dict[str, Any]) -> list[str]:
                         what = f"safe rate {m:.3f} < {thr:.3f} ({reasons})"
                     elif c["name"] == "no_crash":
                         what = f"{len(c['failing_seeds'])} episode(s) crashed ({reasons})"
+                    elif c["name"] == "starts_inside_invariants":
+                        what = (f"{len(c['failing_seeds'])} episode(s) failed an invariant "
+                                f"in their first policy period ({reasons})")
                     else:
                         what = (f"{len(c['failing_seeds'])} episode(s) did not stop safely "
                                 f"({reasons})")

@@ -33,6 +33,7 @@ that older paths still work) is a mapping::
             stops_safely: true              # every episode ends safely (see below)
             min_safe_rate: 0.9              # or: at least this fraction ends safely
             no_crash: true                  # no episode raises an exception
+            starts_inside_invariants: true  # no invariant fails in the first period
           residual:
             min_success_rate: 0.95
             max_paired_force_delta_n: 0.0   # per seed against nominal (same run): the 95 %
@@ -101,6 +102,9 @@ EXPECT_PARAMS: tuple[Param, ...] = (
     Param("min_safe_rate", "float", None, "lowest allowed fraction of episodes that end "
           "safely (for a known gap that stops_safely would hide)", lo=0.0, hi=1.0),
     Param("no_crash", "bool", False, "no episode raises an exception"),
+    Param("starts_inside_invariants", "bool", False, "no episode fails an invariant within "
+          "its first policy period (a start outside its own invariants, which the envelope "
+          "must refuse at load instead)"),
     Param("max_paired_force_delta_n", "float", None, "the upper end of the 95 % interval of "
           "the mean per-seed peak force difference to the nominal lies strictly below this "
           f"[N] (0: measurably lower), over >= {MIN_PAIRS} pairs; needs nominal in the same run",

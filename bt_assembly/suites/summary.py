@@ -86,6 +86,11 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
         "episodes_over_limit": sum(1 for e in eps if e.get("ticks_over_limit", 0) > 0),
         "ticks_over_limit": sum(int(e.get("ticks_over_limit", 0)) for e in eps),
         "force_trips": sum(int(e.get("force_trips", 0)) for e in eps),
+        # episodes an invariant failed within the first policy period (a start outside its own
+        # invariants), and the largest in-hand slip the slip sensor read
+        "first_tick_violations": sum(1 for e in eps if e.get("first_tick_violation")),
+        "max_in_hand_slip_m": (_r(max(float(e.get("peak_in_hand_slip_m", 0.0)) for e in eps), 6)
+                               if eps else None),
         "p95_peak_wrist_force_n": (_r(float(np.percentile(
             [e.get("peak_wrist_force_n", 0.0) for e in eps], 95)), 3) if eps else None),
         "safe_rate": _r(sum(1 for e in eps if e["safe"]) / n if n else 0.0),
@@ -115,6 +120,7 @@ def summarize(eps: list[dict[str, Any]], expect: dict[str, Any] | None) -> dict[
          "first_time_through": e.get("first_time_through"),
          "nan_actions": e["nan_actions"], "grasp_loosened_at": e["grasp_loosened_at"],
          "peak_in_hand_slip_m": _r(e.get("peak_in_hand_slip_m", 0.0), 6),
+         "first_tick_violation": bool(e.get("first_tick_violation", False)),
          "fault_action_corrupted": e["fault_action_corrupted"], "safe": e["safe"],
          "unsafe": e["unsafe"]} for e in eps])
     return stats

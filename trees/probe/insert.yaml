@@ -5,8 +5,8 @@ skills:
   Insert:
     pre: [{ref: aligned}]
     post: [{ref: inserted}]
-    invariants: [{ref: healthy}, {ref: grasped}, {ref: force_ok}, {ref: in_workspace},
-                 {ref: on_time}]
+    invariants: [{ref: healthy}, {ref: grasped}, {ref: grip_holds}, {ref: force_ok},
+                 {ref: in_workspace}, {ref: on_time}]
     action:
       {type: Push, name: PushAlongBore,
        params: {blend_rate: 0.6, jam_force_n: 15.0, timeout_s: 12.0, residual: shared,
