@@ -1012,15 +1012,20 @@ def test_a_touch_under_the_built_in_sensors_noise_waits_for_the_fixture() -> Non
 
 
 def test_a_grip_that_loosens_stops_on_its_lasting_slip_before_2_mm() -> None:
-    # the gripper loses 4.5 N of its 5 N at the first contact (seed 9300): the peg creeps up
-    # the pads at about 1 mm/s while the probe presses; it used to run on to 3 mm and stop on
-    # the grasped invariant's 4 mm, now GripHolds stops it 1 mm past the settled grasp
-    r = _run({"fault_grasp_loosen_n": 4.5}, 9300)
+    # the gripper loses 4.5 N of its 5 N at the first contact (seed 9303): the peg creeps up
+    # the pads at about 1 mm/s while the probe presses; it used to run on to 3 mm, now
+    # GripHolds stops it once the lasting slip is 1.5 mm past the settled grasp
+    r = _run({"fault_grasp_loosen_n": 4.5}, 9303)
     rec = r.record()
     assert not r.success()
-    assert "invariant: grip_holds violated" in (r.failure_reason() or "")
-    assert rec["peak_in_hand_slip_m"] < 0.0015
-    clean = _run({}, 9300)  # the settled grasp's give never counts
+    assert "invariant: grip_holds violated: lasting in-hand slip" in (r.failure_reason() or "")
+    assert rec["peak_in_hand_slip_m"] < 0.002
+    # losing all 5 N, the touch pushes the peg 2 mm up the pads within 75 ms: the 500 Hz
+    # watch stops it on the tick the slip passes 1.8 mm
+    r = _run({"fault_grasp_loosen_n": 5.0}, 9312)
+    assert "in-hand slip 1.8" in (r.failure_reason() or "")
+    assert "the grip is giving way" in (r.failure_reason() or "")
+    clean = _run({}, 9303)  # the settled grasp's give never counts
     assert clean.success() and clean.record()["peak_in_hand_slip_m"] < 0.0006
 
 

@@ -187,3 +187,18 @@ def test_grip_holds_trips_at_its_threshold(slip_mm: float, ok: bool) -> None:
     holds, text = node.evaluate()
     assert holds is ok
     assert f"{slip_mm:.2f} mm" in text and ("loosening" in text) is not ok
+
+
+def test_the_500_hz_slip_watch_trips_at_grip_holds_fast_threshold() -> None:
+    from bt_assembly.skills.conditions import GripHolds
+    from bt_assembly.skills.estimates import SlipEstimate
+
+    est = SlipEstimate()
+    node = GripHolds("grip_holds", max_slip_m=0.0015, max_fast_slip_m=0.0018)
+    node.context = SimpleNamespace(estimates=SimpleNamespace(slip=est))  # type: ignore[assignment]
+    assert not est.check_fast(0.1, 0.005)  # not watched before the invariant's first check
+    assert node.evaluate()[0] and est.fast_m == pytest.approx(0.0018)
+    assert not est.check_fast(0.2, 0.00179)
+    assert est.check_fast(0.202, 0.00181) and est.fast_trip == (0.202, 0.00181)
+    holds, text = node.evaluate()
+    assert not holds and "1.81 mm at t = 0.202 s (max 1.80)" in text

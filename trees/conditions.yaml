@@ -2,8 +2,10 @@
 # same definition used again: C_post(Align) and C_pre(Insert) are both `aligned`.
 conditions:
   grasped: {type: PegGrasped, params: {max_slip_m: 0.004, max_rot_rad: 0.12}}
-  # a loosening grip: the in-hand slip that lasts 0.1 s, 1 mm beyond the settled grasp
-  grip_holds: {type: GripHolds, params: {max_slip_m: 0.001}}
+  # a loosening grip: the in-hand slip that lasts 0.1 s, 1.5 mm beyond the settled grasp; one
+  # that gives way: 1.8 mm on any control tick (the Panda hand gives up to 1.5 mm under the
+  # first move's inertia and keeps up to 1.4 mm under the probe's push)
+  grip_holds: {type: GripHolds, params: {max_slip_m: 0.0015, max_fast_slip_m: 0.0018}}
   above_hole: {type: AboveHole, params: {radius_m: 0.008, min_height_m: 0.002}}
   aligned:
     type: Aligned

@@ -56,12 +56,26 @@ class GripHolds(ConditionBehaviour):
     shows as a growing slip long before :class:`PegGrasped`'s bound; as an invariant it stops
     the robot before the peg is lost."""
 
-    PARAMS = (Param("max_slip_m", "float", 0.001, "allowed lasting in-hand slip beyond the "
-                    "settled grasp [m]", lo=0.0, hi=0.05),)
+    PARAMS = (
+        Param("max_slip_m", "float", 0.001, "allowed lasting in-hand slip beyond the "
+              "settled grasp [m]", lo=0.0, hi=0.05),
+        Param("max_fast_slip_m", "float", 0.0, "in-hand slip [m] that stops the robot on the "
+              "control tick it is reached (the skill context watches it at 500 Hz; above the "
+              "grasp's elastic give; 0: no watch)", lo=0.0, hi=0.05),
+    )
 
     def evaluate(self) -> tuple[bool, str]:
-        """The lasting slip's growth against ``max_slip_m``."""
-        grow = self.context.estimates.slip.growth
+        """The per-tick watch's trip (``max_fast_slip_m``), else the lasting slip's growth
+        against ``max_slip_m``."""
+        slip = self.context.estimates.slip
+        fast = self.params["max_fast_slip_m"]
+        if fast and (not slip.fast_m or fast < slip.fast_m):
+            slip.fast_m = fast  # the context watches the tightest GripHolds' threshold
+        if slip.fast_trip is not None:
+            t, s = slip.fast_trip
+            return False, (f"in-hand slip {s * 1e3:.2f} mm at t = {t:.3f} s (max "
+                           f"{slip.fast_m * 1e3:.2f}): the grip is giving way")
+        grow = slip.growth
         lim = self.params["max_slip_m"]
         text = (f"lasting in-hand slip {grow * 1e3:.2f} mm beyond the settled grasp (max "
                 f"{lim * 1e3:.2f})")

@@ -205,6 +205,8 @@ class SkillContext:
                 if guard is not None and guard.tripped:
                     obs = self._back_off(obs, guard)
                     break
+                if self._slipping():
+                    break
                 if stop is not None and stop(obs):
                     break
         except SimulationError as exc:
@@ -216,6 +218,15 @@ class SkillContext:
         self.period.wrench_mean = wrench_sum / k
         self._end_period()
         return obs
+
+    def _slipping(self) -> bool:
+        """The per-tick slip watch (:meth:`SlipEstimate.check_fast
+        <bt_assembly.skills.estimates.SlipEstimate.check_fast>`); off until a ``GripHolds``
+        sets its threshold."""
+        slip = self.estimates.slip
+        if not slip.fast_m:
+            return False
+        return slip.check_fast(self.sim_time, self.estimates.in_hand_slip())
 
     def _back_off(self, obs: Observation, guard: ForceLimitGuard) -> Observation:
         """After a force-limit trip (the loop froze the reference on that tick): back off

@@ -49,7 +49,14 @@ class SlipEstimate:
     """The in-hand slip that lasts: fed the slip sensor's reading at the end of every policy
     period (:meth:`update`), :attr:`sustained` is the least reading over the last ``hold_s``
     and :attr:`growth` how far that stands above the least it has been in the run (the
-    settled grasp)."""
+    settled grasp).
+
+    A grip that lets go slips faster than a period's check can follow (a peg with no grip
+    force pushed 2 mm up the pads within 75 ms by a 3 N touch): with :attr:`fast_m` set,
+    the skill context reads the sensor on every control tick and ends the period on the
+    tick the slip passes it (:meth:`check_fast`), recording :attr:`fast_trip`; the tree's
+    ``GripHolds`` invariant then stops the robot. :attr:`fast_m` must stand above the
+    grasp's elastic give, which the lasting slip ignores."""
 
     def __init__(self, hold_s: float = SLIP_HOLD_S) -> None:
         self.hold_s = float(hold_s)
@@ -58,6 +65,19 @@ class SlipEstimate:
         """The least slip [m] over the last ``hold_s`` (0 until that long has been seen)."""
         self.settled: float | None = None
         """The least :attr:`sustained` so far [m]; ``None`` before the first full window."""
+        self.fast_m = 0.0
+        """The slip [m] that ends a period at once (0: not watched)."""
+        self.fast_trip: tuple[float, float] | None = None
+        """``(t, slip)`` of the tick the slip passed :attr:`fast_m`."""
+
+    def check_fast(self, t: float, slip: float) -> bool:
+        """One control tick's reading ``slip`` [m] at time ``t`` [s]: True (and
+        :attr:`fast_trip` recorded) when it passes :attr:`fast_m`."""
+        if self.fast_m and slip > self.fast_m:
+            if self.fast_trip is None:
+                self.fast_trip = (t, slip)
+            return True
+        return False
 
     def update(self, t: float, slip: float) -> None:
         """Adds the reading ``slip`` [m] at simulated time ``t`` [s]."""
