@@ -400,7 +400,7 @@ def test_force_setpoints_follow_the_parts_force_limit() -> None:
     probe = next(n for n in r.root.iterate() if n.name == "ProbeTilt")
     assert probe.gains().f_des[2] == pytest.approx(-3.5)
     kp_f = r.context.gains.get("probe").kp_f.copy()
-    kp_f[2] *= 0.5  # the push along z follows the surface at half the speed (10 N / 20 N)
+    kp_f[2] *= 10.0 / 30.0  # the push along z follows the surface slower (PRESS_FULL_SPEED_N)
     np.testing.assert_allclose(probe.gains().kp_f, kp_f)
 
 
@@ -490,7 +490,7 @@ def test_a_fragile_part_gets_shorter_leads_and_slower_engaging_more_time(limit, 
     # its push along z follows the surface as it turns flat that much slower: the face lands
     # at the speed the push descends
     set_kp_f = r.context.gains.get("probe").kp_f
-    assert probe.gains().kp_f[2] == pytest.approx(set_kp_f[2] * scale)
+    assert probe.gains().kp_f[2] == pytest.approx(set_kp_f[2] * min(1.0, limit / 30.0))
     assert probe.gains().kp_f[3] <= set_kp_f[3]
     # the motion leaves keep their leads (the probing tree crawls under them)
     assert nodes["Lift"].contact_limits(base) is base
@@ -1029,7 +1029,7 @@ def test_a_grip_that_loosens_stops_on_its_lasting_slip_before_2_mm() -> None:
     assert clean.success() and clean.record()["peak_in_hand_slip_m"] < 0.0006
 
 
-@pytest.mark.parametrize("limit, scale", [(40.0, 1.0), (10.0, 0.5), (8.0, 0.4)])
+@pytest.mark.parametrize("limit, scale", [(40.0, 1.0), (20.0, 2 / 3), (10.0, 1 / 3)])
 def test_a_force_law_touch_slows_with_the_limit_and_gets_the_time(limit, scale) -> None:
     # the probing tree's touch has no planned speed: it comes down at kp_f * f_des, which a
     # fragile part slows through the force gain along z, and the time-out stretches as much

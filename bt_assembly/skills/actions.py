@@ -40,6 +40,7 @@ from bt_assembly.errors import PolicyError
 from bt_assembly.skills.base import ActionBehaviour
 from bt_assembly.skills.force_scaling import (
     CONTACT_FULL_SPEED_N,
+    PRESS_FULL_SPEED_N,
     setpoint_for_limit,
     speed_for_limit,
 )
@@ -80,7 +81,7 @@ class ControlAction(PlannedMove, ActionBehaviour):
     touch them, keep theirs."""
     FRAGILE_PUSH = False
     """Whether a fragile part also scales this leaf's force gain along task z by
-    :meth:`fragile_factor`: for the leaves that press the peg on a surface that may fall away
+    :meth:`push_factor`: for the leaves that press the peg on a surface that may fall away
     under it (a face turning flat, a spiral over the entrance), where the push follows the
     surface down at ``kp_f * (f_des - f)`` and lands on whatever stops it at that speed."""
 
@@ -97,11 +98,11 @@ class ControlAction(PlannedMove, ActionBehaviour):
     def gain_set(self, name: str, field: str) -> HybridGains:
         """The gain set ``name`` (named by this leaf's parameter ``field``), its contact force
         set-point capped by the part's force limit (:func:`setpoint_for_limit`) and, with
-        :attr:`FRAGILE_PUSH`, its force gain along z scaled by :meth:`fragile_factor`: a
+        :attr:`FRAGILE_PUSH`, its force gain along z scaled by :meth:`push_factor`: a
         fragile part gets a gentler skill."""
         g = self.context.gains.get(name, where=f"{self.name}.{field}")
         limit = self.context.force_limit
-        push = self.fragile_factor() if self.fragile_push() else 1.0
+        push = self.push_factor() if self.fragile_push() else 1.0
 
         def capped() -> HybridGains:
             f = float(np.linalg.norm(g.f_des[:3]))
@@ -187,6 +188,14 @@ class ControlAction(PlannedMove, ActionBehaviour):
     def fragile_push(self) -> bool:
         """Whether a fragile part scales this leaf's force gain along z (:attr:`FRAGILE_PUSH`)."""
         return self.FRAGILE_PUSH
+
+    def push_factor(self) -> float:
+        """The factor on the force gain along z of a :attr:`FRAGILE_PUSH` leaf:
+        ``force_limit_n / PRESS_FULL_SPEED_N`` below that limit (the push lands on whatever
+        stops it in one tick's impact in proportion to its speed)."""
+        if self.context is None:
+            return 1.0
+        return speed_for_limit(1.0, self.context.force_limit, PRESS_FULL_SPEED_N)
 
     def lead_factor(self) -> float:
         """The factor on this leaf's position lead (:meth:`contact_limits`):

@@ -30,6 +30,12 @@ def threshold_for_limit(nominal_n: float, force_limit_n: float, share: float) ->
 CONTACT_FULL_SPEED_N = 20.0
 """Below this force limit [N] the guarded touch and the spiral search slow in proportion (the
 touch transient is about 2.5 N per mm/s on this cell, 15-20 N at the shipped 6.5 mm/s)."""
+PRESS_FULL_SPEED_N = 30.0
+"""Below this force limit [N] the leaves that press the peg on a surface that may fall away
+(``ControlAction.FRAGILE_PUSH``) scale their force gain along z in proportion: the push
+follows the surface down at ``kp_f (f_des - f)`` and lands on what stops it in one tick's
+impact in proportion to that speed (the tilt probe's face landing at 3.2 mm/s struck a 20 N
+part at up to 25 N)."""
 PUSH_FULL_SPEED_N = 40.0
 """Likewise for the insertion's blend, below the default limit: a peg that wedges strikes the
 bore wall in one tick with a force about in proportion to the blend's speed, so the speed

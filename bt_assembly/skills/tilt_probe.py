@@ -123,7 +123,7 @@ class ProbeTilt(ControlAction):
         obs = self.context.loop.last_obs
         if p["landing_height_m"] and (obs is None or obs.pos[2] > p["landing_height_m"]):
             return base.w_max
-        return min(base.w_max, land * self.fragile_factor() / self.context.part.peg_side)
+        return min(base.w_max, land * self.push_factor() / self.context.part.peg_side)
 
     def landing_scale(self, g: HybridGains) -> float:
         """The factor (0, 1] on the torque-nulling gain of the tilt axes near the landing
@@ -138,7 +138,7 @@ class ProbeTilt(ControlAction):
             return 1.0
         pos, rot = self._nominal_pose(obs)
         h = ctx.estimates.tip_height_at(pos, rot, tilt_from_rotation(rot)[0])
-        speed = self.fragile_factor() * (p["landing_speed_m_s"] + 2.0 * max(
+        speed = self.push_factor() * (p["landing_speed_m_s"] + 2.0 * max(
             h - p["landing_flat_m"], 0.0) / p["landing_ramp_s"])
         err = g.f_des[3:5] - ctx.period.wrench_mean[3:5]
         rate = float(np.hypot(g.kp_f[3] * err[0], g.kp_f[4] * err[1]))

@@ -153,7 +153,7 @@ class MakeContact(ControlAction):
         """``timeout_s``, stretched for the force law's descent by as much as a fragile part
         slows it (:meth:`fragile_push`): the way down is the same."""
         allowed = float(self.params["timeout_s"])
-        return allowed / self.fragile_factor() if self.fragile_push() else allowed
+        return allowed / self.push_factor() if self.fragile_push() else allowed
 
     def gains(self) -> HybridGains:
         """The gain set's, except during a planned descent before contact: no force set-point
