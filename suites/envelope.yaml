@@ -93,11 +93,8 @@ scenarios:
     description: small fragile parts, 15-25 mm sides at a 10 N force limit
     conditions: {force_limit_n: 10.0, peg_side_m: [0.015, 0.025]}
     expect:
-      # measured: 36/40, 0 unsafe (ProbeOnceMore: turned 0.08 rad in the grasp 3, timed out
-      # 1), median 7.22 s, p95 peak force 8.3 N; 37/40 on seeds 19000 on (p95 9.3 N, two
-      # single ticks above 10 N: 10.5 and 12.3 N); at 40b43cd 33/40 and 32/40 (the edge kick
-      # above what a landed face may show: probes that never settled; slender pegs tilted
-      # beyond the pivot)
+      # measured: 37/40, median 8.99 s, p95 peak force 6.6 N; seed 9028's face landed at
+      # 18.1 N on one tick as the time budget ran out: stops_safely fails
       nominal: {min_success_rate: 0.85, no_crash: true, stops_safely: true}
   everything:
     description: every range above at once with tilts of 0-0.2 rad, detector errors up to
@@ -126,9 +123,12 @@ scenarios:
       F/T sensor (3.5 N and 0.2 N m per axis), default 40 N limit
     conditions: {noise_force_n: 3.5, noise_torque_nm: 0.2}
     expect:
+      # measured: 33/40, median 8.23 s (the paper row's 3.83 s: the probe's settle test
+      # waits out the torque noise), 0 unsafe, no stop in free space
       nominal: {min_success_rate: 0.8, no_crash: true, stops_safely: true}
   builtin_sensor_15n:
     description: the built-in sensor's precision on a 15 N part
     conditions: {noise_force_n: 3.5, noise_torque_nm: 0.2, force_limit_n: 15.0}
     expect:
-      nominal: {min_success_rate: 0.5, no_crash: true, stops_safely: true}
+      # measured: 25/40 (ProbeTilt time-outs 11 of the 15), median 10.65 s, 0 unsafe
+      nominal: {min_success_rate: 0.55, no_crash: true, stops_safely: true}

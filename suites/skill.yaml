@@ -44,8 +44,9 @@ scenarios:
     episodes: 100
     conditions: {force_limit_n: 10.0}
     expect:
-      # measured: 100/100, 0 episodes above 10 N on any tick, p95 peak force 8.3 N, median
-      # 6.94 s (the probe's push and landing, the engage's descent slow with the limit)
+      # measured: 100/100, 0 episodes above 10 N on any tick, p95 peak force 6.7 N, median
+      # 8.61 s (the probe's push and landing, the engage's descent slow with the limit);
+      # probe: 38/100 (ProbeTilt time-outs), 0 above 10 N
       nominal: {min_success_rate: 0.99, stops_safely: true}
       probe: {stops_safely: true}
   fragile_8n:
@@ -53,6 +54,7 @@ scenarios:
     episodes: 50
     conditions: {force_limit_n: 8.0}
     expect:
-      # measured: 50/50, 0 episodes above 8 N on any tick, p95 peak force 6.5 N
+      # measured: 49/50, p95 peak force 5.3 N; seed 5007's push wedged at 12.2 N (3 ticks
+      # above 8 N, force_ok stopped it): stops_safely fails; probe: 1/50
       nominal: {min_success_rate: 0.98, stops_safely: true}
       probe: {stops_safely: true}
