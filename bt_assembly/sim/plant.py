@@ -74,6 +74,26 @@ class SimPlant:
         sensors: the episode's sensing of that cell.
     """
 
+    peak_force: float
+    """Largest true wrist force [N] (the compensated F/T force, noise-free: contact plus
+    tool inertia) seen after a step since the last reset_peak."""
+    peak_force_t: float
+    """Simulated time [s] of that step."""
+    steps: int
+    """Steps since the last reset_peak (the 500 Hz tick count)."""
+    peak_contact_force: float
+    """Largest :attr:`contact_force` [N] since the last reset_peak."""
+    peak_contact_step: int
+    """The step (1-based, :attr:`steps`) of that peak; 0: none yet."""
+    peak_contact_t: float
+    """Simulated time [s] of that step."""
+    steps_over_limit: int
+    """Steps whose :attr:`contact_force` exceeded :attr:`contact_limit`."""
+    first_over_t: float | None
+    """Simulated time [s] of the first such step (None: none)."""
+    window_peak: float
+    """Largest :attr:`contact_force` [N] since the last :meth:`take_window_peak`."""
+
     def __init__(self, cell: Cell, sensors: Sensors) -> None:
         if sensors.cell is not cell:
             raise ValueError("SimPlant: the sensors read another cell")
@@ -89,33 +109,15 @@ class SimPlant:
         self._kin: mujoco.MjData | None = None  # private data of tool_kinematics
         self._jacp = np.zeros((3, cell.model.nv))
         self._jacr = np.zeros((3, cell.model.nv))
-        self.peak_force = 0.0
-        """Largest true wrist force [N] (the compensated F/T force, noise-free: contact plus
-        tool inertia) seen after a step since the last reset_peak."""
-        self.peak_force_t = 0.0
-        """Simulated time [s] of that step."""
         self._fixture_mask = np.zeros(cell.model.ngeom, dtype=np.bool_)
         self._fixture_mask[cell.hole_geoms] = True
         self._peg_geom = int(cell.peg_geom)
         self.contact_limit = math.inf
         """The part's force limit [N] the steps above which are counted (the scenario's
         ``force_limit_n``, set by the episode)."""
-        self.steps = 0
-        """Steps since the last reset_peak (the 500 Hz tick count)."""
         self.contact_force = 0.0
         """True peg-fixture contact force [N] after the last step."""
-        self.peak_contact_force = 0.0
-        """Largest :attr:`contact_force` [N] since the last reset_peak."""
-        self.peak_contact_step = 0
-        """The step (1-based, :attr:`steps`) of that peak; 0: none yet."""
-        self.peak_contact_t = 0.0
-        """Simulated time [s] of that step."""
-        self.steps_over_limit = 0
-        """Steps whose :attr:`contact_force` exceeded :attr:`contact_limit`."""
-        self.first_over_t: float | None = None
-        """Simulated time [s] of the first such step (None: none)."""
-        self.window_peak = 0.0
-        """Largest :attr:`contact_force` [N] since the last :meth:`take_window_peak`."""
+        self.reset_peak()
         self.joints = sensors.joints
         self.wrench = sensors.wrench
         self.measure = sensors.measure
@@ -205,8 +207,8 @@ class SimPlant:
 
     # -- the simulation's own readings (records and checks) ------------------------------
     def reset_peak(self) -> None:
-        """Clears the peaks, the step count and the steps above the limit (at the start
-        of an episode)."""
+        """Clears the peaks, the step count and the steps above the limit (at construction
+        and at the start of an episode)."""
         self.peak_force = 0.0
         self.peak_force_t = 0.0
         self.steps = 0
