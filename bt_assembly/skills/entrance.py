@@ -22,12 +22,9 @@ from bt_assembly.skills.force_scaling import (
     threshold_for_limit,
 )
 from bt_assembly.skills.registry import register
-from bt_assembly.skills.touch import contact_window
+from bt_assembly.skills.touch import PushReading, contact_window
 
 Status = py_trees.common.Status
-
-TICKS_PER_PERIOD = 12.5
-"""Control ticks per policy period on average (500 Hz control, 40 Hz policy)."""
 
 
 @register("Engage")
@@ -64,8 +61,11 @@ class Engage(ControlAction):
         self.goal_rot = self.context.estimates.bore_rotation()
         self.goal_pos = obs.pos.copy()
         self.touched = False
+        from bt_assembly.skills.context import CONTROL_HZ, POLICY_HZ  # lazily, as the touch
+
         ticks = contact_window(self.touch_threshold(), self.context.declared_noise_n())
-        self.pushes: deque[float] = deque(maxlen=math.ceil(ticks / TICKS_PER_PERIOD))
+        self.raw_touch = ticks == 1  # each period's last reading, as at the default noise
+        self.pushes = PushReading(math.ceil(ticks * POLICY_HZ / CONTROL_HZ))
         self.depths = deque(maxlen=self.params["grace_periods"] + 1)  # the leaf's current value
 
     def dropping(self) -> bool:
@@ -92,12 +92,9 @@ class Engage(ControlAction):
         """The push [N] the touch test reads at a period's end: ``obs``'s, or under a declared
         force noise the mean over the last periods' mean pushes that span
         :func:`~bt_assembly.skills.touch.contact_window` ticks (0 until that many)."""
-        pushes = self.pushes
-        if (pushes.maxlen or 1) == 1 and contact_window(
-                self.touch_threshold(), self.context.declared_noise_n()) == 1:
+        if self.raw_touch:
             return -float(obs.wrench[2])
-        pushes.append(-float(self.context.period.wrench_mean[2]))
-        return float(np.mean(pushes)) if len(pushes) == pushes.maxlen else 0.0
+        return self.pushes.add(-float(self.context.period.wrench_mean[2]))
 
     def lead_factor(self) -> float:
         """Until the chamfer is touched: the lead scaled by ``force_limit_n /

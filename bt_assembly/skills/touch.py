@@ -55,27 +55,26 @@ def contact_window(detect_n: float, noise_n: float) -> int:
 
 
 class PushReading:
-    """The push [N] a contact test reads (``-wrench_z``): each tick's own, or under a declared
-    force noise the running mean of the last :func:`contact_window` ticks (0 until that many
-    were seen)."""
+    """The push [N] a contact test reads: the running mean of the last ``window`` samples
+    (0 until that many were seen; with ``window`` 1, the last sample itself). The touch
+    feeds it each tick's push over :func:`contact_window` ticks, Engage each period's mean
+    push over as many periods as span them."""
 
-    def __init__(self, detect_n: float, noise_n: float) -> None:
-        self.samples: deque[float] = deque(maxlen=contact_window(detect_n, noise_n))
-        self.last = 0.0
+    def __init__(self, window: int) -> None:
+        self.window = max(1, int(window))
+        self.samples: deque[float] = deque(maxlen=self.window)
 
-    def add(self, obs: Any) -> float:
-        """Adds the tick's observation; returns :attr:`value`."""
-        self.last = -float(obs.wrench[2])
-        self.samples.append(self.last)
+    def add(self, push: float) -> float:
+        """Adds one sample [N]; returns :attr:`value`."""
+        self.samples.append(float(push))
         return self.value
 
     @property
     def value(self) -> float:
         """The push the test reads now [N]."""
-        n = self.samples.maxlen or 1
-        if n == 1:
-            return self.last
-        return float(np.mean(self.samples)) if len(self.samples) == n else 0.0
+        if len(self.samples) < self.window:
+            return 0.0
+        return self.samples[-1] if self.window == 1 else float(np.mean(self.samples))
 
 
 def with_f_des(g: HybridGains, changes: dict[int, float]) -> HybridGains:
@@ -129,7 +128,8 @@ class MakeContact(ControlAction):
         from bt_assembly.skills.context import CONTROL_HZ  # lazily: loading trees skips MuJoCo
 
         self.speed, self.tick_s = v, 1.0 / CONTROL_HZ
-        self.pushes = PushReading(self.detect_n(), self.context.declared_noise_n())
+        self.pushes = PushReading(contact_window(self.detect_n(),
+                                                 self.context.declared_noise_n()))
         n = max(2, round(self.params["stall_s"] * CONTROL_HZ))
         self.recent: deque[tuple[float, float]] = deque(maxlen=n)
         self.ticks = 0
@@ -174,7 +174,7 @@ class MakeContact(ControlAction):
         """The push [N] the contact test reads (:class:`PushReading`; ``obs``'s own before the
         leaf started)."""
         pushes = getattr(self, "pushes", None)
-        if pushes is None or (pushes.samples.maxlen or 1) == 1:
+        if pushes is None or pushes.window == 1:
             return -float(obs.wrench[2])
         return pushes.value
 
@@ -201,7 +201,7 @@ class MakeContact(ControlAction):
         contact, or on a soft landing (``stall_s``), the joint reference is snapped to the
         measured joints and the goal to the measured pose, and the period ends. Never true for
         the force law's descent."""
-        self.pushes.add(obs)
+        self.pushes.add(-float(obs.wrench[2]))
         if not self.params["speed_m_s"]:
             return False  # the force law's descent: contact is tested once per period
         self.above = self.above + 1 if self._contact(obs) else 0
